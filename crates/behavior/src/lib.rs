@@ -1,0 +1,1 @@
+//! `behavior`: stage crate (work in progress; see its issue).

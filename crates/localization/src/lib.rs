@@ -1,0 +1,1 @@
+//! `localization`: stage crate (work in progress; see its issue).

@@ -1,0 +1,5 @@
+//! `pipeline`: runs the stages (work in progress; see its issue).
+
+fn main() {
+    println!("pipeline: not implemented yet");
+}

@@ -1,0 +1,1 @@
+//! `prediction`: stage crate (work in progress; see its issue).

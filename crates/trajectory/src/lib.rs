@@ -1,0 +1,1 @@
+//! `trajectory`: stage crate (work in progress; see its issue).

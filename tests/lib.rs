@@ -1,0 +1,1 @@
+//! `stack-tests`: holds no library code; the tests are in `integration/`.
