@@ -639,8 +639,9 @@ mod tests {
     #[test]
     fn circle_road_geometry() {
         let radius = 100.0;
-        let road = FrenetRoad::from_waypoints(&circle(radius, 64), Closure::Closed { length_m: None }, Lanes::default())
-            .unwrap();
+        let road =
+            FrenetRoad::from_waypoints(&circle(radius, 64), Closure::Closed { length_m: None }, Lanes::default())
+                .unwrap();
         let true_length = std::f64::consts::TAU * radius;
         // Chord closure: 64 chords are a bit shorter than the circle.
         assert!((road.length_m() - true_length).abs() / true_length < 1e-3);
@@ -695,10 +696,14 @@ mod tests {
         let error =
             FrenetRoad::parse_waypoints("0 0 0 0 -1\n10 0 10 0 -1\n20 0 10 0 -1\n", "map.csv", Closure::Open, lanes)
                 .unwrap_err();
-        assert_eq!(error.to_string(), "map.csv:3: waypoint 2: s = 10 m does not increase on the previous waypoint's 10 m");
+        assert_eq!(
+            error.to_string(),
+            "map.csv:3: waypoint 2: s = 10 m does not increase on the previous waypoint's 10 m"
+        );
         let error = FrenetRoad::parse_waypoints("0 0 0 0\n", "map.csv", Closure::Open, lanes).unwrap_err();
         assert_eq!(error.to_string(), "map.csv:1: missing column 5 (dy)");
-        let bad_lanes = FrenetRoad::from_waypoints(&[w(0.0, 0.0), w(1.0, 1.0)], Closure::Open, Lanes { count: 0, width_m: 4.0 });
+        let bad_lanes =
+            FrenetRoad::from_waypoints(&[w(0.0, 0.0), w(1.0, 1.0)], Closure::Open, Lanes { count: 0, width_m: 4.0 });
         assert!(bad_lanes.is_err());
     }
 }

@@ -62,11 +62,7 @@ impl Bivariate {
         if sxx <= 0.0 || det <= 0.0 {
             return None;
         }
-        Some(Self {
-            mean,
-            inv: [syy / det, -sxy / det, sxx / det],
-            log_norm: -(2.0 * PI).ln() - 0.5 * det.ln(),
-        })
+        Some(Self { mean, inv: [syy / det, -sxy / det, sxx / det], log_norm: -(2.0 * PI).ln() - 0.5 * det.ln() })
     }
 
     /// Log-density at `point`.
@@ -99,7 +95,7 @@ impl Bivariate {
 #[must_use]
 pub fn log_sum_exp(values: &[f64]) -> f64 {
     let max = values.iter().copied().filter(|v| !v.is_nan()).fold(f64::NEG_INFINITY, f64::max);
-    if max == f64::NEG_INFINITY || max == f64::INFINITY {
+    if max.is_infinite() {
         return max;
     }
     let sum: f64 = values.iter().filter(|v| !v.is_nan()).map(|v| (v - max).exp()).sum();

@@ -116,6 +116,7 @@ impl Transform2 {
 
 impl Mul<Vec2> for Transform2 {
     type Output = Vec2;
+    #[expect(clippy::suspicious_arithmetic_impl, reason = "applying a rigid transform is rotate then translate")]
     fn mul(self, point: Vec2) -> Vec2 {
         self.rotate(point) + self.translation
     }
@@ -193,8 +194,7 @@ impl OrientedBox {
     pub fn overlaps(&self, other: &OrientedBox) -> bool {
         // Cheap rejection by bounding circles first.
         let between = other.center - self.center;
-        let reach = self.half_length_m.hypot(self.half_width_m)
-            + other.half_length_m.hypot(other.half_width_m);
+        let reach = self.half_length_m.hypot(self.half_width_m) + other.half_length_m.hypot(other.half_width_m);
         if between.length_squared() > reach * reach {
             return false;
         }
@@ -202,8 +202,7 @@ impl OrientedBox {
         let (b0, b1) = other.axes();
         for axis in [a0, a1, b0, b1] {
             let self_extent = self.half_length_m * a0.dot(axis).abs() + self.half_width_m * a1.dot(axis).abs();
-            let other_extent =
-                other.half_length_m * b0.dot(axis).abs() + other.half_width_m * b1.dot(axis).abs();
+            let other_extent = other.half_length_m * b0.dot(axis).abs() + other.half_width_m * b1.dot(axis).abs();
             if between.dot(axis).abs() > self_extent + other_extent {
                 return false;
             }

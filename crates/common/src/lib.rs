@@ -15,6 +15,7 @@ pub mod geometry;
 pub mod maps;
 pub mod messages;
 pub mod motion;
+pub mod polynomial;
 pub mod road_geometry;
 pub mod testdata;
 pub mod time;

@@ -93,8 +93,7 @@ impl Odometry {
         let dx = after.x_m - before.x_m;
         let dy = after.y_m - before.y_m;
         let translation_m = dx.hypot(dy);
-        let rotation1_rad =
-            if translation_m > 1e-9 { wrap_angle(dy.atan2(dx) - before.heading_rad) } else { 0.0 };
+        let rotation1_rad = if translation_m > 1e-9 { wrap_angle(dy.atan2(dx) - before.heading_rad) } else { 0.0 };
         let rotation2_rad = wrap_angle(after.heading_rad - before.heading_rad - rotation1_rad);
         Self { rotation1_rad, translation_m, rotation2_rad }
     }
@@ -126,7 +125,8 @@ mod tests {
         assert!((end.x_m - radius).abs() < 1e-9 && (end.y_m - radius).abs() < 1e-9);
         assert!((end.heading_rad - FRAC_PI_2).abs() < 1e-12);
         // The lesson's CTRV example: (102, 65, 5pi/8), v 110 m/s, yaw rate pi/8, dt 0.1 s.
-        let lesson = ctrv(&Pose2::new(102.0, 65.0, 5.0 * std::f64::consts::PI / 8.0), 110.0, std::f64::consts::PI / 8.0, 0.1);
+        let lesson =
+            ctrv(&Pose2::new(102.0, 65.0, 5.0 * std::f64::consts::PI / 8.0), 110.0, std::f64::consts::PI / 8.0, 0.1);
         assert!((lesson.x_m - 97.59).abs() < 0.01 && (lesson.y_m - 75.08).abs() < 0.01);
     }
 

@@ -8,7 +8,10 @@ const UDACITY_LOOP_M: f64 = 6945.554;
 
 fn udacity_road() -> Option<FrenetRoad> {
     let path = data_path("highway/highway_map.csv")?;
-    Some(FrenetRoad::load_waypoints(&path, Closure::Closed { length_m: Some(UDACITY_LOOP_M) }, Lanes::default()).unwrap())
+    Some(
+        FrenetRoad::load_waypoints(&path, Closure::Closed { length_m: Some(UDACITY_LOOP_M) }, Lanes::default())
+            .expect("the Udacity map loads"),
+    )
 }
 
 #[test]
@@ -60,9 +63,7 @@ fn heading_and_curvature_are_continuous_including_the_seam() {
         let agreement = frame.normal_right.x * v[3] + frame.normal_right.y * v[4];
         assert!(agreement > 0.99, "normal disagrees at s = {}: {agreement}", v[2]);
     }
-    let worst_scale = (0..7000)
-        .map(|i| (road.frame_at(i as f64).speed_scale - 1.0).abs())
-        .fold(0.0, f64::max);
+    let worst_scale = (0..7000).map(|i| (road.frame_at(i as f64).speed_scale - 1.0).abs()).fold(0.0, f64::max);
     println!("worst |ds_arc/ds - 1| = {worst_scale:.2e}");
     assert!(worst_scale < 0.01);
 }
