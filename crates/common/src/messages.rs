@@ -221,6 +221,32 @@ pub struct BehaviorDecision {
     pub health: Health,
 }
 
+/// The ego vehicle's kinematic state, in the map frame and in Frenet coordinates, as behavior and
+/// trajectory planning consume it (from localization, or the end of the previous plan).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct EgoState {
+    /// Time of the state.
+    pub stamp: Stamp,
+    /// Pose in the map frame.
+    pub pose: Pose2,
+    /// Speed, m/s.
+    pub speed_mps: f64,
+    /// Longitudinal acceleration, m/s^2.
+    pub accel_mps2: f64,
+    /// Frenet s, metres.
+    pub s_m: f64,
+    /// ds/dt, m/s.
+    pub s_dot_mps: f64,
+    /// d^2s/dt^2, m/s^2.
+    pub s_ddot_mps2: f64,
+    /// Frenet d, metres (right of the reference line).
+    pub d_m: f64,
+    /// dd/dt, m/s.
+    pub d_dot_mps: f64,
+    /// d^2d/dt^2, m/s^2.
+    pub d_ddot_mps2: f64,
+}
+
 /// One point of a planned trajectory.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrajectoryPoint {
