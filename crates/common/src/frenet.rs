@@ -199,8 +199,9 @@ impl std::fmt::Debug for FrenetRoad {
 
 /// Spacing of the samples used to seed the global projection, metres.
 const SAMPLE_SPACING_M: f64 = 1.0;
-/// Newton iterations stop when the step falls below this, metres of s.
-const NEWTON_TOLERANCE_M: f64 = 1e-9;
+/// Newton iterations stop when the step falls below this, metres of s. Convergence is quadratic,
+/// so the remaining error after such a step is far below a micrometre.
+const NEWTON_TOLERANCE_M: f64 = 1e-6;
 const NEWTON_MAX_ITERATIONS: usize = 30;
 
 impl FrenetRoad {
@@ -484,7 +485,7 @@ impl FrenetRoad {
             let step = step.clamp(-max_step, max_step);
             let next = s + step;
             let next = if self.closed {
-                self.wrap_s(next)
+                if next >= start && next < end { next } else { self.wrap_s(next) }
             } else if next <= start || next >= end {
                 // Beyond an open end: the straight extension gives the exact answer.
                 let end_s = if next <= start { start } else { end };
