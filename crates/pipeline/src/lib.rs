@@ -1,0 +1,10 @@
+//! `pipeline`: the closed-loop driving simulation. Scenarios ([`scenario`]) describe a road,
+//! traffic and sensors; the [`world`] simulates them; the runtime runs each stage on its own
+//! thread at its own rate (work in progress: see the pipeline issue).
+//!
+//! This is the only crate with threads, clocks, files and a command line.
+
+pub mod scenario;
+pub mod traffic;
+pub mod units_de;
+pub mod world;

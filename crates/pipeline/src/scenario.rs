@@ -1,0 +1,552 @@
+//! Scenario files (RON): the documented format (see `scenarios/README.md`), loading with errors
+//! that name the file, line and column, and the checks that need more than one field.
+//!
+//! Numbers with constraints use the validated types of [`crate::units_de`], so the RON parser
+//! reports a negative rate or a NaN at its position. Paths are relative to the scenario file.
+
+use crate::units_de::{Finite, NonNegative, Positive, Probability};
+use common::maps::Landmark;
+use common::road_geometry::RoadGeometry;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A complete scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Name shown in reports.
+    pub name: String,
+    /// Seed of every random number in the run.
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    /// When the run ends.
+    pub stop: Stop,
+    /// The road.
+    pub road: RoadSpec,
+    /// Landmarks for localization.
+    #[serde(default)]
+    pub landmarks: LandmarkSpec,
+    /// The ego vehicle.
+    #[serde(default)]
+    pub ego: EgoSpec,
+    /// Other vehicles.
+    #[serde(default)]
+    pub traffic: TrafficSpec,
+    /// Sensor noise and ranges.
+    #[serde(default)]
+    pub sensors: SensorSpec,
+    /// Stage rates.
+    #[serde(default)]
+    pub rates: RateSpec,
+    /// Modelled compute latency per stage (simulated clock).
+    #[serde(default)]
+    pub latency: LatencySpec,
+    /// Simulated or wall clock.
+    #[serde(default)]
+    pub clock: ClockMode,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+/// When the run ends: after a simulated duration or after the ego drove a number of laps (or,
+/// on an open road, the road's length that many times); whichever `max_duration_s` allows.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Stop {
+    /// Laps of the road to drive (fractions allowed); `None` runs for `max_duration_s`.
+    #[serde(default)]
+    pub laps: Option<Positive>,
+    /// Upper bound on simulated time, seconds.
+    pub max_duration_s: Positive,
+}
+
+/// The road: reference line, lanes and speed limit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RoadSpec {
+    /// Where the reference line comes from.
+    pub reference: Reference,
+    /// Number of lanes (1 to 8).
+    pub lanes: LaneCount,
+    /// Lane width, metres.
+    #[serde(default = "default_lane_width")]
+    pub lane_width_m: Positive,
+    /// Speed limit, m/s (22.352 m/s is 50 mph).
+    pub speed_limit_mps: Positive,
+}
+
+fn default_lane_width() -> Positive {
+    Positive::new(4.0).expect("4 is positive")
+}
+
+/// A lane count between 1 and 8.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(transparent)]
+pub struct LaneCount(usize);
+
+impl LaneCount {
+    /// The count.
+    #[must_use]
+    pub fn get(self) -> usize {
+        self.0
+    }
+}
+
+impl<'de> Deserialize<'de> for LaneCount {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let count = usize::deserialize(deserializer)?;
+        if (1..=8).contains(&count) {
+            Ok(Self(count))
+        } else {
+            Err(serde::de::Error::custom(format!("expected 1 to 8 lanes, found {count}")))
+        }
+    }
+}
+
+/// The road's reference line.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Reference {
+    /// Straight and arc segments written inline.
+    Segments(RoadGeometry),
+    /// A waypoint file in the Udacity `highway_map.csv` format, relative to the scenario file.
+    Waypoints {
+        /// Path of the waypoint file.
+        file: String,
+        /// Loop length, metres, for a closed loop (6945.554 for the Udacity map); `None` is open.
+        loop_length_m: Option<Positive>,
+    },
+}
+
+/// Landmarks for localization.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub enum LandmarkSpec {
+    /// No landmarks (localization reports degraded health).
+    None,
+    /// Generated on both sides of the road, deterministic for the seed.
+    Generated {
+        /// Mean spacing along the road, metres.
+        spacing_m: Positive,
+        /// Distance beyond the road's edges, metres.
+        offset_m: NonNegative,
+    },
+    /// Written inline.
+    Inline(Vec<Landmark>),
+    /// A file in the Udacity `map_data.txt` format, relative to the scenario file.
+    File(String),
+    /// The default: generated every 25 m, 5 m beyond the edges.
+    #[default]
+    Default,
+}
+
+/// The ego vehicle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EgoSpec {
+    /// Start position along the road, metres.
+    pub start_s_m: NonNegative,
+    /// Start lane.
+    pub start_lane: usize,
+    /// Start speed, m/s.
+    pub start_speed_mps: NonNegative,
+    /// Length, metres.
+    pub length_m: Positive,
+    /// Width, metres.
+    pub width_m: Positive,
+}
+
+impl Default for EgoSpec {
+    fn default() -> Self {
+        Self {
+            start_s_m: NonNegative::new(0.0).expect("0 >= 0"),
+            start_lane: 1,
+            start_speed_mps: NonNegative::new(0.0).expect("0 >= 0"),
+            length_m: Positive::new(4.5).expect("positive"),
+            width_m: Positive::new(2.0).expect("positive"),
+        }
+    }
+}
+
+/// Other vehicles and their driver model.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrafficSpec {
+    /// Number of vehicles placed at random (deterministic for the seed).
+    pub vehicles: usize,
+    /// Lowest desired speed, m/s.
+    pub speed_min_mps: NonNegative,
+    /// Highest desired speed, m/s.
+    pub speed_max_mps: NonNegative,
+    /// Car-following model.
+    pub idm: IdmSpec,
+    /// Lane-change model.
+    pub mobil: MobilSpec,
+    /// Scripted events on top of the driver models.
+    pub events: Vec<Event>,
+}
+
+impl Default for TrafficSpec {
+    fn default() -> Self {
+        Self {
+            vehicles: 0,
+            speed_min_mps: NonNegative::new(15.0).expect("positive"),
+            speed_max_mps: NonNegative::new(22.0).expect("positive"),
+            idm: IdmSpec::default(),
+            mobil: MobilSpec::default(),
+            events: Vec::new(),
+        }
+    }
+}
+
+/// Intelligent Driver Model parameters (Treiber, Hennecke and Helbing 2000; defaults from
+/// Treiber and Kesting, "Traffic Flow Dynamics", table 11.2, highway).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct IdmSpec {
+    /// Desired time gap T, seconds.
+    pub time_gap_s: Positive,
+    /// Minimum gap s0, metres.
+    pub min_gap_m: NonNegative,
+    /// Maximum acceleration a, m/s^2.
+    pub max_accel_mps2: Positive,
+    /// Comfortable deceleration b, m/s^2.
+    pub comfortable_decel_mps2: Positive,
+    /// Acceleration exponent delta.
+    pub exponent: Positive,
+}
+
+impl Default for IdmSpec {
+    fn default() -> Self {
+        Self {
+            time_gap_s: Positive::new(1.5).expect("positive"),
+            min_gap_m: NonNegative::new(2.0).expect("positive"),
+            max_accel_mps2: Positive::new(1.0).expect("positive"),
+            comfortable_decel_mps2: Positive::new(1.5).expect("positive"),
+            exponent: Positive::new(4.0).expect("positive"),
+        }
+    }
+}
+
+/// MOBIL lane-change parameters (Kesting, Treiber and Helbing 2007).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MobilSpec {
+    /// Politeness factor p.
+    pub politeness: Probability,
+    /// Switching threshold, m/s^2.
+    pub threshold_mps2: NonNegative,
+    /// Maximum safe deceleration imposed on the new follower, m/s^2.
+    pub safe_decel_mps2: Positive,
+    /// Duration of a lane change, seconds.
+    pub lane_change_s: Positive,
+}
+
+impl Default for MobilSpec {
+    fn default() -> Self {
+        Self {
+            politeness: Probability::new(0.3).expect("in range"),
+            threshold_mps2: NonNegative::new(0.2).expect("positive"),
+            safe_decel_mps2: Positive::new(4.0).expect("positive"),
+            lane_change_s: Positive::new(3.0).expect("positive"),
+        }
+    }
+}
+
+/// A scripted traffic event.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Event {
+    /// A vehicle cuts in front of the ego from an adjacent lane at `at_s`.
+    CutIn {
+        /// When, seconds.
+        at_s: NonNegative,
+        /// Gap ahead of the ego where it lands, metres.
+        gap_m: Positive,
+        /// Its speed, m/s.
+        speed_mps: NonNegative,
+    },
+    /// The vehicle ahead of the ego brakes hard at `at_s`.
+    HardBrake {
+        /// When, seconds.
+        at_s: NonNegative,
+        /// Deceleration, m/s^2.
+        decel_mps2: Positive,
+        /// Speed it brakes down to, m/s.
+        to_speed_mps: NonNegative,
+    },
+    /// A vehicle stands still in a lane.
+    StoppedVehicle {
+        /// Position along the road, metres.
+        s_m: Finite,
+        /// Its lane.
+        lane: usize,
+    },
+    /// A slow truck in a lane.
+    SlowTruck {
+        /// Start position along the road, metres.
+        s_m: Finite,
+        /// Its lane.
+        lane: usize,
+        /// Its speed, m/s.
+        speed_mps: NonNegative,
+    },
+}
+
+/// Sensor models.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorSpec {
+    /// GPS fix noise (one sigma per axis), metres.
+    pub gps_sigma_m: NonNegative,
+    /// GPS heading noise, radians.
+    pub gps_heading_sigma_rad: NonNegative,
+    /// Simulated time range without GPS (start, end), seconds.
+    pub gps_outage_s: Option<(NonNegative, NonNegative)>,
+    /// Landmark observation range, metres.
+    pub landmark_range_m: Positive,
+    /// Landmark observation noise per axis, metres.
+    pub landmark_sigma_m: NonNegative,
+    /// Object-list range, metres.
+    pub object_range_m: Positive,
+    /// Object-list position noise, metres.
+    pub object_sigma_m: NonNegative,
+    /// Odometry speed noise, m/s.
+    pub odometry_speed_sigma_mps: NonNegative,
+    /// Odometry yaw-rate noise, rad/s.
+    pub odometry_yaw_rate_sigma_radps: NonNegative,
+}
+
+impl Default for SensorSpec {
+    fn default() -> Self {
+        let non_negative = |v| NonNegative::new(v).expect("non-negative");
+        Self {
+            gps_sigma_m: non_negative(0.3),
+            gps_heading_sigma_rad: non_negative(0.01),
+            gps_outage_s: None,
+            landmark_range_m: Positive::new(50.0).expect("positive"),
+            landmark_sigma_m: non_negative(0.3),
+            object_range_m: Positive::new(100.0).expect("positive"),
+            object_sigma_m: non_negative(0.1),
+            odometry_speed_sigma_mps: non_negative(0.05),
+            odometry_yaw_rate_sigma_radps: non_negative(0.002),
+        }
+    }
+}
+
+/// Stage rates, Hz.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RateSpec {
+    /// Localization.
+    pub localization_hz: Positive,
+    /// Prediction.
+    pub prediction_hz: Positive,
+    /// Behavior.
+    pub behavior_hz: Positive,
+    /// Trajectory.
+    pub trajectory_hz: Positive,
+}
+
+impl Default for RateSpec {
+    fn default() -> Self {
+        let hz = |v| Positive::new(v).expect("positive");
+        Self { localization_hz: hz(10.0), prediction_hz: hz(10.0), behavior_hz: hz(2.0), trajectory_hz: hz(10.0) }
+    }
+}
+
+/// Modelled compute latency per stage on the simulated clock, milliseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LatencySpec {
+    /// Localization.
+    pub localization_ms: NonNegative,
+    /// Prediction.
+    pub prediction_ms: NonNegative,
+    /// Behavior.
+    pub behavior_ms: NonNegative,
+    /// Trajectory.
+    pub trajectory_ms: NonNegative,
+}
+
+impl Default for LatencySpec {
+    fn default() -> Self {
+        let ms = |v| NonNegative::new(v).expect("non-negative");
+        Self { localization_ms: ms(20.0), prediction_ms: ms(20.0), behavior_ms: ms(20.0), trajectory_ms: ms(20.0) }
+    }
+}
+
+/// Which clock drives the run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum ClockMode {
+    /// Virtual time, as fast as the machine allows, deterministic.
+    #[default]
+    Sim,
+    /// Real time, threads sleeping to their rates.
+    Wall,
+}
+
+/// A problem with a scenario, located in its file.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{file}:{line}:{column}: {message}")]
+pub struct ScenarioError {
+    /// The scenario file.
+    pub file: String,
+    /// 1-based line.
+    pub line: usize,
+    /// 1-based column.
+    pub column: usize,
+    /// What is wrong.
+    pub message: String,
+}
+
+/// A scenario together with where it came from (for resolving relative paths).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadedScenario {
+    /// The parsed scenario.
+    pub scenario: Scenario,
+    /// The folder relative paths are resolved against.
+    pub base_dir: PathBuf,
+}
+
+impl LoadedScenario {
+    /// Resolves a path written in the scenario.
+    #[must_use]
+    pub fn resolve(&self, relative: &str) -> PathBuf {
+        self.base_dir.join(relative)
+    }
+}
+
+/// Parses and checks scenario text; `file` names it in errors, `base_dir` resolves its paths.
+pub fn parse(text: &str, file: &str, base_dir: &Path) -> Result<LoadedScenario, Vec<ScenarioError>> {
+    let scenario: Scenario = ron::Options::default().from_str(text).map_err(|error| {
+        vec![ScenarioError {
+            file: file.to_owned(),
+            line: error.span.start.line,
+            column: error.span.start.col,
+            message: error.code.to_string(),
+        }]
+    })?;
+    let loaded = LoadedScenario { scenario, base_dir: base_dir.to_path_buf() };
+    let errors = check(&loaded, text, file);
+    if errors.is_empty() { Ok(loaded) } else { Err(errors) }
+}
+
+/// Loads a scenario file.
+pub fn load(path: &Path) -> Result<LoadedScenario, Vec<ScenarioError>> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        vec![ScenarioError { file: file.clone(), line: 1, column: 1, message: format!("cannot read: {e}") }]
+    })?;
+    let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    parse(&text, &file, &base_dir)
+}
+
+/// The line and column of the first occurrence of `needle` in `text` (1-based), or (1, 1).
+fn position_of(text: &str, needle: &str) -> (usize, usize) {
+    let Some(offset) = text.find(needle) else { return (1, 1) };
+    let before = &text[..offset];
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}
+
+/// Checks that need more than one field or the file system; each error is located at the field.
+fn check(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioError> {
+    let scenario = &loaded.scenario;
+    let mut errors = Vec::new();
+    let mut error_at = |needle: &str, message: String| {
+        let (line, column) = position_of(text, needle);
+        errors.push(ScenarioError { file: file.to_owned(), line, column, message });
+    };
+    let lanes = scenario.road.lanes.get();
+    if scenario.ego.start_lane >= lanes {
+        error_at(
+            "start_lane",
+            format!("start_lane {} does not exist: the road has {lanes} lanes", scenario.ego.start_lane),
+        );
+    }
+    if scenario.traffic.speed_min_mps > scenario.traffic.speed_max_mps {
+        error_at("speed_min_mps", "traffic speed_min_mps exceeds speed_max_mps".into());
+    }
+    if let Reference::Waypoints { file: waypoints, .. } = &scenario.road.reference
+        && !loaded.resolve(waypoints).is_file()
+    {
+        error_at(waypoints, format!("waypoint file {} does not exist", loaded.resolve(waypoints).display()));
+    }
+    if let LandmarkSpec::File(landmarks) = &scenario.landmarks
+        && !loaded.resolve(landmarks).is_file()
+    {
+        error_at(landmarks, format!("landmark file {} does not exist", loaded.resolve(landmarks).display()));
+    }
+    for event in &scenario.traffic.events {
+        if let Event::StoppedVehicle { lane, .. } | Event::SlowTruck { lane, .. } = event
+            && *lane >= lanes
+        {
+            error_at("lane:", format!("event lane {lane} does not exist: the road has {lanes} lanes"));
+        }
+    }
+    if let Some((start, end)) = scenario.sensors.gps_outage_s
+        && start > end
+    {
+        error_at("gps_outage_s", "gps_outage_s starts after it ends".into());
+    }
+    errors
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MINIMAL: &str = r#"Scenario(
+    name: "test",
+    stop: Stop(laps: Some(1.0), max_duration_s: 100.0),
+    road: RoadSpec(
+        reference: Segments(RoadGeometry(
+            start: Pose2(x_m: 0.0, y_m: 0.0, heading_rad: 0.0),
+            segments: [Straight(length_m: 500.0)],
+            closed: false,
+        )),
+        lanes: 3,
+        speed_limit_mps: 22.0,
+    ),
+)"#;
+
+    fn errors(text: &str) -> Vec<String> {
+        match parse(text, "s.ron", Path::new(".")) {
+            Ok(_) => Vec::new(),
+            Err(errors) => errors.iter().map(ToString::to_string).collect(),
+        }
+    }
+
+    #[test]
+    fn minimal_scenario_parses_with_defaults() {
+        let loaded = parse(MINIMAL, "s.ron", Path::new(".")).unwrap();
+        assert_eq!(loaded.scenario.seed, 1);
+        assert_eq!(loaded.scenario.rates.behavior_hz.get(), 2.0);
+        assert_eq!(loaded.scenario.road.lane_width_m.get(), 4.0);
+    }
+
+    #[test]
+    fn bad_values_are_located() {
+        let negative_rate =
+            MINIMAL.replace("name: \"test\",", "name: \"test\",\n    rates: RateSpec(behavior_hz: -1.0),");
+        let found = errors(&negative_rate);
+        assert_eq!(found.len(), 1);
+        assert!(found[0].starts_with("s.ron:3:"), "{found:?}");
+        assert!(found[0].contains("expected a positive finite number, found -1"), "{found:?}");
+        let zero_lanes = MINIMAL.replace("lanes: 3", "lanes: 0");
+        assert!(errors(&zero_lanes)[0].contains("expected 1 to 8 lanes, found 0"));
+        let nan = MINIMAL.replace("speed_limit_mps: 22.0", "speed_limit_mps: NaN");
+        assert!(errors(&nan)[0].contains("found NaN"), "{:?}", errors(&nan));
+        let unknown = MINIMAL.replace("name: \"test\",", "name: \"test\", colour: 3,");
+        assert!(errors(&unknown)[0].contains("colour"), "{:?}", errors(&unknown));
+        let missing_file = MINIMAL.replace(
+            "Segments(RoadGeometry(\n            start: Pose2(x_m: 0.0, y_m: 0.0, heading_rad: 0.0),\n            segments: [Straight(length_m: 500.0)],\n            closed: false,\n        ))",
+            "Waypoints(file: \"no/such/map.csv\", loop_length_m: None)",
+        );
+        let found = errors(&missing_file);
+        assert!(found[0].starts_with("s.ron:5:") && found[0].contains("does not exist"), "{found:?}");
+        let bad_lane = MINIMAL.replace("name: \"test\",", "name: \"test\",\n    ego: EgoSpec(start_lane: 3),");
+        assert!(errors(&bad_lane)[0].contains("start_lane 3 does not exist"));
+    }
+}

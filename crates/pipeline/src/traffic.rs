@@ -1,0 +1,276 @@
+//! Traffic: vehicles driven by the Intelligent Driver Model along their lane and MOBIL lane
+//! changes, on the Frenet road. Neighbour queries use a per-lane order by `s`, rebuilt each step
+//! (vehicles on a lane are a 1-D problem; a sorted order is the index that fits it).
+
+use crate::scenario::{IdmSpec, MobilSpec};
+use common::frenet::FrenetRoad;
+
+/// One simulated vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Vehicle {
+    /// Identifier reported in the object list.
+    pub id: u32,
+    /// Position along the road, metres.
+    pub s_m: f64,
+    /// Lateral position, metres.
+    pub d_m: f64,
+    /// Current lane (the target lane during a lane change).
+    pub lane: usize,
+    /// Speed along the road, m/s.
+    pub speed_mps: f64,
+    /// Desired speed, m/s.
+    pub desired_speed_mps: f64,
+    /// Current acceleration, m/s^2.
+    pub accel_mps2: f64,
+    /// Length, metres.
+    pub length_m: f64,
+    /// Width, metres.
+    pub width_m: f64,
+    /// Lateral speed during a lane change, m/s.
+    pub d_dot_mps: f64,
+    /// Seconds left in a lane change (0 when in lane).
+    pub lane_change_left_s: f64,
+    /// A forced maximum speed (scripted braking), m/s.
+    pub speed_cap_mps: Option<f64>,
+}
+
+/// Another road user as seen by a vehicle choosing its acceleration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Neighbour {
+    /// Bumper-to-bumper gap, metres (positive).
+    pub gap_m: f64,
+    /// Its speed, m/s.
+    pub speed_mps: f64,
+}
+
+/// IDM acceleration for a vehicle at `speed` wanting `desired`, behind `leader` (if any).
+#[must_use]
+pub fn idm_accel(idm: &IdmSpec, speed_mps: f64, desired_speed_mps: f64, leader: Option<Neighbour>) -> f64 {
+    let a = idm.max_accel_mps2.get();
+    let b = idm.comfortable_decel_mps2.get();
+    let free =
+        if desired_speed_mps > 0.1 { 1.0 - (speed_mps / desired_speed_mps).powf(idm.exponent.get()) } else { -1.0 };
+    let interaction = leader.map_or(0.0, |leader| {
+        let approach = speed_mps - leader.speed_mps;
+        let desired_gap = idm.min_gap_m.get()
+            + (speed_mps * idm.time_gap_s.get() + speed_mps * approach / (2.0 * (a * b).sqrt())).max(0.0);
+        let gap = leader.gap_m.max(0.1);
+        (desired_gap / gap).powi(2)
+    });
+    (a * (free - interaction)).clamp(-9.0, a)
+}
+
+/// The traffic simulation.
+#[derive(Debug, Clone)]
+pub struct Traffic {
+    /// The vehicles.
+    pub vehicles: Vec<Vehicle>,
+    idm: IdmSpec,
+    mobil: MobilSpec,
+    lane_count: usize,
+    lane_width_m: f64,
+    /// Per-lane vehicle indices sorted by s (rebuilt every step).
+    order: Vec<Vec<usize>>,
+}
+
+impl Traffic {
+    /// Traffic with the given vehicles and driver models.
+    #[must_use]
+    pub fn new(vehicles: Vec<Vehicle>, idm: IdmSpec, mobil: MobilSpec, lane_count: usize, lane_width_m: f64) -> Self {
+        let mut traffic = Self { vehicles, idm, mobil, lane_count, lane_width_m, order: vec![Vec::new(); lane_count] };
+        traffic.rebuild_order();
+        traffic
+    }
+
+    fn rebuild_order(&mut self) {
+        for lane in &mut self.order {
+            lane.clear();
+        }
+        for (index, vehicle) in self.vehicles.iter().enumerate() {
+            if let Some(lane) = self.order.get_mut(vehicle.lane) {
+                lane.push(index);
+            }
+        }
+        let vehicles = &self.vehicles;
+        for lane in &mut self.order {
+            lane.sort_by(|a, b| vehicles[*a].s_m.total_cmp(&vehicles[*b].s_m).then(a.cmp(b)));
+        }
+    }
+
+    /// The nearest vehicle ahead of `s` in `lane` (other than `exclude`), with the gap to it,
+    /// and the nearest behind. `extra` is another road user (the ego) to consider.
+    fn neighbours(
+        &self,
+        road: &FrenetRoad,
+        lane: usize,
+        s_m: f64,
+        length_m: f64,
+        exclude: Option<usize>,
+        extra: Option<(f64, f64, f64, usize)>,
+    ) -> (Option<Neighbour>, Option<Neighbour>) {
+        let mut ahead: Option<Neighbour> = None;
+        let mut behind: Option<Neighbour> = None;
+        let mut consider = |other_s: f64, other_speed: f64, other_length: f64| {
+            let delta = road.s_delta(s_m, other_s);
+            let gap = delta.abs() - 0.5 * (length_m + other_length);
+            let neighbour = Neighbour { gap_m: gap, speed_mps: other_speed };
+            if delta >= 0.0 {
+                if ahead.is_none_or(|a| gap < a.gap_m) {
+                    ahead = Some(neighbour);
+                }
+            } else if behind.is_none_or(|b| gap < b.gap_m) {
+                behind = Some(neighbour);
+            }
+        };
+        if let Some(indices) = self.order.get(lane).filter(|indices| !indices.is_empty()) {
+            // The nearest ahead and behind sit around the insertion point in the sorted order
+            // (wrapping on loops); two on each side cover a vehicle excluded at the same s.
+            let count = indices.len();
+            let position = indices.partition_point(|&i| self.vehicles[i].s_m < s_m);
+            for offset in [0, 1, count - 1, count.saturating_sub(2)].into_iter().take(count.min(4)) {
+                let index = indices[(position + offset) % count];
+                if Some(index) == exclude {
+                    continue;
+                }
+                let v = &self.vehicles[index];
+                consider(v.s_m, v.speed_mps, v.length_m);
+            }
+        }
+        if let Some((other_s, other_speed, other_length, other_lane)) = extra
+            && other_lane == lane
+        {
+            consider(other_s, other_speed, other_length);
+        }
+        (ahead, behind)
+    }
+
+    /// Advances every vehicle by `dt_s`. `ego` is (s, speed, length, lane) so traffic reacts to it.
+    pub fn step(&mut self, road: &FrenetRoad, dt_s: f64, ego: (f64, f64, f64, usize)) {
+        let count = self.vehicles.len();
+        let mut accels = vec![0.0; count];
+        let mut changes: Vec<Option<usize>> = vec![None; count];
+        for index in 0..count {
+            let v = self.vehicles[index];
+            let (leader, _) = self.neighbours(road, v.lane, v.s_m, v.length_m, Some(index), Some(ego));
+            let desired = v.speed_cap_mps.map_or(v.desired_speed_mps, |cap| cap.min(v.desired_speed_mps));
+            let own = idm_accel(&self.idm, v.speed_mps, desired, leader);
+            accels[index] = own;
+            if v.lane_change_left_s > 0.0 || v.speed_cap_mps.is_some() {
+                continue;
+            }
+            // MOBIL: incentive = own gain - politeness * new follower's loss > threshold, safe.
+            let mut best: Option<(f64, usize)> = None;
+            for target in
+                [v.lane.checked_sub(1), Some(v.lane + 1).filter(|l| *l < self.lane_count)].into_iter().flatten()
+            {
+                let (new_leader, new_follower) =
+                    self.neighbours(road, target, v.s_m, v.length_m, Some(index), Some(ego));
+                if new_leader.is_some_and(|n| n.gap_m < 2.0) || new_follower.is_some_and(|n| n.gap_m < 2.0) {
+                    continue;
+                }
+                let own_new = idm_accel(&self.idm, v.speed_mps, desired, new_leader);
+                let follower_loss = new_follower.map_or(0.0, |f| {
+                    let before = idm_accel(&self.idm, f.speed_mps, f.speed_mps.max(1.0), None);
+                    let after = idm_accel(
+                        &self.idm,
+                        f.speed_mps,
+                        f.speed_mps.max(1.0),
+                        Some(Neighbour { gap_m: f.gap_m, speed_mps: v.speed_mps }),
+                    );
+                    if after < -self.mobil.safe_decel_mps2.get() { f64::INFINITY } else { before - after }
+                });
+                let incentive = own_new - own - self.mobil.politeness.get() * follower_loss;
+                if incentive > self.mobil.threshold_mps2.get() && best.is_none_or(|(b, _)| incentive > b) {
+                    best = Some((incentive, target));
+                }
+            }
+            changes[index] = best.map(|(_, lane)| lane);
+        }
+        let lane_change_s = self.mobil.lane_change_s.get();
+        for (index, vehicle) in self.vehicles.iter_mut().enumerate() {
+            if let Some(target) = changes[index] {
+                vehicle.lane = target;
+                vehicle.lane_change_left_s = lane_change_s;
+            }
+            let accel = accels[index];
+            let new_speed = (vehicle.speed_mps + accel * dt_s).max(0.0);
+            vehicle.accel_mps2 = (new_speed - vehicle.speed_mps) / dt_s;
+            vehicle.s_m = road.wrap_s(vehicle.s_m + 0.5 * (vehicle.speed_mps + new_speed) * dt_s);
+            vehicle.speed_mps = new_speed;
+            let target_d = self.lane_width_m * (vehicle.lane as f64 + 0.5);
+            if vehicle.lane_change_left_s > 0.0 {
+                let remaining = vehicle.lane_change_left_s;
+                let step = (target_d - vehicle.d_m) * (dt_s / remaining).min(1.0);
+                vehicle.d_dot_mps = step / dt_s;
+                vehicle.d_m += step;
+                vehicle.lane_change_left_s = (remaining - dt_s).max(0.0);
+            } else {
+                vehicle.d_dot_mps = 0.0;
+                vehicle.d_m = target_d;
+            }
+        }
+        self.rebuild_order();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use common::frenet::Lanes;
+    use common::road_geometry::RoadGeometry;
+
+    fn vehicle(id: u32, s_m: f64, lane: usize, speed_mps: f64) -> Vehicle {
+        Vehicle {
+            id,
+            s_m,
+            d_m: 2.0 + 4.0 * lane as f64,
+            lane,
+            speed_mps,
+            desired_speed_mps: speed_mps,
+            accel_mps2: 0.0,
+            length_m: 4.5,
+            width_m: 2.0,
+            d_dot_mps: 0.0,
+            lane_change_left_s: 0.0,
+            speed_cap_mps: None,
+        }
+    }
+
+    #[test]
+    fn idm_free_road_and_following() {
+        let idm = IdmSpec::default();
+        assert!((idm_accel(&idm, 0.0, 20.0, None) - idm.max_accel_mps2.get()).abs() < 1e-12);
+        assert!(idm_accel(&idm, 20.0, 20.0, None).abs() < 1e-12);
+        let close = idm_accel(&idm, 20.0, 20.0, Some(Neighbour { gap_m: 5.0, speed_mps: 10.0 }));
+        assert!(close < -5.0, "{close}");
+    }
+
+    #[test]
+    fn a_platoon_never_collides_and_fast_cars_overtake() {
+        let road = RoadGeometry::stadium(1000.0, 200.0).build(Lanes::default()).unwrap();
+        let mut vehicles: Vec<Vehicle> =
+            (0..30).map(|i| vehicle(i, 60.0 * f64::from(i), (i % 3) as usize, 20.0)).collect();
+        vehicles[3].desired_speed_mps = 8.0;
+        let mut traffic = Traffic::new(vehicles, IdmSpec::default(), MobilSpec::default(), 3, 4.0);
+        let far_ego = (road.length_m() * 0.99, 0.0, 4.5, 99);
+        let mut changes = 0;
+        for _ in 0..(120.0 / 0.02) as usize {
+            let lanes_before: Vec<usize> = traffic.vehicles.iter().map(|v| v.lane).collect();
+            traffic.step(&road, 0.02, far_ego);
+            changes += traffic.vehicles.iter().zip(&lanes_before).filter(|(v, l)| v.lane != **l).count();
+            for lane in 0..3 {
+                let in_lane: Vec<&Vehicle> =
+                    traffic.vehicles.iter().filter(|v| v.lane == lane && v.lane_change_left_s == 0.0).collect();
+                for a in &in_lane {
+                    for b in &in_lane {
+                        if a.id != b.id {
+                            let gap = road.s_delta(a.s_m, b.s_m).abs() - 4.5;
+                            assert!(gap > -0.01, "vehicles {} and {} overlap", a.id, b.id);
+                        }
+                    }
+                }
+            }
+        }
+        assert!(changes > 0, "MOBIL never changed lanes");
+    }
+}

@@ -1,0 +1,400 @@
+//! The simulated world: the road, the ego vehicle following the planned trajectory point by point
+//! (as the Udacity simulator does), IDM/MOBIL traffic, landmarks, and the sensors that produce the
+//! stages' inputs (GPS fix, odometry, landmark observations, the object list).
+//!
+//! Everything random comes from one seeded ChaCha stream owned by the world, drawn in a fixed
+//! order each tick, so a run is reproducible.
+
+use crate::scenario::{LandmarkSpec, LoadedScenario, Reference, SensorSpec};
+use crate::traffic::{Traffic, Vehicle};
+use common::frenet::{Closure, FrenetRoad, Lanes};
+use common::geometry::{OrientedBox, Pose2, Vec2};
+use common::maps::{Landmark, LandmarkMap};
+use common::messages::{EgoState, ObjectList, TrackedObject, Trajectory};
+use common::time::Stamp;
+use common::units::angle_diff;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+/// The world tick, seconds (the Udacity simulator's point spacing).
+pub const TICK_S: f64 = 0.02;
+
+/// What localization receives at one of its steps.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LocalizationInput {
+    /// Time of the measurements.
+    pub stamp: Stamp,
+    /// Time since the previous localization input, seconds.
+    pub dt_s: f64,
+    /// Odometry: speed, m/s (noisy).
+    pub speed_mps: f64,
+    /// Odometry: yaw rate, rad/s (noisy).
+    pub yaw_rate_radps: f64,
+    /// Landmark observations in the vehicle frame (x forward, y left), noisy, no ids.
+    pub observations: Vec<Vec2>,
+    /// A GPS-like fix, unless in an outage.
+    pub gps: Option<Pose2>,
+}
+
+/// Errors building the world from a scenario.
+#[derive(Debug, thiserror::Error)]
+pub enum WorldError {
+    /// A data file failed to load.
+    #[error(transparent)]
+    Data(#[from] common::DataError),
+    /// The road geometry is invalid.
+    #[error("road: {0}")]
+    Road(String),
+}
+
+/// The ego vehicle's true state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ego {
+    /// Pose (centre of the vehicle) in the map frame.
+    pub pose: Pose2,
+    /// Speed, m/s.
+    pub speed_mps: f64,
+    /// Longitudinal acceleration, m/s^2.
+    pub accel_mps2: f64,
+    /// Frenet s, metres.
+    pub s_m: f64,
+    /// Frenet d, metres.
+    pub d_m: f64,
+    /// Length, metres.
+    pub length_m: f64,
+    /// Width, metres.
+    pub width_m: f64,
+}
+
+/// The simulated world.
+pub struct World {
+    /// The road.
+    pub road: FrenetRoad,
+    /// Speed limit, m/s.
+    pub speed_limit_mps: f64,
+    /// The ego vehicle.
+    pub ego: Ego,
+    /// Other vehicles.
+    pub traffic: Traffic,
+    /// The landmark map (known to localization).
+    pub landmarks: LandmarkMap,
+    sensors: SensorSpec,
+    rng: ChaCha8Rng,
+    /// Simulated time.
+    pub now: Stamp,
+    last_localization: Option<(Stamp, Pose2)>,
+    /// Distance the ego has driven, metres.
+    pub distance_m: f64,
+    /// Ticks on which the ego had no trajectory point for the current time.
+    pub starved_ticks: u64,
+}
+
+impl World {
+    /// Builds the world described by a scenario.
+    pub fn new(loaded: &LoadedScenario) -> Result<Self, WorldError> {
+        let scenario = &loaded.scenario;
+        let lanes = Lanes { count: scenario.road.lanes.get(), width_m: scenario.road.lane_width_m.get() };
+        let road = match &scenario.road.reference {
+            Reference::Segments(geometry) => geometry.build(lanes).map_err(|e| WorldError::Road(e.to_string()))?,
+            Reference::Waypoints { file, loop_length_m } => {
+                let closure = match loop_length_m {
+                    Some(length) => Closure::Closed { length_m: Some(length.get()) },
+                    None => Closure::Open,
+                };
+                FrenetRoad::load_waypoints(&loaded.resolve(file), closure, lanes)?
+            }
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed);
+        let landmarks = match &scenario.landmarks {
+            LandmarkSpec::None => LandmarkMap::new(Vec::new()),
+            LandmarkSpec::Inline(list) => LandmarkMap::new(list.clone()),
+            LandmarkSpec::File(file) => LandmarkMap::load_udacity(&loaded.resolve(file))?,
+            LandmarkSpec::Generated { spacing_m, offset_m } => {
+                generate_landmarks(&road, spacing_m.get(), offset_m.get(), &mut rng)
+            }
+            LandmarkSpec::Default => generate_landmarks(&road, 25.0, 5.0, &mut rng),
+        };
+        let ego_spec = scenario.ego;
+        let s_m = road.wrap_s(ego_spec.start_s_m.get());
+        let d_m = lanes.center_d(ego_spec.start_lane);
+        let position = road.to_cartesian(s_m, d_m);
+        let ego = Ego {
+            pose: Pose2::new(position.x, position.y, road.heading_at(s_m)),
+            speed_mps: ego_spec.start_speed_mps.get(),
+            accel_mps2: 0.0,
+            s_m,
+            d_m,
+            length_m: ego_spec.length_m.get(),
+            width_m: ego_spec.width_m.get(),
+        };
+        let vehicles = place_traffic(loaded, &road, lanes, s_m, &mut rng);
+        let traffic = Traffic::new(vehicles, scenario.traffic.idm, scenario.traffic.mobil, lanes.count, lanes.width_m);
+        Ok(Self {
+            road,
+            speed_limit_mps: scenario.road.speed_limit_mps.get(),
+            ego,
+            traffic,
+            landmarks,
+            sensors: scenario.sensors,
+            rng,
+            now: Stamp::ZERO,
+            last_localization: None,
+            distance_m: 0.0,
+            starved_ticks: 0,
+        })
+    }
+
+    /// The ego's state in the form the planners consume.
+    #[must_use]
+    pub fn ego_state(&self) -> EgoState {
+        let frame = self.road.frame_at(self.ego.s_m);
+        let relative_heading = angle_diff(self.ego.pose.heading_rad, frame.heading_rad);
+        EgoState {
+            stamp: self.now,
+            pose: self.ego.pose,
+            speed_mps: self.ego.speed_mps,
+            accel_mps2: self.ego.accel_mps2,
+            s_m: self.ego.s_m,
+            s_dot_mps: self.ego.speed_mps * relative_heading.cos(),
+            s_ddot_mps2: self.ego.accel_mps2 * relative_heading.cos(),
+            d_m: self.ego.d_m,
+            // d grows to the right, i.e. against a positive (leftward) relative heading.
+            d_dot_mps: -self.ego.speed_mps * relative_heading.sin(),
+            d_ddot_mps2: -self.ego.accel_mps2 * relative_heading.sin(),
+        }
+    }
+
+    /// Advances the world one tick: the ego moves to the trajectory's point for the new time
+    /// (or coasts in lane when the plan has run out), traffic moves by its models.
+    pub fn step(&mut self, plan: Option<&Trajectory>) {
+        let next = self.now + common::Duration::from_secs_f64(TICK_S);
+        let ego_key = (
+            self.ego.s_m,
+            self.ego.speed_mps,
+            self.ego.length_m,
+            self.road.lanes().lane_of(self.ego.d_m).unwrap_or(usize::MAX),
+        );
+        self.traffic.step(&self.road, TICK_S, ego_key);
+        let previous = self.ego;
+        match plan.and_then(|plan| point_at(plan, next)) {
+            Some((pose, speed_mps)) => {
+                self.ego.pose = pose;
+                self.ego.speed_mps = speed_mps;
+            }
+            None => {
+                self.starved_ticks += 1;
+                let s_m = self.road.wrap_s(self.ego.s_m + self.ego.speed_mps * TICK_S);
+                let position = self.road.to_cartesian(s_m, self.ego.d_m);
+                self.ego.pose = Pose2::new(position.x, position.y, self.road.heading_at(s_m));
+            }
+        }
+        let moved = self.ego.pose.position().distance(previous.pose.position());
+        self.distance_m += moved;
+        self.ego.accel_mps2 = (self.ego.speed_mps - previous.speed_mps) / TICK_S;
+        if let Some(frenet) = self.road.to_frenet(self.ego.pose.position(), Some(previous.s_m)) {
+            self.ego.s_m = frenet.s_m;
+            self.ego.d_m = frenet.d_m;
+        }
+        self.now = next;
+    }
+
+    /// The ego's footprint.
+    #[must_use]
+    pub fn ego_box(&self) -> OrientedBox {
+        OrientedBox::new(self.ego.pose.position(), self.ego.pose.heading_rad, self.ego.length_m, self.ego.width_m)
+    }
+
+    /// A vehicle's footprint.
+    #[must_use]
+    pub fn vehicle_box(&self, vehicle: &Vehicle) -> OrientedBox {
+        let position = self.road.to_cartesian(vehicle.s_m, vehicle.d_m);
+        let heading = self.road.heading_at(vehicle.s_m) - (vehicle.d_dot_mps / vehicle.speed_mps.max(1.0)).atan();
+        OrientedBox::new(position, heading, vehicle.length_m, vehicle.width_m)
+    }
+
+    /// Ids of the vehicles whose footprint overlaps the ego's.
+    #[must_use]
+    pub fn collisions(&self) -> Vec<u32> {
+        let ego_box = self.ego_box();
+        self.traffic
+            .vehicles
+            .iter()
+            .filter(|v| self.road.s_delta(self.ego.s_m, v.s_m).abs() < 20.0)
+            .filter(|v| ego_box.overlaps(&self.vehicle_box(v)))
+            .map(|v| v.id)
+            .collect()
+    }
+
+    /// The sensor-fusion object list: vehicles within range, with position noise.
+    pub fn object_list(&mut self) -> ObjectList {
+        let range = self.sensors.object_range_m.get();
+        let sigma = self.sensors.object_sigma_m.get();
+        let noise = Normal::new(0.0, sigma).expect("sigma is finite and non-negative");
+        let ego_position = self.ego.pose.position();
+        let mut objects = Vec::new();
+        for vehicle in &self.traffic.vehicles {
+            let position = self.road.to_cartesian(vehicle.s_m, vehicle.d_m);
+            if position.distance(ego_position) > range {
+                continue;
+            }
+            let measured = position + Vec2::new(noise.sample(&mut self.rng), noise.sample(&mut self.rng));
+            let frame = self.road.frame_at(vehicle.s_m);
+            let velocity = frame.tangent * vehicle.speed_mps + frame.normal_right * vehicle.d_dot_mps;
+            let frenet = self.road.to_frenet(measured, Some(vehicle.s_m)).unwrap_or_default();
+            objects.push(TrackedObject {
+                id: vehicle.id,
+                x_m: measured.x,
+                y_m: measured.y,
+                vx_mps: velocity.x,
+                vy_mps: velocity.y,
+                s_m: frenet.s_m,
+                d_m: frenet.d_m,
+                length_m: vehicle.length_m,
+                width_m: vehicle.width_m,
+            });
+        }
+        ObjectList { stamp: self.now, objects }
+    }
+
+    /// The localization stage's input: odometry since the previous call, noisy landmark
+    /// observations in the vehicle frame, and a GPS fix unless in an outage.
+    pub fn localization_input(&mut self) -> LocalizationInput {
+        let pose = self.ego.pose;
+        let (dt_s, yaw_rate_radps) = match self.last_localization {
+            Some((stamp, previous)) => {
+                let dt = self.now.since(stamp).as_secs_f64().max(1e-6);
+                (dt, angle_diff(pose.heading_rad, previous.heading_rad) / dt)
+            }
+            None => (0.0, 0.0),
+        };
+        self.last_localization = Some((self.now, pose));
+        let gauss = |rng: &mut ChaCha8Rng, sigma: f64| Normal::new(0.0, sigma).map_or(0.0, |n| n.sample(rng));
+        let speed_mps = self.ego.speed_mps + gauss(&mut self.rng, self.sensors.odometry_speed_sigma_mps.get());
+        let yaw_rate_radps = yaw_rate_radps + gauss(&mut self.rng, self.sensors.odometry_yaw_rate_sigma_radps.get());
+        let vehicle_from_map = pose.to_transform().inverse();
+        let range = self.sensors.landmark_range_m.get();
+        let sigma = self.sensors.landmark_sigma_m.get();
+        let mut observations = Vec::new();
+        for index in self.landmarks.within(pose.position(), range) {
+            let in_vehicle = vehicle_from_map * self.landmarks.landmarks()[index].position();
+            observations.push(in_vehicle + Vec2::new(gauss(&mut self.rng, sigma), gauss(&mut self.rng, sigma)));
+        }
+        let now_s = self.now.as_secs_f64();
+        let in_outage = self.sensors.gps_outage_s.is_some_and(|(start, end)| now_s >= start.get() && now_s < end.get());
+        let gps = (!in_outage).then(|| {
+            let sigma = self.sensors.gps_sigma_m.get();
+            Pose2::new(
+                pose.x_m + gauss(&mut self.rng, sigma),
+                pose.y_m + gauss(&mut self.rng, sigma),
+                pose.heading_rad + gauss(&mut self.rng, self.sensors.gps_heading_sigma_rad.get()),
+            )
+        });
+        LocalizationInput { stamp: self.now, dt_s, speed_mps, yaw_rate_radps, observations, gps }
+    }
+}
+
+/// The pose and speed a trajectory prescribes at `time`, linearly interpolated between points;
+/// `None` when the time is outside the trajectory.
+#[must_use]
+pub fn point_at(plan: &Trajectory, time: Stamp) -> Option<(Pose2, f64)> {
+    let points = &plan.points;
+    let after = points.partition_point(|p| p.stamp < time);
+    let upper = points.get(after)?;
+    if upper.stamp == time || after == 0 {
+        return (upper.stamp == time).then(|| (upper.pose(), upper.speed_mps));
+    }
+    let lower = &points[after - 1];
+    let span = upper.stamp.since(lower.stamp).as_secs_f64();
+    let fraction = if span > 0.0 { time.since(lower.stamp).as_secs_f64() / span } else { 1.0 };
+    let lerp = |a: f64, b: f64| a + (b - a) * fraction;
+    let heading = lower.heading_rad + angle_diff(upper.heading_rad, lower.heading_rad) * fraction;
+    Some((
+        Pose2::new(lerp(lower.x_m, upper.x_m), lerp(lower.y_m, upper.y_m), heading),
+        lerp(lower.speed_mps, upper.speed_mps),
+    ))
+}
+
+fn generate_landmarks(road: &FrenetRoad, spacing_m: f64, offset_m: f64, rng: &mut ChaCha8Rng) -> LandmarkMap {
+    let count = (road.length_m() / spacing_m).floor().max(1.0) as usize;
+    let mut landmarks = Vec::with_capacity(2 * count);
+    let edges = [-offset_m, road.lanes().total_width_m() + offset_m];
+    for i in 0..count {
+        for (side, d_edge) in edges.iter().enumerate() {
+            let s = (i as f64 + rng.random_range(0.0..1.0)) * spacing_m;
+            let d = d_edge + if side == 0 { -rng.random_range(0.0..10.0) } else { rng.random_range(0.0..10.0) };
+            let p = road.to_cartesian(s, d);
+            landmarks.push(Landmark { id: landmarks.len() as u32 + 1, x_m: p.x, y_m: p.y });
+        }
+    }
+    LandmarkMap::new(landmarks)
+}
+
+fn place_traffic(
+    loaded: &LoadedScenario,
+    road: &FrenetRoad,
+    lanes: Lanes,
+    ego_s_m: f64,
+    rng: &mut ChaCha8Rng,
+) -> Vec<Vehicle> {
+    let spec = &loaded.scenario.traffic;
+    let mut vehicles = Vec::new();
+    let (low, high) = (spec.speed_min_mps.get(), spec.speed_max_mps.get());
+    let usable_m = if road.is_closed() { road.length_m() } else { (road.length_m() - ego_s_m).max(0.0) };
+    // Place on a jittered grid of slots so vehicles never start overlapping, and keep 30 m clear
+    // around the ego's start.
+    let slots_per_lane = ((usable_m / 25.0).floor() as usize).max(1);
+    let mut slots: Vec<(usize, usize)> =
+        (0..lanes.count).flat_map(|l| (0..slots_per_lane).map(move |k| (l, k))).collect();
+    for i in (1..slots.len()).rev() {
+        let j = rng.random_range(0..=i);
+        slots.swap(i, j);
+    }
+    for (lane, slot) in slots {
+        if vehicles.len() >= spec.vehicles {
+            break;
+        }
+        let s =
+            road.wrap_s(ego_s_m + 30.0 + slot as f64 * usable_m / slots_per_lane as f64 + rng.random_range(0.0..5.0));
+        if road.s_delta(ego_s_m, s).abs() < 30.0 {
+            continue;
+        }
+        let speed = if high > low { rng.random_range(low..high) } else { low };
+        vehicles.push(vehicle(vehicles.len() as u32 + 1, s, lane, lanes, speed));
+    }
+    for event in &spec.events {
+        match *event {
+            crate::scenario::Event::StoppedVehicle { s_m, lane } => {
+                let mut v = vehicle(1000 + vehicles.len() as u32, road.wrap_s(s_m.get()), lane, lanes, 0.0);
+                v.speed_cap_mps = Some(0.0);
+                vehicles.push(v);
+            }
+            crate::scenario::Event::SlowTruck { s_m, lane, speed_mps } => {
+                let mut v = vehicle(1000 + vehicles.len() as u32, road.wrap_s(s_m.get()), lane, lanes, speed_mps.get());
+                v.length_m = 12.0;
+                v.width_m = 2.5;
+                v.speed_cap_mps = Some(speed_mps.get());
+                vehicles.push(v);
+            }
+            crate::scenario::Event::CutIn { .. } | crate::scenario::Event::HardBrake { .. } => {}
+        }
+    }
+    vehicles
+}
+
+fn vehicle(id: u32, s_m: f64, lane: usize, lanes: Lanes, speed_mps: f64) -> Vehicle {
+    Vehicle {
+        id,
+        s_m,
+        d_m: lanes.center_d(lane),
+        lane,
+        speed_mps,
+        desired_speed_mps: speed_mps,
+        accel_mps2: 0.0,
+        length_m: 4.5,
+        width_m: 2.0,
+        d_dot_mps: 0.0,
+        lane_change_left_s: 0.0,
+        speed_cap_mps: None,
+    }
+}
