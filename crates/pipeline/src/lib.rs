@@ -5,6 +5,7 @@
 //! This is the only crate with threads, clocks, files and a command line.
 
 pub mod scenario;
+pub mod stage_thread;
 pub mod traffic;
 pub mod units_de;
 pub mod world;
