@@ -4,6 +4,7 @@
 //!
 //! This is the only crate with threads, clocks, files and a command line.
 
+pub mod metrics;
 pub mod scenario;
 pub mod stage_thread;
 pub mod traffic;

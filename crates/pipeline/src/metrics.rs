@@ -1,0 +1,238 @@
+//! Run metrics, aggregated as the run goes (constant memory however long the drive): motion
+//! limits over 0.02 s windows as upstream measures them, lane keeping, collisions, localization
+//! error, and per-stage step times and input ages in log-bucketed histograms.
+
+use common::geometry::Vec2;
+use serde::Serialize;
+
+/// A histogram with buckets 1% wide on a log scale, for percentiles in constant memory.
+#[derive(Debug, Clone)]
+pub struct LogHistogram {
+    counts: Vec<u64>,
+    total: u64,
+    max: f64,
+}
+
+const BUCKETS_PER_DECADE: f64 = 230.0; // ln(10) / ln(1.01)
+const MIN_VALUE: f64 = 1e-3;
+const DECADES: f64 = 12.0;
+
+impl Default for LogHistogram {
+    fn default() -> Self {
+        Self { counts: vec![0; (BUCKETS_PER_DECADE * DECADES) as usize + 2], total: 0, max: 0.0 }
+    }
+}
+
+impl LogHistogram {
+    /// Records one value (non-finite values are ignored, values below 1e-3 share the first bucket).
+    pub fn record(&mut self, value: f64) {
+        if !value.is_finite() {
+            return;
+        }
+        let index = if value <= MIN_VALUE {
+            0
+        } else {
+            (((value / MIN_VALUE).log10() * BUCKETS_PER_DECADE) as usize + 1).min(self.counts.len() - 1)
+        };
+        self.counts[index] += 1;
+        self.total += 1;
+        self.max = self.max.max(value);
+    }
+
+    /// The value below which `quantile` of the records fall (bucket upper edge, within 1%).
+    #[must_use]
+    pub fn quantile(&self, quantile: f64) -> f64 {
+        if self.total == 0 {
+            return 0.0;
+        }
+        let rank = (quantile.clamp(0.0, 1.0) * self.total as f64).ceil().max(1.0) as u64;
+        let mut seen = 0;
+        for (index, count) in self.counts.iter().enumerate() {
+            seen += count;
+            if seen >= rank {
+                let edge = MIN_VALUE * 10f64.powf(index as f64 / BUCKETS_PER_DECADE);
+                return edge.min(self.max);
+            }
+        }
+        self.max
+    }
+
+    /// The largest value recorded.
+    #[must_use]
+    pub fn max(&self) -> f64 {
+        self.max
+    }
+
+    /// Number of values recorded.
+    #[must_use]
+    pub fn count(&self) -> u64 {
+        self.total
+    }
+}
+
+/// Step-time and input-age statistics of one stage.
+#[derive(Debug, Clone, Default)]
+pub struct StageStats {
+    /// Configured rate, Hz.
+    pub rate_hz: f64,
+    /// Wall-clock step times, microseconds.
+    pub step_us: LogHistogram,
+    /// Age of the inputs the stage used when it ran, milliseconds of run time.
+    pub input_age_ms: LogHistogram,
+    /// Ticks skipped because the previous step was still pending.
+    pub skipped_ticks: u64,
+    /// Times the stage stalled past the timeout.
+    pub stalls: u64,
+}
+
+/// The per-stage part of the report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StageReport {
+    /// Configured rate, Hz.
+    pub rate_hz: f64,
+    /// Steps run.
+    pub steps: u64,
+    /// Median step time, microseconds (wall clock).
+    pub step_p50_us: f64,
+    /// 99th-percentile step time, microseconds (wall clock).
+    pub step_p99_us: f64,
+    /// Median age of the inputs used, milliseconds.
+    pub input_age_p50_ms: f64,
+    /// Largest age of the inputs used, milliseconds.
+    pub input_age_max_ms: f64,
+    /// Ticks skipped while busy.
+    pub skipped_ticks: u64,
+    /// Stalls past the timeout.
+    pub stalls: u64,
+}
+
+impl StageStats {
+    /// Statistics for a stage running at `rate_hz`.
+    #[must_use]
+    pub fn new(rate_hz: f64) -> Self {
+        Self { rate_hz, ..Self::default() }
+    }
+
+    /// The report form.
+    #[must_use]
+    pub fn report(&self) -> StageReport {
+        StageReport {
+            rate_hz: self.rate_hz,
+            steps: self.step_us.count(),
+            step_p50_us: self.step_us.quantile(0.5),
+            step_p99_us: self.step_us.quantile(0.99),
+            input_age_p50_ms: self.input_age_ms.quantile(0.5),
+            input_age_max_ms: self.input_age_ms.max(),
+            skipped_ticks: self.skipped_ticks,
+            stalls: self.stalls,
+        }
+    }
+}
+
+/// Motion metrics from the ego's positions every tick.
+#[derive(Debug, Clone, Default)]
+pub struct MotionMetrics {
+    last_position: Option<Vec2>,
+    last_velocity: Option<Vec2>,
+    last_accel: Option<Vec2>,
+    /// Largest total acceleration over a 0.02 s window, m/s^2.
+    pub max_accel_mps2: f64,
+    /// Largest jerk over a 0.02 s window, m/s^3.
+    pub max_jerk_mps3: f64,
+    /// Largest speed, m/s.
+    pub max_speed_mps: f64,
+    /// Time spent above the speed limit, seconds.
+    pub speed_limit_exceeded_s: f64,
+    /// Time with the ego not inside the carriageway, seconds.
+    pub outside_lane_s: f64,
+    /// Longest time spent straddling a lane line, seconds.
+    pub longest_lane_change_s: f64,
+    straddling_s: f64,
+    last_lane: Option<usize>,
+    /// Completed lane changes.
+    pub lane_changes: u64,
+    /// Sum of speeds, for the mean.
+    speed_sum: f64,
+    samples: u64,
+}
+
+impl MotionMetrics {
+    /// Records the ego's state after one tick of `dt_s`.
+    pub fn record(&mut self, position: Vec2, dt_s: f64, speed_limit_mps: f64, d_m: f64, lanes: common::frenet::Lanes) {
+        if let Some(last) = self.last_position {
+            let velocity = (position - last) / dt_s;
+            let speed = velocity.length();
+            self.max_speed_mps = self.max_speed_mps.max(speed);
+            self.speed_sum += speed;
+            self.samples += 1;
+            if speed > speed_limit_mps {
+                self.speed_limit_exceeded_s += dt_s;
+            }
+            if let Some(last_velocity) = self.last_velocity {
+                let accel = (velocity - last_velocity) / dt_s;
+                self.max_accel_mps2 = self.max_accel_mps2.max(accel.length());
+                if let Some(last_accel) = self.last_accel {
+                    self.max_jerk_mps3 = self.max_jerk_mps3.max(((accel - last_accel) / dt_s).length());
+                }
+                self.last_accel = Some(accel);
+            }
+            self.last_velocity = Some(velocity);
+        }
+        self.last_position = Some(position);
+        match lanes.lane_of(d_m) {
+            None => self.outside_lane_s += dt_s,
+            Some(lane) => {
+                let off_centre = (d_m - lanes.center_d(lane)).abs();
+                // Straddling: the 2 m wide car crosses a line when more than half a lane minus a
+                // half car width off the centre.
+                if off_centre > 0.5 * lanes.width_m - 1.0 {
+                    self.straddling_s += dt_s;
+                    self.longest_lane_change_s = self.longest_lane_change_s.max(self.straddling_s);
+                } else {
+                    self.straddling_s = 0.0;
+                }
+                if self.last_lane.is_some_and(|last| last != lane) {
+                    self.lane_changes += 1;
+                }
+                self.last_lane = Some(lane);
+            }
+        }
+    }
+
+    /// Mean speed, m/s.
+    #[must_use]
+    pub fn mean_speed_mps(&self) -> f64 {
+        if self.samples == 0 { 0.0 } else { self.speed_sum / self.samples as f64 }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn histogram_quantiles_are_within_a_percent() {
+        let mut histogram = LogHistogram::default();
+        for i in 1..=1000 {
+            histogram.record(f64::from(i));
+        }
+        let median = histogram.quantile(0.5);
+        assert!((median - 500.0).abs() / 500.0 < 0.011, "{median}");
+        assert!((histogram.quantile(0.99) - 990.0).abs() / 990.0 < 0.011);
+        assert_eq!(histogram.max(), 1000.0);
+        assert_eq!(LogHistogram::default().quantile(0.5), 0.0);
+    }
+
+    #[test]
+    fn constant_acceleration_is_measured() {
+        let mut motion = MotionMetrics::default();
+        let lanes = common::frenet::Lanes::default();
+        for k in 0..100 {
+            let t = f64::from(k) * 0.02;
+            motion.record(Vec2::new(0.5 * 2.0 * t * t, 0.0), 0.02, 30.0, 6.0, lanes);
+        }
+        assert!((motion.max_accel_mps2 - 2.0).abs() < 1e-6, "{}", motion.max_accel_mps2);
+        assert!(motion.max_jerk_mps3 < 1e-3);
+        assert_eq!(motion.outside_lane_s, 0.0);
+    }
+}
