@@ -5,6 +5,8 @@
 //! This is the only crate with threads, clocks, files and a command line.
 
 pub mod metrics;
+pub mod report;
+pub mod runtime;
 pub mod scenario;
 pub mod stage_thread;
 pub mod traffic;

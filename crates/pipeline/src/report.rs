@@ -1,0 +1,144 @@
+//! The run report (`report.json`): what the run did, aggregated as it went.
+//!
+//! Wall-clock fields (`wall_time_s`, `realtime_factor`, step times) differ between runs; every
+//! other field is a deterministic function of the scenario and seed.
+
+use crate::metrics::{MotionMetrics, StageReport, StageStats};
+use crate::scenario::Scenario;
+use crate::world::World;
+use common::messages::{BehaviorDecision, BehaviorState};
+use serde::Serialize;
+
+/// Per-stage statistics.
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+pub struct StagesReport {
+    /// Localization.
+    pub localization: Option<StageReport>,
+    /// Prediction.
+    pub prediction: Option<StageReport>,
+    /// Behavior.
+    pub behavior: Option<StageReport>,
+    /// Trajectory.
+    pub trajectory: Option<StageReport>,
+}
+
+/// The report of one run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    /// Scenario name.
+    pub scenario: String,
+    /// Seed.
+    pub seed: u64,
+    /// Simulated time, seconds.
+    pub sim_time_s: f64,
+    /// Wall time, seconds (not deterministic).
+    pub wall_time_s: f64,
+    /// Simulated seconds per wall second (not deterministic).
+    pub realtime_factor: f64,
+    /// Distance driven, metres.
+    pub distance_m: f64,
+    /// Mean speed, m/s.
+    pub mean_speed_mps: f64,
+    /// Collisions (entries into an overlap with another vehicle).
+    pub collisions: u64,
+    /// Largest total acceleration over 0.02 s, m/s^2.
+    pub max_accel_mps2: f64,
+    /// Largest jerk over 0.02 s, m/s^3.
+    pub max_jerk_mps3: f64,
+    /// Largest speed, m/s.
+    pub max_speed_mps: f64,
+    /// Time above the speed limit, seconds.
+    pub speed_limit_exceeded_s: f64,
+    /// Time outside the carriageway, seconds.
+    pub outside_lane_s: f64,
+    /// Longest time straddling a lane line, seconds.
+    pub longest_lane_change_s: f64,
+    /// Completed lane changes.
+    pub lane_changes: u64,
+    /// Root-mean-square localization position error, metres.
+    pub localization_rmse_m: f64,
+    /// Largest localization position error, metres.
+    pub localization_max_error_m: f64,
+    /// Ticks on which the ego had no planned point.
+    pub starved_ticks: u64,
+    /// Decisions per behavior state.
+    pub behavior_states: Vec<(BehaviorState, u64)>,
+    /// Per-stage statistics.
+    pub stages: StagesReport,
+    #[serde(skip)]
+    localization_squared_sum: f64,
+    #[serde(skip)]
+    localization_samples: u64,
+}
+
+impl Report {
+    /// An empty report for a scenario.
+    #[must_use]
+    pub fn new(scenario: &Scenario) -> Self {
+        Self {
+            scenario: scenario.name.clone(),
+            seed: scenario.seed,
+            sim_time_s: 0.0,
+            wall_time_s: 0.0,
+            realtime_factor: 0.0,
+            distance_m: 0.0,
+            mean_speed_mps: 0.0,
+            collisions: 0,
+            max_accel_mps2: 0.0,
+            max_jerk_mps3: 0.0,
+            max_speed_mps: 0.0,
+            speed_limit_exceeded_s: 0.0,
+            outside_lane_s: 0.0,
+            longest_lane_change_s: 0.0,
+            lane_changes: 0,
+            localization_rmse_m: 0.0,
+            localization_max_error_m: 0.0,
+            starved_ticks: 0,
+            behavior_states: Vec::new(),
+            stages: StagesReport::default(),
+            localization_squared_sum: 0.0,
+            localization_samples: 0,
+        }
+    }
+
+    /// Records one localization estimate's error.
+    pub fn record_localization(&mut self, error_m: f64, _heading_error_rad: f64) {
+        self.localization_squared_sum += error_m * error_m;
+        self.localization_samples += 1;
+        self.localization_max_error_m = self.localization_max_error_m.max(error_m);
+    }
+
+    /// Records one behavior decision.
+    pub fn record_decision(&mut self, decision: &BehaviorDecision) {
+        match self.behavior_states.iter_mut().find(|(state, _)| *state == decision.state) {
+            Some((_, count)) => *count += 1,
+            None => self.behavior_states.push((decision.state, 1)),
+        }
+    }
+
+    /// Fills in the totals at the end of the run.
+    pub fn finish(&mut self, world: &World, motion: &MotionMetrics, stages: &[StageStats; 4], wall_time_s: f64) {
+        self.sim_time_s = world.now.as_secs_f64();
+        self.wall_time_s = wall_time_s;
+        self.realtime_factor = if wall_time_s > 0.0 { self.sim_time_s / wall_time_s } else { 0.0 };
+        self.distance_m = world.distance_m;
+        self.mean_speed_mps = motion.mean_speed_mps();
+        self.max_accel_mps2 = motion.max_accel_mps2;
+        self.max_jerk_mps3 = motion.max_jerk_mps3;
+        self.max_speed_mps = motion.max_speed_mps;
+        self.speed_limit_exceeded_s = motion.speed_limit_exceeded_s;
+        self.outside_lane_s = motion.outside_lane_s;
+        self.longest_lane_change_s = motion.longest_lane_change_s;
+        self.lane_changes = motion.lane_changes;
+        self.starved_ticks = world.starved_ticks;
+        if self.localization_samples > 0 {
+            self.localization_rmse_m = (self.localization_squared_sum / self.localization_samples as f64).sqrt();
+        }
+        self.stages = StagesReport {
+            localization: Some(stages[0].report()),
+            prediction: Some(stages[1].report()),
+            behavior: Some(stages[2].report()),
+            trajectory: Some(stages[3].report()),
+        };
+    }
+}

@@ -1,0 +1,176 @@
+//! Tests of the runtime with test-double stages: latency and staleness, determinism, and faults.
+
+use super::*;
+use common::messages::{BehaviorState, ObjectList, TrajectoryPoint, TurnSignal};
+use std::path::Path;
+
+const SCENARIO: &str = r#"Scenario(
+    name: "runtime-test",
+    seed: 7,
+    stop: Stop(max_duration_s: 20.0),
+    road: RoadSpec(
+        reference: Segments(RoadGeometry(
+            start: Pose2(x_m: 0.0, y_m: 0.0, heading_rad: 0.0),
+            segments: [Straight(length_m: 300.0), Arc(radius_m: 100.0, turn_deg: 180.0),
+                       Straight(length_m: 300.0), Arc(radius_m: 100.0, turn_deg: 180.0)],
+            closed: true,
+        )),
+        lanes: 3,
+        speed_limit_mps: 20.0,
+    ),
+    ego: EgoSpec(start_lane: 1, start_speed_mps: 10.0),
+    traffic: TrafficSpec(vehicles: 6),
+    rates: RateSpec(prediction_hz: 1.0),
+    latency: LatencySpec(prediction_ms: 700.0),
+)"#;
+
+/// Localization double: reports the GPS fix (or the previous estimate during an outage).
+struct GpsEcho(Pose2);
+impl Stage for GpsEcho {
+    type Input = LocalizationInput;
+    type Output = PoseEstimate;
+    fn step(&mut self, input: LocalizationInput) -> PoseEstimate {
+        if let Some(fix) = input.gps {
+            self.0 = fix;
+        }
+        PoseEstimate { stamp: input.stamp, pose: self.0, covariance: [[0.0; 3]; 3], health: Health::Nominal }
+    }
+}
+
+/// Prediction double: no hypotheses, just the stamp (so ages can be checked).
+struct EmptyPredictor {
+    panic_after: Option<u32>,
+    steps: u32,
+}
+impl Stage for EmptyPredictor {
+    type Input = ObjectList;
+    type Output = Arc<Predictions>;
+    fn step(&mut self, input: ObjectList) -> Arc<Predictions> {
+        self.steps += 1;
+        assert!(self.panic_after.is_none_or(|limit| self.steps <= limit), "deliberate test panic");
+        Arc::new(Predictions { stamp: input.stamp, objects: Vec::new(), health: Health::Nominal })
+    }
+}
+
+/// Behavior double: keep lane at 15 m/s.
+struct KeepLane;
+impl Stage for KeepLane {
+    type Input = BehaviorStageInput;
+    type Output = BehaviorDecision;
+    fn step(&mut self, input: BehaviorStageInput) -> BehaviorDecision {
+        BehaviorDecision {
+            stamp: input.ego.stamp,
+            state: BehaviorState::KeepLane,
+            target_lane: 1,
+            target_speed_mps: 15.0,
+            follow: None,
+            horizon_s: 2.0,
+            turn_signal: TurnSignal::Off,
+            health: Health::Nominal,
+        }
+    }
+}
+
+/// Trajectory double: 2 s along the lane centre at the ego's speed (no limits checked).
+struct LaneFollower(Arc<common::frenet::FrenetRoad>);
+impl Stage for LaneFollower {
+    type Input = TrajectoryStageInput;
+    type Output = Arc<Trajectory>;
+    fn step(&mut self, input: TrajectoryStageInput) -> Arc<Trajectory> {
+        let road = &self.0;
+        let speed = input.ego.speed_mps;
+        let d = road.lanes().center_d(input.decision.target_lane);
+        let points = (1..=100)
+            .map(|k| {
+                let t = f64::from(k) * TICK_S;
+                let s = input.ego.s_m + speed * t;
+                let p = road.to_cartesian(s, d);
+                TrajectoryPoint {
+                    stamp: input.ego.stamp + Duration::from_secs_f64(t),
+                    x_m: p.x,
+                    y_m: p.y,
+                    heading_rad: road.heading_at(s),
+                    speed_mps: speed,
+                    accel_mps2: 0.0,
+                    curvature_1pm: road.curvature_at(s),
+                }
+            })
+            .collect();
+        Arc::new(Trajectory { stamp: input.ego.stamp, points, health: Health::Nominal })
+    }
+}
+
+fn loaded() -> LoadedScenario {
+    crate::scenario::parse(SCENARIO, "runtime-test.ron", Path::new(".")).unwrap()
+}
+
+fn stages(
+    loaded: &LoadedScenario,
+    panic_after: Option<u32>,
+) -> Stages<GpsEcho, EmptyPredictor, KeepLane, LaneFollower> {
+    let world = World::new(loaded).unwrap();
+    Stages {
+        localization: GpsEcho(world.ego.pose),
+        prediction: EmptyPredictor { panic_after, steps: 0 },
+        behavior: KeepLane,
+        trajectory: LaneFollower(Arc::new(world.road.clone())),
+    }
+}
+
+fn deterministic_json(report: &Report) -> String {
+    let mut value = serde_json::to_value(report).unwrap();
+    let object = value.as_object_mut().unwrap();
+    object.remove("wall_time_s");
+    object.remove("realtime_factor");
+    for stage in ["localization", "prediction", "behavior", "trajectory"] {
+        let stage = object["stages"][stage].as_object_mut().unwrap();
+        stage.remove("step_p50_us");
+        stage.remove("step_p99_us");
+    }
+    value.to_string()
+}
+
+#[test]
+fn a_run_completes_with_stale_predictions_and_records_their_age() {
+    let loaded = loaded();
+    let outcome = run(&loaded, stages(&loaded, None), &RunOptions::default()).unwrap();
+    assert_eq!(outcome.ending, Ending::Completed);
+    let report = &outcome.report;
+    assert!((report.sim_time_s - 20.0).abs() < 1e-9, "{}", report.sim_time_s);
+    assert!(report.distance_m > 150.0, "{}", report.distance_m);
+    let behavior = report.stages.behavior.as_ref().unwrap();
+    // Predictions come at 1 Hz with 0.7 s latency: behavior sees them up to 1.7 s old.
+    assert!(behavior.input_age_max_ms > 1000.0 && behavior.input_age_max_ms < 1800.0, "{behavior:?}");
+    let prediction = report.stages.prediction.as_ref().unwrap();
+    assert_eq!(prediction.steps, 20);
+    assert!(report.localization_max_error_m < 2.0, "{}", report.localization_max_error_m);
+    // The first decision is visible at 20 ms, trajectory's next tick is 100 ms and its plan is
+    // visible at 120 ms: the ego coasts for the six ticks before that.
+    assert_eq!(report.starved_ticks, 6, "the ego coasts until the first plan is visible");
+}
+
+#[test]
+fn the_same_seed_gives_the_same_report() {
+    let loaded = loaded();
+    let first = run(&loaded, stages(&loaded, None), &RunOptions::default()).unwrap();
+    let second = run(&loaded, stages(&loaded, None), &RunOptions::default()).unwrap();
+    assert_eq!(deterministic_json(&first.report), deterministic_json(&second.report));
+}
+
+#[test]
+fn a_panicking_stage_ends_the_run_with_its_name_and_a_report() {
+    let loaded = loaded();
+    let outcome = run(&loaded, stages(&loaded, Some(3)), &RunOptions::default()).unwrap();
+    assert_eq!(outcome.ending, Ending::StageFailed("stage 'prediction' panicked".into()));
+    assert!(outcome.report.sim_time_s > 2.0 && outcome.report.sim_time_s < 5.0, "{}", outcome.report.sim_time_s);
+}
+
+#[test]
+fn a_stop_request_ends_the_run_cleanly() {
+    let loaded = loaded();
+    let options = RunOptions::default();
+    options.stop.store(true, Ordering::Relaxed);
+    let outcome = run(&loaded, stages(&loaded, None), &options).unwrap();
+    assert_eq!(outcome.ending, Ending::Interrupted);
+    assert_eq!(outcome.report.sim_time_s, 0.0);
+}
