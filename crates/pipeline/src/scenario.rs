@@ -550,3 +550,25 @@ mod tests {
         assert!(errors(&bad_lane)[0].contains("start_lane 3 does not exist"));
     }
 }
+
+#[cfg(test)]
+mod shipped {
+    use super::*;
+
+    #[test]
+    fn every_shipped_scenario_validates() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+        let mut count = 0;
+        for entry in std::fs::read_dir(&dir).unwrap().flatten() {
+            let path = entry.path();
+            if path.extension().is_some_and(|e| e == "ron") {
+                if let Err(errors) = load(&path) {
+                    let needs_data = errors.iter().all(|e| e.message.contains("shared/data"));
+                    assert!(needs_data && common::testdata::data_path("").is_none(), "{errors:#?}");
+                }
+                count += 1;
+            }
+        }
+        assert!(count >= 2, "found {count} scenarios in {}", dir.display());
+    }
+}

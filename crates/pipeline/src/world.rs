@@ -398,3 +398,60 @@ fn vehicle(id: u32, s_m: f64, lane: usize, lanes: Lanes, speed_mps: f64) -> Vehi
         speed_cap_mps: None,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    fn highway() -> World {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/highway.ron");
+        World::new(&crate::scenario::load(&path).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn the_default_scenario_builds_a_consistent_world() {
+        let mut world = highway();
+        assert!(world.road.is_closed());
+        assert!((world.road.length_m() - (2400.0 + 550.0 * std::f64::consts::PI)).abs() < 1e-6);
+        assert_eq!(world.traffic.vehicles.len(), 30);
+        assert!(world.collisions().is_empty());
+        assert!(world.landmarks.len() > 300);
+        let input = world.localization_input();
+        assert!(input.gps.is_some() && !input.observations.is_empty());
+        // Observations are in the vehicle frame: mapped back, each lies near a landmark.
+        let map_from_vehicle = world.ego.pose.to_transform();
+        for observation in &input.observations {
+            let (_, distance_squared) = world.landmarks.nearest(map_from_vehicle * *observation).unwrap();
+            assert!(distance_squared.sqrt() < 2.0);
+        }
+        let objects = world.object_list();
+        assert!(objects.objects.iter().all(TrackedObject::is_finite));
+        // Coasting with no plan keeps the ego in its lane.
+        for _ in 0..50 {
+            world.step(None);
+        }
+        assert!((world.ego.d_m - 6.0).abs() < 1e-6);
+        assert_eq!(world.starved_ticks, 50);
+    }
+
+    #[test]
+    fn point_at_interpolates_and_refuses_outside() {
+        let point = |k: i64, x: f64| common::messages::TrajectoryPoint {
+            stamp: Stamp::from_nanos(k * 20_000_000),
+            x_m: x,
+            y_m: 0.0,
+            heading_rad: 0.0,
+            speed_mps: 10.0,
+            accel_mps2: 0.0,
+            curvature_1pm: 0.0,
+        };
+        let plan =
+            Trajectory { stamp: Stamp::ZERO, points: vec![point(1, 0.2), point(2, 0.4)], health: Default::default() };
+        let (pose, _) = point_at(&plan, Stamp::from_nanos(30_000_000)).unwrap();
+        assert!((pose.x_m - 0.3).abs() < 1e-12);
+        assert!(point_at(&plan, Stamp::from_nanos(20_000_000)).is_some());
+        assert!(point_at(&plan, Stamp::from_nanos(10_000_000)).is_none());
+        assert!(point_at(&plan, Stamp::from_nanos(50_000_000)).is_none());
+    }
+}
