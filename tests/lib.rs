@@ -1,1 +1,6 @@
-//! `stack-tests`: holds no library code; the tests are in `integration/`.
+//! `stack-tests`: holds no library code; the tests are in `integration/`. The README's Rust
+//! examples are compiled and run as doc tests through [`ReadmeExamples`].
+
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeExamples;
