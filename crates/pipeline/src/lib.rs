@@ -4,11 +4,14 @@
 //!
 //! This is the only crate with threads, clocks, files and a command line.
 
+pub mod cli;
 pub mod metrics;
 pub mod report;
 pub mod runtime;
 pub mod scenario;
 pub mod stage_thread;
+pub mod stages;
+pub mod sweep;
 pub mod traffic;
 pub mod units_de;
 pub mod world;

@@ -1,26 +1,112 @@
-//! The `pipeline` command line: `pipeline validate FILE` checks a scenario (the closed-loop run is
-//! work in progress; see the pipeline issue).
+//! The `pipeline` command line: run a scenario (the built-in default when none is given), check
+//! one (`validate`), or run many seeds (`sweep`).
+//!
+//! Exit codes: 0 success; 1 the run ended early (a stage failed, interrupted); 2 bad input.
 
+use clap::{Parser, Subcommand};
+use pipeline::scenario::{self, LoadedScenario};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+/// The built-in default scenario, so `cargo run -p pipeline` needs no file.
+const DEFAULT_SCENARIO: &str = include_str!("../../../scenarios/highway.ron");
+
+#[derive(Parser)]
+#[command(name = "pipeline", about = "Closed-loop driving simulation of the stack", args_conflicts_with_subcommands = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Scenario file (RON); the built-in highway scenario when omitted.
+    scenario: Option<PathBuf>,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Write report.json (and later the HTML report) into this folder.
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// Print the report as one JSON line at the end.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Check a scenario and print every error with its line and column.
+    Validate {
+        /// Scenario file.
+        file: PathBuf,
+    },
+    /// Run many seeds of a scenario in parallel.
+    Sweep {
+        /// Scenario file.
+        file: PathBuf,
+        /// Seeds as A..=B.
+        #[arg(long)]
+        seeds: String,
+        /// Parallel runs.
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
+        /// Run only shard I of N (I in 0..N) of the seed range, as I/N.
+        #[arg(long)]
+        shard: Option<String>,
+        /// Folder for runs.jsonl and summary.json.
+        #[arg(long)]
+        report: PathBuf,
+    },
+}
+
+fn load_or_default(path: Option<&Path>) -> Result<LoadedScenario, ExitCode> {
+    let loaded = match path {
+        Some(path) => scenario::load(path),
+        None => scenario::parse(DEFAULT_SCENARIO, "<built-in highway.ron>", Path::new("scenarios")),
+    };
+    loaded.map_err(|errors| {
+        for error in errors {
+            eprintln!("error: {error}");
+        }
+        ExitCode::from(2)
+    })
+}
+
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    match args.as_slice() {
-        [command, file] if command == "validate" => match pipeline::scenario::load(std::path::Path::new(file)) {
+    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::from_default_env()).with_writer(std::io::stderr).init();
+    let cli = Cli::parse();
+    match cli.command {
+        Some(Command::Validate { file }) => match load_or_default(Some(&file)) {
             Ok(loaded) => {
-                println!("{file}: ok ({})", loaded.scenario.name);
+                println!("{}: ok (scenario '{}')", file.display(), loaded.scenario.name);
                 ExitCode::SUCCESS
             }
-            Err(errors) => {
-                for error in errors {
-                    eprintln!("{error}");
-                }
-                ExitCode::from(2)
-            }
+            Err(code) => code,
         },
-        _ => {
-            eprintln!("usage: pipeline validate FILE (the closed-loop run is not implemented yet)");
-            ExitCode::from(2)
+        Some(Command::Sweep { file, seeds, jobs, shard, report }) => {
+            let loaded = match load_or_default(Some(&file)) {
+                Ok(loaded) => loaded,
+                Err(code) => return code,
+            };
+            match pipeline::sweep::SweepPlan::parse(&seeds, shard.as_deref(), jobs) {
+                Ok(plan) => pipeline::sweep::run_sweep(&loaded, &plan, &report),
+                Err(message) => {
+                    eprintln!("error: {message}");
+                    ExitCode::from(2)
+                }
+            }
+        }
+        None => {
+            let mut loaded = match load_or_default(cli.run.scenario.as_deref()) {
+                Ok(loaded) => loaded,
+                Err(code) => return code,
+            };
+            if let Some(seed) = cli.run.seed {
+                loaded.scenario.seed = seed;
+            }
+            pipeline::cli::run_once(&loaded, cli.run.report.as_deref(), cli.run.json)
         }
     }
 }

@@ -1,0 +1,78 @@
+//! Running one scenario from the command line: Ctrl-C handling, the summary on stdout and the
+//! report files.
+
+use crate::report::Report;
+use crate::runtime::{Ending, RunOptions};
+use crate::scenario::LoadedScenario;
+use std::path::Path;
+use std::process::ExitCode;
+use std::sync::atomic::Ordering;
+
+/// Runs one scenario with the full stack, prints a summary and writes the report.
+pub fn run_once(loaded: &LoadedScenario, report_dir: Option<&Path>, json: bool) -> ExitCode {
+    let options = RunOptions::default();
+    let stop = options.stop.clone();
+    if let Err(error) = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed)) {
+        tracing::warn!("cannot install the Ctrl-C handler: {error}");
+    }
+    let outcome = match crate::stages::run_with_stack(loaded, &options) {
+        Ok(outcome) => outcome,
+        Err(error) => {
+            eprintln!("error: {error}");
+            return ExitCode::from(2);
+        }
+    };
+    print_summary(&outcome.report);
+    if let Some(dir) = report_dir {
+        if let Err(error) = write_report(dir, &outcome.report) {
+            eprintln!("error: cannot write the report into {}: {error}", dir.display());
+            return ExitCode::from(2);
+        }
+        println!("report: {}", dir.join("report.json").display());
+    }
+    if json {
+        match serde_json::to_string(&outcome.report) {
+            Ok(line) => println!("{line}"),
+            Err(error) => eprintln!("error: cannot serialise the report: {error}"),
+        }
+    }
+    match outcome.ending {
+        Ending::Completed => ExitCode::SUCCESS,
+        Ending::Interrupted => {
+            eprintln!("interrupted: the report covers the run so far");
+            ExitCode::from(1)
+        }
+        Ending::StageFailed(reason) => {
+            eprintln!("error: {reason}; the report covers the run up to the failure");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// Writes `report.json` into `dir` (created if needed).
+pub fn write_report(dir: &Path, report: &Report) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let text = serde_json::to_string_pretty(report).map_err(std::io::Error::other)?;
+    std::fs::write(dir.join("report.json"), text + "\n")
+}
+
+fn print_summary(report: &Report) {
+    println!("scenario {} (seed {})", report.scenario, report.seed);
+    println!(
+        "  drove {:.0} m in {:.1} s simulated ({:.2} s wall, {:.0}x real time), mean speed {:.1} m/s",
+        report.distance_m, report.sim_time_s, report.wall_time_s, report.realtime_factor, report.mean_speed_mps
+    );
+    println!(
+        "  collisions {}, max accel {:.2} m/s^2, max jerk {:.2} m/s^3, above limit {:.2} s, lane changes {} (longest {:.2} s)",
+        report.collisions,
+        report.max_accel_mps2,
+        report.max_jerk_mps3,
+        report.speed_limit_exceeded_s,
+        report.lane_changes,
+        report.longest_lane_change_s
+    );
+    println!(
+        "  localization rmse {:.3} m, max {:.3} m",
+        report.localization_rmse_m, report.localization_max_error_m
+    );
+}

@@ -1,0 +1,169 @@
+//! Adapters that put each stage crate behind the runtime's [`Stage`] trait, and
+//! [`run_with_stack`], which runs a scenario with the real stack.
+//!
+//! Each adapter only translates types (the world's sensor frames into the stage's inputs, the
+//! road handed over once at construction); the algorithms live in the stage crates.
+
+use crate::runtime::{BehaviorStageInput, RunOptions, RunOutcome, Stages, TrajectoryStageInput, run};
+use crate::scenario::LoadedScenario;
+use crate::stage_thread::Stage;
+use crate::world::{LocalizationInput, World, WorldError};
+use common::frenet::FrenetRoad;
+use common::messages::{BehaviorDecision, ObjectList, PoseEstimate, Predictions, Trajectory};
+use std::sync::Arc;
+
+/// The particle filter as the localization stage.
+pub struct LocalizationStage {
+    filter: localization::particle_filter::ParticleFilter,
+    gps_sigma: localization::particle_filter::PoseSigma,
+}
+
+impl Stage for LocalizationStage {
+    type Input = LocalizationInput;
+    type Output = PoseEstimate;
+    fn step(&mut self, input: LocalizationInput) -> PoseEstimate {
+        let step_input = localization::particle_filter::StepInput {
+            stamp: input.stamp,
+            dt_s: input.dt_s,
+            control: localization::particle_filter::Control {
+                speed_mps: input.speed_mps,
+                yaw_rate_radps: input.yaw_rate_radps,
+            },
+            observations: input.observations,
+            gps: input.gps.map(|pose| localization::particle_filter::GpsFix { pose, sigma: self.gps_sigma }),
+        };
+        self.filter.step(&step_input)
+    }
+}
+
+/// The multiple-model predictor as the prediction stage.
+pub struct PredictionStage {
+    predictor: prediction::predictor::Predictor,
+    road: Arc<FrenetRoad>,
+}
+
+impl Stage for PredictionStage {
+    type Input = ObjectList;
+    type Output = Arc<Predictions>;
+    fn step(&mut self, input: ObjectList) -> Arc<Predictions> {
+        Arc::new(self.predictor.step(&input, &self.road))
+    }
+}
+
+/// The lane-change state machine as the behavior stage.
+pub struct BehaviorStage {
+    planner: behavior::planner::BehaviorPlanner,
+    road: Arc<FrenetRoad>,
+    speed_limit_mps: f64,
+}
+
+impl Stage for BehaviorStage {
+    type Input = BehaviorStageInput;
+    type Output = BehaviorDecision;
+    fn step(&mut self, input: BehaviorStageInput) -> BehaviorDecision {
+        let behavior_input = behavior::planner::BehaviorInput {
+            stamp: input.ego.stamp,
+            ego: input.ego,
+            predictions: &input.predictions,
+            lanes: self.road.lanes(),
+            closed_road_length_m: self.road.is_closed().then(|| self.road.length_m()),
+            speed_limit_mps: self.speed_limit_mps,
+            goal: None,
+        };
+        self.planner.step(&behavior_input)
+    }
+}
+
+/// The Frenet lattice planner as the trajectory stage.
+pub struct TrajectoryStage {
+    planner: trajectory::frenet_planner::FrenetPlanner,
+    road: Arc<FrenetRoad>,
+}
+
+impl Stage for TrajectoryStage {
+    type Input = TrajectoryStageInput;
+    type Output = Arc<Trajectory>;
+    fn step(&mut self, input: TrajectoryStageInput) -> Arc<Trajectory> {
+        let planner_input = trajectory::frenet_planner::PlannerInput {
+            now: input.ego.stamp,
+            ego: &input.ego,
+            decision: &input.decision,
+            predictions: &input.predictions,
+            road: &self.road,
+        };
+        Arc::new(self.planner.plan(&planner_input))
+    }
+}
+
+/// Why the stack could not be built for a scenario.
+#[derive(Debug, thiserror::Error)]
+pub enum StackError {
+    /// The world could not be built.
+    #[error(transparent)]
+    World(#[from] WorldError),
+    /// A stage rejected its configuration.
+    #[error("{stage}: {message}")]
+    Config {
+        /// The stage.
+        stage: &'static str,
+        /// What it said.
+        message: String,
+    },
+}
+
+/// Builds the four stages for a scenario.
+pub fn build_stack(
+    loaded: &LoadedScenario,
+) -> Result<Stages<LocalizationStage, PredictionStage, BehaviorStage, TrajectoryStage>, StackError> {
+    let world = World::new(loaded)?;
+    let scenario = &loaded.scenario;
+    let road = Arc::new(world.road.clone());
+    let speed_limit_mps = scenario.road.speed_limit_mps.get();
+    let config_error = |stage: &'static str| move |e: &dyn std::fmt::Display| StackError::Config { stage, message: e.to_string() };
+
+    let mut filter_config = localization::particle_filter::ParticleFilterConfig::default();
+    filter_config.sensor_range_m = scenario.sensors.landmark_range_m.get();
+    filter_config.observation_sigma_x_m = scenario.sensors.landmark_sigma_m.get().max(0.05);
+    filter_config.observation_sigma_y_m = scenario.sensors.landmark_sigma_m.get().max(0.05);
+    let filter = localization::particle_filter::ParticleFilter::new(filter_config, world.landmarks.clone(), scenario.seed)
+        .map_err(|e| config_error("localization")(&e.0))?;
+    let gps_sigma = localization::particle_filter::PoseSigma::new(
+        scenario.sensors.gps_sigma_m.get().max(0.05),
+        scenario.sensors.gps_sigma_m.get().max(0.05),
+        scenario.sensors.gps_heading_sigma_rad.get().max(0.005),
+    );
+
+    let predictor = prediction::predictor::Predictor::new(prediction::predictor::PredictorConfig::default())
+        .map_err(|e| config_error("prediction")(&e))?;
+
+    let behavior_config = behavior::config::PlannerConfig {
+        desired_speed_mps: speed_limit_mps,
+        ego_length_m: scenario.ego.length_m.get(),
+        ego_width_m: scenario.ego.width_m.get(),
+        ..behavior::config::PlannerConfig::default()
+    };
+    let planner =
+        behavior::planner::BehaviorPlanner::try_new(behavior_config).map_err(|e| config_error("behavior")(&e))?;
+
+    let trajectory_config = trajectory::frenet_planner::FrenetPlannerConfig {
+        speed_limit_mps,
+        vehicle_length_m: scenario.ego.length_m.get(),
+        vehicle_width_m: scenario.ego.width_m.get(),
+        ..trajectory::frenet_planner::FrenetPlannerConfig::default()
+    };
+    let frenet_planner = trajectory::frenet_planner::FrenetPlanner::new(trajectory_config)
+        .map_err(|e| config_error("trajectory")(&e))?;
+
+    Ok(Stages {
+        localization: LocalizationStage { filter, gps_sigma },
+        prediction: PredictionStage { predictor, road: Arc::clone(&road) },
+        behavior: BehaviorStage { planner, road: Arc::clone(&road), speed_limit_mps },
+        trajectory: TrajectoryStage { planner: frenet_planner, road },
+    })
+}
+
+/// Runs a scenario with the real stack.
+pub fn run_with_stack(loaded: &LoadedScenario, options: &RunOptions) -> Result<RunOutcome, StackError> {
+    let stages = build_stack(loaded)?;
+    Ok(run(loaded, stages, options)?)
+}

@@ -1,0 +1,188 @@
+//! `pipeline sweep`: many seeds of one scenario, `--jobs` at a time on worker threads, one JSON
+//! line per run in `runs.jsonl`, and a summary naming the worst seed per metric.
+//!
+//! Memory grows with `--jobs`, not with the number of seeds: each run's report is written out as
+//! soon as it finishes and only the per-metric worst values are kept.
+
+use crate::report::Report;
+use crate::runtime::RunOptions;
+use crate::scenario::LoadedScenario;
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+use std::io::Write;
+use std::path::Path;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// Which seeds to run and how many at once.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SweepPlan {
+    /// The seeds of this shard.
+    pub seeds: Vec<u64>,
+    /// Parallel runs.
+    pub jobs: usize,
+}
+
+impl SweepPlan {
+    /// Parses `A..=B`, an optional shard `I/N` and the job count.
+    pub fn parse(seeds: &str, shard: Option<&str>, jobs: usize) -> Result<Self, String> {
+        let (start, end) = seeds.split_once("..=").ok_or_else(|| format!("--seeds: expected A..=B, found '{seeds}'"))?;
+        let parse = |text: &str| text.trim().parse::<u64>().map_err(|_| format!("--seeds: '{text}' is not a seed"));
+        let (start, end) = (parse(start)?, parse(end)?);
+        if start > end {
+            return Err(format!("--seeds: {start}..={end} is empty"));
+        }
+        if jobs == 0 {
+            return Err("--jobs must be at least 1".into());
+        }
+        let (index, count) = match shard {
+            None => (0, 1),
+            Some(text) => {
+                let (i, n) = text.split_once('/').ok_or_else(|| format!("--shard: expected I/N, found '{text}'"))?;
+                let i: u64 = i.parse().map_err(|_| format!("--shard: '{i}' is not a number"))?;
+                let n: u64 = n.parse().map_err(|_| format!("--shard: '{n}' is not a number"))?;
+                if n == 0 || i >= n {
+                    return Err(format!("--shard: need 0 <= I < N, found {i}/{n}"));
+                }
+                (i, n)
+            }
+        };
+        let seeds = (start..=end).filter(|seed| (seed - start) % count == index).collect();
+        Ok(Self { seeds, jobs })
+    }
+}
+
+/// The worst value of one metric and its seed.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Worst {
+    /// The metric.
+    pub metric: &'static str,
+    /// Its worst value over the sweep.
+    pub value: f64,
+    /// The seed that produced it.
+    pub seed: u64,
+}
+
+/// Metrics summarised by their maximum (worse is larger) or minimum (worse is smaller).
+const MAXIMISED: [(&str, fn(&Report) -> f64); 6] = [
+    ("collisions", |r| r.collisions as f64),
+    ("max_accel_mps2", |r| r.max_accel_mps2),
+    ("max_jerk_mps3", |r| r.max_jerk_mps3),
+    ("speed_limit_exceeded_s", |r| r.speed_limit_exceeded_s),
+    ("longest_lane_change_s", |r| r.longest_lane_change_s),
+    ("localization_max_error_m", |r| r.localization_max_error_m),
+];
+const MINIMISED: [(&str, fn(&Report) -> f64); 2] =
+    [("mean_speed_mps", |r| r.mean_speed_mps), ("distance_m", |r| r.distance_m)];
+
+/// Runs the sweep and writes `runs.jsonl` and `summary.json` into `dir`.
+pub fn run_sweep(loaded: &LoadedScenario, plan: &SweepPlan, dir: &Path) -> ExitCode {
+    if let Err(error) = std::fs::create_dir_all(dir) {
+        eprintln!("error: cannot create {}: {error}", dir.display());
+        return ExitCode::from(2);
+    }
+    let runs_path = dir.join("runs.jsonl");
+    let mut runs_file = match std::fs::File::create(&runs_path) {
+        Ok(file) => std::io::BufWriter::new(file),
+        Err(error) => {
+            eprintln!("error: cannot create {}: {error}", runs_path.display());
+            return ExitCode::from(2);
+        }
+    };
+    let progress = ProgressBar::new(plan.seeds.len() as u64);
+    progress.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} seeds, {elapsed} elapsed, eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let next = AtomicUsize::new(0);
+    let (sender, receiver) = crossbeam_channel::bounded::<(u64, Result<Report, String>)>(plan.jobs);
+    let mut worst: Vec<Worst> = Vec::new();
+    let mut failures = 0;
+    std::thread::scope(|scope| {
+        for worker in 0..plan.jobs.min(plan.seeds.len()) {
+            let sender = sender.clone();
+            let next = &next;
+            let spawned = std::thread::Builder::new().name(format!("sweep-{worker}")).spawn_scoped(scope, move || {
+                loop {
+                    let index = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&seed) = plan.seeds.get(index) else { break };
+                    let mut scenario = loaded.clone();
+                    scenario.scenario.seed = seed;
+                    let result = crate::stages::run_with_stack(&scenario, &RunOptions::default())
+                        .map_err(|e| e.to_string())
+                        .and_then(|outcome| match outcome.ending {
+                            crate::runtime::Ending::Completed => Ok(outcome.report),
+                            other => Err(format!("{other:?}")),
+                        });
+                    if sender.send((seed, result)).is_err() {
+                        break;
+                    }
+                }
+            });
+            if let Err(error) = spawned {
+                eprintln!("error: cannot start a sweep worker: {error}");
+            }
+        }
+        drop(sender);
+        for (seed, result) in receiver {
+            progress.inc(1);
+            match result {
+                Ok(report) => {
+                    if let Ok(line) = serde_json::to_string(&report) {
+                        let _ = writeln!(runs_file, "{line}");
+                    }
+                    update_worst(&mut worst, &report, seed);
+                }
+                Err(reason) => {
+                    failures += 1;
+                    let _ = writeln!(runs_file, "{}", serde_json::json!({ "seed": seed, "error": reason }));
+                }
+            }
+        }
+    });
+    progress.finish();
+    let _ = runs_file.flush();
+    println!("{:<28} {:>12} {:>6}", "metric", "worst", "seed");
+    for w in &worst {
+        println!("{:<28} {:>12.3} {:>6}", w.metric, w.value, w.seed);
+    }
+    let summary = serde_json::json!({ "runs": plan.seeds.len(), "failures": failures, "worst": worst });
+    if let Err(error) = std::fs::write(dir.join("summary.json"), summary.to_string() + "\n") {
+        eprintln!("error: cannot write summary.json: {error}");
+        return ExitCode::from(2);
+    }
+    if failures > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS }
+}
+
+fn update_worst(worst: &mut Vec<Worst>, report: &Report, seed: u64) {
+    let candidates = MAXIMISED.iter().map(|(m, f)| (*m, f(report), true)).chain(MINIMISED.iter().map(|(m, f)| (*m, f(report), false)));
+    for (metric, value, larger_is_worse) in candidates {
+        match worst.iter_mut().find(|w| w.metric == metric) {
+            Some(entry) => {
+                let worse = if larger_is_worse { value > entry.value } else { value < entry.value };
+                // Ties go to the lower seed so the summary does not depend on completion order.
+                if worse || (value == entry.value && seed < entry.seed) {
+                    *entry = Worst { metric, value, seed };
+                }
+            }
+            None => worst.push(Worst { metric, value, seed }),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seed_ranges_and_shards() {
+        assert_eq!(SweepPlan::parse("1..=5", None, 2).unwrap().seeds, vec![1, 2, 3, 4, 5]);
+        assert_eq!(SweepPlan::parse("1..=10", Some("1/3"), 2).unwrap().seeds, vec![2, 5, 8]);
+        let all: Vec<u64> = (0..3).flat_map(|i| SweepPlan::parse("1..=10", Some(&format!("{i}/3")), 1).unwrap().seeds).collect();
+        assert_eq!(all.len(), 10);
+        assert!(SweepPlan::parse("5..=1", None, 1).is_err());
+        assert!(SweepPlan::parse("1-5", None, 1).is_err());
+        assert!(SweepPlan::parse("1..=5", Some("3/3"), 1).is_err());
+        assert!(SweepPlan::parse("1..=5", None, 0).is_err());
+    }
+}
