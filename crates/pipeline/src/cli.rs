@@ -71,8 +71,5 @@ fn print_summary(report: &Report) {
         report.lane_changes,
         report.longest_lane_change_s
     );
-    println!(
-        "  localization rmse {:.3} m, max {:.3} m",
-        report.localization_rmse_m, report.localization_max_error_m
-    );
+    println!("  localization rmse {:.3} m, max {:.3} m", report.localization_rmse_m, report.localization_max_error_m);
 }

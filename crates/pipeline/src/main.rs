@@ -12,7 +12,11 @@ use std::process::ExitCode;
 const DEFAULT_SCENARIO: &str = include_str!("../../../scenarios/highway.ron");
 
 #[derive(Parser)]
-#[command(name = "pipeline", about = "Closed-loop driving simulation of the stack", args_conflicts_with_subcommands = true)]
+#[command(
+    name = "pipeline",
+    about = "Closed-loop driving simulation of the stack",
+    args_conflicts_with_subcommands = true
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -75,7 +79,10 @@ fn load_or_default(path: Option<&Path>) -> Result<LoadedScenario, ExitCode> {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::from_default_env()).with_writer(std::io::stderr).init();
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .init();
     let cli = Cli::parse();
     match cli.command {
         Some(Command::Validate { file }) => match load_or_default(Some(&file)) {

@@ -119,14 +119,16 @@ pub fn build_stack(
     let scenario = &loaded.scenario;
     let road = Arc::new(world.road.clone());
     let speed_limit_mps = scenario.road.speed_limit_mps.get();
-    let config_error = |stage: &'static str| move |e: &dyn std::fmt::Display| StackError::Config { stage, message: e.to_string() };
+    let config_error =
+        |stage: &'static str| move |e: &dyn std::fmt::Display| StackError::Config { stage, message: e.to_string() };
 
     let mut filter_config = localization::particle_filter::ParticleFilterConfig::default();
     filter_config.sensor_range_m = scenario.sensors.landmark_range_m.get();
     filter_config.observation_sigma_x_m = scenario.sensors.landmark_sigma_m.get().max(0.05);
     filter_config.observation_sigma_y_m = scenario.sensors.landmark_sigma_m.get().max(0.05);
-    let filter = localization::particle_filter::ParticleFilter::new(filter_config, world.landmarks.clone(), scenario.seed)
-        .map_err(|e| config_error("localization")(&e.0))?;
+    let filter =
+        localization::particle_filter::ParticleFilter::new(filter_config, world.landmarks.clone(), scenario.seed)
+            .map_err(|e| config_error("localization")(&e.0))?;
     let gps_sigma = localization::particle_filter::PoseSigma::new(
         scenario.sensors.gps_sigma_m.get().max(0.05),
         scenario.sensors.gps_sigma_m.get().max(0.05),

@@ -26,7 +26,8 @@ pub struct SweepPlan {
 impl SweepPlan {
     /// Parses `A..=B`, an optional shard `I/N` and the job count.
     pub fn parse(seeds: &str, shard: Option<&str>, jobs: usize) -> Result<Self, String> {
-        let (start, end) = seeds.split_once("..=").ok_or_else(|| format!("--seeds: expected A..=B, found '{seeds}'"))?;
+        let (start, end) =
+            seeds.split_once("..=").ok_or_else(|| format!("--seeds: expected A..=B, found '{seeds}'"))?;
         let parse = |text: &str| text.trim().parse::<u64>().map_err(|_| format!("--seeds: '{text}' is not a seed"));
         let (start, end) = (parse(start)?, parse(end)?);
         if start > end {
@@ -155,7 +156,10 @@ pub fn run_sweep(loaded: &LoadedScenario, plan: &SweepPlan, dir: &Path) -> ExitC
 }
 
 fn update_worst(worst: &mut Vec<Worst>, report: &Report, seed: u64) {
-    let candidates = MAXIMISED.iter().map(|(m, f)| (*m, f(report), true)).chain(MINIMISED.iter().map(|(m, f)| (*m, f(report), false)));
+    let candidates = MAXIMISED
+        .iter()
+        .map(|(m, f)| (*m, f(report), true))
+        .chain(MINIMISED.iter().map(|(m, f)| (*m, f(report), false)));
     for (metric, value, larger_is_worse) in candidates {
         match worst.iter_mut().find(|w| w.metric == metric) {
             Some(entry) => {
@@ -178,7 +182,8 @@ mod tests {
     fn seed_ranges_and_shards() {
         assert_eq!(SweepPlan::parse("1..=5", None, 2).unwrap().seeds, vec![1, 2, 3, 4, 5]);
         assert_eq!(SweepPlan::parse("1..=10", Some("1/3"), 2).unwrap().seeds, vec![2, 5, 8]);
-        let all: Vec<u64> = (0..3).flat_map(|i| SweepPlan::parse("1..=10", Some(&format!("{i}/3")), 1).unwrap().seeds).collect();
+        let all: Vec<u64> =
+            (0..3).flat_map(|i| SweepPlan::parse("1..=10", Some(&format!("{i}/3")), 1).unwrap().seeds).collect();
         assert_eq!(all.len(), 10);
         assert!(SweepPlan::parse("5..=1", None, 1).is_err());
         assert!(SweepPlan::parse("1-5", None, 1).is_err());

@@ -30,8 +30,10 @@ pub struct Vehicle {
     pub d_dot_mps: f64,
     /// Seconds left in a lane change (0 when in lane).
     pub lane_change_left_s: f64,
-    /// A forced maximum speed (scripted braking), m/s.
+    /// A forced maximum speed (scripted events), m/s.
     pub speed_cap_mps: Option<f64>,
+    /// A scripted hard brake: deceleration (m/s^2) applied until the speed cap is reached.
+    pub forced_decel_mps2: Option<f64>,
 }
 
 /// Another road user as seen by a vehicle choosing its acceleration.
@@ -144,6 +146,21 @@ impl Traffic {
         (ahead, behind)
     }
 
+    /// Starts a lane change of vehicle `index` into `lane` lasting `duration_s`.
+    pub fn force_lane_change(&mut self, index: usize, lane: usize, duration_s: f64) {
+        if let Some(vehicle) = self.vehicles.get_mut(index) {
+            vehicle.lane = lane;
+            vehicle.lane_change_left_s = duration_s;
+        }
+        self.rebuild_order();
+    }
+
+    /// Adds a vehicle.
+    pub fn add(&mut self, vehicle: Vehicle) {
+        self.vehicles.push(vehicle);
+        self.rebuild_order();
+    }
+
     /// Advances every vehicle by `dt_s`. `ego` is (s, speed, length, lane) so traffic reacts to it.
     pub fn step(&mut self, road: &FrenetRoad, dt_s: f64, ego: (f64, f64, f64, usize)) {
         let count = self.vehicles.len();
@@ -154,7 +171,10 @@ impl Traffic {
             let (leader, _) = self.neighbours(road, v.lane, v.s_m, v.length_m, Some(index), Some(ego));
             let desired = v.speed_cap_mps.map_or(v.desired_speed_mps, |cap| cap.min(v.desired_speed_mps));
             let own = idm_accel(&self.idm, v.speed_mps, desired, leader);
-            accels[index] = own;
+            accels[index] = match v.forced_decel_mps2 {
+                Some(decel) if v.speed_mps > desired => own.min(-decel),
+                _ => own,
+            };
             if v.lane_change_left_s > 0.0 || v.speed_cap_mps.is_some() {
                 continue;
             }
@@ -233,6 +253,7 @@ mod tests {
             d_dot_mps: 0.0,
             lane_change_left_s: 0.0,
             speed_cap_mps: None,
+            forced_decel_mps2: None,
         }
     }
 

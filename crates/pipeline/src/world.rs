@@ -5,7 +5,7 @@
 //! Everything random comes from one seeded ChaCha stream owned by the world, drawn in a fixed
 //! order each tick, so a run is reproducible.
 
-use crate::scenario::{LandmarkSpec, LoadedScenario, Reference, SensorSpec};
+use crate::scenario::{Event, LandmarkSpec, LoadedScenario, Reference, SensorSpec};
 use crate::traffic::{Traffic, Vehicle};
 use common::frenet::{Closure, FrenetRoad, Lanes};
 use common::geometry::{OrientedBox, Pose2, Vec2};
@@ -88,6 +88,8 @@ pub struct World {
     pub distance_m: f64,
     /// Ticks on which the ego had no trajectory point for the current time.
     pub starved_ticks: u64,
+    /// Timed events not yet fired, in time order.
+    pending_events: Vec<Event>,
 }
 
 impl World {
@@ -142,6 +144,7 @@ impl World {
             last_localization: None,
             distance_m: 0.0,
             starved_ticks: 0,
+            pending_events: timed_events(&scenario.traffic.events),
         })
     }
 
@@ -169,6 +172,7 @@ impl World {
     /// (or coasts in lane when the plan has run out), traffic moves by its models.
     pub fn step(&mut self, plan: Option<&Trajectory>) {
         let next = self.now + common::Duration::from_secs_f64(TICK_S);
+        self.fire_events();
         let ego_key = (
             self.ego.s_m,
             self.ego.speed_mps,
@@ -197,6 +201,55 @@ impl World {
             self.ego.d_m = frenet.d_m;
         }
         self.now = next;
+    }
+
+    /// Fires the timed events whose time has come.
+    fn fire_events(&mut self) {
+        let now_s = self.now.as_secs_f64();
+        while let Some(event) = self.pending_events.first().copied() {
+            let at_s = match event {
+                Event::CutIn { at_s, .. } | Event::HardBrake { at_s, .. } => at_s.get(),
+                _ => f64::INFINITY,
+            };
+            if at_s > now_s {
+                break;
+            }
+            self.pending_events.remove(0);
+            let lanes = self.road.lanes();
+            let ego_lane = lanes.lane_of(self.ego.d_m).unwrap_or(0);
+            match event {
+                Event::CutIn { gap_m, speed_mps, .. } => {
+                    let Some(from_lane) = lanes.left_of(ego_lane).or_else(|| lanes.right_of(ego_lane)) else {
+                        tracing::warn!("cut-in skipped: the road has one lane");
+                        continue;
+                    };
+                    let s = self.road.wrap_s(self.ego.s_m + 0.5 * self.ego.length_m + gap_m.get() + 2.25);
+                    let id = 2000 + self.traffic.vehicles.len() as u32;
+                    let mut cutter = vehicle(id, s, from_lane, lanes, speed_mps.get());
+                    cutter.desired_speed_mps = speed_mps.get();
+                    self.traffic.add(cutter);
+                    let index = self.traffic.vehicles.len() - 1;
+                    self.traffic.force_lane_change(index, ego_lane, 1.5);
+                }
+                Event::HardBrake { decel_mps2, to_speed_mps, .. } => {
+                    let leader = self
+                        .traffic
+                        .vehicles
+                        .iter_mut()
+                        .filter(|v| v.lane == ego_lane)
+                        .map(|v| (self.road.s_delta(self.ego.s_m, v.s_m), v))
+                        .filter(|(ahead, _)| *ahead > 0.0)
+                        .min_by(|a, b| a.0.total_cmp(&b.0));
+                    if let Some((_, leader)) = leader {
+                        leader.speed_cap_mps = Some(to_speed_mps.get());
+                        leader.forced_decel_mps2 = Some(decel_mps2.get());
+                    } else {
+                        tracing::warn!("hard brake skipped: no vehicle ahead of the ego");
+                    }
+                }
+                _ => {}
+            }
+        }
     }
 
     /// The ego's footprint.
@@ -315,6 +368,17 @@ pub fn point_at(plan: &Trajectory, time: Stamp) -> Option<(Pose2, f64)> {
     ))
 }
 
+fn timed_events(events: &[Event]) -> Vec<Event> {
+    let mut timed: Vec<Event> =
+        events.iter().copied().filter(|e| matches!(e, Event::CutIn { .. } | Event::HardBrake { .. })).collect();
+    let at = |e: &Event| match e {
+        Event::CutIn { at_s, .. } | Event::HardBrake { at_s, .. } => at_s.get(),
+        _ => f64::INFINITY,
+    };
+    timed.sort_by(|a, b| at(a).total_cmp(&at(b)));
+    timed
+}
+
 fn generate_landmarks(road: &FrenetRoad, spacing_m: f64, offset_m: f64, rng: &mut ChaCha8Rng) -> LandmarkMap {
     let count = (road.length_m() / spacing_m).floor().max(1.0) as usize;
     let mut landmarks = Vec::with_capacity(2 * count);
@@ -364,19 +428,19 @@ fn place_traffic(
     }
     for event in &spec.events {
         match *event {
-            crate::scenario::Event::StoppedVehicle { s_m, lane } => {
+            Event::StoppedVehicle { s_m, lane } => {
                 let mut v = vehicle(1000 + vehicles.len() as u32, road.wrap_s(s_m.get()), lane, lanes, 0.0);
                 v.speed_cap_mps = Some(0.0);
                 vehicles.push(v);
             }
-            crate::scenario::Event::SlowTruck { s_m, lane, speed_mps } => {
+            Event::SlowTruck { s_m, lane, speed_mps } => {
                 let mut v = vehicle(1000 + vehicles.len() as u32, road.wrap_s(s_m.get()), lane, lanes, speed_mps.get());
                 v.length_m = 12.0;
                 v.width_m = 2.5;
                 v.speed_cap_mps = Some(speed_mps.get());
                 vehicles.push(v);
             }
-            crate::scenario::Event::CutIn { .. } | crate::scenario::Event::HardBrake { .. } => {}
+            Event::CutIn { .. } | Event::HardBrake { .. } => {}
         }
     }
     vehicles
@@ -396,6 +460,7 @@ fn vehicle(id: u32, s_m: f64, lane: usize, lanes: Lanes, speed_mps: f64) -> Vehi
         d_dot_mps: 0.0,
         lane_change_left_s: 0.0,
         speed_cap_mps: None,
+        forced_decel_mps2: None,
     }
 }
 
@@ -453,5 +518,38 @@ mod tests {
         assert!(point_at(&plan, Stamp::from_nanos(20_000_000)).is_some());
         assert!(point_at(&plan, Stamp::from_nanos(10_000_000)).is_none());
         assert!(point_at(&plan, Stamp::from_nanos(50_000_000)).is_none());
+    }
+}
+
+#[cfg(test)]
+mod event_tests {
+    use super::*;
+    use std::path::Path;
+
+    #[test]
+    fn cut_in_and_hard_brake_fire_at_their_time() {
+        let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/highway.ron"))
+            .unwrap()
+            .replace(
+                "traffic: TrafficSpec(vehicles: 30, speed_min_mps: 14.0, speed_max_mps: 21.0),",
+                "traffic: TrafficSpec(vehicles: 0, events: [CutIn(at_s: 1.0, gap_m: 10.0, speed_mps: 8.0), HardBrake(at_s: 2.0, decel_mps2: 6.0, to_speed_mps: 0.0)]),",
+            );
+        let loaded = crate::scenario::parse(&text, "events.ron", Path::new("scenarios")).unwrap();
+        let mut world = World::new(&loaded).unwrap();
+        assert!(world.traffic.vehicles.is_empty());
+        for _ in 0..60 {
+            world.step(None);
+        }
+        assert_eq!(world.traffic.vehicles.len(), 1, "the cut-in vehicle appeared");
+        let cutter = world.traffic.vehicles[0];
+        assert_eq!(cutter.lane, 1, "it moves into the ego's lane");
+        let speed_before = cutter.speed_mps;
+        // The brake fires at 2.0 s; by 3.2 s it has shed 6 m/s^2 for 1.2 s.
+        for _ in 0..100 {
+            world.step(None);
+        }
+        let braked = world.traffic.vehicles[0];
+        assert!(braked.speed_mps < speed_before - 6.5, "{} -> {}", speed_before, braked.speed_mps);
+        assert!((braked.d_m - 6.0).abs() < 1e-9, "the lane change completed");
     }
 }
