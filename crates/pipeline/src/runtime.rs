@@ -6,6 +6,10 @@
 //! (a busy stage skips the tick), then the world advances with the latest trajectory. Behavior and
 //! trajectory read the latest predictions, however old; every consumer records the age of what it
 //! used.
+//!
+//! With `clock: Wall` the same loop runs in real time: the world sleeps to each tick's wall time
+//! and takes whatever output is ready (latest value, never blocking), so latencies are real and
+//! the run is not reproducible.
 
 use crate::metrics::{MotionMetrics, StageStats};
 use crate::report::Report;
@@ -169,6 +173,7 @@ where
     let stop_distance_m = scenario.stop.laps.map(|laps| laps.get() * world.road.length_m());
     let max_ticks = (scenario.stop.max_duration_s.get() / TICK_S).round() as u64;
     let wall_start = wall_clock();
+    let wall_clock_mode = scenario.clock == crate::scenario::ClockMode::Wall;
     let mut ending = Ending::Completed;
 
     'ticks: for _ in 0..max_ticks {
@@ -184,7 +189,19 @@ where
                     stats[$index].step_us.record(collected.step_us);
                     $on_output(collected.output);
                 }
-                if $stage.due.is_some_and(|due| due <= now) {
+                if wall_clock_mode && $stage.due.is_some() {
+                    match $stage.try_collect() {
+                        Ok(Some(collected)) => {
+                            stats[$index].step_us.record(collected.step_us);
+                            $on_output(collected.output);
+                        }
+                        Ok(None) => {}
+                        Err(fault) => {
+                            ending = Ending::StageFailed(fault.to_string());
+                            break 'ticks;
+                        }
+                    }
+                } else if $stage.due.is_some_and(|due| due <= now) {
                     match $stage.collect(options.stall_timeout) {
                         Ok(collected) => {
                             stats[$index].step_us.record(collected.step_us);
@@ -261,6 +278,14 @@ where
         in_collision = colliding;
         if stop_distance_m.is_some_and(|stop| world.distance_m >= stop) {
             break;
+        }
+        if wall_clock_mode {
+            // Real time: sleep until this tick's end on the wall clock.
+            let target = std::time::Duration::from_secs_f64(world.now.as_secs_f64());
+            let elapsed = wall_start.elapsed();
+            if target > elapsed {
+                std::thread::sleep(target - elapsed);
+            }
         }
     }
     report.finish(&world, &motion, &stats, wall_seconds_since(wall_start));

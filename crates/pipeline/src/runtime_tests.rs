@@ -174,3 +174,15 @@ fn a_stop_request_ends_the_run_cleanly() {
     assert_eq!(outcome.ending, Ending::Interrupted);
     assert_eq!(outcome.report.sim_time_s, 0.0);
 }
+
+#[test]
+fn the_wall_clock_runs_in_real_time_without_blocking_on_stages() {
+    let text =
+        SCENARIO.replace("stop: Stop(max_duration_s: 20.0),", "stop: Stop(max_duration_s: 1.0),\n    clock: Wall,");
+    let loaded = crate::scenario::parse(&text, "wall.ron", Path::new(".")).unwrap();
+    let outcome = run(&loaded, stages(&loaded, None), &RunOptions::default()).unwrap();
+    assert_eq!(outcome.ending, Ending::Completed);
+    assert!(outcome.report.wall_time_s >= 0.99, "{}", outcome.report.wall_time_s);
+    assert!(outcome.report.realtime_factor <= 1.01);
+    assert!(outcome.report.stages.trajectory.as_ref().unwrap().steps >= 5);
+}

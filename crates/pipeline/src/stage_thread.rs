@@ -124,6 +124,19 @@ impl<S: Stage> StageThread<S> {
         }
     }
 
+    /// Takes the output if it is ready, without blocking (the wall-clock mode's latest-value read).
+    pub fn try_collect(&mut self) -> Result<Option<Collected<S::Output>>, StageFault> {
+        match self.outputs.try_recv() {
+            Ok(collected) => {
+                self.due = None;
+                self.stalled = false;
+                Ok(Some(collected))
+            }
+            Err(crossbeam_channel::TryRecvError::Empty) => Ok(None),
+            Err(crossbeam_channel::TryRecvError::Disconnected) => Err(StageFault::Panicked(self.name)),
+        }
+    }
+
     /// Picks up the output of a stalled stage if it has arrived since (without blocking).
     pub fn try_recover(&mut self) -> Option<Collected<S::Output>> {
         if !self.stalled {
