@@ -6,6 +6,7 @@
 
 pub mod cli;
 pub mod metrics;
+pub mod recording;
 pub mod report;
 pub mod runtime;
 pub mod scenario;
