@@ -1,1 +1,21 @@
-//! `behavior`: stage crate (work in progress; see its issue).
+//! `behavior`: the behavior planner, a lane-change finite state machine whose transitions pick the
+//! cheapest successor state by a weighted sum of bounded cost functions over rough trajectories.
+//!
+//! Start with [`planner`] ([`BehaviorPlanner::step`]: successors -> rough trajectory per state ->
+//! weighted costs -> minimum), then [`cost`] (the cost functions, each in [0, 1]) and [`config`]
+//! (weights and parameters, RON). [`road_exercise`] is the lesson's road exercise as a
+//! deterministic simulation, used by the `road` example and the tests.
+//!
+//! Architecture invariant: no IO, no threads, no clock reads; `step` never fails and never panics
+//! (bad input gives a documented safe decision with degraded health). Depends on `common` only.
+
+pub mod config;
+pub mod cost;
+pub mod planner;
+pub mod road_exercise;
+
+pub use config::{ConfigError, CostParams, PlannerConfig, Situation, WeightSets, Weights};
+pub use cost::CostTerms;
+pub use planner::{
+    Abort, BehaviorInput, BehaviorPlanner, CandidateCost, Explanation, Goal, is_legal_transition, successor_states,
+};

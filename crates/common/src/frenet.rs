@@ -6,6 +6,13 @@
 //! `d = width * (i + 0.5)`, so lane 0 is the leftmost. On a closed road `s` wraps at
 //! [`FrenetRoad::length_m`]; conversions are exact across the seam.
 //!
+//! The Frenet frame's normal is the direction perpendicular to the chord from `s - h` to `s + h`
+//! (`h` = [`NORMAL_CHORD_HALF_M`]), not to the spline's own tangent. On straights and circular
+//! arcs the two agree exactly; elsewhere the chord direction is as smooth as the spline (C2),
+//! while the spline's unit tangent is only C1, so curves at a lateral offset stay drivable: with
+//! the plain tangent a 20 m/s drive 6 m off the Udacity line shows 60 m/s^3 jerk spikes at knots.
+//! Conversions in both directions use the same frame, so round trips are exact.
+//!
 //! Build a road with [`FrenetRoad::from_waypoints`] (or [`FrenetRoad::load_waypoints`] for the
 //! `highway_map.csv` format) or from segment geometry in [`crate::road_geometry`].
 
@@ -153,17 +160,26 @@ pub struct Frenet {
 pub struct FrenetFrame {
     /// The reference point, metres.
     pub point: Vec2,
-    /// Unit tangent (direction of travel).
+    /// d(point)/ds, the reference line's derivative.
+    pub point_rate: Vec2,
+    /// Unit tangent of the frame (direction of travel; the smoothed chord direction).
     pub tangent: Vec2,
     /// Unit normal pointing to the right of travel (the direction of +d).
     pub normal_right: Vec2,
+    /// d(normal_right)/ds.
+    pub normal_rate: Vec2,
     /// Heading of the tangent, radians.
     pub heading_rad: f64,
-    /// Signed curvature, 1/m (positive when the road turns left).
+    /// Signed curvature of the frame, 1/m (positive when the road turns left): the rate of turn
+    /// of the tangent per metre of travel along the line.
     pub curvature_1pm: f64,
-    /// |d(point)/ds|: 1 when `s` is exact arc length; close to 1 for waypoint files.
+    /// d(point)/ds along the tangent: 1 when `s` is exact arc length; close to 1 for waypoint
+    /// files. A point at offset `d` moves `speed_scale * (1 + curvature * d)` metres per metre of s.
     pub speed_scale: f64,
 }
+
+/// Half the chord whose direction defines the Frenet frame's tangent, metres.
+pub const NORMAL_CHORD_HALF_M: f64 = 5.0;
 
 /// One cubic piece of the spline for both coordinates: value = c0 + c1 t + c2 t^2 + c3 t^3.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -407,17 +423,37 @@ impl FrenetRoad {
         }
     }
 
+    /// The smoothed tangent at `s` and its derivative: the unit chord direction from s - h to
+    /// s + h. Returns (point, point_rate, tangent, tangent_rate).
+    fn chord_frame(&self, s_m: f64) -> (Vec2, Vec2, Vec2, Vec2) {
+        let (point, point_rate, _) = self.eval_extended(s_m);
+        let (ahead, ahead_rate, _) = self.eval_extended(s_m + NORMAL_CHORD_HALF_M);
+        let (behind, behind_rate, _) = self.eval_extended(s_m - NORMAL_CHORD_HALF_M);
+        let chord = ahead - behind;
+        let length = chord.length();
+        if !(length > 1e-9) {
+            let tangent = point_rate.normalize_or(Vec2::X);
+            return (point, point_rate, tangent, Vec2::ZERO);
+        }
+        let tangent = chord / length;
+        let chord_rate = ahead_rate - behind_rate;
+        let tangent_rate = (chord_rate - tangent * tangent.dot(chord_rate)) / length;
+        (point, point_rate, tangent, tangent_rate)
+    }
+
     /// The local frame of the reference line at `s`.
     #[must_use]
     pub fn frame_at(&self, s_m: f64) -> FrenetFrame {
-        let (point, d1, d2) = self.eval_extended(s_m);
-        let speed_scale = d1.length();
-        let tangent = if speed_scale > 0.0 { d1 / speed_scale } else { Vec2::X };
-        let curvature_1pm = if speed_scale > 0.0 { d1.perp_dot(d2) / speed_scale.powi(3) } else { 0.0 };
+        let (point, point_rate, tangent, tangent_rate) = self.chord_frame(s_m);
+        let speed_scale = point_rate.dot(tangent);
+        let turn_rate = tangent.perp_dot(tangent_rate); // d(heading)/ds
+        let curvature_1pm = if speed_scale.abs() > 1e-12 { turn_rate / speed_scale } else { 0.0 };
         FrenetFrame {
             point,
+            point_rate,
             tangent,
             normal_right: Vec2::new(tangent.y, -tangent.x),
+            normal_rate: Vec2::new(tangent_rate.y, -tangent_rate.x),
             heading_rad: tangent.y.atan2(tangent.x),
             curvature_1pm,
             speed_scale,
@@ -439,9 +475,7 @@ impl FrenetRoad {
     /// Frenet to Cartesian: the point `d` to the right of the reference line at `s`.
     #[must_use]
     pub fn to_cartesian(&self, s_m: f64, d_m: f64) -> Vec2 {
-        let (point, d1, _) = self.eval_extended(s_m);
-        let length = d1.length();
-        let tangent = if length > 0.0 { d1 / length } else { Vec2::X };
+        let (point, _, tangent, _) = self.chord_frame(s_m);
         point + Vec2::new(tangent.y, -tangent.x) * d_m
     }
 
@@ -456,68 +490,44 @@ impl FrenetRoad {
         if !point.is_finite() {
             return None;
         }
-        let plausible_m = self.lanes.total_width_m() + 10.0;
-        if let Some(hint) = hint_s_m.filter(|h| h.is_finite()) {
-            let frenet = self.project_from(point, hint);
-            if frenet.d_m.abs() <= plausible_m {
-                return Some(frenet);
-            }
+        // A hinted answer on the carriageway is trusted; farther out the hint may have led Newton
+        // to another stretch of road, so the global answer is computed too and the nearer wins.
+        let trusted_m = self.lanes.total_width_m() + 2.0;
+        let hinted = hint_s_m.filter(|h| h.is_finite()).map(|hint| self.project_from(point, hint));
+        if let Some(frenet) = hinted.filter(|f| f.d_m.abs() <= trusted_m) {
+            return Some(frenet);
         }
         let nearest = self.sample_tree.nearest_one::<SquaredEuclidean>(&[point.x, point.y]);
         let seed = self.sample_s[nearest.item as usize];
-        Some(self.project_from(point, seed))
+        let global = self.project_from(point, seed);
+        Some(match hinted {
+            Some(frenet) if frenet.d_m.abs() < global.d_m.abs() => frenet,
+            _ => global,
+        })
     }
 
-    /// Newton's method on g(s) = (p - r(s)) . r'(s) starting from `seed`.
+    /// Newton's method on g(s) = (p - r(s)) . t(s) = 0 (t the frame tangent) from `seed`.
     fn project_from(&self, point: Vec2, seed: f64) -> Frenet {
         let start = self.knots_s[0];
         let end = self.end_s();
-        let mut s = if self.closed { self.wrap_s(seed) } else { seed.clamp(start, end) };
+        let mut s = if self.closed { self.wrap_s(seed) } else { seed };
         let max_step = self.max_piece_m.max(1.0);
         for _ in 0..NEWTON_MAX_ITERATIONS {
-            let (r, d1, d2) = self.eval(s);
+            let (r, r_rate, tangent, tangent_rate) = self.chord_frame(s);
             let offset = point - r;
-            let gradient = offset.dot(d1);
-            let hessian = d1.length_squared() - offset.dot(d2);
-            // Far from the line or beyond the centre of curvature the Newton step is not a descent
-            // step; fall back to a gradient step of the right sign.
-            let step = if hessian > 1e-12 { gradient / hessian } else { gradient / d1.length_squared().max(1e-12) };
+            let residual = offset.dot(tangent);
+            // -dg/ds: positive near the line on the inner side of any curve tighter than |d|.
+            let slope = r_rate.dot(tangent) - offset.dot(tangent_rate);
+            let step = if slope > 1e-6 { residual / slope } else { residual / r_rate.length_squared().max(1e-12) };
             let step = step.clamp(-max_step, max_step);
             let next = s + step;
-            let next = if self.closed {
-                if next >= start && next < end { next } else { self.wrap_s(next) }
-            } else if next <= start || next >= end {
-                // Beyond an open end: the straight extension gives the exact answer.
-                let end_s = if next <= start { start } else { end };
-                return self.project_onto_extension(point, end_s);
-            } else {
-                next
-            };
-            s = next;
+            s = if self.closed { if next >= start && next < end { next } else { self.wrap_s(next) } } else { next };
             if step.abs() < NEWTON_TOLERANCE_M {
                 break;
             }
         }
-        let (r, d1, _) = self.eval(s);
-        let tangent = d1.normalize_or(Vec2::X);
+        let (r, _, tangent, _) = self.chord_frame(s);
         Frenet { s_m: s, d_m: (point - r).dot(Vec2::new(tangent.y, -tangent.x)) }
-    }
-
-    fn project_onto_extension(&self, point: Vec2, end_s: f64) -> Frenet {
-        let (r, d1, _) = self.eval(end_s);
-        let scale = d1.length().max(1e-12);
-        let tangent = d1 / scale;
-        let along = (point - r).dot(tangent) / scale;
-        let on_extension = (end_s == self.knots_s[0] && along <= 0.0) || (end_s == self.end_s() && along >= 0.0);
-        if on_extension {
-            Frenet { s_m: end_s + along, d_m: (point - r).dot(Vec2::new(tangent.y, -tangent.x)) }
-        } else {
-            // The point projects inside after all (curved end piece): restart just inside.
-            let inside = if end_s == self.knots_s[0] { end_s + 1e-6 } else { end_s - 1e-6 };
-            let (r, d1, _) = self.eval(inside);
-            let tangent = d1.normalize_or(Vec2::X);
-            Frenet { s_m: inside, d_m: (point - r).dot(Vec2::new(tangent.y, -tangent.x)) }
-        }
     }
 }
 

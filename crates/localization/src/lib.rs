@@ -1,1 +1,28 @@
-//! `localization`: stage crate (work in progress; see its issue).
+//! `localization`: where is the car on a given landmark map, to 10 cm, when GPS alone is off by
+//! metres?
+//!
+//! - [`particle_filter`]: the 2-D particle filter stage ([`ParticleFilter::new`] /
+//!   [`ParticleFilter::step`] -> [`common::messages::PoseEstimate`]), with GPS or global
+//!   initialisation, KLD-adaptive particle count and augmented-MCL kidnap recovery.
+//! - [`association`]: exact nearest-landmark queries through a grid built from the map's k-d tree.
+//! - [`resample`]: effective sample size, systematic resampling, the KLD bound.
+//! - [`noise`]: table-driven Gaussian noise for the prediction hot loop.
+//! - [`markov`]: 1-D and 2-D Markov (histogram) localization.
+//! - [`data`]: loaders for the Udacity kidnapped-vehicle files; [`evaluation`]: the upstream
+//!   evaluation protocol on them.
+//!
+//! Architecture invariant: no IO besides the loaders in [`data`], no threads, no clocks; all
+//! randomness comes from RNGs seeded by the caller, so a seed reproduces a run bit for bit.
+
+pub mod association;
+pub mod data;
+pub mod evaluation;
+pub mod markov;
+pub mod noise;
+pub mod particle_filter;
+pub mod resample;
+
+pub use particle_filter::{
+    ConfigError, Control, GpsFix, KldConfig, ParticleFilter, ParticleFilterConfig, PoseSigma, RecoveryConfig,
+    StepDiagnostics, StepInput, observation_in_map,
+};

@@ -63,10 +63,12 @@ fn print_summary(report: &Report) {
         report.distance_m, report.sim_time_s, report.wall_time_s, report.realtime_factor, report.mean_speed_mps
     );
     println!(
-        "  collisions {}, max accel {:.2} m/s^2, max jerk {:.2} m/s^3, above limit {:.2} s, lane changes {} (longest {:.2} s)",
+        "  collisions {}, max accel {:.2} m/s^2 (at {:.2} s), max jerk {:.2} m/s^3 (at {:.2} s), above limit {:.2} s, lane changes {} (longest {:.2} s)",
         report.collisions,
         report.max_accel_mps2,
+        report.max_accel_at_s,
         report.max_jerk_mps3,
+        report.max_jerk_at_s,
         report.speed_limit_exceeded_s,
         report.lane_changes,
         report.longest_lane_change_s

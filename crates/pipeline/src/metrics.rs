@@ -137,8 +137,13 @@ pub struct MotionMetrics {
     last_accel: Option<Vec2>,
     /// Largest total acceleration over a 0.02 s window, m/s^2.
     pub max_accel_mps2: f64,
+    /// Sample index (tick) of the largest acceleration.
+    pub max_accel_tick: u64,
     /// Largest jerk over a 0.02 s window, m/s^3.
     pub max_jerk_mps3: f64,
+    /// Sample index (tick) of the largest jerk.
+    pub max_jerk_tick: u64,
+    ticks: u64,
     /// Largest speed, m/s.
     pub max_speed_mps: f64,
     /// Time spent above the speed limit, seconds.
@@ -159,6 +164,7 @@ pub struct MotionMetrics {
 impl MotionMetrics {
     /// Records the ego's state after one tick of `dt_s`.
     pub fn record(&mut self, position: Vec2, dt_s: f64, speed_limit_mps: f64, d_m: f64, lanes: common::frenet::Lanes) {
+        self.ticks += 1;
         if let Some(last) = self.last_position {
             let velocity = (position - last) / dt_s;
             let speed = velocity.length();
@@ -170,9 +176,16 @@ impl MotionMetrics {
             }
             if let Some(last_velocity) = self.last_velocity {
                 let accel = (velocity - last_velocity) / dt_s;
-                self.max_accel_mps2 = self.max_accel_mps2.max(accel.length());
+                if accel.length() > self.max_accel_mps2 {
+                    self.max_accel_mps2 = accel.length();
+                    self.max_accel_tick = self.ticks;
+                }
                 if let Some(last_accel) = self.last_accel {
-                    self.max_jerk_mps3 = self.max_jerk_mps3.max(((accel - last_accel) / dt_s).length());
+                    let jerk = ((accel - last_accel) / dt_s).length();
+                    if jerk > self.max_jerk_mps3 {
+                        self.max_jerk_mps3 = jerk;
+                        self.max_jerk_tick = self.ticks;
+                    }
                 }
                 self.last_accel = Some(accel);
             }

@@ -43,8 +43,12 @@ pub struct Report {
     pub collisions: u64,
     /// Largest total acceleration over 0.02 s, m/s^2.
     pub max_accel_mps2: f64,
+    /// When the largest acceleration happened, seconds of simulated time.
+    pub max_accel_at_s: f64,
     /// Largest jerk over 0.02 s, m/s^3.
     pub max_jerk_mps3: f64,
+    /// When the largest jerk happened, seconds of simulated time.
+    pub max_jerk_at_s: f64,
     /// Largest speed, m/s.
     pub max_speed_mps: f64,
     /// Time above the speed limit, seconds.
@@ -85,7 +89,9 @@ impl Report {
             mean_speed_mps: 0.0,
             collisions: 0,
             max_accel_mps2: 0.0,
+            max_accel_at_s: 0.0,
             max_jerk_mps3: 0.0,
+            max_jerk_at_s: 0.0,
             max_speed_mps: 0.0,
             speed_limit_exceeded_s: 0.0,
             outside_lane_s: 0.0,
@@ -125,6 +131,8 @@ impl Report {
         self.mean_speed_mps = motion.mean_speed_mps();
         self.max_accel_mps2 = motion.max_accel_mps2;
         self.max_jerk_mps3 = motion.max_jerk_mps3;
+        self.max_accel_at_s = motion.max_accel_tick as f64 * crate::world::TICK_S;
+        self.max_jerk_at_s = motion.max_jerk_tick as f64 * crate::world::TICK_S;
         self.max_speed_mps = motion.max_speed_mps;
         self.speed_limit_exceeded_s = motion.speed_limit_exceeded_s;
         self.outside_lane_s = motion.outside_lane_s;

@@ -1,1 +1,46 @@
-//! `trajectory`: stage crate (work in progress; see its issue).
+//! `trajectory`: the planners that turn a goal into a drivable path.
+//!
+//! Polynomial planning in Frenet coordinates:
+//! - [`jmt`]: jerk-minimal trajectories (wrapping `common::polynomial`), the jerk integral and the
+//!   polynomial held at constant velocity after its duration.
+//! - [`ptg`]: the lesson's sampling-based polynomial trajectory generator with bounded costs.
+//! - [`frenet_planner`]: the lattice planner the pipeline drives with (lateral quintics x
+//!   longitudinal quartics/quintics, stitched, lazily checked on the Cartesian output).
+//!
+//! Discrete search on [`common::maps::OccupancyGrid`]s:
+//! - [`grid_search`]: A* and Dijkstra, 4- or 8-connected, with typed errors for bad requests.
+//! - [`dynamic_programming`]: the value function and optimal policy of the lesson, the
+//!   stochastic variant solved by value iteration, and the lesson's left-turn policy.
+//! - [`hybrid_astar`]: Hybrid A* for a car-like vehicle, built on [`reeds_shepp`] and [`dubins`]
+//!   curves (heuristic and analytic expansion) and [`collision`] (footprint checks with a
+//!   distance transform). [`scenarios`] holds the reference problems shared by the tests, the
+//!   benches and the `hybrid_astar` example.
+//!
+//! ```
+//! use trajectory::hybrid_astar::HybridAStar;
+//! use trajectory::scenarios;
+//!
+//! let demo = scenarios::reference_demo();
+//! let mut planner = HybridAStar::new(demo.config, demo.grid.clone()).expect("a valid config");
+//! let plan = planner.plan(&demo.start, &demo.goal).expect("a valid request");
+//! let path = plan.path.expect("the demo is solvable");
+//! assert!(path.length_m > 80.0);
+//! // Constant-speed stamps for the pipeline; negative speeds mark reversing.
+//! let trajectory = path.to_trajectory(common::Stamp::ZERO, 2.0);
+//! assert_eq!(trajectory.points.len(), path.poses.len());
+//! ```
+//!
+//! Architecture invariant: no IO, no threads, no clocks, no unseeded randomness (the mazes of
+//! [`scenarios`] come from a seed); bad requests are typed errors, "no path" is an ordinary
+//! result; every planner output is finite.
+
+pub mod collision;
+pub mod dubins;
+pub mod dynamic_programming;
+pub mod frenet_planner;
+pub mod grid_search;
+pub mod hybrid_astar;
+pub mod jmt;
+pub mod ptg;
+pub mod reeds_shepp;
+pub mod scenarios;

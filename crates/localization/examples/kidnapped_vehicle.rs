@@ -1,0 +1,231 @@
+//! Runs the particle filter on the Udacity kidnapped-vehicle data with the upstream evaluation
+//! protocol (see `shared/data/README.md`) and prints the scores, optionally as JSON.
+//!
+//! `cargo run --release -p localization --example kidnapped_vehicle -- --data DIR [--particles N]
+//! [--seed S] [--global] [--kidnap-at STEP] [--json]`
+
+use clap::Parser;
+use common::messages::PoseEstimate;
+use common::units::angle_diff;
+use localization::data::{KidnappedVehicleData, load_kidnapped_vehicle};
+use localization::evaluation::{CHECK_FROM_STEP, ProtocolOptions, ProtocolSummary, RECOVERED_M, run_protocol};
+use localization::{ParticleFilter, ParticleFilterConfig};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(about = "Particle-filter localization on the Udacity kidnapped-vehicle data")]
+struct Args {
+    /// The data folder (map_data.txt, control_data.txt, gt_data.txt, observation/).
+    #[arg(long)]
+    data: PathBuf,
+    /// Number of particles (default: the filter's default).
+    #[arg(long)]
+    particles: Option<usize>,
+    /// Seed of the protocol noise and of the filter.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Start without a GPS fix (uniform over the map, KLD-adaptive count).
+    #[arg(long)]
+    global: bool,
+    /// Replace the particles at this step by particles around a pose 50 m away.
+    #[arg(long)]
+    kidnap_at: Option<usize>,
+    /// Per-step motion noise of the filter in x and y, metres (default: the filter's).
+    #[arg(long)]
+    motion_sigma_xy: Option<f64>,
+    /// Per-step motion noise of the filter in heading, radians (default: the filter's).
+    #[arg(long)]
+    motion_sigma_yaw: Option<f64>,
+    /// Reference point offset ahead of the rotation centre, metres (default: the filter's).
+    #[arg(long)]
+    offset_m: Option<f64>,
+    /// Observation sigma assumed by the filter, metres (default: the filter's).
+    #[arg(long)]
+    observation_sigma: Option<f64>,
+    /// Resampling threshold as a fraction of the particle count (default: the filter's).
+    #[arg(long)]
+    ess_fraction: Option<f64>,
+    /// Fit above which a control is checked as suspect (default: the filter's).
+    #[arg(long)]
+    suspect_fit: Option<f64>,
+    /// Warm-up noise factor (default: the filter's).
+    #[arg(long)]
+    warmup_factor: Option<f64>,
+    /// Print every step whose best-particle error exceeds this (metres) to stderr.
+    #[arg(long)]
+    trace_above_m: Option<f64>,
+    /// Print one JSON object as the last line.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, serde::Serialize)]
+struct Summary {
+    #[serde(flatten)]
+    protocol: ProtocolSummary,
+    filter_s: f64,
+    run_cpu_s: f64,
+    total_s: f64,
+}
+
+/// CPU time this thread has run, seconds, from `/proc/thread-self/schedstat` (Linux); `None`
+/// elsewhere. Unlike wall time it does not count time the thread waited for a busy CPU.
+fn thread_cpu_s() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let nanos: f64 = text.split_whitespace().next()?.parse().ok()?;
+    Some(nanos * 1e-9)
+}
+
+/// Runs `work` and returns its result with the elapsed wall time in seconds.
+#[expect(clippy::disallowed_methods, reason = "the runner measures the time spent in the filter")]
+fn timed<T>(work: impl FnOnce() -> T) -> (T, f64) {
+    let start = std::time::Instant::now();
+    let result = work();
+    (result, start.elapsed().as_secs_f64())
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    match timed(|| run(&args)) {
+        (Ok(mut summary), total_s) => {
+            summary.total_s = total_s;
+            print_summary(&summary);
+            if args.json {
+                match serde_json::to_string(&summary) {
+                    Ok(line) => println!("{line}"),
+                    Err(error) => {
+                        eprintln!("error: cannot serialise the summary: {error}");
+                        return ExitCode::from(2);
+                    }
+                }
+            }
+            ExitCode::SUCCESS
+        }
+        (Err(message), _) => {
+            eprintln!("error: {message}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn run(args: &Args) -> Result<Summary, String> {
+    let data = load_kidnapped_vehicle(&args.data).map_err(|e| e.to_string())?;
+    let mut config = ParticleFilterConfig::default();
+    if args.global {
+        config = ParticleFilterConfig::global(args.particles.unwrap_or(config.particles));
+    } else if let Some(particles) = args.particles {
+        config.particles = particles;
+    }
+    if let Some(sigma) = args.motion_sigma_xy {
+        config.motion_noise.x_m = sigma;
+        config.motion_noise.y_m = sigma;
+    }
+    if let Some(sigma) = args.observation_sigma {
+        config.observation_sigma_x_m = sigma;
+        config.observation_sigma_y_m = sigma;
+    }
+    if let Some(fraction) = args.ess_fraction {
+        config.resample_ess_fraction = fraction;
+    }
+    if let Some(fit) = args.suspect_fit {
+        config.suspect_fit = fit;
+    }
+    if let Some(factor) = args.warmup_factor {
+        config.warmup_noise_factor = factor;
+    }
+    if let Some(offset_m) = args.offset_m {
+        config.reference_offset_m = offset_m;
+    }
+    if let Some(sigma) = args.motion_sigma_yaw {
+        config.motion_noise.heading_rad = sigma;
+    }
+    let mut filter_s = 0.0;
+    let mut run_cpu_s = 0.0;
+    let trace_above_m = args.trace_above_m;
+    let mut step = 0usize;
+    let options = ProtocolOptions { seed: args.seed, global: args.global, kidnap_at: args.kidnap_at };
+    let cpu_before = thread_cpu_s();
+    let protocol = run_protocol(&data, config, options, |filter, input| {
+        let (estimate, seconds) = timed(|| filter.step(input));
+        filter_s += seconds;
+        if let Some(limit) = trace_above_m {
+            trace(filter, &data, step, &estimate, limit);
+        }
+        step += 1;
+        estimate
+    })
+    .map_err(|e| e.to_string())?;
+    if let (Some(before), Some(after)) = (cpu_before, thread_cpu_s()) {
+        run_cpu_s = after - before;
+    }
+    Ok(Summary { protocol, filter_s, run_cpu_s, total_s: 0.0 })
+}
+
+/// Prints the steps whose best-particle error exceeds `limit_m`, and every suspect-control check.
+fn trace(filter: &ParticleFilter, data: &KidnappedVehicleData, step: usize, estimate: &PoseEstimate, limit_m: f64) {
+    let truth = data.ground_truth[step];
+    let best = filter.best_particle();
+    let error_m = (best.x_m - truth.x_m).hypot(best.y_m - truth.y_m);
+    let d = filter.diagnostics();
+    if let Some((before, after)) = d.suspect_fits {
+        eprintln!(
+            "step {step}: suspect check, fit {before:.2} -> {after:.2} ({} observations), kept {}, error {error_m:.3} m",
+            d.observations_used, d.suspect_control
+        );
+    }
+    if error_m > limit_m {
+        let eyaw = angle_diff(best.heading_rad, truth.heading_rad).abs();
+        let mean = estimate.pose;
+        eprintln!(
+            "step {step}: error {error_m:.3} m yaw {eyaw:.4}; mean error {:.3} m; fit {:.2}; suspect {}; injected {}; ess {:.0}",
+            (mean.x_m - truth.x_m).hypot(mean.y_m - truth.y_m),
+            d.best_fit,
+            d.suspect_control,
+            d.injected,
+            d.effective_sample_size
+        );
+    }
+}
+
+fn print_summary(summary: &Summary) {
+    let s = &summary.protocol;
+    let mode = if s.global { "global start" } else { "GPS start" };
+    println!(
+        "kidnapped vehicle: {} steps, {} particles ({mode}, final {}), seed {}",
+        s.steps, s.particles, s.final_particles, s.seed
+    );
+    println!(
+        "  motion noise per step: {} m, {} m, {} rad; reference offset {} m; observation sigma {} m",
+        s.motion_sigma_x_m, s.motion_sigma_y_m, s.motion_sigma_heading_rad, s.reference_offset_m, s.observation_sigma_m
+    );
+    println!(
+        "  best particle, cumulative mean error: x {:.4} m  y {:.4} m  yaw {:.5} rad  -> {}",
+        s.mean_error_x_m,
+        s.mean_error_y_m,
+        s.mean_error_yaw_rad,
+        if s.passed { "PASSED" } else { "FAILED" }
+    );
+    println!("  weighted mean, RMSE: x {:.4} m  y {:.4} m  yaw {:.5} rad", s.rmse_x_m, s.rmse_y_m, s.rmse_yaw_rad);
+    println!(
+        "  max error after step {CHECK_FROM_STEP}: best particle {:.3} m, weighted mean {:.3} m",
+        s.max_error_m, s.max_mean_error_m
+    );
+    if let Some(step) = s.converged_step {
+        println!(
+            "  converged (< {RECOVERED_M} m) at step {step}; max error afterwards {:.3} m",
+            s.max_error_after_convergence_m.unwrap_or(f64::NAN)
+        );
+    }
+    if let Some(k) = s.kidnap_at {
+        match s.recovery_steps {
+            Some(steps) => println!("  kidnapped at step {k}: recovered in {steps} steps"),
+            None => println!("  kidnapped at step {k}: NOT recovered"),
+        }
+    }
+    println!("  suspect controls: {}, degraded steps: {}", s.suspect_control_steps, s.degraded_steps);
+    println!(
+        "  time: filter {:.4} s (wall, in filter.step only); whole protocol loop {:.4} s on CPU; total {:.4} s wall",
+        summary.filter_s, summary.run_cpu_s, summary.total_s
+    );
+}

@@ -1,0 +1,1187 @@
+//! The 2-D particle filter on a landmark map: CTRV prediction with Gaussian noise, nearest-
+//! landmark association through [`NearestLandmarkLookup`], gated log-domain Gaussian weights,
+//! ESS-triggered systematic resampling, KLD-adaptive particle count, and augmented-MCL recovery
+//! with observation-driven pose hypotheses.
+//!
+//! One call of [`ParticleFilter::step`] is one filter cycle (predict, update, estimate,
+//! resample). It never fails and never returns NaN: bad input is dropped or replaced, and the
+//! returned [`PoseEstimate`] says so in its `health`.
+//!
+//! Design notes (the values are the defaults of [`ParticleFilterConfig`], tuned on the Udacity
+//! kidnapped-vehicle log):
+//! - Motion model: CTRV of a reference point `reference_offset_m` = 1.1 m ahead of the centre of
+//!   rotation (the log's ground truth is such a point: over 1289 turning steps its velocity leads
+//!   its heading by `atan(1.11 m * yaw_rate / speed)`, median; plain rear-axle CTRV leaves a
+//!   3-4 cm lateral error per step in turns). Set it to 0 for a rear-axle reference.
+//! - Motion noise: additive Gaussian on (x, y, heading) after the CTRV step, sigma
+//!   (0.01 m, 0.01 m, 0.0003 rad) per step, five times larger right after an initialisation
+//!   (decaying over 50 steps). The logged controls then reproduce the ground truth to about 1 cm
+//!   per step, so a tight model lets the filter average the noisy observations over many steps.
+//! - Control artefacts: a yaw rate wrapped by `2 pi / dt` (the log's heading wraps at 2 pi) is
+//!   unwrapped by wrapping `yaw_rate * dt` to (-pi, pi]. When even the best particle cannot explain
+//!   the observations after prediction (mean squared Mahalanobis residual per observation above
+//!   `suspect_fit`), the control is treated as suspect and the prediction is redone from the
+//!   previous particles with an extra along-track noise `suspect_along_track_sigma_m` (the log has
+//!   steps where the vehicle stands still while the controls say it drives 0.9 m). The retry is
+//!   kept only if it raises the best log-likelihood by `suspect_min_gain` and halves the residual,
+//!   and only with 3 or more observations (fewer can be over-fitted by a wide cloud).
+//! - Likelihood: each observation contributes `-0.5 min(d^2, gate^2)`, `d` its Mahalanobis distance
+//!   to the associated landmark; the gate keeps one outlier from wiping out a good particle and
+//!   keeps every weight finite.
+
+use crate::association::NearestLandmarkLookup;
+use crate::noise::NormalTable;
+use crate::resample::{effective_sample_size, kld_bound, systematic_resample};
+use common::geometry::{Pose2, Vec2};
+use common::maps::LandmarkMap;
+use common::messages::{Health, PoseEstimate};
+use common::motion::CTRV_MIN_YAW_RATE_RADPS;
+use common::time::Stamp;
+use common::units::wrap_angle;
+use rand::{Rng, RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+
+/// The control applied over one step: speed and yaw rate.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Control {
+    /// Forward speed, m/s.
+    pub speed_mps: f64,
+    /// Yaw rate, rad/s (counter-clockwise positive).
+    pub yaw_rate_radps: f64,
+}
+
+/// Standard deviations of a pose: x, y and heading.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PoseSigma {
+    /// Along map x, metres.
+    pub x_m: f64,
+    /// Along map y, metres.
+    pub y_m: f64,
+    /// Heading, radians.
+    pub heading_rad: f64,
+}
+
+impl PoseSigma {
+    /// A sigma from its three components.
+    #[must_use]
+    pub const fn new(x_m: f64, y_m: f64, heading_rad: f64) -> Self {
+        Self { x_m, y_m, heading_rad }
+    }
+
+    fn is_valid(&self) -> bool {
+        [self.x_m, self.y_m, self.heading_rad].iter().all(|s| s.is_finite() && *s >= 0.0)
+    }
+}
+
+/// A GPS-like fix: a pose and its uncertainty.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct GpsFix {
+    /// The measured pose (map frame).
+    pub pose: Pose2,
+    /// Its standard deviations.
+    pub sigma: PoseSigma,
+}
+
+/// What the filter consumes at every step.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct StepInput {
+    /// Time of the observations.
+    pub stamp: Stamp,
+    /// Time since the previous step, seconds (the control acts over it).
+    pub dt_s: f64,
+    /// The control applied since the previous step.
+    pub control: Control,
+    /// Landmark observations in the vehicle frame (x forward, y left), metres.
+    pub observations: Vec<Vec2>,
+    /// A GPS fix; used to initialise the filter when it has no particles yet.
+    pub gps: Option<GpsFix>,
+}
+
+/// KLD sampling (Fox, 2003): the particle count adapts to the spread of the posterior.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct KldConfig {
+    /// Bound on the Kullback-Leibler error.
+    pub epsilon: f64,
+    /// Upper `1 - delta` quantile of the standard normal.
+    pub z_quantile: f64,
+    /// Histogram bin size in x and y, metres.
+    pub bin_xy_m: f64,
+    /// Histogram bin size in heading, radians.
+    pub bin_heading_rad: f64,
+    /// Never fewer particles than this.
+    pub min_particles: usize,
+    /// Never more particles than this; also the size of a global initialisation.
+    pub max_particles: usize,
+}
+
+impl Default for KldConfig {
+    fn default() -> Self {
+        Self {
+            epsilon: 0.05,
+            z_quantile: 2.326,
+            bin_xy_m: 0.5,
+            bin_heading_rad: 0.05,
+            min_particles: 300,
+            max_particles: 20_000,
+        }
+    }
+}
+
+/// Augmented MCL (Thrun, Burgard and Fox, Probabilistic Robotics, 8.3.5): random particles are
+/// injected when the short-term average likelihood falls below the long-term one, and also while
+/// the best particle cannot explain the observations at all.
+///
+/// Injected particles are drawn from the observations (two observations matched to two landmarks
+/// at the same distance fix a pose), the best of a few candidates by their fit to all
+/// observations; with fewer than three observations they are uniform over the map.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RecoveryConfig {
+    /// Smoothing of the long-term average likelihood.
+    pub alpha_slow: f64,
+    /// Smoothing of the short-term average likelihood.
+    pub alpha_fast: f64,
+    /// Inject with probability `max(0, 1 - w_fast / (ratio * w_slow))`.
+    pub ratio: f64,
+    /// The filter counts as lost when the best particle's mean squared Mahalanobis residual per
+    /// observation exceeds this (with at least 3 observations; a kidnapped filter sees about
+    /// `gate_sigmas^2`).
+    pub lost_fit: f64,
+    /// Fraction of the particles replaced at every step while lost.
+    pub lost_injection_fraction: f64,
+    /// Upper bound on the injected fraction.
+    pub max_injection_fraction: f64,
+    /// Candidates tried per injected particle.
+    pub hypothesis_tries: usize,
+    /// Noise added to an injected pose.
+    pub hypothesis_sigma: PoseSigma,
+}
+
+impl Default for RecoveryConfig {
+    fn default() -> Self {
+        Self {
+            alpha_slow: 0.001,
+            alpha_fast: 0.1,
+            ratio: 0.5,
+            lost_fit: 10.0,
+            lost_injection_fraction: 0.2,
+            max_injection_fraction: 0.5,
+            hypothesis_tries: 8,
+            hypothesis_sigma: PoseSigma::new(0.1, 0.1, 0.005),
+        }
+    }
+}
+
+/// Parameters of the particle filter. The defaults are tuned on the kidnapped-vehicle data.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ParticleFilterConfig {
+    /// Number of particles (tracking; a global initialisation uses `kld.max_particles` if set).
+    pub particles: usize,
+    /// Per-step motion noise added after the CTRV step.
+    pub motion_noise: PoseSigma,
+    /// After an initialisation the motion noise starts this many times larger and decays
+    /// linearly to `motion_noise` over `warmup_steps`, so a cloud that collapsed on a biased first
+    /// update can still move to the truth.
+    pub warmup_noise_factor: f64,
+    /// Length of the warm-up, steps.
+    pub warmup_steps: u32,
+    /// Distance of the tracked reference point ahead of the centre of rotation (the rear axle),
+    /// metres. Its velocity leads the heading by `atan(offset * yaw_rate / speed)`; 0 is plain
+    /// CTRV of the rear axle.
+    pub reference_offset_m: f64,
+    /// Extra noise along the direction of motion when a control is suspect (see the module
+    /// docs), metres.
+    pub suspect_along_track_sigma_m: f64,
+    /// Mean squared Mahalanobis residual per observation of the best particle above which the
+    /// control is suspect; infinity disables the check.
+    pub suspect_fit: f64,
+    /// The retry of a suspect control is kept only if it raises the best log-likelihood by at
+    /// least this much (and halves the residual).
+    pub suspect_min_gain: f64,
+    /// Observation noise along the map x axis, metres.
+    pub observation_sigma_x_m: f64,
+    /// Observation noise along the map y axis, metres.
+    pub observation_sigma_y_m: f64,
+    /// Landmarks farther than this from a particle are not associated, metres.
+    pub sensor_range_m: f64,
+    /// Residuals beyond this many sigmas count as this many (robust, bounded likelihood).
+    pub gate_sigmas: f64,
+    /// Resample when the effective sample size falls below this fraction of the count.
+    pub resample_ess_fraction: f64,
+    /// Adaptive particle count; `None` keeps the count fixed.
+    pub kld: Option<KldConfig>,
+    /// Kidnap recovery; `None` disables injection.
+    pub recovery: Option<RecoveryConfig>,
+    /// Cell size of the association lookup grid, metres.
+    pub lookup_cell_m: f64,
+}
+
+impl Default for ParticleFilterConfig {
+    fn default() -> Self {
+        Self {
+            particles: 200,
+            motion_noise: PoseSigma::new(0.01, 0.01, 0.0003),
+            reference_offset_m: 1.1,
+            warmup_noise_factor: 5.0,
+            warmup_steps: 50,
+            suspect_along_track_sigma_m: 0.6,
+            suspect_fit: 4.0,
+            suspect_min_gain: 7.0,
+            observation_sigma_x_m: 0.3,
+            observation_sigma_y_m: 0.3,
+            sensor_range_m: 50.0,
+            gate_sigmas: 4.0,
+            resample_ess_fraction: 0.5,
+            kld: None,
+            recovery: Some(RecoveryConfig::default()),
+            lookup_cell_m: crate::association::DEFAULT_CELL_M,
+        }
+    }
+}
+
+impl ParticleFilterConfig {
+    /// The configuration for a start without a fix: KLD sampling from `kld.max_particles` down
+    /// to `particles`.
+    #[must_use]
+    pub fn global(particles: usize) -> Self {
+        Self { particles, kld: Some(KldConfig { min_particles: particles, ..KldConfig::default() }), ..Self::default() }
+    }
+}
+
+/// Why a [`ParticleFilter`] could not be built.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ConfigError(pub String);
+
+impl std::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "invalid particle filter configuration: {}", self.0)
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// What happened in the last step, for logs and runners.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct StepDiagnostics {
+    /// Particles after the step.
+    pub particles: usize,
+    /// Effective sample size after the update (before resampling).
+    pub effective_sample_size: f64,
+    /// Whether the set was resampled.
+    pub resampled: bool,
+    /// Particles replaced by recovery hypotheses.
+    pub injected: usize,
+    /// Whether the control was treated as suspect and the prediction redone.
+    pub suspect_control: bool,
+    /// When the control was checked as suspect: the best fit of the normal prediction and of the
+    /// retry (whether or not the retry was kept).
+    pub suspect_fits: Option<(f64, f64)>,
+    /// Mean squared Mahalanobis residual per observation of the best particle (0 without
+    /// observations).
+    pub best_fit: f64,
+    /// Observations used.
+    pub observations_used: usize,
+    /// Short-term average likelihood per observation.
+    pub w_fast: f64,
+    /// Long-term average likelihood per observation.
+    pub w_slow: f64,
+}
+
+/// The particle set as structure of arrays; `cos`/`sin` cache the heading's.
+#[derive(Debug, Clone, Default)]
+struct Particles {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    heading: Vec<f64>,
+    cos: Vec<f64>,
+    sin: Vec<f64>,
+}
+
+impl Particles {
+    fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    fn clear(&mut self) {
+        self.x.clear();
+        self.y.clear();
+        self.heading.clear();
+        self.cos.clear();
+        self.sin.clear();
+    }
+
+    fn push(&mut self, x: f64, y: f64, heading: f64) {
+        let heading = wrap_angle(heading);
+        let (sin, cos) = heading.sin_cos();
+        self.x.push(x);
+        self.y.push(y);
+        self.heading.push(heading);
+        self.cos.push(cos);
+        self.sin.push(sin);
+    }
+
+    fn pose(&self, index: usize) -> Pose2 {
+        Pose2 { x_m: self.x[index], y_m: self.y[index], heading_rad: self.heading[index] }
+    }
+}
+
+/// The particle filter (see the module docs).
+#[derive(Debug, Clone)]
+pub struct ParticleFilter {
+    config: ParticleFilterConfig,
+    lookup: NearestLandmarkLookup,
+    /// Ordered landmark pairs (distance, i, j) sorted by distance, for pose hypotheses.
+    landmark_pairs: Vec<(f64, u32, u32)>,
+    bounds: (Vec2, Vec2),
+    rng: ChaCha8Rng,
+    normal_table: NormalTable,
+    particles: Particles,
+    spare: Particles,
+    alternative: Particles,
+    alternative_likelihoods: Vec<f64>,
+    /// `ln w_i`, normalised.
+    log_weights: Vec<f64>,
+    weights: Vec<f64>,
+    log_likelihoods: Vec<f64>,
+    observations: Vec<Vec2>,
+    near_observations: Vec<Vec2>,
+    far_observations: Vec<Vec2>,
+    indices: Vec<usize>,
+    bin_keys: Vec<u64>,
+    initialised: bool,
+    steps_since_init: u32,
+    best: Pose2,
+    mean: Pose2,
+    covariance: [[f64; 3]; 3],
+    w_slow: f64,
+    w_fast: f64,
+    diagnostics: StepDiagnostics,
+}
+
+/// Where an observation made from `pose` (vehicle frame: x forward, y left) lies in the map
+/// frame: `map_from_vehicle * observation`, written out as in the weight loop.
+#[inline]
+#[must_use]
+pub fn observation_in_map(pose: &Pose2, observation: Vec2) -> Vec2 {
+    let (sin, cos) = pose.heading_rad.sin_cos();
+    transform_observation(pose.x_m, pose.y_m, cos, sin, observation)
+}
+
+#[inline(always)]
+fn transform_observation(x: f64, y: f64, cos: f64, sin: f64, o: Vec2) -> Vec2 {
+    Vec2::new(x + cos * o.x - sin * o.y, y + sin * o.x + cos * o.y)
+}
+
+/// `exp(x)` for `x <= 0`, to about 2 ulp, without the libm call (the weight normalisation does
+/// one per particle per step). Range reduction `x = n ln 2 + r` (Cody-Waite), a degree-12
+/// Taylor polynomial for `exp(r)` on |r| <= ln 2 / 2 (truncation below 2e-16), and `2^n` from
+/// the exponent bits. Below -708 (where the result would be subnormal) it returns 0; NaN gives NaN.
+#[inline]
+fn exp_nonpositive(x: f64) -> f64 {
+    const LOG2_E: f64 = std::f64::consts::LOG2_E;
+    // ln 2 split so that n * LN2_HI is exact (fdlibm's constants).
+    const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    if !(x >= -708.0) {
+        return if x.is_nan() { x } else { 0.0 };
+    }
+    let x = x.min(0.0);
+    let n = (x * LOG2_E + ROUND) - ROUND;
+    let r = (x - n * LN2_HI) - n * LN2_LO;
+    let mut p = 1.0 / 479_001_600.0;
+    for k in (1..12).rev() {
+        p = p * r + 1.0 / FACTORIALS[k];
+    }
+    let poly = p * r + 1.0;
+    let scale = f64::from_bits(((n as i64 + 1023) as u64) << 52);
+    poly * scale
+}
+
+/// k! for k in 0..12.
+const FACTORIALS: [f64; 12] =
+    [1.0, 1.0, 2.0, 6.0, 24.0, 120.0, 720.0, 5040.0, 40_320.0, 362_880.0, 3_628_800.0, 39_916_800.0];
+
+fn normal(rng: &mut ChaCha8Rng) -> f64 {
+    StandardNormal.sample(rng)
+}
+
+impl ParticleFilter {
+    /// Builds a filter on `map`. The filter has no particles until it is initialised (explicitly
+    /// or by the first [`step`](Self::step): from its GPS fix, else globally).
+    pub fn new(config: ParticleFilterConfig, map: LandmarkMap, seed: u64) -> Result<Self, ConfigError> {
+        let positive = |value: f64, name: &str| {
+            if value.is_finite() && value > 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError(format!("{name} must be positive and finite, got {value}")))
+            }
+        };
+        positive(config.observation_sigma_x_m, "observation_sigma_x_m")?;
+        positive(config.observation_sigma_y_m, "observation_sigma_y_m")?;
+        positive(config.sensor_range_m, "sensor_range_m")?;
+        positive(config.gate_sigmas, "gate_sigmas")?;
+        positive(config.lookup_cell_m, "lookup_cell_m")?;
+        if !config.warmup_noise_factor.is_finite() {
+            return Err(ConfigError("warmup_noise_factor must be finite".into()));
+        }
+        if !config.reference_offset_m.is_finite() {
+            return Err(ConfigError("reference_offset_m must be finite".into()));
+        }
+        if config.particles == 0 {
+            return Err(ConfigError("particles must be at least 1".into()));
+        }
+        let along_valid = config.suspect_along_track_sigma_m.is_finite() && config.suspect_along_track_sigma_m >= 0.0;
+        if !(config.motion_noise.is_valid() && along_valid) {
+            return Err(ConfigError("motion noise sigmas must be finite and non-negative".into()));
+        }
+        if let Some(kld) = config.kld {
+            if kld.min_particles == 0 || kld.max_particles < kld.min_particles {
+                return Err(ConfigError("kld needs 1 <= min_particles <= max_particles".into()));
+            }
+            positive(kld.bin_xy_m, "kld.bin_xy_m")?;
+            positive(kld.bin_heading_rad, "kld.bin_heading_rad")?;
+        }
+        let Some(bounds) = map.bounds() else {
+            return Err(ConfigError("the landmark map is empty".into()));
+        };
+        let gate_m = config.gate_sigmas * config.observation_sigma_x_m.max(config.observation_sigma_y_m);
+        // The margin covers the gate, so points outside the grid are gated anyway.
+        let lookup = NearestLandmarkLookup::new(map, config.lookup_cell_m, gate_m * (1.0 + 1e-9) + 1e-9);
+        let positions = lookup.positions();
+        let mut landmark_pairs = Vec::new();
+        for (i, a) in positions.iter().enumerate() {
+            for (j, b) in positions.iter().enumerate() {
+                let distance = a.distance(*b);
+                if i != j && distance <= 2.0 * config.sensor_range_m {
+                    landmark_pairs.push((distance, i as u32, j as u32));
+                }
+            }
+        }
+        landmark_pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+        Ok(Self {
+            config,
+            lookup,
+            landmark_pairs,
+            bounds,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            normal_table: NormalTable::new(),
+            particles: Particles::default(),
+            spare: Particles::default(),
+            alternative: Particles::default(),
+            alternative_likelihoods: Vec::new(),
+            log_weights: Vec::new(),
+            weights: Vec::new(),
+            log_likelihoods: Vec::new(),
+            observations: Vec::new(),
+            near_observations: Vec::new(),
+            far_observations: Vec::new(),
+            indices: Vec::new(),
+            bin_keys: Vec::new(),
+            initialised: false,
+            steps_since_init: 0,
+            best: Pose2::default(),
+            mean: Pose2::default(),
+            covariance: [[0.0; 3]; 3],
+            w_slow: 0.0,
+            w_fast: 0.0,
+            diagnostics: StepDiagnostics::default(),
+        })
+    }
+
+    /// The configuration.
+    #[must_use]
+    pub fn config(&self) -> &ParticleFilterConfig {
+        &self.config
+    }
+
+    /// The map.
+    #[must_use]
+    pub fn map(&self) -> &LandmarkMap {
+        self.lookup.map()
+    }
+
+    /// True once the filter has particles.
+    #[must_use]
+    pub fn is_initialised(&self) -> bool {
+        self.initialised
+    }
+
+    /// Number of particles.
+    #[must_use]
+    pub fn particle_count(&self) -> usize {
+        self.particles.len()
+    }
+
+    /// The particles and their normalised weights.
+    pub fn particles(&self) -> impl Iterator<Item = (Pose2, f64)> + '_ {
+        (0..self.particles.len()).map(|i| (self.particles.pose(i), self.weights[i]))
+    }
+
+    /// The highest-weight particle of the last update.
+    #[must_use]
+    pub fn best_particle(&self) -> Pose2 {
+        self.best
+    }
+
+    /// The weighted mean of the last update (circular mean for the heading).
+    #[must_use]
+    pub fn weighted_mean(&self) -> Pose2 {
+        self.mean
+    }
+
+    /// Diagnostics of the last step.
+    #[must_use]
+    pub fn diagnostics(&self) -> &StepDiagnostics {
+        &self.diagnostics
+    }
+
+    fn reset_weights(&mut self) {
+        let n = self.particles.len();
+        let uniform = 1.0 / n.max(1) as f64;
+        self.weights.clear();
+        self.weights.resize(n, uniform);
+        self.log_weights.clear();
+        self.log_weights.resize(n, uniform.ln());
+    }
+
+    fn sanitized_sigma(sigma: PoseSigma) -> PoseSigma {
+        let clean = |s: f64| if s.is_finite() { s.abs() } else { 0.0 };
+        PoseSigma::new(clean(sigma.x_m), clean(sigma.y_m), clean(sigma.heading_rad))
+    }
+
+    /// Replaces the particle set by `count` particles drawn around `pose`, keeping the recovery
+    /// statistics (this is what a kidnapping looks like to the filter).
+    pub fn replace_particles_around(&mut self, pose: Pose2, sigma: PoseSigma, count: usize) {
+        let sigma = Self::sanitized_sigma(sigma);
+        let pose = if pose.is_finite() { pose } else { self.mean };
+        self.particles.clear();
+        for _ in 0..count.max(1) {
+            let x = pose.x_m + sigma.x_m * normal(&mut self.rng);
+            let y = pose.y_m + sigma.y_m * normal(&mut self.rng);
+            let heading = pose.heading_rad + sigma.heading_rad * normal(&mut self.rng);
+            self.particles.push(x, y, heading);
+        }
+        self.reset_weights();
+        self.set_estimates_unweighted();
+        self.initialised = true;
+        self.steps_since_init = 0;
+    }
+
+    /// Initialises `config.particles` particles around a fix.
+    pub fn init_from_fix(&mut self, fix: &GpsFix) {
+        self.replace_particles_around(fix.pose, fix.sigma, self.config.particles);
+        self.w_slow = 0.0;
+        self.w_fast = 0.0;
+    }
+
+    /// Initialises uniformly over the map's extent and all headings, with `kld.max_particles`
+    /// particles when KLD sampling is on (else `config.particles`).
+    pub fn init_global(&mut self) {
+        let count = self.config.kld.map_or(self.config.particles, |kld| kld.max_particles);
+        self.particles.clear();
+        for _ in 0..count {
+            let pose = self.uniform_pose();
+            self.particles.push(pose.x_m, pose.y_m, pose.heading_rad);
+        }
+        self.reset_weights();
+        self.set_estimates_unweighted();
+        self.w_slow = 0.0;
+        self.w_fast = 0.0;
+        self.initialised = true;
+        self.steps_since_init = 0;
+    }
+
+    fn uniform_pose(&mut self) -> Pose2 {
+        let (lo, hi) = self.bounds;
+        let x = if hi.x > lo.x { self.rng.random_range(lo.x..hi.x) } else { lo.x };
+        let y = if hi.y > lo.y { self.rng.random_range(lo.y..hi.y) } else { lo.y };
+        Pose2::new(x, y, self.rng.random_range(-PI..PI))
+    }
+
+    fn set_estimates_unweighted(&mut self) {
+        self.compute_estimates();
+        self.best = self.mean;
+    }
+
+    /// One filter cycle: initialise if needed, predict, update, estimate, resample.
+    pub fn step(&mut self, input: &StepInput) -> PoseEstimate {
+        let mut reasons: Vec<String> = Vec::new();
+        self.observations.clear();
+        self.observations.extend(input.observations.iter().copied().filter(|o| o.is_finite()));
+        let gate_m = self.config.gate_sigmas * self.config.observation_sigma_x_m.max(self.config.observation_sigma_y_m);
+        let near_limit_m = self.config.sensor_range_m - gate_m;
+        self.near_observations.clear();
+        self.far_observations.clear();
+        for o in &self.observations {
+            if o.length() < near_limit_m {
+                self.near_observations.push(*o);
+            } else {
+                self.far_observations.push(*o);
+            }
+        }
+        let dropped = input.observations.len() - self.observations.len();
+        if dropped > 0 {
+            reasons.push(format!("{dropped} non-finite observation(s) ignored"));
+        }
+        let mut just_initialised = false;
+        if !self.initialised {
+            match input.gps.filter(|fix| fix.pose.is_finite()) {
+                Some(fix) => self.init_from_fix(&fix),
+                None => self.init_global(),
+            }
+            just_initialised = true;
+        }
+        let mut control = input.control;
+        let mut dt_s = input.dt_s;
+        if !(control.speed_mps.is_finite() && control.yaw_rate_radps.is_finite()) {
+            reasons.push("non-finite control ignored".into());
+            control = Control::default();
+        }
+        if !(dt_s.is_finite() && dt_s >= 0.0) {
+            reasons.push(format!("invalid dt {dt_s} s treated as 0"));
+            dt_s = 0.0;
+        }
+        let predicted = !just_initialised && dt_s > 0.0;
+        let mut noise = self.config.motion_noise;
+        if predicted {
+            self.steps_since_init = self.steps_since_init.saturating_add(1);
+            let warmup = self.config.warmup_steps.max(1) as f64;
+            let remaining = (1.0 - f64::from(self.steps_since_init) / warmup).max(0.0);
+            let factor = 1.0 + (self.config.warmup_noise_factor.max(1.0) - 1.0) * remaining;
+            noise = PoseSigma::new(noise.x_m * factor, noise.y_m * factor, noise.heading_rad * factor);
+            // The previous set stays in `spare` for a suspect-control retry.
+            self.predict_into(false, false, control, dt_s, noise, 0.0);
+            std::mem::swap(&mut self.particles, &mut self.spare);
+        }
+        self.diagnostics = StepDiagnostics { observations_used: self.observations.len(), ..StepDiagnostics::default() };
+        if !self.observations.is_empty() {
+            let mut log_likelihoods = std::mem::take(&mut self.log_likelihoods);
+            let mut best_log_likelihood = self.compute_log_likelihoods(false, &mut log_likelihoods);
+            let n_obs = self.observations.len() as f64;
+            if predicted && n_obs >= 3.0 && -2.0 * best_log_likelihood / n_obs > self.config.suspect_fit {
+                // Predict again from the previous set with the wide noise; keep it only if it
+                // explains the observations much better (a spurious trigger keeps the tight set).
+                self.predict_into(true, true, control, dt_s, noise, self.config.suspect_along_track_sigma_m);
+                let mut alternative_likelihoods = std::mem::take(&mut self.alternative_likelihoods);
+                let alternative_best = self.compute_log_likelihoods(true, &mut alternative_likelihoods);
+                self.diagnostics.suspect_fits =
+                    Some((-2.0 * best_log_likelihood / n_obs, -2.0 * alternative_best / n_obs));
+                // Keep the retry only for a decisive gain: its extra along-track freedom alone buys
+                // about chi^2(1) / 2 of log-likelihood, rarely more than a few units.
+                if alternative_best - best_log_likelihood >= self.config.suspect_min_gain
+                    && alternative_best > 0.5 * best_log_likelihood
+                {
+                    std::mem::swap(&mut self.particles, &mut self.alternative);
+                    std::mem::swap(&mut log_likelihoods, &mut alternative_likelihoods);
+                    best_log_likelihood = alternative_best;
+                    self.diagnostics.suspect_control = true;
+                }
+                self.alternative_likelihoods = alternative_likelihoods;
+            }
+            self.log_likelihoods = log_likelihoods;
+            let fit_before_injection = -2.0 * best_log_likelihood / n_obs;
+            if let Some(recovery) = self.config.recovery {
+                // Augmented MCL, with the averages of the previous steps.
+                let mut inject_fraction = 0.0;
+                if self.w_slow > 0.0 {
+                    inject_fraction = (1.0 - self.w_fast / (recovery.ratio * self.w_slow)).max(0.0);
+                }
+                if n_obs >= 3.0 && fit_before_injection > recovery.lost_fit {
+                    inject_fraction = inject_fraction.max(recovery.lost_injection_fraction);
+                    reasons.push(format!(
+                        "observations did not fit the map (mean squared residual {fit_before_injection:.1} sigma^2); \
+                         injecting pose hypotheses"
+                    ));
+                }
+                inject_fraction = inject_fraction.min(recovery.max_injection_fraction);
+                if inject_fraction > 0.0 {
+                    best_log_likelihood = best_log_likelihood.max(self.inject(inject_fraction, recovery));
+                }
+            }
+            self.diagnostics.best_fit = -2.0 * best_log_likelihood / n_obs;
+            let log_mean_likelihood = self.apply_log_likelihoods();
+            match log_mean_likelihood {
+                Some(log_mean) => self.update_recovery_averages((log_mean / n_obs).exp()),
+                None => reasons.push("degenerate particle weights; reset to uniform".into()),
+            }
+        }
+        self.compute_estimates();
+        let n = self.particles.len();
+        let ess = effective_sample_size(&self.weights);
+        self.diagnostics.effective_sample_size = ess;
+        if ess < self.config.resample_ess_fraction * n as f64 {
+            self.resample();
+        }
+        self.diagnostics.particles = self.particles.len();
+        self.diagnostics.w_fast = self.w_fast;
+        self.diagnostics.w_slow = self.w_slow;
+        let health = if reasons.is_empty() { Health::Nominal } else { Health::degraded(reasons.join("; ")) };
+        PoseEstimate { stamp: input.stamp, pose: self.mean, covariance: self.covariance, health }
+    }
+
+    /// Moves every particle of `source` by CTRV plus noise into `target`.
+    fn predict_into(
+        &mut self,
+        from_spare: bool,
+        into_alternative: bool,
+        control: Control,
+        dt_s: f64,
+        noise: PoseSigma,
+        along_track_sigma_m: f64,
+    ) {
+        // The log's yaw rate jumps by 2 pi / dt when its heading wraps: unwrap the heading change.
+        let dtheta = wrap_angle(control.yaw_rate_radps * dt_s);
+        let distance = control.speed_mps * dt_s;
+        let (sin_d, cos_d) = dtheta.sin_cos();
+        let straight = dtheta.abs() < CTRV_MIN_YAW_RATE_RADPS * dt_s;
+        let radius = if straight { 0.0 } else { distance / dtheta };
+        // The reference point moves on the same circle as the rear axle, along heading + slip.
+        let slip = if control.speed_mps.abs() > 1e-3 {
+            (self.config.reference_offset_m * dtheta / dt_s.max(1e-9) / control.speed_mps).atan()
+        } else {
+            0.0
+        };
+        let (sin_b, cos_b) = slip.sin_cos();
+        let mut target = std::mem::take(if into_alternative { &mut self.alternative } else { &mut self.spare });
+        let source = if from_spare { &self.spare } else { &self.particles };
+        let n = source.len();
+        target.x.resize(n, 0.0);
+        target.y.resize(n, 0.0);
+        target.heading.resize(n, 0.0);
+        target.cos.resize(n, 0.0);
+        target.sin.resize(n, 0.0);
+        // Small heading noise rotates the cached (cos, sin) by a Taylor series instead of a
+        // sin_cos per particle (error below 1e-13 for |noise| < 0.05 rad, ~5 sigma at 0.01).
+        let taylor = noise.heading_rad <= 0.01;
+        let rng = &mut self.rng;
+        let table = &self.normal_table;
+        let (sx, sy, sh, sc, ss) =
+            (&source.x[..n], &source.y[..n], &source.heading[..n], &source.cos[..n], &source.sin[..n]);
+        let (tx, ty, th, tc, ts) = (
+            &mut target.x[..n],
+            &mut target.y[..n],
+            &mut target.heading[..n],
+            &mut target.cos[..n],
+            &mut target.sin[..n],
+        );
+        for i in 0..n {
+            let (c0, s0) = (sc[i], ss[i]);
+            let (c, s) = (c0 * cos_b - s0 * sin_b, s0 * cos_b + c0 * sin_b);
+            let (mut x, mut y) = (sx[i], sy[i]);
+            if straight {
+                x += distance * c;
+                y += distance * s;
+            } else {
+                let s2 = s * cos_d + c * sin_d;
+                let c2 = c * cos_d - s * sin_d;
+                x += radius * (s2 - s);
+                y += radius * (c - c2);
+            }
+            let [n1, n2, n3] = table.draw3(rng.next_u64());
+            if along_track_sigma_m > 0.0 {
+                let along = along_track_sigma_m * table.draw(rng.next_u64());
+                x += along * c;
+                y += along * s;
+            }
+            tx[i] = x + noise.x_m * n1;
+            ty[i] = y + noise.y_m * n2;
+            let epsilon = noise.heading_rad * n3;
+            let mut heading = sh[i] + dtheta + epsilon;
+            if heading > PI {
+                heading -= 2.0 * PI;
+            } else if heading <= -PI {
+                heading += 2.0 * PI;
+            }
+            if !taylor {
+                heading = wrap_angle(heading);
+            }
+            th[i] = heading;
+            let (new_cos, new_sin) = if taylor {
+                // Rotate by dtheta (exact) and by epsilon (Taylor), then renormalise (one Newton step).
+                let (cd, sd) = (c0 * cos_d - s0 * sin_d, s0 * cos_d + c0 * sin_d);
+                let e2 = epsilon * epsilon;
+                let ce = 1.0 - e2 * (0.5 - e2 * (1.0 / 24.0));
+                let se = epsilon * (1.0 - e2 * (1.0 / 6.0 - e2 * (1.0 / 120.0)));
+                let (cn, sn) = (cd * ce - sd * se, sd * ce + cd * se);
+                let correction = 1.5 - 0.5 * (cn * cn + sn * sn);
+                (cn * correction, sn * correction)
+            } else {
+                let (sn, cn) = heading.sin_cos();
+                (cn, sn)
+            };
+            tc[i] = new_cos;
+            ts[i] = new_sin;
+        }
+        if into_alternative {
+            self.alternative = target;
+        } else {
+            self.spare = target;
+        }
+    }
+
+    /// Fills `out` with the log-likelihood of every particle (of `alternative` when asked) and
+    /// returns the largest.
+    fn compute_log_likelihoods(&self, alternative: bool, out: &mut Vec<f64>) -> f64 {
+        let inv_sx2 = 1.0 / (self.config.observation_sigma_x_m * self.config.observation_sigma_x_m);
+        let inv_sy2 = 1.0 / (self.config.observation_sigma_y_m * self.config.observation_sigma_y_m);
+        let gate2 = self.config.gate_sigmas * self.config.gate_sigmas;
+        let range2 = self.config.sensor_range_m * self.config.sensor_range_m;
+        let positions = self.lookup.positions();
+        let lookup = &self.lookup;
+        let particles = if alternative { &self.alternative } else { &self.particles };
+        // A landmark within the gate of an observation closer than `range - gate` is always in
+        // range, so only the far observations need the range test.
+        let (near, far) = (&self.near_observations[..], &self.far_observations[..]);
+        out.clear();
+        let mut best = f64::NEG_INFINITY;
+        let gated = |px: f64, py: f64| -> (f64, Option<Vec2>) {
+            match positions.get(lookup.nearest_index_within_margin(px, py) as usize) {
+                Some(landmark) => {
+                    let (dx, dy) = (px - landmark.x, py - landmark.y);
+                    let d2 = dx * dx * inv_sx2 + dy * dy * inv_sy2;
+                    (if d2 < gate2 { d2 } else { gate2 }, Some(*landmark))
+                }
+                None => (gate2, None),
+            }
+        };
+        let n = particles.len();
+        let (xs, ys, coss, sins) = (&particles.x[..n], &particles.y[..n], &particles.cos[..n], &particles.sin[..n]);
+        for i in 0..n {
+            let (x, y, c, s) = (xs[i], ys[i], coss[i], sins[i]);
+            let mut sum = 0.0;
+            for o in near {
+                let point = transform_observation(x, y, c, s, *o);
+                sum += gated(point.x, point.y).0;
+            }
+            for o in far {
+                let point = transform_observation(x, y, c, s, *o);
+                let (d2, landmark) = gated(point.x, point.y);
+                let in_range = landmark.is_some_and(|l| (l.x - x) * (l.x - x) + (l.y - y) * (l.y - y) <= range2);
+                sum += if in_range { d2 } else { gate2 };
+            }
+            let log_likelihood = -0.5 * sum;
+            best = best.max(log_likelihood);
+            out.push(log_likelihood);
+        }
+        best
+    }
+
+    /// Multiplies the weights by the likelihoods and normalises. Returns the log of the
+    /// weighted mean likelihood, or `None` when the weights were degenerate (then uniform).
+    fn apply_log_likelihoods(&mut self) -> Option<f64> {
+        let mut max = f64::NEG_INFINITY;
+        for (lw, ll) in self.log_weights.iter_mut().zip(&self.log_likelihoods) {
+            *lw += ll;
+            if *lw > max {
+                max = *lw;
+            }
+        }
+        if !max.is_finite() {
+            self.reset_weights();
+            return None;
+        }
+        let mut sum = 0.0;
+        for (w, lw) in self.weights.iter_mut().zip(&self.log_weights) {
+            *w = exp_nonpositive(lw - max);
+            sum += *w;
+        }
+        if !(sum.is_finite() && sum >= 1.0) {
+            self.reset_weights();
+            return None;
+        }
+        let inv_sum = 1.0 / sum;
+        let log_norm = max + sum.ln();
+        for (w, lw) in self.weights.iter_mut().zip(self.log_weights.iter_mut()) {
+            *w *= inv_sum;
+            *lw -= log_norm;
+        }
+        // The previous log-weights were normalised, so log_norm = ln(sum_i w_prev_i L_i).
+        Some(log_norm)
+    }
+
+    fn update_recovery_averages(&mut self, mean_likelihood: f64) {
+        let Some(recovery) = self.config.recovery else { return };
+        if self.w_slow <= 0.0 {
+            self.w_slow = mean_likelihood;
+            self.w_fast = mean_likelihood;
+        } else {
+            self.w_slow += recovery.alpha_slow * (mean_likelihood - self.w_slow);
+            self.w_fast += recovery.alpha_fast * (mean_likelihood - self.w_fast);
+        }
+    }
+
+    fn compute_estimates(&mut self) {
+        let n = self.particles.len();
+        if n == 0 {
+            return;
+        }
+        let p = &self.particles;
+        let (mut sx, mut sy, mut sc, mut ss) = (0.0, 0.0, 0.0, 0.0);
+        let mut best = (0, f64::NEG_INFINITY);
+        for i in 0..n {
+            let w = self.weights[i];
+            sx += w * p.x[i];
+            sy += w * p.y[i];
+            sc += w * p.cos[i];
+            ss += w * p.sin[i];
+            if w > best.1 {
+                best = (i, w);
+            }
+        }
+        let heading = if sc == 0.0 && ss == 0.0 { p.heading[best.0] } else { ss.atan2(sc) };
+        let mean = Pose2 { x_m: sx, y_m: sy, heading_rad: heading };
+        let (mut cxx, mut cxy, mut cxh, mut cyy, mut cyh, mut chh) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        for i in 0..n {
+            let w = self.weights[i];
+            let (dx, dy) = (p.x[i] - sx, p.y[i] - sy);
+            let mut dh = p.heading[i] - heading;
+            if dh > PI {
+                dh -= 2.0 * PI;
+            } else if dh < -PI {
+                dh += 2.0 * PI;
+            }
+            let (wx, wy) = (w * dx, w * dy);
+            cxx += wx * dx;
+            cxy += wx * dy;
+            cxh += wx * dh;
+            cyy += wy * dy;
+            cyh += wy * dh;
+            chh += w * dh * dh;
+        }
+        let cov = [[cxx, cxy, cxh], [cxy, cyy, cyh], [cxh, cyh, chh]];
+        self.best = p.pose(best.0);
+        if mean.is_finite() && cov.iter().flatten().all(|v| v.is_finite()) {
+            self.mean = mean;
+            self.covariance = cov;
+        } else {
+            self.mean = self.best;
+        }
+    }
+
+    fn target_count(&mut self, n: usize) -> usize {
+        let Some(kld) = self.config.kld else { return n };
+        let offset = self.rng.random::<f64>();
+        systematic_resample(&self.weights, n, offset, &mut self.indices);
+        self.bin_keys.clear();
+        let mut previous = usize::MAX;
+        for &index in &self.indices {
+            if index == previous {
+                continue;
+            }
+            previous = index;
+            let bx = (self.particles.x[index] / kld.bin_xy_m).floor() as i64 & 0x1f_ffff;
+            let by = (self.particles.y[index] / kld.bin_xy_m).floor() as i64 & 0x1f_ffff;
+            let bh = (self.particles.heading[index] / kld.bin_heading_rad).floor() as i64 & 0x1f_ffff;
+            self.bin_keys.push(((bx as u64) << 42) | ((by as u64) << 21) | bh as u64);
+        }
+        self.bin_keys.sort_unstable();
+        self.bin_keys.dedup();
+        let bound = kld_bound(self.bin_keys.len(), kld.epsilon, kld.z_quantile).ceil();
+        (bound as usize).clamp(kld.min_particles, kld.max_particles)
+    }
+
+    fn resample(&mut self) {
+        let n = self.particles.len();
+        let target = self.target_count(n);
+        let offset = self.rng.random::<f64>();
+        systematic_resample(&self.weights, target, offset, &mut self.indices);
+        self.spare.clear();
+        let (from, to, indices) = (&self.particles, &mut self.spare, &self.indices);
+        to.x.extend(indices.iter().map(|&i| from.x[i]));
+        to.y.extend(indices.iter().map(|&i| from.y[i]));
+        to.heading.extend(indices.iter().map(|&i| from.heading[i]));
+        to.cos.extend(indices.iter().map(|&i| from.cos[i]));
+        to.sin.extend(indices.iter().map(|&i| from.sin[i]));
+        std::mem::swap(&mut self.particles, &mut self.spare);
+        self.reset_weights();
+        self.diagnostics.resampled = true;
+    }
+
+    /// Replaces the `fraction` of particles with the lowest posterior by pose hypotheses drawn
+    /// from the current observations, with the mean prior weight and their own likelihood (a
+    /// mixture proposal: they are weighted by the same observations as everybody else).
+    /// Returns the best log-likelihood among them.
+    fn inject(&mut self, fraction: f64, recovery: RecoveryConfig) -> f64 {
+        let n = self.particles.len();
+        let count = ((fraction * n as f64) + self.rng.random::<f64>()).floor() as usize;
+        let count = count.min(n.saturating_sub(1));
+        if count == 0 {
+            return f64::NEG_INFINITY;
+        }
+        self.indices.clear();
+        self.indices.extend(0..n);
+        let posterior = |i: usize| self.log_weights[i] + self.log_likelihoods[i];
+        let mut order = std::mem::take(&mut self.indices);
+        order.select_nth_unstable_by(count - 1, |&a, &b| posterior(a).total_cmp(&posterior(b)).then(a.cmp(&b)));
+        let mean_log_weight = -(n as f64).ln();
+        let n_obs = self.observations.len() as f64;
+        let mut best = f64::NEG_INFINITY;
+        for &index in &order[..count] {
+            let (pose, fit) = self.sample_hypothesis(recovery);
+            let (sin, cos) = pose.heading_rad.sin_cos();
+            let p = &mut self.particles;
+            (p.x[index], p.y[index], p.heading[index], p.cos[index], p.sin[index]) =
+                (pose.x_m, pose.y_m, pose.heading_rad, cos, sin);
+            let log_likelihood = -0.5 * fit * n_obs;
+            self.log_weights[index] = mean_log_weight;
+            self.log_likelihoods[index] = log_likelihood;
+            best = best.max(log_likelihood);
+        }
+        self.indices = order;
+        self.diagnostics.injected = count;
+        best
+    }
+
+    /// Mean squared Mahalanobis residual per observation of `pose`, gated and range-checked
+    /// exactly like the particle weights.
+    fn pose_fit(&self, pose: &Pose2) -> f64 {
+        let (s, c) = pose.heading_rad.sin_cos();
+        let gate2 = self.config.gate_sigmas * self.config.gate_sigmas;
+        let range2 = self.config.sensor_range_m * self.config.sensor_range_m;
+        let (sx, sy) = (self.config.observation_sigma_x_m, self.config.observation_sigma_y_m);
+        let mut sum = 0.0;
+        for o in &self.observations {
+            let point = transform_observation(pose.x_m, pose.y_m, c, s, *o);
+            let landmark =
+                self.lookup.positions().get(self.lookup.nearest_index_within_margin(point.x, point.y) as usize);
+            sum += match landmark {
+                Some(l) if l.distance_squared(pose.position()) <= range2 => {
+                    let d = point - *l;
+                    let d2 = (d.x / sx).powi(2) + (d.y / sy).powi(2);
+                    if d2 < gate2 { d2 } else { gate2 }
+                }
+                _ => gate2,
+            };
+        }
+        sum / self.observations.len().max(1) as f64
+    }
+
+    /// A pose drawn from the observations: two observations matched to a landmark pair at the
+    /// same distance; the best of `hypothesis_tries` by fit. Uniform over the map otherwise.
+    fn sample_hypothesis(&mut self, recovery: RecoveryConfig) -> (Pose2, f64) {
+        let count = self.observations.len();
+        let tolerance_m =
+            self.config.gate_sigmas * self.config.observation_sigma_x_m.max(self.config.observation_sigma_y_m);
+        let mut best: Option<(f64, Pose2)> = None;
+        // Two observations fix a pose exactly, so they cannot tell a right match from a wrong one.
+        if count >= 3 && !self.landmark_pairs.is_empty() {
+            for _ in 0..recovery.hypothesis_tries.max(1) {
+                let a = self.rng.random_range(0..count);
+                let mut b = self.rng.random_range(0..count - 1);
+                if b >= a {
+                    b += 1;
+                }
+                let (oa, ob) = (self.observations[a], self.observations[b]);
+                let separation = oa.distance(ob);
+                if separation < 2.0 * tolerance_m {
+                    continue;
+                }
+                let start = self.landmark_pairs.partition_point(|p| p.0 < separation - tolerance_m);
+                let end = self.landmark_pairs.partition_point(|p| p.0 <= separation + tolerance_m);
+                if end <= start {
+                    continue;
+                }
+                let (_, i, j) = self.landmark_pairs[self.rng.random_range(start..end)];
+                let (la, lb) = (self.lookup.positions()[i as usize], self.lookup.positions()[j as usize]);
+                let heading = (lb - la).to_angle() - (ob - oa).to_angle();
+                let (s, c) = heading.sin_cos();
+                let position = la - Vec2::new(c * oa.x - s * oa.y, s * oa.x + c * oa.y);
+                let sigma = recovery.hypothesis_sigma;
+                let pose = Pose2::new(
+                    position.x + sigma.x_m * normal(&mut self.rng),
+                    position.y + sigma.y_m * normal(&mut self.rng),
+                    heading + sigma.heading_rad * normal(&mut self.rng),
+                );
+                let fit = self.pose_fit(&pose);
+                if best.is_none_or(|(best_fit, _)| fit < best_fit) {
+                    best = Some((fit, pose));
+                }
+            }
+        }
+        match best {
+            Some((fit, pose)) if pose.is_finite() => (pose, fit),
+            _ => {
+                let pose = self.uniform_pose();
+                (pose, self.pose_fit(&pose))
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use common::maps::Landmark;
+
+    fn square_map() -> LandmarkMap {
+        let points = [(0.0, 0.0), (20.0, 0.0), (0.0, 20.0), (20.0, 20.0), (10.0, 35.0), (-12.0, 8.0)];
+        LandmarkMap::new(
+            points.iter().enumerate().map(|(i, &(x_m, y_m))| Landmark { id: i as u32, x_m, y_m }).collect(),
+        )
+    }
+
+    fn observe(map: &LandmarkMap, pose: &Pose2) -> Vec<Vec2> {
+        let vehicle_from_map = pose.to_transform().inverse();
+        map.landmarks().iter().map(|l| vehicle_from_map * l.position()).filter(|p| p.length() <= 50.0).collect()
+    }
+
+    #[test]
+    fn converges_on_a_noise_free_fix() {
+        let map = square_map();
+        let truth = Pose2::new(8.0, 9.0, 0.4);
+        let mut filter = ParticleFilter::new(ParticleFilterConfig::default(), map.clone(), 3).unwrap();
+        let fix = GpsFix { pose: Pose2::new(8.3, 8.8, 0.41), sigma: PoseSigma::new(0.3, 0.3, 0.01) };
+        let estimate = filter.step(&StepInput {
+            observations: observe(&map, &truth),
+            gps: Some(fix),
+            dt_s: 0.1,
+            ..StepInput::default()
+        });
+        assert!(estimate.health.is_nominal(), "{:?}", estimate.health);
+        let best = filter.best_particle();
+        assert!((best.x_m - 8.0).abs() < 0.15 && (best.y_m - 9.0).abs() < 0.15, "{best:?}");
+    }
+
+    #[test]
+    fn nan_observations_degrade_health_but_never_produce_nan() {
+        let map = square_map();
+        let mut filter = ParticleFilter::new(ParticleFilterConfig::default(), map, 1).unwrap();
+        let fix = GpsFix { pose: Pose2::new(8.0, 9.0, 0.4), sigma: PoseSigma::new(0.3, 0.3, 0.01) };
+        let input = StepInput {
+            observations: vec![Vec2::new(f64::NAN, 1.0), Vec2::new(1e300, -1e300)],
+            gps: Some(fix),
+            control: Control { speed_mps: f64::INFINITY, yaw_rate_radps: 0.0 },
+            dt_s: f64::NAN,
+            ..StepInput::default()
+        };
+        let estimate = filter.step(&input);
+        assert!(!estimate.health.is_nominal());
+        assert!(estimate.pose.is_finite());
+        assert!(estimate.covariance.iter().flatten().all(|v| v.is_finite()));
+        let again = filter.step(&input);
+        assert!(again.pose.is_finite());
+    }
+
+    #[test]
+    fn fast_exp_matches_libm() {
+        let mut x = 0.0;
+        while x > -700.0 {
+            let (fast, exact) = (exp_nonpositive(x), x.exp());
+            assert!((fast - exact).abs() <= 4.0 * f64::EPSILON * exact, "{x}: {fast} vs {exact}");
+            x -= 0.013_7;
+        }
+        assert_eq!(exp_nonpositive(0.0), 1.0);
+        assert_eq!(exp_nonpositive(-800.0), 0.0);
+        assert_eq!(exp_nonpositive(f64::NEG_INFINITY), 0.0);
+        assert!(exp_nonpositive(f64::NAN).is_nan());
+    }
+
+    #[test]
+    fn empty_map_is_a_configuration_error() {
+        let error = ParticleFilter::new(ParticleFilterConfig::default(), LandmarkMap::new(Vec::new()), 1).unwrap_err();
+        assert!(error.to_string().contains("map is empty"), "{error}");
+    }
+}

@@ -1,0 +1,144 @@
+//! Property tests: beliefs sum to 1, particle weights stay finite and normalised for any finite
+//! observations, systematic resampling keeps the count and is unbiased, and the map-frame
+//! transform of observations inverts.
+
+use common::geometry::{Pose2, Vec2};
+use common::maps::{Landmark, LandmarkMap};
+use common::strategies::{landmark_map, point, pose};
+use localization::markov::{Grid2dConfig, Markov1dConfig, MarkovGrid2d, MarkovLocalizer1d};
+use localization::resample::systematic_resample;
+use localization::{Control, GpsFix, ParticleFilter, ParticleFilterConfig, PoseSigma, StepInput, observation_in_map};
+use proptest::prelude::*;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// A finite value that is sometimes huge, to stress the arithmetic.
+fn wild() -> impl Strategy<Value = f64> {
+    prop_oneof![4 => -100.0f64..100.0, 1 => -1e6f64..1e6, 1 => prop::sample::select(vec![1e300, -1e300, 0.0, 1e-300])]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    #[test]
+    fn markov_1d_belief_sums_to_one(
+        landmarks in prop::collection::vec(-20.0f64..120.0, 0..8),
+        moves in prop::collection::vec(-5.0f64..5.0, 1..8),
+        observations in prop::collection::vec(prop::collection::vec(wild(), 0..5), 8),
+        parked in any::<bool>(),
+    ) {
+        let mut filter = MarkovLocalizer1d::new(Markov1dConfig::lesson(), &landmarks).unwrap();
+        if parked {
+            filter.init_at_landmarks(1.0);
+        }
+        for (move_m, ranges) in moves.iter().zip(&observations) {
+            filter.step(*move_m, ranges);
+            let sum: f64 = filter.belief().iter().sum();
+            prop_assert!((sum - 1.0).abs() < 1e-9, "sum {sum}");
+            prop_assert!(filter.belief().iter().all(|p| p.is_finite() && *p >= 0.0));
+        }
+    }
+
+    #[test]
+    fn markov_grid_belief_sums_to_one(
+        map in landmark_map(10, 20.0),
+        moves in prop::collection::vec(point(3.0), 1..4),
+        heading in -3.0f64..3.0,
+        observations in prop::collection::vec(point(30.0), 0..5),
+    ) {
+        let config = Grid2dConfig { columns: 20, rows: 15, origin: Vec2::new(-5.0, -4.0), ..Grid2dConfig::default() };
+        let mut grid = MarkovGrid2d::new(config, map).unwrap();
+        for displacement in moves {
+            grid.step(displacement, heading, &observations);
+            let sum: f64 = grid.belief().iter().sum();
+            prop_assert!((sum - 1.0).abs() < 1e-9, "sum {sum}");
+        }
+    }
+
+    #[test]
+    fn particle_weights_are_finite_and_normalised(
+        map in landmark_map(20, 60.0),
+        start in pose(60.0),
+        controls in prop::collection::vec((wild(), -2.0f64..2.0), 1..4),
+        observations in prop::collection::vec((wild(), wild()), 0..8),
+        seed in any::<u64>(),
+    ) {
+        let config = ParticleFilterConfig { particles: 50, ..ParticleFilterConfig::default() };
+        let mut filter = ParticleFilter::new(config, map, seed).unwrap();
+        let observations: Vec<Vec2> = observations.into_iter().map(|(x, y)| Vec2::new(x, y)).collect();
+        let gps = Some(GpsFix { pose: start, sigma: PoseSigma::new(1.0, 1.0, 0.1) });
+        for (step, (speed_mps, yaw_rate_radps)) in controls.into_iter().enumerate() {
+            let input = StepInput {
+                dt_s: 0.1,
+                control: Control { speed_mps, yaw_rate_radps },
+                observations: observations.clone(),
+                gps: if step == 0 { gps } else { None },
+                ..StepInput::default()
+            };
+            let estimate = filter.step(&input);
+            prop_assert!(estimate.pose.is_finite(), "{estimate:?}");
+            prop_assert!(estimate.covariance.iter().flatten().all(|v| v.is_finite()));
+            let weights: Vec<f64> = filter.particles().map(|(_, w)| w).collect();
+            prop_assert!(weights.iter().all(|w| w.is_finite() && *w >= 0.0));
+            let sum: f64 = weights.iter().sum();
+            prop_assert!((sum - 1.0).abs() < 1e-9, "sum {sum}");
+            prop_assert!(filter.particles().all(|(p, _)| p.is_finite()));
+        }
+    }
+
+    #[test]
+    fn systematic_resampling_keeps_the_count_and_is_unbiased(
+        raw in prop::collection::vec(prop_oneof![1 => Just(0.0), 4 => 0.0f64..1.0], 1..40),
+        count in 1usize..300,
+        seed in any::<u64>(),
+    ) {
+        let total: f64 = raw.iter().sum();
+        let weights: Vec<f64> =
+            if total > 0.0 { raw.iter().map(|w| w / total).collect() } else { vec![1.0 / raw.len() as f64; raw.len()] };
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut copies = vec![0.0; weights.len()];
+        let mut out = Vec::new();
+        const DRAWS: usize = 2000;
+        for _ in 0..DRAWS {
+            systematic_resample(&weights, count, rng.random::<f64>(), &mut out);
+            prop_assert_eq!(out.len(), count);
+            let mut these = vec![0usize; weights.len()];
+            out.iter().for_each(|&i| these[i] += 1);
+            for (i, c) in these.iter().enumerate() {
+                // Low variance: every index gets floor or ceil of its expected count.
+                let expected = count as f64 * weights[i];
+                prop_assert!((*c as f64) >= (expected - 1e-6).floor() && (*c as f64) <= (expected + 1e-6).ceil(),
+                    "index {i}: {c} copies, expected {expected}");
+                copies[i] += *c as f64;
+            }
+        }
+        for (i, total_copies) in copies.iter().enumerate() {
+            let mean = total_copies / DRAWS as f64;
+            let expected = count as f64 * weights[i];
+            // The copies are floor/ceil, so the standard deviation of one draw is at most 0.5.
+            prop_assert!((mean - expected).abs() < 0.06, "index {i}: mean {mean}, expected {expected}");
+        }
+    }
+
+    #[test]
+    fn map_frame_transform_inverts(vehicle in pose(1000.0), observation in point(100.0)) {
+        let in_map = observation_in_map(&vehicle, observation);
+        let via_transform = vehicle.to_transform() * observation;
+        prop_assert!(in_map.distance(via_transform) < 1e-9);
+        let back = vehicle.to_transform().inverse() * in_map;
+        prop_assert!(back.distance(observation) < 1e-9, "{back} vs {observation}");
+        // x forward, y left: an observation straight ahead lies along the heading.
+        let ahead = observation_in_map(&vehicle, Vec2::new(1.0, 0.0)) - vehicle.position();
+        prop_assert!((ahead - vehicle.direction()).length() < 1e-12);
+    }
+}
+
+#[test]
+fn a_landmark_straight_ahead_is_seen_ahead() {
+    let vehicle = Pose2::new(2.0, 3.0, std::f64::consts::FRAC_PI_2);
+    // Facing +y: a landmark 5 m ahead and 1 m to the left is at (1, 8).
+    let in_map = observation_in_map(&vehicle, Vec2::new(5.0, 1.0));
+    assert!(in_map.distance(Vec2::new(1.0, 8.0)) < 1e-12, "{in_map}");
+    let map = LandmarkMap::new(vec![Landmark { id: 1, x_m: 1.0, y_m: 8.0 }]);
+    assert_eq!(map.nearest(in_map).map(|(i, _)| i), Some(0));
+}

@@ -1,0 +1,137 @@
+//! The predictor on generated highway traffic ([`prediction::synthetic::highway_traffic`]) on
+//! the Udacity highway loop (or a stadium loop when the reference data is absent): noisy
+//! observations, one lane change for two objects in three. Prints ADE/FDE at 1, 3 and 5 s of
+//! the most probable trajectory and the best of all (minADE/minFDE), the lane-change lead time,
+//! precision and recall (confident = probability above 0.8), and the mean time of one cycle.
+//!
+//! `cargo run --release -p prediction --example highway_prediction [--objects N] [--duration S]
+//! [--seed N] [--map FILE] [--json]`; with `--json` the last line is one JSON object.
+
+use clap::Parser;
+use common::frenet::{Closure, FrenetRoad, Lanes};
+use common::road_geometry::RoadGeometry;
+use prediction::evaluation::{DisplacementErrors, evaluate_run};
+use prediction::synthetic::{TrafficConfig, highway_traffic};
+use prediction::{Predictor, PredictorConfig};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Run the predictor on generated highway traffic and score it.
+#[derive(Parser, Debug)]
+#[command(about)]
+struct Args {
+    /// Number of objects.
+    #[arg(long, default_value_t = 30)]
+    objects: usize,
+    /// Length of the run, seconds.
+    #[arg(long, default_value_t = 30.0)]
+    duration: f64,
+    /// Seed of the generated traffic.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Waypoint file in the `highway_map.csv` format (default: the reference data's, if present).
+    #[arg(long)]
+    map: Option<PathBuf>,
+    /// Print one JSON object as the last line.
+    #[arg(long)]
+    json: bool,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    match run(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(message) => {
+            eprintln!("error: {message}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn road(args: &Args) -> Result<(FrenetRoad, String), String> {
+    let default_map = common::testdata::data_dir().join("highway/highway_map.csv");
+    let path = match &args.map {
+        Some(path) => path.clone(),
+        None if default_map.exists() => default_map,
+        None => {
+            let road = RoadGeometry::stadium(2000.0, 300.0).build(Lanes::default()).map_err(|e| e.to_string())?;
+            return Ok((road, "stadium loop 2000 m x r 300 m (reference data not found)".into()));
+        }
+    };
+    let road = FrenetRoad::load_waypoints(&path, Closure::Closed { length_m: Some(6945.554) }, Lanes::default())
+        .map_err(|e| e.to_string())?;
+    Ok((road, path.display().to_string()))
+}
+
+fn format(errors: &DisplacementErrors) -> String {
+    let f = |v: Option<f64>| v.map_or("-".to_owned(), |v| format!("{v:.2}"));
+    format!(
+        "ADE/FDE 1 s {}/{} m, 3 s {}/{} m, 5 s {}/{} m",
+        f(errors.ade_1s_m),
+        f(errors.fde_1s_m),
+        f(errors.ade_3s_m),
+        f(errors.fde_3s_m),
+        f(errors.ade_5s_m),
+        f(errors.fde_5s_m)
+    )
+}
+
+#[expect(clippy::disallowed_methods, reason = "the example times the prediction cycles it runs")]
+fn timed_cycles(predictor: &mut Predictor, road: &FrenetRoad, lists: &[common::messages::ObjectList]) -> f64 {
+    let start = std::time::Instant::now();
+    for list in lists {
+        std::hint::black_box(predictor.step(list, road));
+    }
+    start.elapsed().as_secs_f64() / lists.len().max(1) as f64
+}
+
+fn run(args: &Args) -> Result<(), String> {
+    let (road, road_name) = road(args)?;
+    let config = TrafficConfig { objects: args.objects, duration_s: args.duration, ..TrafficConfig::default() };
+    let scenario = highway_traffic(&road, &config, args.seed)?;
+    let mut predictor = Predictor::new(PredictorConfig::default()).map_err(|e| e.to_string())?;
+    let evaluation = evaluate_run(&mut predictor, &road, &scenario.lists, &scenario.truth, 10);
+    let mut timing_predictor = Predictor::new(PredictorConfig::default()).map_err(|e| e.to_string())?;
+    let cycle_s = timed_cycles(&mut timing_predictor, &road, &scenario.lists);
+    let scores = &evaluation.lane_changes;
+    println!("road: {road_name}");
+    println!(
+        "{} objects, {} cycles of {} s, noise d {} m, velocity {} m/s (seed {})",
+        args.objects,
+        scenario.lists.len(),
+        config.step_s,
+        config.d_noise_m,
+        config.velocity_noise_mps,
+        args.seed
+    );
+    println!("most probable trajectory ({} predictions): {}", evaluation.scored, format(&evaluation.most_likely));
+    println!("best of all trajectories:                  {}", format(&evaluation.best_of_all));
+    println!(
+        "lane changes: {} crossings, recall {:.2}, precision {:.2}, mean lead time {} s (p > 0.8)",
+        scores.crossings,
+        scores.recall(),
+        scores.precision(),
+        scores.mean_lead_time_s().map_or("-".to_owned(), |v| format!("{v:.2}"))
+    );
+    println!(
+        "mean cycle time: {:.1} us for {} objects; degraded cycles: {}",
+        cycle_s * 1e6,
+        args.objects,
+        evaluation.degraded_cycles
+    );
+    if args.json {
+        let json = serde_json::json!({
+            "objects": args.objects,
+            "cycles": scenario.lists.len(),
+            "most_likely": evaluation.most_likely,
+            "best_of_all": evaluation.best_of_all,
+            "lane_change_crossings": scores.crossings,
+            "lane_change_recall": scores.recall(),
+            "lane_change_precision": scores.precision(),
+            "lane_change_mean_lead_s": scores.mean_lead_time_s(),
+            "mean_cycle_us": cycle_s * 1e6,
+        });
+        println!("{json}");
+    }
+    Ok(())
+}

@@ -1,0 +1,639 @@
+//! The prediction stage's entry point: [`Predictor::step`] takes the latest object list and the
+//! road and returns, per object, one trajectory per applicable process model with the model's
+//! probability from autonomous multiple-model estimation.
+//!
+//! Per tracked object id the predictor keeps the previous observation and a probability per model
+//! of the bank ([`PredictorConfig::models`]). Each cycle it runs every model one step (the time
+//! between the two observations) from the previous observation, scores the new observation under
+//! each with a diagonal Gaussian (observation noise plus the model's process noise over the step)
+//! and updates `mu_i <- L_i mu_i / sum_j L_j mu_j` in the log domain. A floor
+//! ([`PredictorConfig::probability_floor`]) keeps every applicable model alive so it can come
+//! back when the object changes its mind. There is no mixing between models (the autonomous
+//! variant), so identical models keep identical probabilities. When an object crosses into the
+//! target lane of a lane change, that change is complete: its probability moves to lane keeping.
+//!
+//! Robustness: objects with a non-finite or implausible field (|speed| > 150 m/s, coordinates
+//! beyond 1e7 m) are skipped and counted in `health`. Slow and stopped objects are predicted like
+//! any other. An object that leaves the list keeps its state for
+//! [`PredictorConfig::track_timeout_s`]; when it comes back within that time after a gap longer
+//! than [`PredictorConfig::max_update_gap_s`] its probabilities are kept but not updated from
+//! the stale observation; after the timeout it starts afresh. A stamp that goes backwards resets
+//! the object.
+
+use crate::process::{FrenetState, ModelParameters, Plan, ProcessModel, ProcessNoise, near_lane};
+use common::frenet::FrenetRoad;
+use common::gaussian::normal_log_pdf;
+use common::messages::{
+    Health, Maneuver, ObjectList, ObjectPrediction, PredictedPoint, PredictedTrajectory, Predictions, TrackedObject,
+};
+use common::{Stamp, Vec2};
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+
+/// Objects faster than this are treated as implausible input, m/s.
+const MAX_PLAUSIBLE_SPEED_MPS: f64 = 150.0;
+/// Objects farther than this from the origin are treated as implausible input, metres.
+const MAX_PLAUSIBLE_COORDINATE_M: f64 = 1.0e7;
+/// At most this many points per trajectory.
+const MAX_POINTS: usize = 10_000;
+
+/// One model of the bank: which process model, its prior probability and its process noise.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ModelSpec {
+    /// The process model.
+    pub model: ProcessModel,
+    /// Prior weight for a new object (the bank's priors are normalised over applicable models).
+    pub prior: f64,
+    /// The model's process noise.
+    pub noise: ProcessNoise,
+}
+
+impl ModelSpec {
+    /// A model with the given prior and its default process noise.
+    #[must_use]
+    pub fn new(model: ProcessModel, prior: f64) -> Self {
+        Self { model, prior, noise: ProcessNoise::default_for(model) }
+    }
+}
+
+/// One-sigma noise of the observed Frenet state (from the object list's position and velocity).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ObservationNoise {
+    /// Along the road, metres.
+    pub s_m: f64,
+    /// Across the road, metres.
+    pub d_m: f64,
+    /// ds/dt, m/s.
+    pub s_dot_mps: f64,
+    /// dd/dt, m/s.
+    pub d_dot_mps: f64,
+}
+
+impl Default for ObservationNoise {
+    fn default() -> Self {
+        Self { s_m: 0.3, d_m: 0.1, s_dot_mps: 0.3, d_dot_mps: 0.1 }
+    }
+}
+
+/// The predictor's configuration. [`PredictorConfig::default`] is the tuned default; fields
+/// missing from a serialised configuration take their default values.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PredictorConfig {
+    /// How far ahead trajectories reach, seconds (default 5).
+    pub horizon_s: f64,
+    /// Time between trajectory points, seconds (default 0.1). Points are at `k * step_s` for
+    /// `k = 1 ..= round(horizon_s / step_s)`.
+    pub step_s: f64,
+    /// The model bank, in output order (default: every [`ProcessModel`] once).
+    pub models: Vec<ModelSpec>,
+    /// Tuning of the process models.
+    pub parameters: ModelParameters,
+    /// Noise of the observed Frenet state.
+    pub observation_noise: ObservationNoise,
+    /// Lowest probability an applicable model keeps after an update (default 1e-3).
+    pub probability_floor: f64,
+    /// An object unseen for longer than this is forgotten, seconds (default 3).
+    pub track_timeout_s: f64,
+    /// Observations further apart than this do not update the probabilities, seconds (default 1).
+    pub max_update_gap_s: f64,
+    /// Time constant of the low-pass longitudinal acceleration estimate, seconds (default 0.5).
+    pub acceleration_time_constant_s: f64,
+}
+
+impl Default for PredictorConfig {
+    fn default() -> Self {
+        Self {
+            horizon_s: 5.0,
+            step_s: 0.1,
+            models: vec![
+                ModelSpec::new(ProcessModel::ConstantVelocity, 0.15),
+                ModelSpec::new(ProcessModel::ConstantAcceleration, 0.15),
+                ModelSpec::new(ProcessModel::LaneKeeping, 0.4),
+                ModelSpec::new(ProcessModel::LaneChangeLeft, 0.1),
+                ModelSpec::new(ProcessModel::LaneChangeRight, 0.1),
+                ModelSpec::new(ProcessModel::Stopping, 0.1),
+            ],
+            parameters: ModelParameters::default(),
+            observation_noise: ObservationNoise::default(),
+            probability_floor: 1e-3,
+            track_timeout_s: 3.0,
+            max_update_gap_s: 1.0,
+            acceleration_time_constant_s: 0.5,
+        }
+    }
+}
+
+/// Why a [`PredictorConfig`] was rejected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// A field is out of range; the message says which and why.
+    #[error("prediction config: {0}")]
+    Invalid(String),
+}
+
+impl PredictorConfig {
+    /// Checks every field; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let positive = |value: f64, name: &str| {
+            if value.is_finite() && value > 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError::Invalid(format!("{name} must be positive and finite, got {value}")))
+            }
+        };
+        positive(self.horizon_s, "horizon_s")?;
+        positive(self.step_s, "step_s")?;
+        positive(self.track_timeout_s, "track_timeout_s")?;
+        positive(self.max_update_gap_s, "max_update_gap_s")?;
+        positive(self.acceleration_time_constant_s, "acceleration_time_constant_s")?;
+        positive(self.parameters.lane_keep_omega_radps, "parameters.lane_keep_omega_radps")?;
+        positive(self.parameters.lane_change_duration_s, "parameters.lane_change_duration_s")?;
+        positive(self.parameters.stop_decel_mps2, "parameters.stop_decel_mps2")?;
+        positive(self.parameters.max_acceleration_mps2, "parameters.max_acceleration_mps2")?;
+        let noise = &self.observation_noise;
+        positive(noise.s_m, "observation_noise.s_m")?;
+        positive(noise.d_m, "observation_noise.d_m")?;
+        positive(noise.s_dot_mps, "observation_noise.s_dot_mps")?;
+        positive(noise.d_dot_mps, "observation_noise.d_dot_mps")?;
+        let points = (self.horizon_s / self.step_s).round();
+        if !(1.0..=MAX_POINTS as f64).contains(&points) {
+            return Err(ConfigError::Invalid(format!(
+                "horizon_s / step_s must give 1..={MAX_POINTS} points, got {points}"
+            )));
+        }
+        if !(self.probability_floor.is_finite() && (0.0..0.5).contains(&self.probability_floor)) {
+            return Err(ConfigError::Invalid(format!(
+                "probability_floor must be in [0, 0.5), got {}",
+                self.probability_floor
+            )));
+        }
+        if self.models.is_empty() {
+            return Err(ConfigError::Invalid("models must not be empty".into()));
+        }
+        for (index, spec) in self.models.iter().enumerate() {
+            positive(spec.prior, &format!("models[{index}].prior"))?;
+            let psd = [spec.noise.longitudinal_psd_m2ps3, spec.noise.lateral_psd_m2ps3];
+            if !psd.iter().all(|v| v.is_finite() && *v >= 0.0) {
+                return Err(ConfigError::Invalid(format!("models[{index}].noise must be finite and non-negative")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What the predictor remembers about one object.
+#[derive(Debug, Clone)]
+struct Track {
+    stamp: Stamp,
+    state: FrenetState,
+    /// One probability per model of the bank; 0 for models not applicable at the last update.
+    probabilities: Vec<f64>,
+}
+
+/// The prediction stage. Build with [`Predictor::new`], call [`Predictor::step`] every cycle.
+#[derive(Debug, Clone)]
+pub struct Predictor {
+    config: PredictorConfig,
+    tracks: HashMap<u32, Track>,
+    /// Scratch: the plans of the current cycle's object, one per model.
+    plans: Vec<Option<Plan>>,
+    /// Scratch: log-weights of the update.
+    log_weights: Vec<f64>,
+    /// Scratch: the reference frames (unwrapped s, point, right normal) at the current object's
+    /// position and trajectory points, shared by the models (see `sample_points`).
+    frames: Vec<Option<ReferenceFrame>>,
+}
+
+/// The reference line's point and right normal at one (unwrapped) `s`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ReferenceFrame {
+    s_m: f64,
+    point: Vec2,
+    normal_right: Vec2,
+}
+
+impl Default for Predictor {
+    /// A predictor with [`PredictorConfig::default`].
+    fn default() -> Self {
+        Self::new(PredictorConfig::default()).expect("the default configuration is valid (tested)")
+    }
+}
+
+impl Predictor {
+    /// A predictor with the given configuration; the configuration is validated.
+    pub fn new(config: PredictorConfig) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let point_count = (config.horizon_s / config.step_s).round() as usize;
+        let models = config.models.len();
+        Ok(Self {
+            config,
+
+            tracks: HashMap::new(),
+            plans: vec![None; models],
+            log_weights: vec![0.0; models],
+            frames: vec![None; point_count + 1],
+        })
+    }
+
+    /// The configuration in use.
+    #[must_use]
+    pub fn config(&self) -> &PredictorConfig {
+        &self.config
+    }
+
+    /// How many objects are currently remembered.
+    #[must_use]
+    pub fn tracked_count(&self) -> usize {
+        self.tracks.len()
+    }
+
+    /// The current model probabilities of an object (one per model of the bank, in bank order),
+    /// if it is tracked.
+    #[must_use]
+    pub fn model_probabilities(&self, id: u32) -> Option<&[f64]> {
+        self.tracks.get(&id).map(|t| t.probabilities.as_slice())
+    }
+
+    /// Forgets every object.
+    pub fn reset(&mut self) {
+        self.tracks.clear();
+    }
+
+    /// One prediction cycle: updates every listed object's model probabilities and returns its
+    /// predicted trajectories (probabilities finite, non-negative, summing to 1 per object).
+    pub fn step(&mut self, objects: &ObjectList, road: &FrenetRoad) -> Predictions {
+        let mut predictions = Predictions::default();
+        self.step_into(objects, road, &mut predictions);
+        predictions
+    }
+
+    /// [`Predictor::step`] writing into `out`, reusing its allocations (the object, trajectory
+    /// and point vectors of the previous cycle's output): a caller that keeps one `Predictions`
+    /// per buffer makes steady-state cycles allocation-free. The result equals `step`'s.
+    pub fn step_into(&mut self, objects: &ObjectList, road: &FrenetRoad, out: &mut Predictions) {
+        let stamp = objects.stamp;
+        let mut count = 0;
+        let mut skipped: Vec<u32> = Vec::new();
+        let mut degenerate = 0usize;
+        for object in &objects.objects {
+            let Some(observed) = self.observe(object, road) else {
+                skipped.push(object.id);
+                continue;
+            };
+            if count == out.objects.len() {
+                out.objects.push(ObjectPrediction { object: *object, trajectories: Vec::new() });
+            }
+            if !self.predict_object(object, observed, stamp, road, &mut out.objects[count]) {
+                degenerate += 1;
+            }
+            count += 1;
+        }
+        out.objects.truncate(count);
+        let timeout_nanos = (self.config.track_timeout_s * 1e9).round() as i64;
+        self.tracks.retain(|_, track| stamp.since(track.stamp).nanos <= timeout_nanos);
+        out.stamp = stamp;
+        out.health = if skipped.is_empty() && degenerate == 0 {
+            Health::Nominal
+        } else {
+            let mut reason = String::new();
+            if !skipped.is_empty() {
+                reason.push_str(&format!(
+                    "skipped {} object(s) with non-finite or implausible fields (ids {:?})",
+                    skipped.len(),
+                    &skipped[..skipped.len().min(8)]
+                ));
+            }
+            if degenerate > 0 {
+                if !reason.is_empty() {
+                    reason.push_str("; ");
+                }
+                reason.push_str(&format!("{degenerate} object(s) had degenerate model likelihoods; priors used"));
+            }
+            Health::degraded(reason)
+        };
+    }
+
+    /// The object's Frenet state on `road`, or `None` for unusable input.
+    fn observe(&self, object: &TrackedObject, road: &FrenetRoad) -> Option<FrenetState> {
+        if !object.is_finite()
+            || object.speed_mps() > MAX_PLAUSIBLE_SPEED_MPS
+            || object.x_m.abs().max(object.y_m.abs()) > MAX_PLAUSIBLE_COORDINATE_M
+        {
+            return None;
+        }
+        let frenet = road.to_frenet(Vec2::new(object.x_m, object.y_m), Some(object.s_m))?;
+        let frame = road.frame_at(frenet.s_m);
+        let velocity = Vec2::new(object.vx_mps, object.vy_mps);
+        // ds/dt of the reference point: the tangential speed scaled to the offset lane
+        // (1 + kappa d, d to the right, kappa positive turning left) and the spline's parameter rate.
+        let scale = (frame.speed_scale * (1.0 + frame.curvature_1pm * frenet.d_m)).max(0.1);
+        let state = FrenetState {
+            s_m: frenet.s_m,
+            d_m: frenet.d_m,
+            s_dot_mps: velocity.dot(frame.tangent) / scale,
+            d_dot_mps: velocity.dot(frame.normal_right),
+            s_ddot_mps2: 0.0,
+        };
+        state.is_finite().then_some(state)
+    }
+
+    /// Updates one object's track and writes its prediction into `out` (reusing its vectors).
+    /// Returns false when the update was degenerate (priors used).
+    fn predict_object(
+        &mut self,
+        object: &TrackedObject,
+        mut observed: FrenetState,
+        stamp: Stamp,
+        road: &FrenetRoad,
+        out: &mut ObjectPrediction,
+    ) -> bool {
+        let lanes = road.lanes();
+        let config = &self.config;
+        for (plan, spec) in self.plans.iter_mut().zip(&config.models) {
+            *plan = spec.model.plan(&observed, lanes, &config.parameters);
+        }
+        let mut normal = true;
+        let track =
+            self.tracks.entry(object.id).or_insert_with(|| Track { stamp, state: observed, probabilities: Vec::new() });
+        let dt_s = stamp.since(track.stamp).as_secs_f64();
+        let fresh = track.probabilities.is_empty() || dt_s < 0.0;
+        if fresh {
+            set_priors(&mut track.probabilities, &config.models, &self.plans);
+        } else if dt_s > 0.0 && dt_s <= config.max_update_gap_s {
+            // Low-pass estimate of the longitudinal acceleration from successive speeds.
+            let raw = (observed.s_dot_mps - track.state.s_dot_mps) / dt_s;
+            let alpha = dt_s / (config.acceleration_time_constant_s + dt_s);
+            observed.s_ddot_mps2 = track.state.s_ddot_mps2 + alpha * (raw - track.state.s_ddot_mps2);
+            let displacement_m = road.s_delta(track.state.s_m, observed.s_m);
+            for (i, spec) in config.models.iter().enumerate() {
+                let log_likelihood = match spec.model.plan(&track.state, lanes, &config.parameters) {
+                    Some(plan) => log_likelihood(&plan, &track.state, &observed, displacement_m, dt_s, spec, config),
+                    None => f64::NEG_INFINITY,
+                };
+                self.log_weights[i] = track.probabilities[i].ln() + log_likelihood;
+            }
+            if common::gaussian::normalize_log_weights(&mut self.log_weights)
+                == common::gaussian::Normalization::Degenerate
+            {
+                normal = false;
+                set_priors(&mut track.probabilities, &config.models, &self.plans);
+            } else {
+                track.probabilities.copy_from_slice(&self.log_weights);
+                // A lane change that has crossed into its target lane is now lane keeping there.
+                let before = near_lane(lanes, track.state.d_m);
+                let now = near_lane(lanes, observed.d_m);
+                if let (Some(before), Some(now)) = (before, now)
+                    && before != now
+                {
+                    let completed =
+                        if now < before { ProcessModel::LaneChangeLeft } else { ProcessModel::LaneChangeRight };
+                    transfer_completed_change(&mut track.probabilities, &config.models, &self.plans, completed);
+                }
+                apply_floor(&mut track.probabilities, &self.plans, config.probability_floor);
+            }
+        } else {
+            // Same stamp (a duplicate) or a long gap: keep the probabilities, restrict them to
+            // the models applicable now.
+            observed.s_ddot_mps2 = if dt_s == 0.0 { track.state.s_ddot_mps2 } else { 0.0 };
+            apply_floor(&mut track.probabilities, &self.plans, config.probability_floor);
+        }
+        track.stamp = stamp;
+        track.state = observed;
+        out.object = *object;
+        let trajectories = &mut out.trajectories;
+        let mut count = 0;
+        self.frames.iter_mut().for_each(|f| *f = None);
+        if let Some(reference) = self.plans.iter().flatten().next() {
+            fill_reference_frames(reference, config.step_s, road, &mut self.frames);
+        }
+        let mut fallback = None;
+        let any = self.plans.iter().any(Option::is_some);
+        if !any {
+            // No model of the bank applies (e.g. lane models only, object off the road): fall
+            // back to constant velocity so that every object has a future.
+            let model = ProcessModel::ConstantVelocity;
+            fallback =
+                model.plan(&observed, lanes, &config.parameters).map(|plan| (plan, ProcessNoise::default_for(model)));
+        }
+        let bank =
+            self.plans.iter().zip(&config.models).zip(&track.probabilities).filter_map(|((plan, spec), p)| {
+                plan.as_ref().map(|plan| (*plan, spec.noise, spec.model.maneuver(), *p))
+            });
+        let fallback = fallback.map(|(plan, noise)| (plan, noise, Maneuver::ConstantVelocity, 1.0));
+        for (plan, noise, maneuver, probability) in bank.chain(fallback) {
+            if count == trajectories.len() {
+                trajectories.push(PredictedTrajectory { maneuver, probability, points: Vec::new() });
+            }
+            let trajectory = &mut trajectories[count];
+            trajectory.maneuver = maneuver;
+            trajectory.probability = probability;
+            sample_points(&plan, &noise, config, stamp, road, &mut self.frames, &mut trajectory.points);
+            count += 1;
+        }
+        trajectories.truncate(count);
+        normal
+    }
+}
+
+/// Moves the probability of the `completed` lane-change models to the applicable lane-keeping
+/// models (equally); nothing moves when the bank has no applicable lane-keeping model.
+fn transfer_completed_change(
+    probabilities: &mut [f64],
+    models: &[ModelSpec],
+    plans: &[Option<Plan>],
+    completed: ProcessModel,
+) {
+    let keepers = models
+        .iter()
+        .zip(plans)
+        .filter(|(spec, plan)| spec.model == ProcessModel::LaneKeeping && plan.is_some())
+        .count();
+    if keepers == 0 {
+        return;
+    }
+    let mut moved = 0.0;
+    for (p, spec) in probabilities.iter_mut().zip(models) {
+        if spec.model == completed {
+            moved += *p;
+            *p = 0.0;
+        }
+    }
+    for ((p, spec), plan) in probabilities.iter_mut().zip(models).zip(plans) {
+        if spec.model == ProcessModel::LaneKeeping && plan.is_some() {
+            *p += moved / keepers as f64;
+        }
+    }
+}
+
+/// Priors of the models applicable now, normalised; zero for the others.
+fn set_priors(probabilities: &mut Vec<f64>, models: &[ModelSpec], plans: &[Option<Plan>]) {
+    probabilities.clear();
+    probabilities.extend(models.iter().zip(plans).map(|(spec, plan)| if plan.is_some() { spec.prior } else { 0.0 }));
+    normalize_or_uniform(probabilities, plans);
+}
+
+/// Zeroes the models not applicable now, lifts the others to at least `floor`, renormalises.
+fn apply_floor(probabilities: &mut [f64], plans: &[Option<Plan>], floor: f64) {
+    for (p, plan) in probabilities.iter_mut().zip(plans) {
+        *p = if plan.is_some() && p.is_finite() { p.max(floor) } else { 0.0 };
+    }
+    normalize_or_uniform(probabilities, plans);
+}
+
+/// Normalises to sum 1; uniform over the applicable models when nothing is left.
+fn normalize_or_uniform(probabilities: &mut [f64], plans: &[Option<Plan>]) {
+    let sum: f64 = probabilities.iter().sum();
+    if sum > 0.0 && sum.is_finite() {
+        probabilities.iter_mut().for_each(|p| *p /= sum);
+        return;
+    }
+    let applicable = plans.iter().filter(|p| p.is_some()).count();
+    for (p, plan) in probabilities.iter_mut().zip(plans) {
+        *p = if plan.is_some() { 1.0 / applicable as f64 } else { 0.0 };
+    }
+}
+
+/// Log-likelihood of `observed` after `dt_s` under `plan` (started at `previous`).
+fn log_likelihood(
+    plan: &Plan,
+    previous: &FrenetState,
+    observed: &FrenetState,
+    displacement_m: f64,
+    dt_s: f64,
+    spec: &ModelSpec,
+    config: &PredictorConfig,
+) -> f64 {
+    let predicted = plan.at(dt_s);
+    let noise = &config.observation_noise;
+    let (position_s, position_d) = spec.noise.position_variance_m2(dt_s);
+    let (velocity_s, velocity_d) = spec.noise.velocity_variance_m2ps2(dt_s);
+    // Both observations are noisy; the velocity noise also moves the predicted position.
+    let var_s = 2.0 * noise.s_m.powi(2) + position_s + (noise.s_dot_mps * dt_s).powi(2);
+    let var_d = 2.0 * noise.d_m.powi(2) + position_d + (noise.d_dot_mps * dt_s).powi(2);
+    let var_s_dot = 2.0 * noise.s_dot_mps.powi(2) + velocity_s;
+    let var_d_dot = 2.0 * noise.d_dot_mps.powi(2) + velocity_d;
+    let predicted_displacement_m = predicted.s_m - previous.s_m;
+    normal_log_pdf(displacement_m, predicted_displacement_m, var_s.sqrt())
+        + normal_log_pdf(observed.d_m, predicted.d_m, var_d.sqrt())
+        + normal_log_pdf(observed.s_dot_mps, predicted.s_dot_mps, var_s_dot.sqrt())
+        + normal_log_pdf(observed.d_dot_mps, predicted.d_dot_mps, var_d_dot.sqrt())
+}
+
+/// Fills `frames` (slot k at time `k * step_s`) with the reference line's point and right normal
+/// along `plan`'s longitudinal profile. Points are exact; normals come from central differences
+/// of the points (the chord between the neighbours is parallel to the tangent up to
+/// `O(h^2 dkappa/ds)`), exact at both ends and wherever the neighbours are closer than 5 cm.
+fn fill_reference_frames(plan: &Plan, step_s: f64, road: &FrenetRoad, frames: &mut [Option<ReferenceFrame>]) {
+    let Some(last) = frames.len().checked_sub(1) else { return };
+    for (k, slot) in frames.iter_mut().enumerate() {
+        let s_m = plan.at(k as f64 * step_s).s_m;
+        *slot = Some(ReferenceFrame { s_m, point: road.to_cartesian(road.wrap_s(s_m), 0.0), normal_right: Vec2::ZERO });
+    }
+    for k in 0..=last {
+        let (before, after) = (frames[k.saturating_sub(1)], frames[(k + 1).min(last)]);
+        let (Some(before), Some(after), Some(mut here)) = (before, after, frames[k]) else { continue };
+        let ds = after.s_m - before.s_m;
+        let chord = after.point - before.point;
+        here.normal_right = if k > 0 && k < last && ds.abs() > 0.05 && chord.length_squared() > 0.0 {
+            let tangent = chord.normalize() * ds.signum();
+            Vec2::new(tangent.y, -tangent.x)
+        } else {
+            road.frame_at(road.wrap_s(here.s_m)).normal_right
+        };
+        frames[k] = Some(here);
+    }
+}
+
+/// Reference frames farther apart than this are not interpolated, metres.
+const MAX_INTERPOLATION_SPACING_M: f64 = 2.5;
+
+/// The reference frame at unwrapped `s_m` by linear interpolation between the cached frames, when
+/// they are uniformly spaced (a constant-speed profile, the first one sampled) at most
+/// [`MAX_INTERPOLATION_SPACING_M`] apart and bracket `s_m`. The chord error is below
+/// `spacing^2 / (8 R)`: under 8 mm for curve radii above 100 m.
+fn interpolate_frame(frames: &[Option<ReferenceFrame>], s_m: f64) -> Option<(Vec2, Vec2)> {
+    let (first, last) = (frames.first().copied()??, frames.last().copied()??);
+    let intervals = frames.len().checked_sub(1).filter(|n| *n > 0)?;
+    let spacing = (last.s_m - first.s_m) / intervals as f64;
+    if !(spacing > 0.0 && spacing <= MAX_INTERPOLATION_SPACING_M && s_m >= first.s_m && s_m <= last.s_m) {
+        return None;
+    }
+    let index = (((s_m - first.s_m) / spacing) as usize).min(intervals - 1);
+    let (a, b) = (frames[index]?, frames[index + 1]?);
+    if !(a.s_m <= s_m && s_m <= b.s_m && b.s_m > a.s_m) {
+        return None;
+    }
+    let fraction = (s_m - a.s_m) / (b.s_m - a.s_m);
+    Some((a.point.lerp(b.point, fraction), a.normal_right.lerp(b.normal_right, fraction).normalize_or(a.normal_right)))
+}
+
+/// The trajectory points of a plan, with a one-sigma position uncertainty growing with time.
+///
+/// `frames` (slot 0 the object's own position, slot k the k-th point) caches the reference
+/// frames of the first plan sampled for this object. The models that share its longitudinal
+/// profile (constant velocity, lane keeping, lane changes) then need no spline evaluation; the
+/// others interpolate between the cached frames where [`interpolate_frame`] allows, and evaluate
+/// the road exactly elsewhere.
+fn sample_points(
+    plan: &Plan,
+    noise: &ProcessNoise,
+    config: &PredictorConfig,
+    stamp: Stamp,
+    road: &FrenetRoad,
+    frames: &mut [Option<ReferenceFrame>],
+    points: &mut Vec<PredictedPoint>,
+) {
+    points.clear();
+    let step_nanos = (config.step_s * 1e9).round() as i64;
+    let count = frames.len() - 1;
+    // Open roads do not wrap; on loops most points are already in range and skip the remainder.
+    let road_length_m = if road.is_closed() { road.length_m() } else { f64::INFINITY };
+    let observation = &config.observation_noise;
+    let base_m2 = observation.s_m.powi(2) + observation.d_m.powi(2);
+    let velocity_m2ps2 = observation.s_dot_mps.powi(2) + observation.d_dot_mps.powi(2);
+    points.reserve(count);
+    for k in 1..=count {
+        let t_s = k as f64 * config.step_s;
+        let state = plan.at(t_s);
+        let s_m = if (0.0..road_length_m).contains(&state.s_m) { state.s_m } else { road.wrap_s(state.s_m) };
+        let position = match frames[k] {
+            Some(frame) if frame.s_m == state.s_m => frame.point + frame.normal_right * state.d_m,
+            Some(_) => match interpolate_frame(frames, state.s_m) {
+                Some((point, normal_right)) => point + normal_right * state.d_m,
+                None => road.to_cartesian(s_m, state.d_m),
+            },
+            None => {
+                let frame = road.frame_at(s_m);
+                frames[k] =
+                    Some(ReferenceFrame { s_m: state.s_m, point: frame.point, normal_right: frame.normal_right });
+                frame.point + frame.normal_right * state.d_m
+            }
+        };
+        let (position_s, position_d) = noise.position_variance_m2(t_s);
+        let sigma_m = (base_m2 + velocity_m2ps2 * t_s * t_s + position_s + position_d).sqrt();
+        points.push(PredictedPoint {
+            stamp: Stamp::from_nanos(stamp.nanos.saturating_add(step_nanos.saturating_mul(k as i64))),
+            x_m: position.x,
+            y_m: position.y,
+            s_m,
+            d_m: state.d_m,
+            speed_mps: state.s_dot_mps.abs(),
+            sigma_m,
+        });
+    }
+}
+
+/// The total probability of one maneuver in an object's prediction (several models may share a
+/// label, e.g. both kinematic fallbacks are `ConstantVelocity`).
+#[must_use]
+pub fn maneuver_probability(prediction: &ObjectPrediction, maneuver: Maneuver) -> f64 {
+    prediction.trajectories.iter().filter(|t| t.maneuver == maneuver).map(|t| t.probability).sum()
+}
+
+/// The most probable trajectory of an object, if it has any.
+#[must_use]
+pub fn most_likely(prediction: &ObjectPrediction) -> Option<&PredictedTrajectory> {
+    prediction.trajectories.iter().max_by(|a, b| a.probability.total_cmp(&b.probability))
+}

@@ -1,0 +1,377 @@
+//! Process models in Frenet coordinates: how an object's `(s, d)` state evolves under each
+//! hypothesis (constant velocity, constant acceleration, lane keeping, lane change left/right,
+//! slowing to a stop), with process noise whose covariance grows with the horizon.
+//!
+//! A model is turned into a [`Plan`] once from a start state ([`ProcessModel::plan`]); the plan is
+//! then evaluated at any time offset ([`Plan::at`]) without allocating. The predictor
+//! ([`crate::predictor`]) uses the same plans for the one-step likelihoods of the multiple-model
+//! estimator and for the predicted trajectories.
+//!
+//! Longitudinal motion is constant acceleration with a stop at zero speed (an object never starts
+//! to reverse under a braking model). Lateral motion is one of: constant lateral velocity; a
+//! critically damped approach to the lane centre (lane keeping); the jerk-minimal quintic
+//! ([`common::polynomial::Polynomial::quintic`]) to the adjacent lane's centre (lane change).
+
+use common::frenet::Lanes;
+use common::polynomial::{AxisState, Polynomial};
+use serde::{Deserialize, Serialize};
+
+/// The kinematic state of an object in Frenet coordinates.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct FrenetState {
+    /// Road coordinate, metres (not wrapped: plans may run past the seam of a loop).
+    pub s_m: f64,
+    /// Lateral offset, metres, positive to the right of travel.
+    pub d_m: f64,
+    /// ds/dt, m/s.
+    pub s_dot_mps: f64,
+    /// dd/dt, m/s.
+    pub d_dot_mps: f64,
+    /// d^2s/dt^2 estimate, m/s^2 (used by the constant-acceleration model).
+    pub s_ddot_mps2: f64,
+}
+
+impl FrenetState {
+    /// True when every field is finite.
+    #[must_use]
+    pub fn is_finite(&self) -> bool {
+        [self.s_m, self.d_m, self.s_dot_mps, self.d_dot_mps, self.s_ddot_mps2].iter().all(|v| v.is_finite())
+    }
+}
+
+/// One hypothesis about how an object moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum ProcessModel {
+    /// Constant `s_dot` and `d_dot` (the linear point model; no lane semantics).
+    ConstantVelocity,
+    /// Constant `s_ddot` (the object's estimated acceleration) and constant `d_dot`.
+    ConstantAcceleration,
+    /// Constant `s_dot`; `d` settles to the current lane's centre (critically damped).
+    LaneKeeping,
+    /// Constant `s_dot`; `d` follows the jerk-minimal quintic to the centre of the lane on the left.
+    LaneChangeLeft,
+    /// Constant `s_dot`; `d` follows the jerk-minimal quintic to the centre of the lane on the right.
+    LaneChangeRight,
+    /// Brakes at a constant deceleration to a standstill; `d` settles to the lane centre.
+    Stopping,
+}
+
+impl ProcessModel {
+    /// Every model, in the default bank's order.
+    pub const ALL: [ProcessModel; 6] = [
+        ProcessModel::ConstantVelocity,
+        ProcessModel::ConstantAcceleration,
+        ProcessModel::LaneKeeping,
+        ProcessModel::LaneChangeLeft,
+        ProcessModel::LaneChangeRight,
+        ProcessModel::Stopping,
+    ];
+
+    /// The maneuver label of the model's trajectories.
+    ///
+    /// `common::messages::Maneuver` has no constant-acceleration variant, so both kinematic
+    /// fallbacks are labelled [`common::messages::Maneuver::ConstantVelocity`].
+    #[must_use]
+    pub fn maneuver(self) -> common::messages::Maneuver {
+        use common::messages::Maneuver;
+        match self {
+            ProcessModel::ConstantVelocity | ProcessModel::ConstantAcceleration => Maneuver::ConstantVelocity,
+            ProcessModel::LaneKeeping => Maneuver::KeepLane,
+            ProcessModel::LaneChangeLeft => Maneuver::LaneChangeLeft,
+            ProcessModel::LaneChangeRight => Maneuver::LaneChangeRight,
+            ProcessModel::Stopping => Maneuver::Stop,
+        }
+    }
+
+    /// The plan of this model from `start`, or `None` where the model does not apply: lane models
+    /// for an object off the carriageway, a lane change towards a lane that does not exist.
+    #[must_use]
+    pub fn plan(self, start: &FrenetState, lanes: Lanes, parameters: &ModelParameters) -> Option<Plan> {
+        let lane = near_lane(lanes, start.d_m);
+        let keep_lateral = |center_d_m: f64| Lateral::Damped {
+            center_d_m,
+            offset_m: start.d_m - center_d_m,
+            velocity_mps: start.d_dot_mps,
+            omega_radps: parameters.lane_keep_omega_radps,
+        };
+        let longitudinal_cv = Longitudinal::new(start.s_m, start.s_dot_mps, 0.0);
+        let (longitudinal, lateral) = match self {
+            ProcessModel::ConstantVelocity => {
+                (longitudinal_cv, Lateral::Constant { d_m: start.d_m, velocity_mps: start.d_dot_mps })
+            }
+            ProcessModel::ConstantAcceleration => {
+                let limit = parameters.max_acceleration_mps2;
+                let acceleration = start.s_ddot_mps2.clamp(-limit, limit);
+                (
+                    Longitudinal::new(start.s_m, start.s_dot_mps, acceleration),
+                    Lateral::Constant { d_m: start.d_m, velocity_mps: start.d_dot_mps },
+                )
+            }
+            ProcessModel::LaneKeeping => (longitudinal_cv, keep_lateral(lanes.center_d(lane?))),
+            ProcessModel::LaneChangeLeft | ProcessModel::LaneChangeRight => {
+                let current = lane?;
+                let target = if self == ProcessModel::LaneChangeLeft {
+                    lanes.left_of(current)?
+                } else {
+                    lanes.right_of(current)?
+                };
+                let target_d_m = lanes.center_d(target);
+                // Progress along the template change from the current lane's centre (a full-width
+                // quintic of `lane_change_duration_s`): the remaining time and the template's
+                // acceleration there. The start acceleration is the model's own (the template's),
+                // not an estimate, which is what separates it from lane keeping and constant
+                // velocity in the one-step likelihood.
+                let origin_d_m = lanes.center_d(current);
+                let full_s = parameters.lane_change_duration_s;
+                let progress = ((start.d_m - origin_d_m) / (target_d_m - origin_d_m)).clamp(0.0, 0.999);
+                let u = invert_smoothstep(progress);
+                let duration_s = (full_s * (1.0 - u)).max(0.5);
+                let template_acceleration =
+                    (target_d_m - origin_d_m) * (60.0 * u - 180.0 * u * u + 120.0 * u * u * u) / (full_s * full_s);
+                let polynomial = Polynomial::quintic(
+                    AxisState::new(start.d_m, start.d_dot_mps, template_acceleration),
+                    AxisState::new(target_d_m, 0.0, 0.0),
+                    duration_s,
+                )
+                .ok()?;
+                (longitudinal_cv, Lateral::Quintic { polynomial, end_d_m: target_d_m })
+            }
+            ProcessModel::Stopping => {
+                let braking =
+                    if start.s_dot_mps >= 0.0 { -parameters.stop_decel_mps2 } else { parameters.stop_decel_mps2 };
+                let lateral = match lane {
+                    Some(lane) => keep_lateral(lanes.center_d(lane)),
+                    None => keep_lateral(start.d_m),
+                };
+                (Longitudinal::new(start.s_m, start.s_dot_mps, braking), lateral)
+            }
+        };
+        Some(Plan { longitudinal, lateral })
+    }
+}
+
+/// The lane an object at `d_m` belongs to, accepting up to half a lane beyond either edge of the
+/// carriageway (sensor-fusion `d` of a car on the edge line is slightly outside); `None` beyond.
+#[must_use]
+pub fn near_lane(lanes: Lanes, d_m: f64) -> Option<usize> {
+    let half = 0.5 * lanes.width_m;
+    if !(d_m >= -half && d_m <= lanes.total_width_m() + half) {
+        return None;
+    }
+    lanes.lane_of(d_m.clamp(0.0, lanes.total_width_m() - 1e-9))
+}
+
+/// The normalised time `u` in [0, 1] at which the quintic smoothstep `10u^3 - 15u^4 + 6u^5`
+/// reaches `fraction` (bisection; the function is monotone).
+fn invert_smoothstep(fraction: f64) -> f64 {
+    if fraction <= 0.0 {
+        return 0.0;
+    }
+    let (mut low, mut high) = (0.0f64, 1.0f64);
+    for _ in 0..24 {
+        let mid = 0.5 * (low + high);
+        let value = mid * mid * mid * (10.0 + mid * (-15.0 + 6.0 * mid));
+        if value < fraction {
+            low = mid;
+        } else {
+            high = mid;
+        }
+    }
+    0.5 * (low + high)
+}
+
+/// Tuning shared by the process models (missing serialised fields take their defaults).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ModelParameters {
+    /// Natural frequency of the critically damped lane-keeping response, rad/s.
+    pub lane_keep_omega_radps: f64,
+    /// Duration of a whole-lane change (jerk-minimal quintic), seconds.
+    pub lane_change_duration_s: f64,
+    /// Deceleration of the stopping model, m/s^2 (positive).
+    pub stop_decel_mps2: f64,
+    /// Bound on the acceleration the constant-acceleration model extrapolates, m/s^2.
+    pub max_acceleration_mps2: f64,
+}
+
+impl Default for ModelParameters {
+    fn default() -> Self {
+        Self {
+            lane_keep_omega_radps: 0.8,
+            lane_change_duration_s: 4.0,
+            stop_decel_mps2: 2.5,
+            max_acceleration_mps2: 4.0,
+        }
+    }
+}
+
+/// White-noise-acceleration process noise of one model: the position variance grows as
+/// `psd * t^3 / 3` and the velocity variance as `psd * t` along each axis.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ProcessNoise {
+    /// Power spectral density of the longitudinal acceleration noise, m^2/s^3.
+    pub longitudinal_psd_m2ps3: f64,
+    /// Power spectral density of the lateral acceleration noise, m^2/s^3.
+    pub lateral_psd_m2ps3: f64,
+}
+
+impl ProcessNoise {
+    /// The default noise of a model: kinematic models are looser laterally than the lane models.
+    #[must_use]
+    pub fn default_for(model: ProcessModel) -> Self {
+        let (longitudinal_psd_m2ps3, lateral_psd_m2ps3) = match model {
+            ProcessModel::ConstantVelocity => (0.5, 0.2),
+            ProcessModel::ConstantAcceleration => (1.0, 0.2),
+            ProcessModel::LaneKeeping => (0.5, 0.04),
+            ProcessModel::LaneChangeLeft | ProcessModel::LaneChangeRight => (0.5, 0.08),
+            ProcessModel::Stopping => (0.5, 0.04),
+        };
+        Self { longitudinal_psd_m2ps3, lateral_psd_m2ps3 }
+    }
+
+    /// Position variances (longitudinal, lateral) after `t_s`, m^2.
+    #[must_use]
+    pub fn position_variance_m2(&self, t_s: f64) -> (f64, f64) {
+        let cube = t_s * t_s * t_s / 3.0;
+        (self.longitudinal_psd_m2ps3 * cube, self.lateral_psd_m2ps3 * cube)
+    }
+
+    /// Velocity variances (longitudinal, lateral) after `t_s`, m^2/s^2.
+    #[must_use]
+    pub fn velocity_variance_m2ps2(&self, t_s: f64) -> (f64, f64) {
+        (self.longitudinal_psd_m2ps3 * t_s, self.lateral_psd_m2ps3 * t_s)
+    }
+}
+
+/// Constant acceleration from `(s0, v0)`, stopping (not reversing) when the acceleration opposes
+/// the velocity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Longitudinal {
+    s0_m: f64,
+    v0_mps: f64,
+    a_mps2: f64,
+    /// When the object comes to rest under an opposing acceleration, seconds.
+    stop_s: f64,
+}
+
+impl Longitudinal {
+    fn new(s0_m: f64, v0_mps: f64, a_mps2: f64) -> Self {
+        // Near standstill a negative acceleration would reverse the object; hold it instead.
+        let a_mps2 = if v0_mps.abs() < 0.1 && a_mps2 * v0_mps.signum() < 0.0 { 0.0 } else { a_mps2 };
+        let stop_s = if v0_mps * a_mps2 < 0.0 { -v0_mps / a_mps2 } else { f64::INFINITY };
+        Self { s0_m, v0_mps, a_mps2, stop_s }
+    }
+
+    fn at(&self, t_s: f64) -> (f64, f64, f64) {
+        let t = t_s.min(self.stop_s);
+        let s = self.s0_m + self.v0_mps * t + 0.5 * self.a_mps2 * t * t;
+        if t_s >= self.stop_s { (s, 0.0, 0.0) } else { (s, self.v0_mps + self.a_mps2 * t, self.a_mps2) }
+    }
+}
+
+/// Lateral motion of a plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Lateral {
+    Constant { d_m: f64, velocity_mps: f64 },
+    Damped { center_d_m: f64, offset_m: f64, velocity_mps: f64, omega_radps: f64 },
+    Quintic { polynomial: Polynomial, end_d_m: f64 },
+}
+
+impl Lateral {
+    fn at(&self, t_s: f64) -> (f64, f64) {
+        match *self {
+            Lateral::Constant { d_m, velocity_mps } => (d_m + velocity_mps * t_s, velocity_mps),
+            Lateral::Damped { center_d_m, offset_m, velocity_mps, omega_radps } => {
+                // x(t) = (x0 + (v0 + w x0) t) e^{-w t}; x'(t) = (v0 - w (v0 + w x0) t) e^{-w t}.
+                let b = velocity_mps + omega_radps * offset_m;
+                let decay = (-omega_radps * t_s).exp();
+                (center_d_m + (offset_m + b * t_s) * decay, (velocity_mps - omega_radps * b * t_s) * decay)
+            }
+            Lateral::Quintic { polynomial, end_d_m } => {
+                if t_s >= polynomial.duration_s {
+                    (end_d_m, 0.0)
+                } else {
+                    (polynomial.position(t_s), polynomial.velocity(t_s))
+                }
+            }
+        }
+    }
+}
+
+/// A model instantiated from a start state; evaluate it with [`Plan::at`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plan {
+    longitudinal: Longitudinal,
+    lateral: Lateral,
+}
+
+impl Plan {
+    /// The predicted state `t_s` seconds after the start.
+    #[must_use]
+    pub fn at(&self, t_s: f64) -> FrenetState {
+        let (s_m, s_dot_mps, s_ddot_mps2) = self.longitudinal.at(t_s);
+        let (d_m, d_dot_mps) = self.lateral.at(t_s);
+        FrenetState { s_m, d_m, s_dot_mps, d_dot_mps, s_ddot_mps2 }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state(d_m: f64, s_dot_mps: f64, d_dot_mps: f64) -> FrenetState {
+        FrenetState { s_m: 100.0, d_m, s_dot_mps, d_dot_mps, s_ddot_mps2: 0.0 }
+    }
+
+    fn plan(model: ProcessModel, start: &FrenetState) -> Option<Plan> {
+        model.plan(start, Lanes::default(), &ModelParameters::default())
+    }
+
+    #[test]
+    fn lane_keeping_settles_to_the_centre() {
+        let p = plan(ProcessModel::LaneKeeping, &state(5.0, 20.0, 0.3)).unwrap();
+        let end = p.at(8.0);
+        assert!((end.d_m - 6.0).abs() < 0.05, "{end:?}");
+        assert!((end.s_m - 260.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn lane_change_reaches_the_adjacent_centre_and_only_where_it_exists() {
+        let left = plan(ProcessModel::LaneChangeLeft, &state(6.0, 20.0, 0.0)).unwrap();
+        assert!((left.at(4.0).d_m - 2.0).abs() < 1e-6);
+        assert!((left.at(6.0).d_m - 2.0).abs() < 1e-9 && left.at(6.0).d_dot_mps == 0.0);
+        assert!((left.at(2.0).d_m - 4.0).abs() < 1e-6, "half way at half time");
+        // Half way through, the remaining half takes half the time.
+        let half = plan(ProcessModel::LaneChangeLeft, &state(4.0, 20.0, -1.875)).unwrap();
+        assert!((half.at(2.0).d_m - 2.0).abs() < 1e-6, "{:?}", half.at(2.0));
+        let right = plan(ProcessModel::LaneChangeRight, &state(6.0, 20.0, 0.0)).unwrap();
+        assert!((right.at(4.0).d_m - 10.0).abs() < 1e-9);
+        assert!(plan(ProcessModel::LaneChangeLeft, &state(1.0, 20.0, 0.0)).is_none(), "no lane left of lane 0");
+        assert!(plan(ProcessModel::LaneChangeRight, &state(11.0, 20.0, 0.0)).is_none(), "no lane right of lane 2");
+        assert!(plan(ProcessModel::LaneKeeping, &state(-9.0, 20.0, 0.0)).is_none(), "off the carriageway");
+        assert!(plan(ProcessModel::ConstantVelocity, &state(-9.0, 20.0, 0.0)).is_some());
+    }
+
+    #[test]
+    fn stopping_stops_and_never_reverses() {
+        let p = plan(ProcessModel::Stopping, &state(6.0, 10.0, 0.0)).unwrap();
+        let end = p.at(10.0);
+        assert_eq!(end.s_dot_mps, 0.0);
+        assert!((end.s_m - (100.0 + 100.0 / 5.0)).abs() < 1e-9, "v^2 / 2a = 20 m");
+        let mut braking = state(6.0, 3.0, 0.0);
+        braking.s_ddot_mps2 = -3.0;
+        let ca = plan(ProcessModel::ConstantAcceleration, &braking).unwrap();
+        assert_eq!(ca.at(5.0).s_dot_mps, 0.0);
+        assert!((ca.at(5.0).s_m - 101.5).abs() < 1e-9);
+        let stopped = plan(ProcessModel::Stopping, &state(6.0, 0.0, 0.0)).unwrap();
+        assert_eq!(stopped.at(5.0).s_m, 100.0);
+    }
+
+    #[test]
+    fn noise_grows_with_the_horizon() {
+        let noise = ProcessNoise::default_for(ProcessModel::ConstantVelocity);
+        let (a, _) = noise.position_variance_m2(1.0);
+        let (b, _) = noise.position_variance_m2(2.0);
+        assert!(b > a && a > 0.0);
+    }
+}

@@ -1,0 +1,354 @@
+//! Seeded synthetic data: for the clustering demonstration a four-way intersection with forward,
+//! left and right maneuvers from each of four approaches (12 maneuvers), right-hand traffic,
+//! and the online evaluation of prototype matching on it; for the predictor, noisy highway
+//! traffic with lane changes and its ground truth ([`highway_traffic`]).
+//!
+//! Geometry: two perpendicular two-lane roads crossing at the origin, lanes 3.5 m wide, the
+//! intersection box `[-7, 7]^2` m, approach and exit legs 45 m long. A right turn follows a
+//! quarter circle of radius 5.25 m, a left turn one of radius 8.75 m. Each recorded vehicle has
+//! its own lateral offset (uniform +-0.4 m), cruise speed (8..12 m/s) and, for turns, a slower
+//! speed near the box (4..6 m/s); points are recorded every 0.1 s with Gaussian position noise.
+
+use crate::clustering::PrototypeMatcher;
+use common::Vec2;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{FRAC_PI_2, PI};
+
+/// Lane width, metres.
+pub const LANE_M: f64 = 3.5;
+/// Half the side of the intersection box, metres.
+pub const HALF_BOX_M: f64 = 7.0;
+/// Length of the approach and exit legs, metres.
+pub const LEG_M: f64 = 45.0;
+/// Sampling period of the recorded trajectories, seconds.
+pub const DT_S: f64 = 0.1;
+/// Number of maneuvers (4 approaches x 3 turns).
+pub const MANEUVERS: usize = 12;
+
+/// What a vehicle does at the intersection.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum Turn {
+    /// Straight across.
+    Forward,
+    /// Turn left (across the oncoming lane).
+    Left,
+    /// Turn right.
+    Right,
+}
+
+/// The three turns, in label order.
+pub const TURNS: [Turn; 3] = [Turn::Forward, Turn::Left, Turn::Right];
+/// The four approaches, in label order (a vehicle from the south drives north).
+pub const APPROACHES: [&str; 4] = ["south", "east", "north", "west"];
+
+/// A maneuver's label `approach * 3 + turn` as text, e.g. "south left".
+#[must_use]
+pub fn maneuver_name(label: usize) -> String {
+    let turn = match TURNS[label % 3] {
+        Turn::Forward => "forward",
+        Turn::Left => "left",
+        Turn::Right => "right",
+    };
+    format!("{} {turn}", APPROACHES[(label / 3) % 4])
+}
+
+/// One recorded trajectory and its true maneuver label (`approach * 3 + turn`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LabelledTrajectory {
+    /// The true maneuver.
+    pub label: usize,
+    /// Recorded positions every [`DT_S`], metres.
+    pub points: Vec<Vec2>,
+}
+
+/// The centre line of a maneuver, densely sampled (0.25 m): the south approach's path rotated by
+/// `approach * 90` degrees counter-clockwise.
+#[must_use]
+pub fn reference_path(approach: usize, turn: Turn) -> Vec<Vec2> {
+    let lane = 0.5 * LANE_M;
+    let mut points = Vec::new();
+    let straight = |points: &mut Vec<Vec2>, from: Vec2, to: Vec2| {
+        let steps = (from.distance(to) / 0.25).ceil() as usize;
+        points.extend((0..steps).map(|i| from.lerp(to, i as f64 / steps as f64)));
+    };
+    let entry = Vec2::new(lane, -HALF_BOX_M);
+    straight(&mut points, Vec2::new(lane, -HALF_BOX_M - LEG_M), entry);
+    let end = match turn {
+        Turn::Forward => {
+            let end = Vec2::new(lane, HALF_BOX_M + LEG_M);
+            straight(&mut points, entry, end);
+            end
+        }
+        Turn::Right | Turn::Left => {
+            let (center, radius, from, to, end) = if turn == Turn::Right {
+                (
+                    Vec2::new(HALF_BOX_M, -HALF_BOX_M),
+                    HALF_BOX_M - lane,
+                    PI,
+                    FRAC_PI_2,
+                    Vec2::new(HALF_BOX_M + LEG_M, -lane),
+                )
+            } else {
+                (
+                    Vec2::new(-HALF_BOX_M, -HALF_BOX_M),
+                    HALF_BOX_M + lane,
+                    0.0,
+                    FRAC_PI_2,
+                    Vec2::new(-HALF_BOX_M - LEG_M, lane),
+                )
+            };
+            let steps = (radius * (to - from).abs() / 0.25).ceil() as usize;
+            for i in 0..steps {
+                let angle = from + (to - from) * i as f64 / steps as f64;
+                points.push(center + radius * Vec2::new(angle.cos(), angle.sin()));
+            }
+            straight(&mut points, center + radius * Vec2::new(to.cos(), to.sin()), end);
+            end
+        }
+    };
+    points.push(end);
+    let rotation = Vec2::from_angle(FRAC_PI_2 * (approach % 4) as f64);
+    points.into_iter().map(|p| rotation.rotate(p)).collect()
+}
+
+/// One vehicle following `reference`, recorded every [`DT_S`] with position noise.
+fn record(reference: &[Vec2], turn: Turn, rng: &mut ChaCha8Rng, noise: &Normal<f64>) -> Vec<Vec2> {
+    let mut cumulative = Vec::with_capacity(reference.len());
+    cumulative.push(0.0);
+    for w in reference.windows(2) {
+        let last = cumulative.last().copied().unwrap_or(0.0);
+        cumulative.push(last + w[0].distance(w[1]));
+    }
+    let length = cumulative.last().copied().unwrap_or(0.0);
+    let offset_m = rng.random_range(-0.4..0.4);
+    let cruise_mps = rng.random_range(8.0..12.0);
+    let turn_mps = if turn == Turn::Forward { cruise_mps } else { rng.random_range(4.0..6.0) };
+    let mut points = Vec::new();
+    let mut s = 0.0;
+    while s <= length && reference.len() >= 2 {
+        let i = cumulative.partition_point(|c| *c <= s).clamp(1, reference.len() - 1);
+        let (a, b) = (reference[i - 1], reference[i]);
+        let span = (cumulative[i] - cumulative[i - 1]).max(1e-12);
+        let point = a.lerp(b, ((s - cumulative[i - 1]) / span).clamp(0.0, 1.0));
+        let normal = (b - a).normalize_or(Vec2::X).perp();
+        points.push(point + normal * offset_m + Vec2::new(noise.sample(rng), noise.sample(rng)));
+        let near_box = point.x.abs() < HALF_BOX_M + 5.0 && point.y.abs() < HALF_BOX_M + 5.0;
+        s += DT_S * if near_box { turn_mps } else { cruise_mps };
+    }
+    points
+}
+
+/// `per_maneuver` recorded trajectories of each of the 12 maneuvers, seeded; `noise_m` is the
+/// one-sigma position noise. Errors on a negative or non-finite noise.
+pub fn intersection_trajectories(
+    seed: u64,
+    per_maneuver: usize,
+    noise_m: f64,
+) -> Result<Vec<LabelledTrajectory>, String> {
+    if !(noise_m.is_finite() && noise_m >= 0.0) {
+        return Err(format!("noise must be finite and non-negative, got {noise_m} m"));
+    }
+    let noise = Normal::new(0.0, noise_m).map_err(|e| format!("noise {noise_m} m: {e}"))?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut trajectories = Vec::with_capacity(MANEUVERS * per_maneuver);
+    for approach in 0..APPROACHES.len() {
+        for (t, turn) in TURNS.iter().enumerate() {
+            let reference = reference_path(approach, *turn);
+            for _ in 0..per_maneuver {
+                trajectories.push(LabelledTrajectory {
+                    label: approach * 3 + t,
+                    points: record(&reference, *turn, &mut rng, &noise),
+                });
+            }
+        }
+    }
+    Ok(trajectories)
+}
+
+/// Online accuracy of prototype matching on labelled trajectories.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OnlineAccuracy {
+    /// (fraction of the trajectory's points seen, accuracy), for fractions 0.1, 0.2, .., 1.0.
+    pub by_fraction: Vec<(f64, f64)>,
+    /// Accuracy with the trajectory seen up to its point closest to the intersection's centre.
+    pub at_centre: f64,
+}
+
+/// Matches growing prefixes of each test trajectory with `matcher` and scores the most probable
+/// cluster, whose maneuver is `cluster_labels[cluster]`.
+#[must_use]
+pub fn online_accuracy(
+    matcher: &mut PrototypeMatcher,
+    cluster_labels: &[usize],
+    test: &[LabelledTrajectory],
+) -> OnlineAccuracy {
+    let fractions: Vec<f64> = (1..=10).map(|i| f64::from(i) / 10.0).collect();
+    let mut correct = vec![0usize; fractions.len()];
+    let mut correct_at_centre = 0usize;
+    let mut belief = Vec::new();
+    let mut predicted = |matcher: &mut PrototypeMatcher, points: &[Vec2]| {
+        matcher.belief_into(points, &mut belief);
+        let best = belief.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |(i, _)| i);
+        cluster_labels.get(best).copied().unwrap_or(usize::MAX)
+    };
+    for sample in test.iter().filter(|s| s.points.len() >= 2) {
+        for (f, fraction) in fractions.iter().enumerate() {
+            let seen = ((sample.points.len() as f64 * fraction).ceil() as usize).clamp(2, sample.points.len());
+            if predicted(matcher, &sample.points[..seen]) == sample.label {
+                correct[f] += 1;
+            }
+        }
+        let closest =
+            sample.points.iter().enumerate().min_by(|a, b| a.1.length().total_cmp(&b.1.length())).map_or(0, |(i, _)| i);
+        if predicted(matcher, &sample.points[..(closest + 1).max(2)]) == sample.label {
+            correct_at_centre += 1;
+        }
+    }
+    let n = test.len().max(1) as f64;
+    OnlineAccuracy {
+        by_fraction: fractions.iter().zip(&correct).map(|(f, c)| (*f, *c as f64 / n)).collect(),
+        at_centre: correct_at_centre as f64 / n,
+    }
+}
+
+/// Options of the generated highway traffic ([`highway_traffic`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TrafficConfig {
+    /// Number of objects.
+    pub objects: usize,
+    /// Length of the run, seconds.
+    pub duration_s: f64,
+    /// Time between object lists, seconds.
+    pub step_s: f64,
+    /// Duration of a lane change (jerk-minimal quintic between lane centres), seconds.
+    pub lane_change_duration_s: f64,
+    /// One-sigma noise of the observed lateral offset, metres.
+    pub d_noise_m: f64,
+    /// One-sigma noise of each observed velocity component (along and across the road), m/s.
+    pub velocity_noise_mps: f64,
+    /// Objects' speeds are uniform in this range, m/s.
+    pub speed_range_mps: (f64, f64),
+}
+
+impl Default for TrafficConfig {
+    fn default() -> Self {
+        Self {
+            objects: 12,
+            duration_s: 15.0,
+            step_s: 0.1,
+            lane_change_duration_s: 4.0,
+            d_noise_m: 0.05,
+            velocity_noise_mps: 0.1,
+            speed_range_mps: (8.0, 30.0),
+        }
+    }
+}
+
+/// Generated traffic: the object lists the predictor sees and the ground truth per object id.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TrafficScenario {
+    /// One list per step.
+    pub lists: Vec<common::messages::ObjectList>,
+    /// Noise-free positions and `d` per object id, one per step.
+    pub truth: std::collections::BTreeMap<u32, Vec<crate::evaluation::TruthPoint>>,
+}
+
+/// Seeded traffic on `road`: constant-speed objects in random lanes; one in three keeps its lane,
+/// the others change once to the left or to the right (where that lane exists) at a random time;
+/// observations carry Gaussian noise on `d` and on both velocity components. Errors on a bad
+/// configuration.
+pub fn highway_traffic(
+    road: &common::frenet::FrenetRoad,
+    config: &TrafficConfig,
+    seed: u64,
+) -> Result<TrafficScenario, String> {
+    use crate::evaluation::TruthPoint;
+    use common::messages::{ObjectList, TrackedObject};
+    use common::polynomial::{AxisState, Polynomial};
+    let (low, high) = config.speed_range_mps;
+    let valid = config.duration_s.is_finite()
+        && config.step_s > 0.0
+        && config.step_s.is_finite()
+        && config.duration_s / config.step_s < 1e6
+        && config.lane_change_duration_s > 0.0
+        && config.duration_s > config.lane_change_duration_s + 3.0
+        && low.is_finite()
+        && high.is_finite()
+        && 0.0 <= low
+        && low < high;
+    if !valid {
+        return Err(format!("bad traffic configuration {config:?}"));
+    }
+    let d_noise = Normal::new(0.0, config.d_noise_m).map_err(|e| format!("d noise: {e}"))?;
+    let v_noise = Normal::new(0.0, config.velocity_noise_mps).map_err(|e| format!("velocity noise: {e}"))?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let lanes = road.lanes();
+    // (start s, speed, lane, optional lane change (start time, target lane))
+    let mut objects = Vec::with_capacity(config.objects);
+    for i in 0..config.objects {
+        let lane = rng.random_range(0..lanes.count);
+        let start_s = rng.random_range(2.0..config.duration_s - config.lane_change_duration_s - 1.0);
+        let change = match i % 3 {
+            1 => lanes.left_of(lane).map(|target| (start_s, target)),
+            2 => lanes.right_of(lane).map(|target| (start_s, target)),
+            _ => None,
+        };
+        objects.push((rng.random_range(0.0..road.length_m()), rng.random_range(low..high), lane, change));
+    }
+    let steps = (config.duration_s / config.step_s).round() as usize;
+    let mut scenario = TrafficScenario::default();
+    for k in 0..=steps {
+        let t = k as f64 * config.step_s;
+        let stamp = common::Stamp::from_secs_f64(t);
+        let mut list = ObjectList { stamp, objects: Vec::with_capacity(objects.len()) };
+        for (id, (s0, speed, lane, change)) in objects.iter().enumerate() {
+            let start_d = lanes.center_d(*lane);
+            let (d_m, d_dot_mps) = match change {
+                Some((t0, target)) if t >= *t0 => {
+                    let end_d = lanes.center_d(*target);
+                    let elapsed = t - t0;
+                    if elapsed < config.lane_change_duration_s {
+                        let polynomial = Polynomial::quintic(
+                            AxisState::new(start_d, 0.0, 0.0),
+                            AxisState::new(end_d, 0.0, 0.0),
+                            config.lane_change_duration_s,
+                        )
+                        .map_err(|e| e.to_string())?;
+                        (polynomial.position(elapsed), polynomial.velocity(elapsed))
+                    } else {
+                        (end_d, 0.0)
+                    }
+                }
+                _ => (start_d, 0.0),
+            };
+            let s_m = road.wrap_s(s0 + speed * t);
+            scenario.truth.entry(id as u32).or_default().push(TruthPoint {
+                stamp,
+                position: road.to_cartesian(s_m, d_m),
+                d_m,
+            });
+            let observed_d = d_m + d_noise.sample(&mut rng);
+            let frame = road.frame_at(s_m);
+            let along =
+                (speed + v_noise.sample(&mut rng)) * frame.speed_scale * (1.0 + frame.curvature_1pm * observed_d);
+            let velocity = frame.tangent * along + frame.normal_right * (d_dot_mps + v_noise.sample(&mut rng));
+            let position = road.to_cartesian(s_m, observed_d);
+            list.objects.push(TrackedObject {
+                id: id as u32,
+                x_m: position.x,
+                y_m: position.y,
+                vx_mps: velocity.x,
+                vy_mps: velocity.y,
+                s_m,
+                d_m: observed_d,
+                length_m: 4.5,
+                width_m: 2.0,
+            });
+        }
+        scenario.lists.push(list);
+    }
+    Ok(scenario)
+}

@@ -1,0 +1,360 @@
+//! Collision checking of a rectangular vehicle footprint against an occupancy grid.
+//!
+//! Two layers: a Euclidean distance transform of the grid (exact, Felzenszwalb and Huttenlocher's
+//! lower-envelope algorithm) accepts poses whose footprint lies well clear of every obstacle in
+//! O(1), first by the circumscribed circle and then by a chain of disks covering the rectangle;
+//! the remaining poses are checked exactly by scan-converting the footprint rectangle row
+//! by row and asking per-row prefix sums whether any occupied cell lies in the covered column
+//! range, O(rows covered). Touching an occupied cell counts as a collision, and so does leaving
+//! the grid (cells outside are occupied).
+
+use common::geometry::{OrientedBox, Pose2, Vec2};
+use common::maps::OccupancyGrid;
+
+/// The vehicle footprint relative to its reference point (the rear axle).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Footprint {
+    /// Distance from the reference point to the front bumper, metres.
+    pub front_m: f64,
+    /// Distance from the reference point to the rear bumper, metres.
+    pub rear_m: f64,
+    /// Width, metres.
+    pub width_m: f64,
+}
+
+impl Footprint {
+    /// The rectangle occupied at `pose`.
+    #[must_use]
+    pub fn at(&self, pose: &Pose2) -> OrientedBox {
+        OrientedBox::from_reference_pose(pose, self.front_m, self.rear_m, self.width_m)
+    }
+
+    /// Radius of the circle around the rectangle's centre that contains it, metres.
+    #[must_use]
+    pub fn circumradius_m(&self) -> f64 {
+        (0.5 * (self.front_m + self.rear_m)).hypot(0.5 * self.width_m)
+    }
+
+    /// Radius of a disk around the reference point that lies inside the footprint, metres.
+    #[must_use]
+    pub fn reference_clearance_m(&self) -> f64 {
+        self.front_m.min(self.rear_m).min(0.5 * self.width_m).max(0.0)
+    }
+
+    /// True when all dimensions are finite, the rectangle is non-degenerate and contains the
+    /// reference point.
+    #[must_use]
+    pub fn is_valid(&self) -> bool {
+        let finite = self.front_m.is_finite() && self.rear_m.is_finite() && self.width_m.is_finite();
+        finite && self.front_m >= 0.0 && self.rear_m >= 0.0 && self.front_m + self.rear_m > 0.0 && self.width_m > 0.0
+    }
+}
+
+/// "No obstacle on this line" in squared cells: far above any real squared distance on grids up
+/// to 10^5 cells a side, small enough that the parabola arithmetic stays exact.
+const FAR_SQUARED: f64 = 1e12;
+
+/// Squared distances along one line to the nearest zero of `f` (1-D lower envelope of parabolas).
+fn distance_transform_1d(f: &[f64], out: &mut [f64], vertices: &mut [usize], boundaries: &mut [f64]) {
+    let n = f.len();
+    if n == 0 {
+        return;
+    }
+    let parabola_meet =
+        |q: usize, v: usize| ((f[q] + (q * q) as f64) - (f[v] + (v * v) as f64)) / (2.0 * (q as f64 - v as f64));
+    let mut k = 0;
+    vertices[0] = 0;
+    boundaries[0] = f64::NEG_INFINITY;
+    boundaries[1] = f64::INFINITY;
+    for q in 1..n {
+        let mut s = parabola_meet(q, vertices[k]);
+        while k > 0 && s <= boundaries[k] {
+            k -= 1;
+            s = parabola_meet(q, vertices[k]);
+        }
+        if k == 0 && s <= boundaries[0] {
+            vertices[0] = q;
+            boundaries[1] = f64::INFINITY;
+            continue;
+        }
+        k += 1;
+        vertices[k] = q;
+        boundaries[k] = s;
+        boundaries[k + 1] = f64::INFINITY;
+    }
+    let mut k = 0;
+    for (q, value) in out.iter_mut().enumerate() {
+        while boundaries[k + 1] < q as f64 {
+            k += 1;
+        }
+        let v = vertices[k];
+        let d = q as f64 - v as f64;
+        *value = d * d + f[v];
+    }
+}
+
+/// Euclidean distance, in metres, from every cell centre to the nearest occupied cell centre
+/// (row-major; 0 on occupied cells, infinite when the grid has no obstacle).
+#[must_use]
+pub fn distance_transform(grid: &OccupancyGrid) -> Vec<f64> {
+    let (columns, rows) = (grid.columns(), grid.rows());
+    let mut squared: Vec<f64> = grid.cells().iter().map(|&o| if o { 0.0 } else { FAR_SQUARED }).collect();
+    let longest = columns.max(rows);
+    let mut line = vec![0.0; longest];
+    let mut out = vec![0.0; longest];
+    let mut vertices = vec![0; longest];
+    let mut boundaries = vec![0.0; longest + 1];
+    for column in 0..columns {
+        for row in 0..rows {
+            line[row] = squared[row * columns + column];
+        }
+        distance_transform_1d(&line[..rows], &mut out[..rows], &mut vertices, &mut boundaries);
+        for row in 0..rows {
+            squared[row * columns + column] = out[row];
+        }
+    }
+    for row in 0..rows {
+        line[..columns].copy_from_slice(&squared[row * columns..(row + 1) * columns]);
+        distance_transform_1d(&line[..columns], &mut out[..columns], &mut vertices, &mut boundaries);
+        squared[row * columns..(row + 1) * columns].copy_from_slice(&out[..columns]);
+    }
+    let cell_size_m = grid.cell_size_m();
+    squared.iter().map(|&d2| if d2 >= 0.1 * FAR_SQUARED { f64::INFINITY } else { d2.sqrt() * cell_size_m }).collect()
+}
+
+/// A footprint collision checker for one grid (build once, query many times).
+#[derive(Debug, Clone)]
+pub struct CollisionChecker {
+    footprint: Footprint,
+    origin: Vec2,
+    cell_size_m: f64,
+    columns: usize,
+    rows: usize,
+    /// Per row, `columns + 1` running counts of occupied cells.
+    prefix: Vec<u32>,
+    /// Lower bound on the distance from any point of a cell to any occupied cell, metres.
+    clearance_m: Vec<f32>,
+    /// Offsets along the heading (from the reference point) of the disks covering the footprint.
+    disk_offsets_m: Vec<f64>,
+    /// Radius of each covering disk, metres.
+    disk_radius_m: f64,
+}
+
+impl CollisionChecker {
+    /// Prepares the distance transform and the row prefix sums for `grid`.
+    #[must_use]
+    pub fn new(grid: &OccupancyGrid, footprint: Footprint) -> Self {
+        let (columns, rows) = (grid.columns(), grid.rows());
+        let mut prefix = Vec::with_capacity(rows * (columns + 1));
+        for row in 0..rows {
+            let mut count = 0u32;
+            prefix.push(0);
+            for column in 0..columns {
+                count += u32::from(grid.is_occupied(column, row));
+                prefix.push(count);
+            }
+        }
+        // A point in cell c is within half a diagonal of c's centre, and every point of an
+        // occupied cell is within half a diagonal of that cell's centre.
+        // The extra 1e-6 relative margin keeps the bound conservative after rounding to f32.
+        let slack_m = std::f64::consts::SQRT_2 * grid.cell_size_m();
+        let clearance_m = distance_transform(grid)
+            .iter()
+            .map(|d| (d - slack_m - 1e-6 * d.min(1e30)).max(0.0).min(f64::from(f32::MAX)) as f32)
+            .collect();
+        // Disks along the length, each covering a near-square slice of the rectangle.
+        let length_m = footprint.front_m + footprint.rear_m;
+        let disks = (length_m / footprint.width_m.max(1e-9)).ceil().clamp(1.0, 16.0);
+        let slice_m = length_m / disks;
+        let disk_offsets_m = (0..disks as usize).map(|i| -footprint.rear_m + (i as f64 + 0.5) * slice_m).collect();
+        let disk_radius_m = (0.5 * slice_m).hypot(0.5 * footprint.width_m);
+        Self {
+            footprint,
+            origin: grid.origin(),
+            cell_size_m: grid.cell_size_m(),
+            columns,
+            rows,
+            prefix,
+            clearance_m,
+            disk_offsets_m,
+            disk_radius_m,
+        }
+    }
+
+    /// The footprint being checked.
+    #[must_use]
+    pub fn footprint(&self) -> Footprint {
+        self.footprint
+    }
+
+    /// A lower bound on the distance from `point` to the nearest occupied cell (ignoring the grid
+    /// border), metres; 0 outside the grid.
+    #[must_use]
+    pub fn clearance_m(&self, point: Vec2) -> f64 {
+        let relative = (point - self.origin) / self.cell_size_m;
+        if !(relative.x >= 0.0 && relative.y >= 0.0) {
+            return 0.0;
+        }
+        let (column, row) = (relative.x as usize, relative.y as usize);
+        if column >= self.columns || row >= self.rows {
+            return 0.0;
+        }
+        f64::from(self.clearance_m[row * self.columns + column])
+    }
+
+    /// True when the footprint at `pose` touches no occupied cell and stays inside the grid.
+    #[must_use]
+    pub fn is_free(&self, pose: &Pose2) -> bool {
+        if !pose.is_finite() {
+            return false;
+        }
+        let footprint = self.footprint.at(pose);
+        let radius = self.footprint.circumradius_m();
+        let center = (footprint.center - self.origin) / self.cell_size_m;
+        let radius_cells = radius / self.cell_size_m;
+        let inside = center.x - radius_cells > 0.0
+            && center.y - radius_cells > 0.0
+            && center.x + radius_cells < self.columns as f64
+            && center.y + radius_cells < self.rows as f64;
+        if inside {
+            if self.clearance_m(footprint.center) > radius {
+                return true;
+            }
+            // The covering disks lie inside the circumscribed circle, hence inside the grid.
+            let direction = pose.direction();
+            let position = pose.position();
+            if self
+                .disk_offsets_m
+                .iter()
+                .all(|offset| self.clearance_m(position + direction * *offset) > self.disk_radius_m)
+            {
+                return true;
+            }
+        }
+        self.is_free_exact(&footprint)
+    }
+
+    /// The exact scan-conversion test for one rectangle.
+    fn is_free_exact(&self, footprint: &OrientedBox) -> bool {
+        let corners = footprint.corners().map(|c| (c - self.origin) / self.cell_size_m);
+        let (mut min, mut max) = (corners[0], corners[0]);
+        for c in &corners[1..] {
+            min = min.min(*c);
+            max = max.max(*c);
+        }
+        if !(min.x >= 0.0 && min.y >= 0.0 && max.x < self.columns as f64 && max.y < self.rows as f64) {
+            return false;
+        }
+        let first_row = min.y as usize;
+        let last_row = max.y as usize;
+        for row in first_row..=last_row {
+            let band_low = (row as f64).max(min.y);
+            let band_high = ((row + 1) as f64).min(max.y);
+            let (mut x_low, mut x_high) = (f64::INFINITY, f64::NEG_INFINITY);
+            for (i, a) in corners.iter().enumerate() {
+                if a.y >= band_low && a.y <= band_high {
+                    x_low = x_low.min(a.x);
+                    x_high = x_high.max(a.x);
+                }
+                let b = corners[(i + 1) % 4];
+                let (lo, hi) = if a.y < b.y { (a.y, b.y) } else { (b.y, a.y) };
+                if hi > lo {
+                    for level in [band_low, band_high] {
+                        if level >= lo && level <= hi {
+                            let x = a.x + (level - a.y) * (b.x - a.x) / (b.y - a.y);
+                            x_low = x_low.min(x);
+                            x_high = x_high.max(x);
+                        }
+                    }
+                }
+            }
+            if x_low > x_high {
+                continue;
+            }
+            let first_column = (x_low.max(0.0) as usize).min(self.columns - 1);
+            let last_column = (x_high.max(0.0) as usize).min(self.columns - 1);
+            let base = row * (self.columns + 1);
+            if self.prefix[base + last_column + 1] > self.prefix[base + first_column] {
+                return false;
+            }
+        }
+        true
+    }
+}
+
+/// The brute-force reference test: does the rectangle touch any occupied cell or leave the grid?
+/// Slow; for tests and debugging.
+#[must_use]
+pub fn collides_brute_force(grid: &OccupancyGrid, footprint: &OrientedBox) -> bool {
+    let size = grid.size_m();
+    if footprint.corners().iter().any(|c| {
+        let r = *c - grid.origin();
+        !(r.x >= 0.0 && r.y >= 0.0 && r.x < size.x && r.y < size.y)
+    }) {
+        return true;
+    }
+    let cell_size_m = grid.cell_size_m();
+    (0..grid.rows()).any(|row| {
+        (0..grid.columns()).any(|column| {
+            grid.is_occupied(column, row)
+                && footprint.overlaps(&OrientedBox::new(grid.cell_center(column, row), 0.0, cell_size_m, cell_size_m))
+        })
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn distance_transform_of_one_obstacle() {
+        let mut grid = OccupancyGrid::new_free(5, 4, 0.5, Vec2::ZERO).unwrap();
+        assert!(distance_transform(&grid).iter().all(|d| d.is_infinite()));
+        grid.set_occupied(1, 1, true);
+        let field = distance_transform(&grid);
+        assert_eq!(field[grid.index(1, 1)], 0.0);
+        assert!((field[grid.index(4, 3)] - 0.5 * 13f64.sqrt()).abs() < 1e-12);
+        assert!((field[grid.index(0, 0)] - 0.5 * 2f64.sqrt()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn footprint_against_a_wall() {
+        let mut grid = OccupancyGrid::new_free(40, 40, 0.25, Vec2::ZERO).unwrap();
+        for row in 0..40 {
+            grid.set_occupied(20, row, true);
+        }
+        let checker = CollisionChecker::new(&grid, Footprint { front_m: 3.3, rear_m: 1.0, width_m: 2.0 });
+        assert!(checker.is_free(&Pose2::new(1.2, 5.0, 0.0)));
+        // The wall spans x in [5.0, 5.25): the front at 1.5 + 3.3 = 4.8 is clear, 1.8 + 3.3 is not.
+        assert!(checker.is_free(&Pose2::new(1.5, 5.0, 0.0)));
+        assert!(!checker.is_free(&Pose2::new(1.8, 5.0, 0.0)));
+        assert!(!checker.is_free(&Pose2::new(0.5, 5.0, 0.0)), "the rear leaves the grid");
+        assert!(!checker.is_free(&Pose2::new(f64::NAN, 5.0, 0.0)));
+    }
+
+    proptest! {
+        #[test]
+        fn exact_check_agrees_with_brute_force(
+            seed in 0u64..1000, x in 0.0f64..10.0, y in 0.0f64..10.0, h in -3.2f64..3.2,
+        ) {
+            let mut grid = OccupancyGrid::new_free(20, 20, 0.5, Vec2::ZERO).unwrap();
+            let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            for _ in 0..12 {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                grid.set_occupied((state >> 33) as usize % 20, (state >> 45) as usize % 20, true);
+            }
+            let footprint = Footprint { front_m: 1.6, rear_m: 0.4, width_m: 1.0 };
+            let checker = CollisionChecker::new(&grid, footprint);
+            let pose = Pose2::new(x, y, h);
+            let brute = collides_brute_force(&grid, &footprint.at(&pose));
+            // Never free when the reference collides; the converse may differ only by touching.
+            if brute {
+                prop_assert!(!checker.is_free(&pose));
+            } else {
+                let grown = OrientedBox { half_length_m: 1.0 + 1e-6, half_width_m: 0.5 + 1e-6, ..footprint.at(&pose) };
+                prop_assert!(checker.is_free(&pose) || collides_brute_force(&grid, &grown));
+            }
+        }
+    }
+}
