@@ -122,10 +122,15 @@ pub fn build_stack(
     let config_error =
         |stage: &'static str| move |e: &dyn std::fmt::Display| StackError::Config { stage, message: e.to_string() };
 
-    let mut filter_config = localization::particle_filter::ParticleFilterConfig::default();
-    filter_config.sensor_range_m = scenario.sensors.landmark_range_m.get();
-    filter_config.observation_sigma_x_m = scenario.sensors.landmark_sigma_m.get().max(0.05);
-    filter_config.observation_sigma_y_m = scenario.sensors.landmark_sigma_m.get().max(0.05);
+    let landmark_sigma_m = scenario.sensors.landmark_sigma_m.get().max(0.05);
+    let filter_config = localization::particle_filter::ParticleFilterConfig {
+        sensor_range_m: scenario.sensors.landmark_range_m.get(),
+        observation_sigma_x_m: landmark_sigma_m,
+        observation_sigma_y_m: landmark_sigma_m,
+        // The simulated odometry describes the vehicle's centre, which is the pose reported.
+        reference_offset_m: 0.0,
+        ..localization::particle_filter::ParticleFilterConfig::default()
+    };
     let filter =
         localization::particle_filter::ParticleFilter::new(filter_config, world.landmarks.clone(), scenario.seed)
             .map_err(|e| config_error("localization")(&e.0))?;

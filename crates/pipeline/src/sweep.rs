@@ -64,8 +64,11 @@ pub struct Worst {
     pub seed: u64,
 }
 
+/// A metric's name and how to read it from a report.
+type Metric = (&'static str, fn(&Report) -> f64);
+
 /// Metrics summarised by their maximum (worse is larger) or minimum (worse is smaller).
-const MAXIMISED: [(&str, fn(&Report) -> f64); 6] = [
+const MAXIMISED: [Metric; 6] = [
     ("collisions", |r| r.collisions as f64),
     ("max_accel_mps2", |r| r.max_accel_mps2),
     ("max_jerk_mps3", |r| r.max_jerk_mps3),
@@ -73,8 +76,7 @@ const MAXIMISED: [(&str, fn(&Report) -> f64); 6] = [
     ("longest_lane_change_s", |r| r.longest_lane_change_s),
     ("localization_max_error_m", |r| r.localization_max_error_m),
 ];
-const MINIMISED: [(&str, fn(&Report) -> f64); 2] =
-    [("mean_speed_mps", |r| r.mean_speed_mps), ("distance_m", |r| r.distance_m)];
+const MINIMISED: [Metric; 2] = [("mean_speed_mps", |r| r.mean_speed_mps), ("distance_m", |r| r.distance_m)];
 
 /// Runs the sweep and writes `runs.jsonl` and `summary.json` into `dir`.
 pub fn run_sweep(loaded: &LoadedScenario, plan: &SweepPlan, dir: &Path) -> ExitCode {

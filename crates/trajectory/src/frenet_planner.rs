@@ -1401,27 +1401,15 @@ fn within_frenet_limits(
     })
 }
 
-/// Half the chord whose direction gives the smoothed normal, metres.
-pub const NORMAL_SMOOTHING_HALF_CHORD_M: f64 = 5.0;
-
-/// The Cartesian point `d_m` right of the reference line at `s_m`, along a smoothed normal.
-///
-/// The reference line is a C2 cubic spline, so its unit normal is only C1 and curves offset
-/// from it have acceleration steps at every knot (about 0.4 m/s^2 per metre of offset at 20 m/s on
-/// the Udacity map: a 0.02 s jerk of 20 m/s^3 per metre). The direction of the chord from
-/// `s - h` to `s + h` is as smooth as the spline itself (C2), and differs from the tangent by
-/// O(h^2 * curvature'), well under a millimetre at lane offsets for h = 5 m.
+/// The Cartesian point `d_m` right of the reference line at `s_m`: `FrenetRoad::to_cartesian`,
+/// whose frame normal is already the smoothed chord normal (see `common::frenet`).
 #[must_use]
 pub fn lane_point(road: &FrenetRoad, s_m: f64, d_m: f64) -> Vec2 {
-    let h = NORMAL_SMOOTHING_HALF_CHORD_M;
-    let on_line = road.to_cartesian(s_m, 0.0);
-    let chord = road.to_cartesian(s_m + h, 0.0) - road.to_cartesian(s_m - h, 0.0);
-    let tangent = chord.normalize_or(Vec2::X);
-    on_line + Vec2::new(tangent.y, -tangent.x) * d_m
+    road.to_cartesian(s_m, d_m)
 }
 
-/// [`lane_point`] tabulated for one cycle: the reference point and the smoothed normal with
-/// their `s`-derivatives at nodes every [`LaneTable::SPACING_M`] (aligned to multiples of it, so
+/// [`lane_point`] tabulated for one cycle: the reference point and the frame normal with their
+/// `s`-derivatives at nodes every [`LaneTable::SPACING_M`] (aligned to multiples of it, so
 /// consecutive cycles share nodes), cubic Hermite in between. Within a spline piece the reference
 /// point is a cubic, which Hermite interpolation reproduces exactly; the normal is smooth, so the
 /// error is far below a micrometre, at a few nanoseconds per point instead of three spline
@@ -1437,26 +1425,12 @@ impl LaneTable {
     const SPACING_M: f64 = 1.0;
 
     fn build(&mut self, road: &FrenetRoad, from_s_m: f64, to_s_m: f64) {
-        let h = NORMAL_SMOOTHING_HALF_CHORD_M;
         self.nodes.clear();
         self.start_s_m = (from_s_m / Self::SPACING_M).floor() * Self::SPACING_M;
         let count = ((to_s_m - self.start_s_m) / Self::SPACING_M).ceil().max(1.0) as usize + 1;
         for i in 0..count {
-            let s = self.start_s_m + i as f64 * Self::SPACING_M;
-            let here = road.frame_at(s);
-            let ahead = road.frame_at(s + h);
-            let behind = road.frame_at(s - h);
-            let chord = ahead.point - behind.point;
-            let chord_rate = ahead.tangent * ahead.speed_scale - behind.tangent * behind.speed_scale;
-            let length = chord.length().max(1e-9);
-            let unit = chord / length;
-            let unit_rate = (chord_rate - unit * unit.dot(chord_rate)) / length;
-            self.nodes.push([
-                here.point,
-                here.tangent * here.speed_scale,
-                Vec2::new(unit.y, -unit.x),
-                Vec2::new(unit_rate.y, -unit_rate.x),
-            ]);
+            let frame = road.frame_at(self.start_s_m + i as f64 * Self::SPACING_M);
+            self.nodes.push([frame.point, frame.point_rate, frame.normal_right, frame.normal_rate]);
         }
     }
 
@@ -1723,11 +1697,6 @@ mod tests {
             }
         }
         assert!(worst < 1e-6, "{worst}");
-        // The smoothed normal follows the road's own: within a millimetre where the curvature is
-        // smooth, within 0.1 m (at d = 10 m) across this stadium's curvature steps.
-        let drift = |s: f64| lane_point(&road, s, 10.0).distance(road.to_cartesian(s, 10.0));
-        assert!(drift(200.0) < 1e-3 && drift(400.0 + 75.0 * std::f64::consts::PI) < 1e-3);
-        assert!((0..1000).map(|i| drift(i as f64)).fold(0.0, f64::max) < 0.1);
     }
 
     #[test]
