@@ -143,8 +143,13 @@ pub fn build_stack(
     let predictor = prediction::predictor::Predictor::new(prediction::predictor::PredictorConfig::default())
         .map_err(|e| config_error("prediction")(&e))?;
 
+    // Predictions are expected to be up to one prediction period plus its latency old; behavior
+    // treats anything older than that (plus a margin) as missing and falls back to a safe decision.
+    let expected_prediction_age_s =
+        1.0 / scenario.rates.prediction_hz.get() + scenario.latency.prediction_ms.get() / 1000.0 + 0.5;
     let behavior_config = behavior::config::PlannerConfig {
         desired_speed_mps: speed_limit_mps,
+        max_prediction_age_s: expected_prediction_age_s.max(1.0),
         ego_length_m: scenario.ego.length_m.get(),
         ego_width_m: scenario.ego.width_m.get(),
         ..behavior::config::PlannerConfig::default()
