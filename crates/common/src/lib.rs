@@ -5,8 +5,8 @@
 //! and rigid transforms), [`frenet`] (the road), and [`messages`] (what flows between stages).
 //!
 //! Architecture invariant: no IO besides the explicit file loaders in [`maps`] and [`frenet`], no
-//! threads, no clocks, no randomness. Public geometry is `glam::DVec2`; `nalgebra` appears only
-//! where linear algebra is needed (covariances, small solves).
+//! threads, no clocks, no randomness. Public geometry is `glam::DVec2` (see ARCHITECTURE.md,
+//! "Geometry vocabulary").
 
 pub mod error;
 pub mod frenet;
