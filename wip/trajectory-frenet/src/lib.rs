@@ -1,1 +1,0 @@
-//! Work in progress: the Frenet planner, PTG and JMT example, to be merged into `crates/trajectory`.
