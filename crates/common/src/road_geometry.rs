@@ -1,5 +1,9 @@
-//! Road geometry written by hand (in scenario RON files): a start pose and a chain of straight and
-//! circular-arc segments, open or closed, turned into a [`FrenetRoad`].
+//! Road geometry written by hand (in scenario RON files): a start pose and a chain of straight,
+//! circular-arc and clothoid segments, open or closed, turned into a [`FrenetRoad`].
+//!
+//! Real roads join straights and arcs with clothoids (curvature linear in arc length) so that the
+//! lateral acceleration of a car at constant speed ramps instead of stepping; without them a
+//! straight-to-arc joint of radius 300 m gives 10 m/s^3 of lateral jerk at 20 m/s.
 //!
 //! The segments are sampled at exact arc length and fitted with the same spline as waypoint files,
 //! which smooths the curvature steps at segment joins into continuous ramps.
@@ -24,20 +28,40 @@ pub enum Segment {
         /// Signed turning angle, degrees (scenario files are edited by people).
         turn_deg: f64,
     },
+    /// A clothoid (Euler spiral): curvature changes linearly from start to end; positive
+    /// curvature turns left.
+    Clothoid {
+        /// Length, metres.
+        length_m: f64,
+        /// Curvature at the start, 1/m.
+        start_curvature_1pm: f64,
+        /// Curvature at the end, 1/m.
+        end_curvature_1pm: f64,
+    },
 }
 
 impl Segment {
     fn length_m(&self) -> f64 {
         match *self {
-            Segment::Straight { length_m } => length_m,
+            Segment::Straight { length_m } | Segment::Clothoid { length_m, .. } => length_m,
             Segment::Arc { radius_m, turn_deg } => radius_m * turn_deg.to_radians().abs(),
         }
     }
 
-    fn curvature_1pm(&self) -> f64 {
+    /// The pose `along` metres into the segment that starts at `start`.
+    fn advance(&self, start: &Pose2, along_m: f64) -> Pose2 {
         match *self {
-            Segment::Straight { .. } => 0.0,
-            Segment::Arc { radius_m, turn_deg } => turn_deg.signum() / radius_m,
+            Segment::Straight { .. } => arc(start, along_m, 0.0),
+            Segment::Arc { radius_m, turn_deg } => arc(start, along_m, turn_deg.signum() / radius_m),
+            Segment::Clothoid { length_m, start_curvature_1pm, end_curvature_1pm } => {
+                // Arcs of the mid-step curvature over steps of at most 0.1 m: the position error
+                // is O(step^2 * dkappa/ds) per step, far below a millimetre over any segment.
+                let steps = (along_m / 0.1).ceil().max(1.0) as usize;
+                let step_m = along_m / steps as f64;
+                let rate = (end_curvature_1pm - start_curvature_1pm) / length_m;
+                (0..steps)
+                    .fold(*start, |pose, i| arc(&pose, step_m, start_curvature_1pm + rate * (i as f64 + 0.5) * step_m))
+            }
         }
     }
 }
@@ -99,6 +123,12 @@ impl RoadGeometry {
                 Segment::Arc { radius_m, turn_deg } => {
                     radius_m.is_finite() && radius_m > 0.0 && turn_deg.is_finite() && turn_deg != 0.0
                 }
+                Segment::Clothoid { length_m, start_curvature_1pm, end_curvature_1pm } => {
+                    length_m.is_finite()
+                        && length_m > 0.0
+                        && start_curvature_1pm.is_finite()
+                        && end_curvature_1pm.is_finite()
+                }
             };
             if !ok {
                 return Err(GeometryError::BadSegment {
@@ -112,12 +142,11 @@ impl RoadGeometry {
         let mut s_m = 0.0;
         for segment in &self.segments {
             let length = segment.length_m();
-            let curvature = segment.curvature_1pm();
             let steps = (length / SAMPLE_SPACING_M).ceil().max(1.0) as usize;
             let start_pose = pose;
             for step in 1..=steps {
                 let along = length * step as f64 / steps as f64;
-                let sample = arc(&start_pose, along, curvature);
+                let sample = segment.advance(&start_pose, along);
                 waypoints.push(Waypoint { x_m: sample.x_m, y_m: sample.y_m, s_m: s_m + along });
                 pose = sample;
             }
@@ -177,6 +206,30 @@ mod tests {
         let mid_arc = 300.0 + 0.5 * std::f64::consts::PI * 80.0;
         assert!((road.curvature_at(mid_arc) - 1.0 / 80.0).abs() < 1e-4);
         assert!((road.to_cartesian(150.0, 0.0) - Vec2::new(150.0, 0.0)).length() < 1e-6);
+    }
+
+    #[test]
+    fn clothoids_turn_by_their_mean_curvature_and_smooth_the_joint() {
+        let radius = 300.0;
+        let clothoid = Segment::Clothoid { length_m: 80.0, start_curvature_1pm: 0.0, end_curvature_1pm: 1.0 / radius };
+        let end = clothoid.advance(&Pose2::new(0.0, 0.0, 0.0), 80.0);
+        assert!((end.heading_rad - 80.0 / (2.0 * radius)).abs() < 1e-9);
+        // Euler spiral: y(L) = L^3 / (6 R L) to leading order.
+        assert!((end.y_m - 80.0f64.powi(2) / (6.0 * radius)).abs() < 0.01, "{end:?}");
+        let geometry = RoadGeometry {
+            start: Pose2::new(0.0, 0.0, 0.0),
+            segments: vec![
+                Segment::Straight { length_m: 200.0 },
+                clothoid,
+                Segment::Arc { radius_m: radius, turn_deg: 30.0 },
+            ],
+            closed: false,
+        };
+        let road = geometry.build(Lanes::default()).unwrap();
+        // Curvature ramps through the clothoid instead of stepping.
+        let mid = road.curvature_at(240.0);
+        assert!((mid - 0.5 / radius).abs() < 2e-4, "{mid}");
+        assert!((road.curvature_at(300.0) - 1.0 / radius).abs() < 1e-4);
     }
 
     #[test]

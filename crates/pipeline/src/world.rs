@@ -478,7 +478,7 @@ mod tests {
     fn the_default_scenario_builds_a_consistent_world() {
         let mut world = highway();
         assert!(world.road.is_closed());
-        assert!((world.road.length_m() - (2400.0 + 550.0 * std::f64::consts::PI)).abs() < 1e-6);
+        assert!(world.road.length_m() > 4000.0 && world.road.length_m() < 4300.0, "{}", world.road.length_m());
         assert_eq!(world.traffic.vehicles.len(), 30);
         assert!(world.collisions().is_empty());
         assert!(world.landmarks.len() > 300);

@@ -1,0 +1,86 @@
+//! End-to-end runs of the shipped scenarios with the whole stack, each against its own pass
+//! criteria (the pipeline issue's limits: no collision, total acceleration and jerk within
+//! 10 m/s^2 and 10 m/s^3 over 0.02 s, never above the limit, lane changes under 3 s, a full lap).
+
+use pipeline::runtime::{Ending, RunOptions};
+use std::path::Path;
+
+fn scenario_path(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios").join(format!("{name}.ron"))
+}
+
+fn run(name: &str) -> pipeline::report::Report {
+    let loaded = pipeline::scenario::load(&scenario_path(name)).expect("the shipped scenario is valid");
+    let outcome = pipeline::stages::run_with_stack(&loaded, &RunOptions::default()).expect("the stack builds");
+    assert_eq!(outcome.ending, Ending::Completed, "{name}");
+    outcome.report
+}
+
+fn assert_drives_within_limits(name: &str, report: &pipeline::report::Report, lap_m: f64) {
+    assert_eq!(report.collisions, 0, "{name}: collisions");
+    assert!(report.max_accel_mps2 <= 10.0, "{name}: accel {} at {} s", report.max_accel_mps2, report.max_accel_at_s);
+    assert!(report.max_jerk_mps3 <= 10.0, "{name}: jerk {} at {} s", report.max_jerk_mps3, report.max_jerk_at_s);
+    assert_eq!(report.speed_limit_exceeded_s, 0.0, "{name}: above the limit");
+    assert!(report.longest_lane_change_s <= 3.0, "{name}: lane change of {} s", report.longest_lane_change_s);
+    assert_eq!(report.outside_lane_s, 0.0, "{name}: off the carriageway");
+    assert!(report.distance_m >= lap_m, "{name}: drove {} of {lap_m} m", report.distance_m);
+    assert!(report.localization_max_error_m < 0.5, "{name}: localization error {}", report.localization_max_error_m);
+}
+
+#[test]
+fn highway_default_scenario_drives_a_clean_lap() {
+    let report = run("highway");
+    assert_drives_within_limits("highway", &report, 4400.0);
+    assert!(report.mean_speed_mps > 0.85 * 22.35, "mean speed {}", report.mean_speed_mps);
+}
+
+#[test]
+fn udacity_highway_drives_a_clean_lap() {
+    if common::testdata::data_path("highway/highway_map.csv").is_none() {
+        return;
+    }
+    let report = run("udacity-highway");
+    assert_drives_within_limits("udacity-highway", &report, 6945.0);
+    assert!(report.mean_speed_mps > 0.85 * 22.352, "mean speed {}", report.mean_speed_mps);
+}
+
+#[test]
+fn a_stopped_vehicle_is_passed() {
+    let report = run("stopped-vehicle");
+    assert_drives_within_limits("stopped-vehicle", &report, 4400.0);
+    assert!(report.lane_changes >= 1);
+}
+
+#[test]
+fn a_slow_truck_is_overtaken() {
+    let report = run("slow-truck");
+    assert_drives_within_limits("slow-truck", &report, 4400.0);
+    // Stuck behind the 8 m/s truck the lap would average well under 10 m/s.
+    assert!(report.mean_speed_mps > 18.0, "mean speed {}", report.mean_speed_mps);
+}
+
+#[test]
+fn stale_predictions_are_used_and_the_run_stays_clean() {
+    let report = run("stale-prediction");
+    assert_drives_within_limits("stale-prediction", &report, 4400.0);
+    let behavior = report.stages.behavior.as_ref().expect("behavior ran");
+    // Prediction runs at 1 Hz with 0.8 s latency: behavior decides on predictions up to 1.8 s old.
+    assert!(behavior.input_age_max_ms > 1000.0, "{behavior:?}");
+}
+
+#[test]
+fn a_run_is_reproducible_apart_from_wall_clock_fields() {
+    let strip = |report: &pipeline::report::Report| {
+        let mut value = serde_json::to_value(report).expect("reports serialise");
+        let object = value.as_object_mut().expect("an object");
+        object.remove("wall_time_s");
+        object.remove("realtime_factor");
+        for stage in object["stages"].as_object_mut().expect("stages").values_mut() {
+            let stage = stage.as_object_mut().expect("a stage");
+            stage.remove("step_p50_us");
+            stage.remove("step_p99_us");
+        }
+        value.to_string()
+    };
+    assert_eq!(strip(&run("highway")), strip(&run("highway")));
+}
