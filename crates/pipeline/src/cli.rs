@@ -9,8 +9,8 @@ use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 
 /// Runs one scenario with the full stack, prints a summary and writes the report.
-pub fn run_once(loaded: &LoadedScenario, report_dir: Option<&Path>, json: bool) -> ExitCode {
-    let options = RunOptions::default();
+pub fn run_once(loaded: &LoadedScenario, report_dir: Option<&Path>, record: Option<&Path>, json: bool) -> ExitCode {
+    let options = RunOptions { record: record.map(Path::to_path_buf), ..RunOptions::default() };
     let stop = options.stop.clone();
     if let Err(error) = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed)) {
         tracing::warn!("cannot install the Ctrl-C handler: {error}");
@@ -29,6 +29,15 @@ pub fn run_once(loaded: &LoadedScenario, report_dir: Option<&Path>, json: bool) 
             return ExitCode::from(2);
         }
         println!("report: {}", dir.join("report.json").display());
+    }
+    if let Some(path) = record {
+        let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+        println!(
+            "recording: {} ({} messages, {:.1} MB)",
+            path.display(),
+            outcome.report.recorded_messages,
+            size as f64 / 1e6
+        );
     }
     if json {
         match serde_json::to_string(&outcome.report) {

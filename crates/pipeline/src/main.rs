@@ -34,6 +34,9 @@ struct RunArgs {
     /// Write report.json (and later the HTML report) into this folder.
     #[arg(long)]
     report: Option<PathBuf>,
+    /// Write an MCAP recording (Foxglove opens it) to this file.
+    #[arg(long)]
+    record: Option<PathBuf>,
     /// Print the report as one JSON line at the end.
     #[arg(long)]
     json: bool,
@@ -113,7 +116,7 @@ fn main() -> ExitCode {
             if let Some(seed) = cli.run.seed {
                 loaded.scenario.seed = seed;
             }
-            pipeline::cli::run_once(&loaded, cli.run.report.as_deref(), cli.run.json)
+            pipeline::cli::run_once(&loaded, cli.run.report.as_deref(), cli.run.record.as_deref(), cli.run.json)
         }
     }
 }

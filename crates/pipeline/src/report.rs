@@ -41,6 +41,8 @@ pub struct Report {
     pub mean_speed_mps: f64,
     /// Collisions (entries into an overlap with another vehicle).
     pub collisions: u64,
+    /// The first few collisions: (simulated time in seconds, the other vehicle's id).
+    pub collision_events: Vec<(f64, u32)>,
     /// Largest total acceleration over 0.02 s, m/s^2.
     pub max_accel_mps2: f64,
     /// When the largest acceleration happened, seconds of simulated time.
@@ -69,6 +71,8 @@ pub struct Report {
     pub behavior_states: Vec<(BehaviorState, u64)>,
     /// Per-stage statistics.
     pub stages: StagesReport,
+    /// Messages written to the MCAP recording (0 without `--record`).
+    pub recorded_messages: u64,
     #[serde(skip)]
     localization_squared_sum: f64,
     #[serde(skip)]
@@ -88,6 +92,7 @@ impl Report {
             distance_m: 0.0,
             mean_speed_mps: 0.0,
             collisions: 0,
+            collision_events: Vec::new(),
             max_accel_mps2: 0.0,
             max_accel_at_s: 0.0,
             max_jerk_mps3: 0.0,
@@ -102,6 +107,7 @@ impl Report {
             starved_ticks: 0,
             behavior_states: Vec::new(),
             stages: StagesReport::default(),
+            recorded_messages: 0,
             localization_squared_sum: 0.0,
             localization_samples: 0,
         }

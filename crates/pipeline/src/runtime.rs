@@ -12,6 +12,7 @@
 //! the run is not reproducible.
 
 use crate::metrics::{MotionMetrics, StageStats};
+use crate::recording::{Frame, Recorder};
 use crate::report::Report;
 use crate::scenario::LoadedScenario;
 use crate::stage_thread::{Stage, StageFault, StageThread};
@@ -62,13 +63,18 @@ pub struct RunOptions {
     pub stall_timeout: std::time::Duration,
     /// Set (e.g. by Ctrl-C) to stop the run cleanly after the current tick.
     pub stop: Arc<AtomicBool>,
+    /// Write an MCAP recording here (scene at 10 Hz, every decision and stage step).
+    pub record: Option<std::path::PathBuf>,
 }
 
 impl Default for RunOptions {
     fn default() -> Self {
-        Self { stall_timeout: std::time::Duration::from_secs(5), stop: Arc::new(AtomicBool::new(false)) }
+        Self { stall_timeout: std::time::Duration::from_secs(5), stop: Arc::new(AtomicBool::new(false)), record: None }
     }
 }
+
+/// Ticks between recorded scene frames (10 Hz).
+const RECORD_EVERY_TICKS: u64 = 5;
 
 /// How a run ended.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -172,11 +178,24 @@ where
     let mut in_collision = false;
     let stop_distance_m = scenario.stop.laps.map(|laps| laps.get() * world.road.length_m());
     let max_ticks = (scenario.stop.max_duration_s.get() / TICK_S).round() as u64;
+    let mut recorder = match &options.record {
+        Some(path) => match Recorder::create(path) {
+            Ok(mut recorder) => match recorder.record_map(Stamp::ZERO, &world.road, &world.landmarks) {
+                Ok(()) => Some(recorder),
+                Err(error) => {
+                    tracing::error!("recording stopped: {error}");
+                    None
+                }
+            },
+            Err(error) => return Err(WorldError::Road(format!("cannot create {}: {error}", path.display()))),
+        },
+        None => None,
+    };
     let wall_start = wall_clock();
     let wall_clock_mode = scenario.clock == crate::scenario::ClockMode::Wall;
     let mut ending = Ending::Completed;
 
-    'ticks: for _ in 0..max_ticks {
+    'ticks: for tick in 0..max_ticks {
         if options.stop.load(Ordering::Relaxed) {
             ending = Ending::Interrupted;
             break;
@@ -229,6 +248,12 @@ where
         collect_due!(prediction, 1, |predictions: Arc<Predictions>| latest.predictions = predictions);
         collect_due!(behavior, 2, |decision: BehaviorDecision| {
             report.record_decision(&decision);
+            if let Some(active) = recorder.as_mut()
+                && let Err(error) = active.record_decision(now, &decision)
+            {
+                tracing::error!("recording stopped: {error}");
+                recorder = None;
+            }
             latest.decision = Some(decision);
         });
         collect_due!(trajectory, 3, |plan: Arc<Trajectory>| latest.plan = Some(plan));
@@ -271,11 +296,38 @@ where
         // 3. The world moves.
         world.step(latest.plan.as_deref());
         motion.record(world.ego.pose.position(), TICK_S, world.speed_limit_mps, world.ego.d_m, world.road.lanes());
-        let colliding = !world.collisions().is_empty();
+        let colliding_with = world.collisions();
+        let colliding = !colliding_with.is_empty();
         if colliding && !in_collision {
             report.collisions += 1;
+            if report.collision_events.len() < 10 {
+                report.collision_events.push((world.now.as_secs_f64(), colliding_with[0]));
+            }
         }
         in_collision = colliding;
+        if tick % RECORD_EVERY_TICKS == 0
+            && let Some(active) = recorder.as_mut()
+        {
+            let vehicles: Vec<(u32, common::OrientedBox)> = world
+                .traffic
+                .vehicles
+                .iter()
+                .filter(|v| world.road.s_delta(world.ego.s_m, v.s_m).abs() < 150.0)
+                .map(|v| (v.id, world.vehicle_box(v)))
+                .collect();
+            let frame = Frame {
+                stamp: world.now,
+                ego: world.ego_box(),
+                vehicles: &vehicles,
+                plan: latest.plan.as_deref(),
+                predictions: Some(&latest.predictions),
+                estimate: latest.pose.as_ref(),
+            };
+            if let Err(error) = active.record_frame(&frame) {
+                tracing::error!("recording stopped: {error}");
+                recorder = None;
+            }
+        }
         if stop_distance_m.is_some_and(|stop| world.distance_m >= stop) {
             break;
         }
@@ -289,6 +341,12 @@ where
         }
     }
     report.finish(&world, &motion, &stats, wall_seconds_since(wall_start));
+    if let Some(active) = recorder {
+        match active.finish() {
+            Ok(counts) => report.recorded_messages = counts.values().sum(),
+            Err(error) => tracing::error!("the recording could not be finished: {error}"),
+        }
+    }
     Ok(RunOutcome { report, ending })
 }
 

@@ -186,3 +186,23 @@ fn the_wall_clock_runs_in_real_time_without_blocking_on_stages() {
     assert!(outcome.report.realtime_factor <= 1.01);
     assert!(outcome.report.stages.trajectory.as_ref().unwrap().steps >= 5);
 }
+
+#[test]
+fn a_recorded_run_has_every_channel_with_a_schema_and_simulated_log_times() {
+    let loaded = loaded();
+    let path = std::env::temp_dir().join(format!("runtime-record-{}.mcap", std::process::id()));
+    let options = RunOptions { record: Some(path.clone()), ..RunOptions::default() };
+    let outcome = run(&loaded, stages(&loaded, None), &options).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+    assert_eq!(summary.channels.len(), crate::recording::TOPICS.len());
+    assert!(summary.channels.values().all(|c| c.schema.is_some()));
+    let stats = summary.stats.expect("statistics");
+    assert_eq!(stats.message_count, outcome.report.recorded_messages);
+    // Log time is simulated time: the last message is within the 20 s run.
+    assert!(stats.message_end_time <= 20_000_000_000, "{}", stats.message_end_time);
+    let scene_channel = summary.channels.values().find(|c| c.topic == "/scene").unwrap().id;
+    // 20 s at 10 Hz.
+    assert_eq!(stats.channel_message_counts.get(&scene_channel), Some(&200));
+    std::fs::remove_file(&path).ok();
+}
