@@ -36,6 +36,28 @@ pub struct Vehicle {
     pub forced_decel_mps2: Option<f64>,
 }
 
+impl Vehicle {
+    /// A 4.5 m x 2 m car at the centre of `lane`, driving at its desired speed.
+    #[must_use]
+    pub fn in_lane(id: u32, s_m: f64, lane: usize, lanes: common::frenet::Lanes, speed_mps: f64) -> Self {
+        Self {
+            id,
+            s_m,
+            d_m: lanes.center_d(lane),
+            lane,
+            speed_mps,
+            desired_speed_mps: speed_mps,
+            accel_mps2: 0.0,
+            length_m: 4.5,
+            width_m: 2.0,
+            d_dot_mps: 0.0,
+            lane_change_left_s: 0.0,
+            speed_cap_mps: None,
+            forced_decel_mps2: None,
+        }
+    }
+}
+
 /// Another road user as seen by a vehicle choosing its acceleration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Neighbour {
@@ -240,21 +262,7 @@ mod tests {
     use common::road_geometry::RoadGeometry;
 
     fn vehicle(id: u32, s_m: f64, lane: usize, speed_mps: f64) -> Vehicle {
-        Vehicle {
-            id,
-            s_m,
-            d_m: 2.0 + 4.0 * lane as f64,
-            lane,
-            speed_mps,
-            desired_speed_mps: speed_mps,
-            accel_mps2: 0.0,
-            length_m: 4.5,
-            width_m: 2.0,
-            d_dot_mps: 0.0,
-            lane_change_left_s: 0.0,
-            speed_cap_mps: None,
-            forced_decel_mps2: None,
-        }
+        Vehicle::in_lane(id, s_m, lane, Lanes::default(), speed_mps)
     }
 
     #[test]

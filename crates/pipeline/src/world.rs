@@ -447,21 +447,7 @@ fn place_traffic(
 }
 
 fn vehicle(id: u32, s_m: f64, lane: usize, lanes: Lanes, speed_mps: f64) -> Vehicle {
-    Vehicle {
-        id,
-        s_m,
-        d_m: lanes.center_d(lane),
-        lane,
-        speed_mps,
-        desired_speed_mps: speed_mps,
-        accel_mps2: 0.0,
-        length_m: 4.5,
-        width_m: 2.0,
-        d_dot_mps: 0.0,
-        lane_change_left_s: 0.0,
-        speed_cap_mps: None,
-        forced_decel_mps2: None,
-    }
+    Vehicle::in_lane(id, s_m, lane, lanes, speed_mps)
 }
 
 #[cfg(test)]
@@ -478,7 +464,10 @@ mod tests {
     fn the_default_scenario_builds_a_consistent_world() {
         let mut world = highway();
         assert!(world.road.is_closed());
-        assert!(world.road.length_m() > 4000.0 && world.road.length_m() < 4300.0, "{}", world.road.length_m());
+        // Two 800 m and two 400 m straights, four corners of two 80 m clothoids and an arc.
+        let corner = |radius_m: f64| 160.0 + radius_m * (std::f64::consts::FRAC_PI_2 - 80.0 / radius_m);
+        let expected_m = 2.0 * (800.0 + 400.0) + 2.0 * (corner(300.0) + corner(250.0));
+        assert!((world.road.length_m() - expected_m).abs() < 1e-6, "{} vs {expected_m}", world.road.length_m());
         assert_eq!(world.traffic.vehicles.len(), 30);
         assert!(world.collisions().is_empty());
         assert!(world.landmarks.len() > 300);
