@@ -176,6 +176,8 @@ where
     // Ground truth at each localization input, to score the estimate when it arrives.
     let mut truth_at_localization: Option<Pose2> = None;
     let mut in_collision = false;
+    // Age of the input each stage is working on, for the recording's timing topic.
+    let mut last_input_age_ms = [0.0f64; 4];
     let stop_distance_m = scenario.stop.laps.map(|laps| laps.get() * world.road.length_m());
     let max_ticks = (scenario.stop.max_duration_s.get() / TICK_S).round() as u64;
     let mut recorder = match &options.record {
@@ -202,16 +204,28 @@ where
         }
         let now = world.now;
         // 1. Outputs whose latency has passed become visible.
+        macro_rules! record_timing {
+            ($stage:expr, $index:expr, $step_us:expr) => {
+                if let Some(active) = recorder.as_mut()
+                    && let Err(error) = active.record_timing(now, $stage.name(), $step_us, last_input_age_ms[$index])
+                {
+                    tracing::error!("recording stopped: {error}");
+                    recorder = None;
+                }
+            };
+        }
         macro_rules! collect_due {
             ($stage:expr, $index:expr, $on_output:expr) => {
                 if let Some(collected) = $stage.try_recover() {
                     stats[$index].step_us.record(collected.step_us);
+                    record_timing!($stage, $index, collected.step_us);
                     $on_output(collected.output);
                 }
                 if wall_clock_mode && $stage.due.is_some() {
                     match $stage.try_collect() {
                         Ok(Some(collected)) => {
                             stats[$index].step_us.record(collected.step_us);
+                            record_timing!($stage, $index, collected.step_us);
                             $on_output(collected.output);
                         }
                         Ok(None) => {}
@@ -224,6 +238,7 @@ where
                     match $stage.collect(options.stall_timeout) {
                         Ok(collected) => {
                             stats[$index].step_us.record(collected.step_us);
+                            record_timing!($stage, $index, collected.step_us);
                             $on_output(collected.output);
                         }
                         Err(StageFault::Stalled(name)) => {
@@ -266,7 +281,8 @@ where
                         stats[$index].skipped_ticks += 1;
                     } else {
                         let age: Duration = $age;
-                        stats[$index].input_age_ms.record(age.as_secs_f64() * 1000.0);
+                        last_input_age_ms[$index] = age.as_secs_f64() * 1000.0;
+                        stats[$index].input_age_ms.record(last_input_age_ms[$index]);
                         if let Err(fault) = $stage.submit(now, $input) {
                             ending = Ending::StageFailed(fault.to_string());
                             break 'ticks;

@@ -204,5 +204,17 @@ fn a_recorded_run_has_every_channel_with_a_schema_and_simulated_log_times() {
     let scene_channel = summary.channels.values().find(|c| c.topic == "/scene").unwrap().id;
     // 20 s at 10 Hz.
     assert_eq!(stats.channel_message_counts.get(&scene_channel), Some(&200));
+    // One timing message per stage step.
+    let timing_channel = summary.channels.values().find(|c| c.topic == "/stages/timing").unwrap().id;
+    let steps: u64 = [
+        &outcome.report.stages.localization,
+        &outcome.report.stages.prediction,
+        &outcome.report.stages.behavior,
+        &outcome.report.stages.trajectory,
+    ]
+    .iter()
+    .map(|stage| stage.as_ref().unwrap().steps)
+    .sum();
+    assert_eq!(stats.channel_message_counts.get(&timing_channel), Some(&steps));
     std::fs::remove_file(&path).ok();
 }
