@@ -479,10 +479,13 @@ fn check(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioError> 
         error_at(landmarks, format!("landmark file {} does not exist", loaded.resolve(landmarks).display()));
     }
     for event in &scenario.traffic.events {
-        if let Event::StoppedVehicle { lane, .. } | Event::SlowTruck { lane, .. } = event
-            && *lane >= lanes
-        {
-            error_at("lane:", format!("event lane {lane} does not exist: the road has {lanes} lanes"));
+        let (name, lane) = match event {
+            Event::StoppedVehicle { lane, .. } => ("StoppedVehicle", *lane),
+            Event::SlowTruck { lane, .. } => ("SlowTruck", *lane),
+            Event::CutIn { .. } | Event::HardBrake { .. } => continue,
+        };
+        if lane >= lanes {
+            error_at(name, format!("{name} lane {lane} does not exist: the road has {lanes} lanes"));
         }
     }
     if let Some((start, end)) = scenario.sensors.gps_outage_s
@@ -548,6 +551,13 @@ mod tests {
         assert!(found[0].starts_with("s.ron:5:") && found[0].contains("does not exist"), "{found:?}");
         let bad_lane = MINIMAL.replace("name: \"test\",", "name: \"test\",\n    ego: EgoSpec(start_lane: 3),");
         assert!(errors(&bad_lane)[0].contains("start_lane 3 does not exist"));
+        let bad_event = MINIMAL.replace(
+            "name: \"test\",",
+            "name: \"test\",\n    ego: EgoSpec(start_lane: 0),\n    traffic: TrafficSpec(events: [SlowTruck(s_m: 10.0, lane: 5, speed_mps: 8.0)]),",
+        );
+        let found = errors(&bad_event);
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert!(found[0].starts_with("s.ron:4:") && found[0].contains("SlowTruck lane 5 does not exist"), "{found:?}");
     }
 }
 
