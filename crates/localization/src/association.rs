@@ -121,30 +121,38 @@ impl NearestLandmarkLookup {
         self.positions.get(index as usize).map(|p| (index as usize, p.distance_squared(point)))
     }
 
+    /// The grid's answer for (`x`, `y`), or `None` when the point is outside the grid (or NaN).
+    /// One cell read in the common case.
+    #[inline]
+    fn grid_lookup(&self, x: f64, y: f64) -> Option<u32> {
+        let fx = (x - self.origin.x) * self.inv_cell_m;
+        let fy = (y - self.origin.y) * self.inv_cell_m;
+        // NaN fails the comparisons and is rejected.
+        if !(fx >= 0.0 && fy >= 0.0 && fx < self.columns_f && fy < self.rows_f) {
+            return None;
+        }
+        // floor() of a value in [0, 2^31) without the saturating float-to-int conversion:
+        // adding 1.5 * 2^52 rounds to an integer in the low mantissa bits. Rounding fx - 0.5
+        // to nearest can differ from floor(fx) only exactly on a cell edge, where the
+        // neighbouring cell's candidates are valid too (the build adds a slack).
+        const ROUND: f64 = 6_755_399_441_055_744.0;
+        let column = ((fx - 0.5) + ROUND).to_bits() as u32 as usize;
+        let row = ((fy - 0.5) + ROUND).to_bits() as u32 as usize;
+        let &code = self.cells.get(row * self.columns + column)?;
+        if code < LIST_FLAG {
+            return Some(code);
+        }
+        Some(self.nearest_in_list((code - LIST_FLAG) as usize, Vec2::new(x, y)))
+    }
+
     /// The index of the landmark nearest to (`x`, `y`), or [`NO_LANDMARK`] for an empty map or a
-    /// non-finite point. The hot path of the particle weights: one cell read in the common case.
+    /// non-finite point. The hot path of the particle weights: one cell read in the common case,
+    /// the k-d tree outside the grid.
     #[inline]
     #[must_use]
     pub fn nearest_index(&self, x: f64, y: f64) -> u32 {
-        let fx = (x - self.origin.x) * self.inv_cell_m;
-        let fy = (y - self.origin.y) * self.inv_cell_m;
-        // NaN fails the comparisons and takes the slow path, which rejects it.
-        if fx >= 0.0 && fy >= 0.0 && fx < self.columns_f && fy < self.rows_f {
-            // floor() of a value in [0, 2^31) without the saturating float-to-int conversion:
-            // adding 1.5 * 2^52 rounds to an integer in the low mantissa bits. Rounding fx - 0.5
-            // to nearest can differ from floor(fx) only exactly on a cell edge, where the
-            // neighbouring cell's candidates are valid too (the build adds a slack).
-            const ROUND: f64 = 6_755_399_441_055_744.0;
-            let column = ((fx - 0.5) + ROUND).to_bits() as u32 as usize;
-            let row = ((fy - 0.5) + ROUND).to_bits() as u32 as usize;
-            if let Some(&code) = self.cells.get(row * self.columns + column) {
-                if code < LIST_FLAG {
-                    return code;
-                }
-                return self.nearest_in_list((code - LIST_FLAG) as usize, Vec2::new(x, y));
-            }
-        }
-        self.map.nearest(Vec2::new(x, y)).map_or(NO_LANDMARK, |(index, _)| index as u32)
+        self.grid_lookup(x, y)
+            .unwrap_or_else(|| self.map.nearest(Vec2::new(x, y)).map_or(NO_LANDMARK, |(index, _)| index as u32))
     }
 
     /// Like [`nearest_index`](Self::nearest_index) but without the k-d tree fallback: a point
@@ -154,20 +162,7 @@ impl NearestLandmarkLookup {
     #[inline]
     #[must_use]
     pub fn nearest_index_within_margin(&self, x: f64, y: f64) -> u32 {
-        let fx = (x - self.origin.x) * self.inv_cell_m;
-        let fy = (y - self.origin.y) * self.inv_cell_m;
-        if fx >= 0.0 && fy >= 0.0 && fx < self.columns_f && fy < self.rows_f {
-            const ROUND: f64 = 6_755_399_441_055_744.0;
-            let column = ((fx - 0.5) + ROUND).to_bits() as u32 as usize;
-            let row = ((fy - 0.5) + ROUND).to_bits() as u32 as usize;
-            if let Some(&code) = self.cells.get(row * self.columns + column) {
-                if code < LIST_FLAG {
-                    return code;
-                }
-                return self.nearest_in_list((code - LIST_FLAG) as usize, Vec2::new(x, y));
-            }
-        }
-        NO_LANDMARK
+        self.grid_lookup(x, y).unwrap_or(NO_LANDMARK)
     }
 
     /// The margin the grid was built with, metres.
