@@ -416,19 +416,67 @@ impl LoadedScenario {
     }
 }
 
+/// Most errors one parse reports before it gives up.
+const MAX_ERRORS: usize = 50;
+
 /// Parses and checks scenario text; `file` names it in errors, `base_dir` resolves its paths.
+///
+/// Every bad value is reported, not only the first: a value the checked numbers reject is
+/// replaced by a neutral one (`1` or `1.0`) and parsing goes on. Any other error (a syntax error,
+/// an unknown or missing field) ends the parse, after the bad values found before it. Checks
+/// across fields run only when every value parsed, since a neutral stand-in could trip them.
 pub fn parse(text: &str, file: &str, base_dir: &Path) -> Result<LoadedScenario, Vec<ScenarioError>> {
-    let scenario: Scenario = ron::Options::default().from_str(text).map_err(|error| {
-        vec![ScenarioError {
-            file: file.to_owned(),
-            line: error.span.start.line,
-            column: error.span.start.col,
-            message: error.code.to_string(),
-        }]
-    })?;
-    let loaded = LoadedScenario { scenario, base_dir: base_dir.to_path_buf() };
-    let errors = check(&loaded, text, file);
-    if errors.is_empty() { Ok(loaded) } else { Err(errors) }
+    let mut errors = Vec::new();
+    let mut current = text.to_owned();
+    loop {
+        match ron::Options::default().from_str::<Scenario>(&current) {
+            Ok(scenario) => {
+                if !errors.is_empty() {
+                    return Err(errors);
+                }
+                let loaded = LoadedScenario { scenario, base_dir: base_dir.to_path_buf() };
+                let errors = check(&loaded, text, file);
+                return if errors.is_empty() { Ok(loaded) } else { Err(errors) };
+            }
+            Err(error) => {
+                errors.push(ScenarioError {
+                    file: file.to_owned(),
+                    line: error.span.start.line,
+                    column: error.span.start.col,
+                    message: error.code.to_string(),
+                });
+                let repaired = match error.code {
+                    ron::Error::Message(_) if errors.len() < MAX_ERRORS => {
+                        replace_value(&current, error.span.start.line, error.span.start.col)
+                    }
+                    _ => None,
+                };
+                match repaired {
+                    Some(next) => current = next,
+                    None => return Err(errors),
+                }
+            }
+        }
+    }
+}
+
+/// `text` with the number literal that starts at `line`:`column` (1-based) replaced by a neutral
+/// value, or `None` when there is no number there.
+fn replace_value(text: &str, line: usize, column: usize) -> Option<String> {
+    let line_start: usize = text.split_inclusive('\n').take(line.checked_sub(1)?).map(str::len).sum();
+    let start = line_start + text[line_start..].char_indices().nth(column.checked_sub(1)?)?.0;
+    let token_len = text[start..]
+        .find(|c: char| !(c.is_ascii_alphanumeric() || matches!(c, '-' | '+' | '.' | '_')))
+        .unwrap_or(text.len() - start);
+    let token = &text[start..start + token_len];
+    let is_number = token.starts_with(|c: char| c.is_ascii_digit() || matches!(c, '-' | '+' | '.'))
+        || matches!(token, "NaN" | "inf");
+    if token.is_empty() || !is_number {
+        return None;
+    }
+    let integer = token.chars().all(|c| c.is_ascii_digit() || c == '-' || c == '+');
+    let neutral = if integer { "1" } else { "1.0" };
+    Some(format!("{}{neutral}{}", &text[..start], &text[start + token_len..]))
 }
 
 /// Loads a scenario file.
@@ -558,6 +606,25 @@ mod tests {
         let found = errors(&bad_event);
         assert_eq!(found.len(), 1, "{found:?}");
         assert!(found[0].starts_with("s.ron:4:") && found[0].contains("SlowTruck lane 5 does not exist"), "{found:?}");
+    }
+
+    #[test]
+    fn every_bad_value_is_reported_in_one_parse() {
+        let text = MINIMAL
+            .replace("name: \"test\",", "name: \"test\",\n    rates: RateSpec(behavior_hz: -1.0, prediction_hz: NaN),")
+            .replace("lanes: 3", "lanes: 0")
+            .replace("speed_limit_mps: 22.0", "speed_limit_mps: -22");
+        let found = errors(&text);
+        assert_eq!(found.len(), 4, "{found:?}");
+        assert!(found[0].starts_with("s.ron:3:") && found[0].contains("found -1"), "{found:?}");
+        assert!(found[1].starts_with("s.ron:3:") && found[1].contains("found NaN"), "{found:?}");
+        assert!(found[2].contains("expected 1 to 8 lanes, found 0"), "{found:?}");
+        assert!(found[3].contains("found -22"), "{found:?}");
+        // A syntax error ends the list, after the bad values before it.
+        let broken = text.replace("speed_limit_mps: -22", "speed_limit_mps: -22 ]");
+        let found = errors(&broken);
+        assert_eq!(found.len(), 5, "{found:?}");
+        assert!(found[4].starts_with("s.ron:12:") && found[4].contains("Expected comma"), "{found:?}");
     }
 }
 
