@@ -69,6 +69,29 @@ fn stale_predictions_are_used_and_the_run_stays_clean() {
 }
 
 #[test]
+fn a_kidnapped_car_is_found_again_without_gps() {
+    let report = run("kidnapped");
+    // Localization only: the world drives the ego; GPS is out from 5 s on; two kidnappings.
+    assert_eq!(report.kidnaps.len(), 2, "{:?}", report.kidnaps);
+    for kidnap in &report.kidnaps {
+        let recovery_s = kidnap.recovery_s.unwrap_or(f64::INFINITY);
+        // The localization issue's bound: within 50 filter steps (10 Hz).
+        assert!(recovery_s <= 5.0, "kidnapped at {} s: recovered after {recovery_s} s", kidnap.at_s);
+    }
+    assert!(
+        report.localization_max_error_m > 100.0,
+        "the kidnappings moved the car: {}",
+        report.localization_max_error_m
+    );
+    // Once found, never lost again (the error right after a recovery is up to ~0.6 m while the
+    // injected hypothesis is refined; see the localization issue for the filter's own bounds).
+    assert!(report.localization_settled_max_error_m < 1.0, "settled error {}", report.localization_settled_max_error_m);
+    assert!(report.localization_settled_rmse_m < 0.1, "settled RMSE {}", report.localization_settled_rmse_m);
+    assert!(report.distance_m > 2500.0, "drove {} m", report.distance_m);
+    assert!(report.max_jerk_mps3 <= 10.0, "the jumps are not counted as motion: {}", report.max_jerk_mps3);
+}
+
+#[test]
 fn a_run_is_reproducible_apart_from_wall_clock_fields() {
     let strip = |report: &pipeline::report::Report| {
         let mut value = serde_json::to_value(report).expect("reports serialise");

@@ -162,6 +162,14 @@ pub struct MotionMetrics {
 }
 
 impl MotionMetrics {
+    /// Forgets the motion so far (after a teleport, e.g. a kidnapping), so the jump does not
+    /// count as speed, acceleration or jerk; the totals stay.
+    pub fn restart(&mut self) {
+        self.last_position = None;
+        self.last_velocity = None;
+        self.last_accel = None;
+    }
+
     /// Records the ego's state after one tick of `dt_s`.
     pub fn record(&mut self, position: Vec2, dt_s: f64, speed_limit_mps: f64, d_m: f64, lanes: common::frenet::Lanes) {
         self.ticks += 1;

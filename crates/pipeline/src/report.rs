@@ -65,6 +65,13 @@ pub struct Report {
     pub localization_rmse_m: f64,
     /// Largest localization position error, metres.
     pub localization_max_error_m: f64,
+    /// Largest localization error while localized, i.e. outside the time between a kidnapping
+    /// and the recovery, metres.
+    pub localization_settled_max_error_m: f64,
+    /// Root-mean-square localization error while localized (as the settled maximum), metres.
+    pub localization_settled_rmse_m: f64,
+    /// Each kidnapping and how long localization needed to be within 1 m again.
+    pub kidnaps: Vec<KidnapReport>,
     /// Ticks on which the ego had no planned point.
     pub starved_ticks: u64,
     /// Decisions per behavior state.
@@ -77,7 +84,23 @@ pub struct Report {
     localization_squared_sum: f64,
     #[serde(skip)]
     localization_samples: u64,
+    #[serde(skip)]
+    settled_squared_sum: f64,
+    #[serde(skip)]
+    settled_samples: u64,
 }
+
+/// A kidnapping of the ego and the recovery of localization.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct KidnapReport {
+    /// When, seconds of simulated time.
+    pub at_s: f64,
+    /// Time until an estimate was within [`RECOVERED_M`] again, seconds (`None`: never).
+    pub recovery_s: Option<f64>,
+}
+
+/// Error under which localization counts as recovered after a kidnapping, metres.
+pub const RECOVERED_M: f64 = 1.0;
 
 impl Report {
     /// An empty report for a scenario.
@@ -104,20 +127,44 @@ impl Report {
             lane_changes: 0,
             localization_rmse_m: 0.0,
             localization_max_error_m: 0.0,
+            localization_settled_max_error_m: 0.0,
+            localization_settled_rmse_m: 0.0,
+            kidnaps: Vec::new(),
             starved_ticks: 0,
             behavior_states: Vec::new(),
             stages: StagesReport::default(),
             recorded_messages: 0,
             localization_squared_sum: 0.0,
             localization_samples: 0,
+            settled_squared_sum: 0.0,
+            settled_samples: 0,
         }
     }
 
-    /// Records one localization estimate's error.
-    pub fn record_localization(&mut self, error_m: f64, _heading_error_rad: f64) {
+    /// Records the error of the localization estimate for the input taken at `at_s` (simulated
+    /// time).
+    pub fn record_localization(&mut self, at_s: f64, error_m: f64, _heading_error_rad: f64) {
         self.localization_squared_sum += error_m * error_m;
         self.localization_samples += 1;
         self.localization_max_error_m = self.localization_max_error_m.max(error_m);
+        match self.kidnaps.last_mut() {
+            // An estimate from an input before the kidnapping says nothing about the recovery.
+            Some(kidnap) if kidnap.recovery_s.is_none() => {
+                if at_s > kidnap.at_s && error_m < RECOVERED_M {
+                    kidnap.recovery_s = Some(at_s - kidnap.at_s);
+                }
+            }
+            _ => {
+                self.localization_settled_max_error_m = self.localization_settled_max_error_m.max(error_m);
+                self.settled_squared_sum += error_m * error_m;
+                self.settled_samples += 1;
+            }
+        }
+    }
+
+    /// Records a kidnapping of the ego at simulated time `at_s`.
+    pub fn record_kidnap(&mut self, at_s: f64) {
+        self.kidnaps.push(KidnapReport { at_s, recovery_s: None });
     }
 
     /// Records one behavior decision.
@@ -147,6 +194,9 @@ impl Report {
         self.starved_ticks = world.starved_ticks;
         if self.localization_samples > 0 {
             self.localization_rmse_m = (self.localization_squared_sum / self.localization_samples as f64).sqrt();
+        }
+        if self.settled_samples > 0 {
+            self.localization_settled_rmse_m = (self.settled_squared_sum / self.settled_samples as f64).sqrt();
         }
         self.stages = StagesReport {
             localization: Some(stages[0].report()),

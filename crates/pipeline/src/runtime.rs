@@ -98,6 +98,8 @@ pub struct RunOutcome {
 
 struct Latest {
     pose: Option<PoseEstimate>,
+    /// The true pose at the input of `pose`, for carrying the estimate forward by odometry.
+    pose_truth: Option<Pose2>,
     predictions: Arc<Predictions>,
     decision: Option<BehaviorDecision>,
     plan: Option<Arc<Trajectory>>,
@@ -169,6 +171,7 @@ where
     let mut report = Report::new(scenario);
     let mut latest = Latest {
         pose: None,
+        pose_truth: None,
         predictions: Arc::new(Predictions { health: Health::degraded("no prediction yet"), ..Predictions::default() }),
         decision: None,
         plan: None,
@@ -193,6 +196,7 @@ where
         },
         None => None,
     };
+    let planning = scenario.ego.driver == crate::scenario::EgoDriver::Planner;
     let wall_start = wall_clock();
     let wall_clock_mode = scenario.clock == crate::scenario::ClockMode::Wall;
     let mut ending = Ending::Completed;
@@ -256,9 +260,14 @@ where
         collect_due!(localization, 0, |pose: PoseEstimate| {
             if let Some(truth) = truth_at_localization {
                 let error_m = (pose.pose.x_m - truth.x_m).hypot(pose.pose.y_m - truth.y_m);
-                report.record_localization(error_m, angle_diff(pose.pose.heading_rad, truth.heading_rad).abs());
+                report.record_localization(
+                    pose.stamp.as_secs_f64(),
+                    error_m,
+                    angle_diff(pose.pose.heading_rad, truth.heading_rad).abs(),
+                );
             }
             latest.pose = Some(pose);
+            latest.pose_truth = truth_at_localization;
         });
         collect_due!(prediction, 1, |predictions: Arc<Predictions>| latest.predictions = predictions);
         collect_due!(behavior, 2, |decision: BehaviorDecision| {
@@ -295,22 +304,45 @@ where
             truth_at_localization = Some(world.ego.pose);
         }
         submit!(localization, 0, world.localization_input(), Duration::ZERO);
-        submit!(prediction, 1, world.object_list(), Duration::ZERO);
-        let ego = world.ego_state();
+        if planning {
+            submit!(prediction, 1, world.object_list(), Duration::ZERO);
+        }
+        // Behavior decides on where localization says the ego is (nothing before the first
+        // estimate): the estimate carried forward to now by the motion since its input. The
+        // trajectory planner starts from the state the ego tracks: the point-following world is
+        // a perfect controller, and a plan started from an estimate would teleport the ego by
+        // the estimate's error (see ARCHITECTURE.md, "Frames").
+        let estimated_ego = match (&latest.pose, latest.pose_truth) {
+            (Some(estimate), Some(then)) if planning => {
+                world.ego_state_at(dead_reckon(estimate.pose, then, world.ego.pose))
+            }
+            _ => None,
+        };
         let predictions_age = now.since(latest.predictions.stamp);
-        submit!(behavior, 2, BehaviorStageInput { ego, predictions: Arc::clone(&latest.predictions) }, predictions_age);
-        if let Some(decision) = latest.decision.clone() {
+        if let Some(ego) = estimated_ego {
+            submit!(
+                behavior,
+                2,
+                BehaviorStageInput { ego, predictions: Arc::clone(&latest.predictions) },
+                predictions_age
+            );
+        }
+        if planning && let Some(decision) = latest.decision.clone() {
             let decision_age = now.since(decision.stamp);
             submit!(
                 trajectory,
                 3,
-                TrajectoryStageInput { ego, decision, predictions: Arc::clone(&latest.predictions) },
+                TrajectoryStageInput { ego: world.ego_state(), decision, predictions: Arc::clone(&latest.predictions) },
                 decision_age.max(predictions_age)
             );
         }
 
         // 3. The world moves.
+        let kidnaps_before = world.kidnap_times_s.len();
         world.step(latest.plan.as_deref());
+        if world.kidnap_times_s.len() > kidnaps_before {
+            motion.restart();
+        }
         motion.record(world.ego.pose.position(), TICK_S, world.speed_limit_mps, world.ego.d_m, world.road.lanes());
         let colliding_with = world.collisions();
         let colliding = !colliding_with.is_empty();
@@ -321,6 +353,9 @@ where
             }
         }
         in_collision = colliding;
+        for &at_s in &world.kidnap_times_s[report.kidnaps.len()..] {
+            report.record_kidnap(at_s);
+        }
         if tick % RECORD_EVERY_TICKS == 0
             && let Some(active) = recorder.as_mut()
         {
@@ -364,6 +399,13 @@ where
         }
     }
     Ok(RunOutcome { report, ending })
+}
+
+/// `now` as seen from `estimate`: the motion from `then` to `now` (what odometry measures over
+/// the estimate's age) applied to the estimate, i.e. the map -> odometry -> vehicle chain.
+fn dead_reckon(estimate: Pose2, then: Pose2, now: Pose2) -> Pose2 {
+    let moved = then.to_transform().inverse().transform_pose(&now);
+    estimate.to_transform().transform_pose(&moved)
 }
 
 #[expect(clippy::disallowed_methods, reason = "the runtime measures the real-time factor")]

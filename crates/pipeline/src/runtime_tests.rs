@@ -144,9 +144,10 @@ fn a_run_completes_with_stale_predictions_and_records_their_age() {
     let prediction = report.stages.prediction.as_ref().unwrap();
     assert_eq!(prediction.steps, 20);
     assert!(report.localization_max_error_m < 2.0, "{}", report.localization_max_error_m);
-    // The first decision is visible at 20 ms, trajectory's next tick is 100 ms and its plan is
-    // visible at 120 ms: the ego coasts for the six ticks before that.
-    assert_eq!(report.starved_ticks, 6, "the ego coasts until the first plan is visible");
+    // Behavior waits for localization: the first estimate is visible at 20 ms, behavior's next
+    // tick (2 Hz) is at 500 ms and its decision visible at 520 ms, trajectory's next tick is at
+    // 600 ms and its plan visible at 620 ms: the ego coasts for the 31 ticks before that.
+    assert_eq!(report.starved_ticks, 31, "the ego coasts until the first plan is visible");
 }
 
 #[test]
@@ -184,7 +185,9 @@ fn the_wall_clock_runs_in_real_time_without_blocking_on_stages() {
     assert_eq!(outcome.ending, Ending::Completed);
     assert!(outcome.report.wall_time_s >= 0.99, "{}", outcome.report.wall_time_s);
     assert!(outcome.report.realtime_factor <= 1.01);
-    assert!(outcome.report.stages.trajectory.as_ref().unwrap().steps >= 5);
+    // Trajectory ticks at 0.6, 0.7, 0.8 and 0.9 s, once behavior has decided on the first
+    // estimate (see the test above).
+    assert!(outcome.report.stages.trajectory.as_ref().unwrap().steps >= 3);
 }
 
 #[test]

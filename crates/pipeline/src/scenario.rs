@@ -154,6 +154,23 @@ pub struct EgoSpec {
     pub length_m: Positive,
     /// Width, metres.
     pub width_m: Positive,
+    /// Who drives the ego.
+    pub driver: EgoDriver,
+}
+
+/// Who drives the ego.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub enum EgoDriver {
+    /// The stack: prediction, behavior and trajectory run, and the ego follows the plan.
+    #[default]
+    Planner,
+    /// The world keeps the ego on its lane centre at a steady speed and only localization runs
+    /// (for localization scenarios; it ignores traffic, so the scenario may have none).
+    LaneFollow {
+        /// Cruise speed, m/s (reached at <= 1 m/s^2 with jerk <= 1 m/s^3).
+        speed_mps: NonNegative,
+    },
 }
 
 impl Default for EgoSpec {
@@ -164,6 +181,7 @@ impl Default for EgoSpec {
             start_speed_mps: NonNegative::new(0.0).expect("0 >= 0"),
             length_m: Positive::new(4.5).expect("positive"),
             width_m: Positive::new(2.0).expect("positive"),
+            driver: EgoDriver::Planner,
         }
     }
 }
@@ -274,6 +292,14 @@ pub enum Event {
         /// Speed it brakes down to, m/s.
         to_speed_mps: NonNegative,
     },
+    /// At `at_s` the ego is carried `jump_m` along the road (same lane) without its sensors
+    /// noticing: localization must find it again. Needs the `LaneFollow` driver.
+    Kidnap {
+        /// When, seconds.
+        at_s: NonNegative,
+        /// How far along the road, metres (negative carries it back).
+        jump_m: Finite,
+    },
     /// A vehicle stands still in a lane.
     StoppedVehicle {
         /// Position along the road, metres.
@@ -290,6 +316,23 @@ pub enum Event {
         /// Its speed, m/s.
         speed_mps: NonNegative,
     },
+}
+
+impl Event {
+    /// When a timed event fires, seconds (`None` for the ones placed at the start).
+    #[must_use]
+    pub fn at_s(&self) -> Option<f64> {
+        match self {
+            Self::CutIn { at_s, .. } | Self::HardBrake { at_s, .. } | Self::Kidnap { at_s, .. } => Some(at_s.get()),
+            Self::StoppedVehicle { .. } | Self::SlowTruck { .. } => None,
+        }
+    }
+
+    /// Whether the event involves other vehicles.
+    #[must_use]
+    pub fn is_traffic(&self) -> bool {
+        !matches!(self, Self::Kidnap { .. })
+    }
 }
 
 /// Sensor models.
@@ -530,11 +573,18 @@ fn check(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioError> 
         let (name, lane) = match event {
             Event::StoppedVehicle { lane, .. } => ("StoppedVehicle", *lane),
             Event::SlowTruck { lane, .. } => ("SlowTruck", *lane),
-            Event::CutIn { .. } | Event::HardBrake { .. } => continue,
+            Event::CutIn { .. } | Event::HardBrake { .. } | Event::Kidnap { .. } => continue,
         };
         if lane >= lanes {
             error_at(name, format!("{name} lane {lane} does not exist: the road has {lanes} lanes"));
         }
+    }
+    let lane_follow = matches!(scenario.ego.driver, EgoDriver::LaneFollow { .. });
+    if lane_follow && (scenario.traffic.vehicles > 0 || scenario.traffic.events.iter().any(|e| e.is_traffic())) {
+        error_at("LaneFollow", "the LaneFollow driver ignores traffic: the scenario must have none".into());
+    }
+    if !lane_follow && scenario.traffic.events.iter().any(|e| matches!(e, Event::Kidnap { .. })) {
+        error_at("Kidnap", "Kidnap needs ego driver LaneFollow (a plan would carry the ego back)".into());
     }
     if let Some((start, end)) = scenario.sensors.gps_outage_s
         && start > end

@@ -78,6 +78,9 @@ impl Stage for BehaviorStage {
 pub struct TrajectoryStage {
     planner: trajectory::frenet_planner::FrenetPlanner,
     road: Arc<FrenetRoad>,
+    /// How long after its input a plan takes effect (the modelled compute latency): the planner
+    /// plans from that moment, so the ego switches plans where they join seamlessly.
+    handover: common::time::Duration,
 }
 
 impl Stage for TrajectoryStage {
@@ -85,7 +88,7 @@ impl Stage for TrajectoryStage {
     type Output = Arc<Trajectory>;
     fn step(&mut self, input: TrajectoryStageInput) -> Arc<Trajectory> {
         let planner_input = trajectory::frenet_planner::PlannerInput {
-            now: input.ego.stamp,
+            now: input.ego.stamp + self.handover,
             ego: &input.ego,
             decision: &input.decision,
             predictions: &input.predictions,
@@ -170,7 +173,11 @@ pub fn build_stack(
         localization: LocalizationStage { filter, gps_sigma },
         prediction: PredictionStage { predictor, road: Arc::clone(&road) },
         behavior: BehaviorStage { planner, road: Arc::clone(&road), speed_limit_mps },
-        trajectory: TrajectoryStage { planner: frenet_planner, road },
+        trajectory: TrajectoryStage {
+            planner: frenet_planner,
+            road,
+            handover: common::time::Duration::from_secs_f64(scenario.latency.trajectory_ms.get() / 1000.0),
+        },
     })
 }
 

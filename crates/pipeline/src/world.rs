@@ -5,7 +5,7 @@
 //! Everything random comes from one seeded ChaCha stream owned by the world, drawn in a fixed
 //! order each tick, so a run is reproducible.
 
-use crate::scenario::{Event, LandmarkSpec, LoadedScenario, Reference, SensorSpec};
+use crate::scenario::{EgoDriver, Event, LandmarkSpec, LoadedScenario, Reference, SensorSpec};
 use crate::traffic::{Traffic, Vehicle};
 use common::frenet::{Closure, FrenetRoad, Lanes};
 use common::geometry::{OrientedBox, Pose2, Vec2};
@@ -90,6 +90,10 @@ pub struct World {
     pub starved_ticks: u64,
     /// Timed events not yet fired, in time order.
     pending_events: Vec<Event>,
+    /// Who drives the ego.
+    driver: EgoDriver,
+    /// When the ego was kidnapped, seconds.
+    pub kidnap_times_s: Vec<f64>,
 }
 
 impl World {
@@ -145,23 +149,38 @@ impl World {
             distance_m: 0.0,
             starved_ticks: 0,
             pending_events: timed_events(&scenario.traffic.events),
+            driver: scenario.ego.driver,
+            kidnap_times_s: Vec::new(),
         })
     }
 
-    /// The ego's state in the form the planners consume.
+    /// The ego's true state in the form the planners consume.
     #[must_use]
     pub fn ego_state(&self) -> EgoState {
-        let frame = self.road.frame_at(self.ego.s_m);
-        let relative_heading = angle_diff(self.ego.pose.heading_rad, frame.heading_rad);
+        self.ego_state_at(self.ego.pose)
+            .unwrap_or_else(|| self.frenet_ego_state(self.ego.pose, self.ego.s_m, self.ego.d_m))
+    }
+
+    /// The ego's state as the planners consume it, at a given (e.g. estimated) pose, with the
+    /// measured speed and acceleration; `None` when the pose is not on the road.
+    #[must_use]
+    pub fn ego_state_at(&self, pose: Pose2) -> Option<EgoState> {
+        let frenet = self.road.to_frenet(pose.position(), Some(self.ego.s_m))?;
+        Some(self.frenet_ego_state(pose, frenet.s_m, frenet.d_m))
+    }
+
+    fn frenet_ego_state(&self, pose: Pose2, s_m: f64, d_m: f64) -> EgoState {
+        let frame = self.road.frame_at(s_m);
+        let relative_heading = angle_diff(pose.heading_rad, frame.heading_rad);
         EgoState {
             stamp: self.now,
-            pose: self.ego.pose,
+            pose,
             speed_mps: self.ego.speed_mps,
             accel_mps2: self.ego.accel_mps2,
-            s_m: self.ego.s_m,
+            s_m,
             s_dot_mps: self.ego.speed_mps * relative_heading.cos(),
             s_ddot_mps2: self.ego.accel_mps2 * relative_heading.cos(),
-            d_m: self.ego.d_m,
+            d_m,
             // d grows to the right, i.e. against a positive (leftward) relative heading.
             d_dot_mps: -self.ego.speed_mps * relative_heading.sin(),
             d_ddot_mps2: -self.ego.accel_mps2 * relative_heading.sin(),
@@ -181,16 +200,20 @@ impl World {
         );
         self.traffic.step(&self.road, TICK_S, ego_key);
         let previous = self.ego;
-        match plan.and_then(|plan| point_at(plan, next)) {
-            Some((pose, speed_mps)) => {
-                self.ego.pose = pose;
-                self.ego.speed_mps = speed_mps;
-            }
-            None => {
-                self.starved_ticks += 1;
-                let s_m = self.road.wrap_s(self.ego.s_m + self.ego.speed_mps * TICK_S);
-                let position = self.road.to_cartesian(s_m, self.ego.d_m);
-                self.ego.pose = Pose2::new(position.x, position.y, self.road.heading_at(s_m));
+        if let EgoDriver::LaneFollow { speed_mps } = self.driver {
+            self.follow_lane(speed_mps.get());
+        } else {
+            match plan.and_then(|plan| point_at(plan, next)) {
+                Some((pose, speed_mps)) => {
+                    self.ego.pose = pose;
+                    self.ego.speed_mps = speed_mps;
+                }
+                None => {
+                    self.starved_ticks += 1;
+                    let s_m = self.road.wrap_s(self.ego.s_m + self.ego.speed_mps * TICK_S);
+                    let position = self.road.to_cartesian(s_m, self.ego.d_m);
+                    self.ego.pose = Pose2::new(position.x, position.y, self.road.heading_at(s_m));
+                }
             }
         }
         let moved = self.ego.pose.position().distance(previous.pose.position());
@@ -203,15 +226,33 @@ impl World {
         self.now = next;
     }
 
+    /// The `LaneFollow` driver: on the lane centre, towards the cruise speed with bounded
+    /// acceleration (1 m/s^2) and jerk (1 m/s^3).
+    fn follow_lane(&mut self, cruise_mps: f64) {
+        const MAX_ACCEL_MPS2: f64 = 1.0;
+        const MAX_JERK_MPS3: f64 = 1.0;
+        let wanted = (0.5 * (cruise_mps - self.ego.speed_mps)).clamp(-MAX_ACCEL_MPS2, MAX_ACCEL_MPS2);
+        let step = MAX_JERK_MPS3 * TICK_S;
+        let accel = self.ego.accel_mps2 + (wanted - self.ego.accel_mps2).clamp(-step, step);
+        let speed_mps = (self.ego.speed_mps + accel * TICK_S).max(0.0);
+        let lanes = self.road.lanes();
+        let d_m = lanes.center_d(lanes.lane_of(self.ego.d_m).unwrap_or(0));
+        // Distance along the lane, not along the reference line: s advances by distance over
+        // the lane's metres per unit of s.
+        let frame = self.road.frame_at(self.ego.s_m);
+        let metres_per_s = (frame.point_rate + d_m * frame.normal_rate).length().max(1e-6);
+        let ds = 0.5 * (self.ego.speed_mps + speed_mps) * TICK_S / metres_per_s;
+        let s_m = self.road.wrap_s(self.ego.s_m + ds);
+        let position = self.road.to_cartesian(s_m, d_m);
+        self.ego.pose = Pose2::new(position.x, position.y, self.road.heading_at(s_m));
+        self.ego.speed_mps = speed_mps;
+    }
+
     /// Fires the timed events whose time has come.
     fn fire_events(&mut self) {
         let now_s = self.now.as_secs_f64();
         while let Some(event) = self.pending_events.first().copied() {
-            let at_s = match event {
-                Event::CutIn { at_s, .. } | Event::HardBrake { at_s, .. } => at_s.get(),
-                _ => f64::INFINITY,
-            };
-            if at_s > now_s {
+            if event.at_s().is_none_or(|at_s| at_s > now_s) {
                 break;
             }
             self.pending_events.remove(0);
@@ -247,7 +288,18 @@ impl World {
                         tracing::warn!("hard brake skipped: no vehicle ahead of the ego");
                     }
                 }
-                _ => {}
+                Event::Kidnap { jump_m, .. } => {
+                    let s_m = self.road.wrap_s(self.ego.s_m + jump_m.get());
+                    let position = self.road.to_cartesian(s_m, self.ego.d_m);
+                    self.ego.pose = Pose2::new(position.x, position.y, self.road.heading_at(s_m));
+                    self.ego.s_m = s_m;
+                    // The odometry does not see the jump: its next reading starts from here.
+                    if let Some((_, pose)) = self.last_localization.as_mut() {
+                        *pose = self.ego.pose;
+                    }
+                    self.kidnap_times_s.push(now_s);
+                }
+                Event::StoppedVehicle { .. } | Event::SlowTruck { .. } => {}
             }
         }
     }
@@ -369,12 +421,8 @@ pub fn point_at(plan: &Trajectory, time: Stamp) -> Option<(Pose2, f64)> {
 }
 
 fn timed_events(events: &[Event]) -> Vec<Event> {
-    let mut timed: Vec<Event> =
-        events.iter().copied().filter(|e| matches!(e, Event::CutIn { .. } | Event::HardBrake { .. })).collect();
-    let at = |e: &Event| match e {
-        Event::CutIn { at_s, .. } | Event::HardBrake { at_s, .. } => at_s.get(),
-        _ => f64::INFINITY,
-    };
+    let mut timed: Vec<Event> = events.iter().copied().filter(|e| e.at_s().is_some()).collect();
+    let at = |e: &Event| e.at_s().unwrap_or(f64::INFINITY);
     timed.sort_by(|a, b| at(a).total_cmp(&at(b)));
     timed
 }
@@ -440,7 +488,7 @@ fn place_traffic(
                 v.speed_cap_mps = Some(speed_mps.get());
                 vehicles.push(v);
             }
-            Event::CutIn { .. } | Event::HardBrake { .. } => {}
+            Event::CutIn { .. } | Event::HardBrake { .. } | Event::Kidnap { .. } => {}
         }
     }
     vehicles

@@ -805,6 +805,13 @@ impl FrenetPlanner {
     }
 
     /// The previous plan's state at `now`, if the ego still follows it.
+    ///
+    /// Stitching joins the plans in position, velocity and acceleration at `now`, so the
+    /// follower must switch to the new plan at `now`: a caller whose plan takes effect later
+    /// (compute latency) passes that later time as `now`. Switching later than `now` leaves a
+    /// seam of about `jerk change * latency^3 / 6` in position, which a 0.02 s finite difference
+    /// turns into a jerk spike (seen as 10.2 m/s^3 with a 20 ms latency before the pipeline
+    /// planned for the handover time).
     fn stitch_state(&self, plan: &Plan, input: &PlannerInput<'_>) -> Option<FrenetState> {
         let t_s = (input.now - plan.start).as_secs_f64();
         if !(t_s >= 0.0 && t_s <= self.config.horizon_s) {
