@@ -199,7 +199,7 @@ pub struct CostParams {
     pub accel_excess_scale_mps2: f64,
     /// Time to collision below which the TTC cost starts to rise, seconds.
     pub ttc_threshold_s: f64,
-    /// Speed difference to the traffic that is still fine, m/s.
+    /// Closing speed on nearby traffic that is still fine, m/s.
     pub traffic_speed_tolerance_mps: f64,
     /// Excess over the tolerance at which the traffic-speed cost reaches 1 - 1/e, m/s.
     pub traffic_speed_scale_mps: f64,
@@ -221,6 +221,9 @@ pub struct CostParams {
     pub reversal_decay_s: f64,
     /// How far ahead a lane's leader sets the lane's speed, metres.
     pub lane_speed_lookahead_m: f64,
+    /// A move to a side lane is also worth the speed of the lane beyond it times this, when that
+    /// is more (the way out of two slow lanes is two changes), in [0, 1]; 0 looks one lane over.
+    pub next_lane_discount: f64,
     /// Multiplies |delta d| (metres) in the goal cost 1 - exp(-gain |delta d| / delta s).
     pub goal_lateral_gain: f64,
     /// Road reserved per lane change still needed, as seconds at the reference speed: delta s in
@@ -245,6 +248,7 @@ impl Default for CostParams {
             reversal_penalty: 0.05,
             reversal_decay_s: 5.0,
             lane_speed_lookahead_m: 60.0,
+            next_lane_discount: 0.9,
             goal_lateral_gain: 1.0,
             goal_lane_change_allowance_s: 0.0,
         }
@@ -424,6 +428,7 @@ impl PlannerConfig {
         unit_interval("costs.reversal_penalty", c.reversal_penalty)?;
         positive("costs.reversal_decay_s", c.reversal_decay_s)?;
         non_negative("costs.lane_speed_lookahead_m", c.lane_speed_lookahead_m)?;
+        unit_interval("costs.next_lane_discount", c.next_lane_discount)?;
         non_negative("costs.goal_lateral_gain", c.goal_lateral_gain)?;
         non_negative("costs.goal_lane_change_allowance_s", c.goal_lane_change_allowance_s)?;
         for (set, weights) in [

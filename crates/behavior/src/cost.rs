@@ -7,14 +7,14 @@
 //! | `acceleration` | feasibility | 1 - exp(-excess / scale), braking demanded beyond `max_decel_mps2` |
 //! | `buffer` | safety | max over samples of (1 - gap / (fraction * desired gap))^2, clamped to [0, 1] |
 //! | `time_to_collision` | safety | max of (threshold - ttc) / threshold, clamped |
-//! | `traffic_speed` | safety | 1 - exp(-(abs(v - v_traffic) - tolerance) / scale) |
+//! | `traffic_speed` | safety | 1 - exp(-(v_closing - tolerance) / scale), the fastest closing speed on a vehicle near the ego in the final lane |
 //! | `target_gap` | safety | like `buffer`, in the lane a lane change aims at, while it moves there |
 //! | `speed_limit` | legality | 1 - exp(-(v_max - limit) / scale) above the limit |
 //! | `off_road` | legality | 1 when the intended or final lane is not on the road |
 //! | `jerk` | comfort | 1 - exp(-(jerk - comfortable) / scale) |
 //! | `lane_change` | comfort | `lane_change_penalty` (lane change) or `prepare_penalty` (prepare) |
 //! | `reversal` | comfort | `reversal_penalty` exp(-t / decay) after a lane change, for moves back |
-//! | `lane_speed` | efficiency | the lesson's (2 v_ref - v_intended - v_final) / (2 v_ref) |
+//! | `lane_speed` | efficiency | the lesson's (2 v_ref - v_intended - v_final) / (2 v_ref); a side lane's v is at least `next_lane_discount` times the speed of the lane beyond it |
 //! | `goal_distance` | efficiency | the lesson's 1 - exp(-gain abs(delta d) / delta s), 1 once past the goal |
 
 use crate::config::{CostParams, Weights};
@@ -31,7 +31,7 @@ pub struct CostTerms {
     pub buffer: f64,
     /// Safety: short time to collision.
     pub time_to_collision: f64,
-    /// Safety: speed far from the traffic's.
+    /// Safety: closing fast on nearby traffic in the final lane.
     pub traffic_speed: f64,
     /// Safety: no acceptable gap in the lane aimed at.
     pub target_gap: f64,
@@ -136,14 +136,16 @@ pub fn ttc_cost(gap_m: f64, closing_speed_mps: f64, params: &CostParams) -> f64 
     unit((params.ttc_threshold_s - ttc_s) / params.ttc_threshold_s)
 }
 
-/// Speed near the traffic's: a dead zone of `traffic_speed_tolerance_mps`, then 1 - exp.
+/// Closing on nearby traffic: the fastest closing speed (the ego faster than a vehicle ahead, or
+/// a vehicle behind faster than the ego; `None` without nearby vehicles), with a dead zone of
+/// `traffic_speed_tolerance_mps`, then 1 - exp. A slower vehicle behind or a faster one ahead
+/// opens its gap and costs nothing.
 #[must_use]
-pub fn traffic_speed_cost(ego_speed_mps: f64, traffic_speed_mps: Option<f64>, params: &CostParams) -> f64 {
-    match traffic_speed_mps {
-        Some(traffic) => saturating_excess(
-            (ego_speed_mps - traffic).abs() - params.traffic_speed_tolerance_mps,
-            params.traffic_speed_scale_mps,
-        ),
+pub fn traffic_speed_cost(closing_speed_mps: Option<f64>, params: &CostParams) -> f64 {
+    match closing_speed_mps {
+        Some(closing) => {
+            saturating_excess(closing - params.traffic_speed_tolerance_mps, params.traffic_speed_scale_mps)
+        }
         None => 0.0,
     }
 }
@@ -224,7 +226,7 @@ mod tests {
                 jerk_cost(x, &p),
                 reversal_cost(true, x, &p),
                 goal_distance_cost(x.abs(), x, &p),
-                traffic_speed_cost(x, Some(0.0), &p),
+                traffic_speed_cost(Some(x), &p),
             ] {
                 assert!((0.0..=1.0).contains(&value), "{x} -> {value}");
             }

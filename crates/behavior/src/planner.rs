@@ -1185,21 +1185,24 @@ fn evaluate(
     }
     terms.acceleration = cost::acceleration_cost(rough.brake_excess_mps2.max(0.0), params);
 
-    // Traffic speed: vehicles in the final lane near the ego at the end of the first step.
+    // Traffic speed: closing on vehicles in the final lane near the ego at the end of the first
+    // step (ahead: the ego faster; behind: the other faster).
     let k_first = frame.per_step;
     let ego_first = rough.samples[k_first];
-    let (mut speed_sum, mut count) = (0.0, 0usize);
+    let mut closing: Option<f64> = None;
     for track in 0..scene.tracks.len() {
         let sample = scene.sample(track, k_first);
-        if sample.lanes & drive_mask != 0
-            && s_delta(ego_first.s_m, sample.s_m, frame.loop_length_m).abs() <= params.traffic_window_m
-        {
-            speed_sum += sample.speed_mps;
-            count += 1;
+        let delta = s_delta(ego_first.s_m, sample.s_m, frame.loop_length_m);
+        if sample.lanes & drive_mask != 0 && delta.abs() <= params.traffic_window_m {
+            let closing_mps = if delta >= 0.0 {
+                ego_first.speed_mps - sample.speed_mps
+            } else {
+                sample.speed_mps - ego_first.speed_mps
+            };
+            closing = Some(closing.map_or(closing_mps, |worst: f64| worst.max(closing_mps)));
         }
     }
-    let traffic = (count > 0).then(|| speed_sum / count as f64);
-    terms.traffic_speed = cost::traffic_speed_cost(ego_first.speed_mps, traffic, params);
+    terms.traffic_speed = cost::traffic_speed_cost(closing, params);
     let max_speed = rough.samples.iter().map(|s| s.speed_mps).fold(frame.ego.speed_mps, f64::max);
     terms.speed_limit = cost::speed_limit_cost(max_speed, frame.speed_limit_mps, params);
     terms.off_road = if intended_lane < lanes.count && final_lane < lanes.count { 0.0 } else { 1.0 };
@@ -1238,8 +1241,17 @@ fn evaluate(
         }
         speed_cap
     };
-    terms.lane_speed =
-        cost::lane_speed_cost(frame.reference_speed_mps, lane_speed(intended_lane), lane_speed(final_lane));
+    // A lane to the side also opens the lane beyond it (a second change, hence the discount).
+    let prospect = |lane: usize| {
+        let beyond = match lane.cmp(&frame.ego_lane) {
+            std::cmp::Ordering::Less => lane.checked_sub(1),
+            std::cmp::Ordering::Greater => Some(lane + 1).filter(|beyond| *beyond < lanes.count),
+            std::cmp::Ordering::Equal => None,
+        };
+        let speed = lane_speed(lane);
+        beyond.map_or(speed, |beyond| speed.max(params.next_lane_discount * lane_speed(beyond)))
+    };
+    terms.lane_speed = cost::lane_speed_cost(frame.reference_speed_mps, prospect(intended_lane), prospect(final_lane));
     terms.goal_distance = match frame.goal {
         Some(goal) => {
             let goal_d = lanes.center_d(goal.lane);

@@ -305,3 +305,29 @@ fn the_explanation_serialises_for_the_recording() {
     let back: behavior::Explanation = serde_json::from_str(&json).unwrap();
     assert_eq!(&back, explanation);
 }
+
+#[test]
+fn leaves_two_slow_lanes_for_a_free_one_two_lanes_over() {
+    // Lanes 0 and 1 move at 12 m/s; lane 2 is free. One change (to lane 1) gains nothing, so
+    // only the prospect of the lane beyond makes the move worth it.
+    let vehicles = [(0, 30.0, 12.0), (1, 45.0, 12.0)];
+    let mut world = highway(0, 12.0, &vehicles);
+    let mut planner = BehaviorPlanner::new(PlannerConfig::default());
+    let steps = run(&mut world, &mut planner, 40);
+    assert_eq!(collisions(&steps), 0);
+    assert_eq!(world.ego.lane, 2, "ends in the free lane");
+    assert!(world.ego.speed_mps > 20.0, "at speed: {}", world.ego.speed_mps);
+}
+
+#[test]
+fn a_slower_vehicle_behind_in_the_target_lane_does_not_stop_a_lane_change() {
+    // The ego (18 m/s) comes up on a 10 m/s leader; in the target lane a car 15 m behind drives
+    // 13 m/s: it falls back, so the change is safe although the speeds differ by 5 m/s.
+    let vehicles = [(0, 60.0, 10.0), (1, -15.0, 13.0)];
+    let mut world = highway(0, 18.0, &vehicles);
+    let mut planner = BehaviorPlanner::new(PlannerConfig::default());
+    let steps = run(&mut world, &mut planner, 20);
+    assert_eq!(collisions(&steps), 0);
+    let changed = steps.iter().position(|s| s.decision.state == BehaviorState::LaneChangeRight);
+    assert!(changed.is_some_and(|t| t < 5), "changed at {changed:?}");
+}

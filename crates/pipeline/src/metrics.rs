@@ -152,6 +152,8 @@ pub struct MotionMetrics {
     pub outside_lane_s: f64,
     /// Longest time spent straddling a lane line, seconds.
     pub longest_lane_change_s: f64,
+    /// Tick at which the longest lane change ended (or was still going on).
+    pub longest_lane_change_tick: u64,
     straddling_s: f64,
     last_lane: Option<usize>,
     /// Completed lane changes.
@@ -208,7 +210,10 @@ impl MotionMetrics {
                 // half car width off the centre.
                 if off_centre > 0.5 * lanes.width_m - 1.0 {
                     self.straddling_s += dt_s;
-                    self.longest_lane_change_s = self.longest_lane_change_s.max(self.straddling_s);
+                    if self.straddling_s > self.longest_lane_change_s {
+                        self.longest_lane_change_s = self.straddling_s;
+                        self.longest_lane_change_tick = self.ticks;
+                    }
                 } else {
                     self.straddling_s = 0.0;
                 }

@@ -59,6 +59,8 @@ pub struct Report {
     pub outside_lane_s: f64,
     /// Longest time straddling a lane line, seconds.
     pub longest_lane_change_s: f64,
+    /// When the longest lane change ended, seconds of simulated time.
+    pub longest_lane_change_at_s: f64,
     /// Completed lane changes.
     pub lane_changes: u64,
     /// Root-mean-square localization position error, metres.
@@ -124,6 +126,7 @@ impl Report {
             speed_limit_exceeded_s: 0.0,
             outside_lane_s: 0.0,
             longest_lane_change_s: 0.0,
+            longest_lane_change_at_s: 0.0,
             lane_changes: 0,
             localization_rmse_m: 0.0,
             localization_max_error_m: 0.0,
@@ -190,6 +193,7 @@ impl Report {
         self.speed_limit_exceeded_s = motion.speed_limit_exceeded_s;
         self.outside_lane_s = motion.outside_lane_s;
         self.longest_lane_change_s = motion.longest_lane_change_s;
+        self.longest_lane_change_at_s = motion.longest_lane_change_tick as f64 * crate::world::TICK_S;
         self.lane_changes = motion.lane_changes;
         self.starved_ticks = world.starved_ticks;
         if self.localization_samples > 0 {
