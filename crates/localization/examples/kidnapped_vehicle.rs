@@ -3,12 +3,20 @@
 //!
 //! `cargo run --release -p localization --example kidnapped_vehicle -- --data DIR [--particles N]
 //! [--seed S] [--global] [--kidnap-at STEP] [--json]`
+//!
+//! The filter runs with [`localization::evaluation::log_config`]: the generic defaults plus the
+//! measured properties of this log (how its reference point moves under its controls). In the
+//! JSON, `mean_error_*` and `max_error_m` are of the best (highest-weight) particle, the upstream
+//! estimator (`max_error_of` says so), and `rmse_*` and `max_mean_error_m` of the weighted mean,
+//! the filter's output.
 
 use clap::Parser;
 use common::messages::PoseEstimate;
 use common::units::angle_diff;
 use localization::data::{KidnappedVehicleData, load_kidnapped_vehicle};
-use localization::evaluation::{CHECK_FROM_STEP, ProtocolOptions, ProtocolSummary, RECOVERED_M, run_protocol};
+use localization::evaluation::{
+    CHECK_FROM_STEP, ProtocolOptions, ProtocolSummary, RECOVERED_M, log_config, run_protocol,
+};
 use localization::{ParticleFilter, ParticleFilterConfig};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -31,24 +39,33 @@ struct Args {
     /// Replace the particles at this step by particles around a pose 50 m away.
     #[arg(long)]
     kidnap_at: Option<usize>,
-    /// Per-step motion noise of the filter in x and y, metres (default: the filter's).
+    /// Per-step motion noise of the filter in x and y, metres (default: the log's, 0.005).
     #[arg(long)]
     motion_sigma_xy: Option<f64>,
-    /// Per-step motion noise of the filter in heading, radians (default: the filter's).
+    /// Per-step motion noise of the filter in heading, radians (default: the log's, 0.0002).
     #[arg(long)]
     motion_sigma_yaw: Option<f64>,
-    /// Reference point offset ahead of the rotation centre, metres (default: the filter's).
+    /// Reference point offset ahead of the rotation centre, metres (default: the log's, 0).
     #[arg(long)]
     offset_m: Option<f64>,
+    /// Heading lead of the direction of motion, seconds (default: the log's, 0.15).
+    #[arg(long)]
+    heading_lead_s: Option<f64>,
+    /// Speed extrapolation, steps (default: the log's, 1).
+    #[arg(long)]
+    speed_lookahead_steps: Option<f64>,
+    /// Prior probability of a wrong control per step (default: the filter's).
+    #[arg(long)]
+    outlier_prior: Option<f64>,
     /// Observation sigma assumed by the filter, metres (default: the filter's).
     #[arg(long)]
     observation_sigma: Option<f64>,
     /// Resampling threshold as a fraction of the particle count (default: the filter's).
     #[arg(long)]
     ess_fraction: Option<f64>,
-    /// Fit above which a control is checked as suspect (default: the filter's).
+    /// Fraction of particles moved by the outlier component of the motion model (default: the filter's).
     #[arg(long)]
-    suspect_fit: Option<f64>,
+    outlier_fraction: Option<f64>,
     /// Warm-up noise factor (default: the filter's).
     #[arg(long)]
     warmup_factor: Option<f64>,
@@ -111,9 +128,12 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> Result<Summary, String> {
     let data = load_kidnapped_vehicle(&args.data).map_err(|e| e.to_string())?;
-    let mut config = ParticleFilterConfig::default();
+    // The generic defaults plus what was measured about how this log's vehicle moves (the
+    // reference point's heading lead, the speed rows one step early, a tighter motion noise);
+    // `log_config` documents each value.
+    let mut config = log_config(ParticleFilterConfig::default());
     if args.global {
-        config = ParticleFilterConfig::global(args.particles.unwrap_or(config.particles));
+        config = log_config(ParticleFilterConfig::global(args.particles.unwrap_or(config.particles)));
     } else if let Some(particles) = args.particles {
         config.particles = particles;
     }
@@ -128,14 +148,23 @@ fn run(args: &Args) -> Result<Summary, String> {
     if let Some(fraction) = args.ess_fraction {
         config.resample_ess_fraction = fraction;
     }
-    if let Some(fit) = args.suspect_fit {
-        config.suspect_fit = fit;
+    if let Some(fraction) = args.outlier_fraction {
+        config.motion_outlier_fraction = fraction;
     }
     if let Some(factor) = args.warmup_factor {
         config.warmup_noise_factor = factor;
     }
     if let Some(offset_m) = args.offset_m {
         config.reference_offset_m = offset_m;
+    }
+    if let Some(lead_s) = args.heading_lead_s {
+        config.heading_lead_s = lead_s;
+    }
+    if let Some(steps) = args.speed_lookahead_steps {
+        config.speed_lookahead_steps = steps;
+    }
+    if let Some(prior) = args.outlier_prior {
+        config.motion_outlier_prior = prior;
     }
     if let Some(sigma) = args.motion_sigma_yaw {
         config.motion_noise.heading_rad = sigma;
@@ -162,26 +191,20 @@ fn run(args: &Args) -> Result<Summary, String> {
     Ok(Summary { protocol, filter_s, run_cpu_s, total_s: 0.0 })
 }
 
-/// Prints the steps whose best-particle error exceeds `limit_m`, and every suspect-control check.
+/// Prints the steps whose best-particle error exceeds `limit_m`.
 fn trace(filter: &ParticleFilter, data: &KidnappedVehicleData, step: usize, estimate: &PoseEstimate, limit_m: f64) {
     let truth = data.ground_truth[step];
     let best = filter.best_particle();
     let error_m = (best.x_m - truth.x_m).hypot(best.y_m - truth.y_m);
     let d = filter.diagnostics();
-    if let Some((before, after)) = d.suspect_fits {
-        eprintln!(
-            "step {step}: suspect check, fit {before:.2} -> {after:.2} ({} observations), kept {}, error {error_m:.3} m",
-            d.observations_used, d.suspect_control
-        );
-    }
     if error_m > limit_m {
         let eyaw = angle_diff(best.heading_rad, truth.heading_rad).abs();
         let mean = estimate.pose;
         eprintln!(
-            "step {step}: error {error_m:.3} m yaw {eyaw:.4}; mean error {:.3} m; fit {:.2}; suspect {}; injected {}; ess {:.0}",
+            "step {step}: error {error_m:.3} m yaw {eyaw:.4}; mean error {:.3} m; fit {:.2}; motion component {:?}; injected {}; ess {:.0}",
             (mean.x_m - truth.x_m).hypot(mean.y_m - truth.y_m),
             d.best_fit,
-            d.suspect_control,
+            d.motion_component,
             d.injected,
             d.effective_sample_size
         );
@@ -196,8 +219,19 @@ fn print_summary(summary: &Summary) {
         s.steps, s.particles, s.final_particles, s.seed
     );
     println!(
-        "  motion noise per step: {} m, {} m, {} rad; reference offset {} m; observation sigma {} m",
-        s.motion_sigma_x_m, s.motion_sigma_y_m, s.motion_sigma_heading_rad, s.reference_offset_m, s.observation_sigma_m
+        "  motion noise per step: {} m, {} m, {} rad; reference offset {} m; heading lead {} s; speed lookahead {} \
+         steps; observation sigma {} m",
+        s.motion_sigma_x_m,
+        s.motion_sigma_y_m,
+        s.motion_sigma_heading_rad,
+        s.reference_offset_m,
+        s.heading_lead_s,
+        s.speed_lookahead_steps,
+        s.observation_sigma_m
+    );
+    println!(
+        "  robust motion model: {} of the particles test the control, prior of a wrong control {} per step",
+        s.motion_outlier_fraction, s.motion_outlier_prior
     );
     println!(
         "  best particle, cumulative mean error: x {:.4} m  y {:.4} m  yaw {:.5} rad  -> {}",
@@ -213,8 +247,9 @@ fn print_summary(summary: &Summary) {
     );
     if let Some(step) = s.converged_step {
         println!(
-            "  converged (< {RECOVERED_M} m) at step {step}; max error afterwards {:.3} m",
-            s.max_error_after_convergence_m.unwrap_or(f64::NAN)
+            "  converged (< {RECOVERED_M} m) at step {step}; max error afterwards: best particle {:.3} m, weighted mean {:.3} m",
+            s.max_error_after_convergence_m.unwrap_or(f64::NAN),
+            s.max_mean_error_after_convergence_m.unwrap_or(f64::NAN)
         );
     }
     if let Some(k) = s.kidnap_at {
@@ -223,7 +258,10 @@ fn print_summary(summary: &Summary) {
             None => println!("  kidnapped at step {k}: NOT recovered"),
         }
     }
-    println!("  suspect controls: {}, degraded steps: {}", s.suspect_control_steps, s.degraded_steps);
+    println!(
+        "  steps where the observations contradicted the control: {}, degraded steps: {}",
+        s.motion_outlier_steps, s.degraded_steps
+    );
     println!(
         "  time: filter {:.4} s (wall, in filter.step only); whole protocol loop {:.4} s on CPU; total {:.4} s wall",
         summary.filter_s, summary.run_cpu_s, summary.total_s

@@ -23,6 +23,6 @@ pub mod particle_filter;
 pub mod resample;
 
 pub use particle_filter::{
-    ConfigError, Control, GpsFix, KldConfig, ParticleFilter, ParticleFilterConfig, PoseSigma, RecoveryConfig,
-    StepDiagnostics, StepInput, observation_in_map,
+    ConfigError, Control, GpsFix, KldConfig, MotionComponent, ParticleFilter, ParticleFilterConfig, PoseSigma,
+    RecoveryConfig, StepDiagnostics, StepInput, observation_in_map,
 };

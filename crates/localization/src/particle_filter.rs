@@ -7,24 +7,39 @@
 //! resample). It never fails and never returns NaN: bad input is dropped or replaced, and the
 //! returned [`PoseEstimate`] says so in its `health`.
 //!
-//! Design notes (the values are the defaults of [`ParticleFilterConfig`], tuned on the Udacity
-//! kidnapped-vehicle log):
-//! - Motion model: CTRV of a reference point `reference_offset_m` = 1.1 m ahead of the centre of
-//!   rotation (the log's ground truth is such a point: over 1289 turning steps its velocity leads
-//!   its heading by `atan(1.11 m * yaw_rate / speed)`, median; plain rear-axle CTRV leaves a
-//!   3-4 cm lateral error per step in turns). Set it to 0 for a rear-axle reference.
-//! - Motion noise: additive Gaussian on (x, y, heading) after the CTRV step, sigma
+//! Design notes. The defaults of [`ParticleFilterConfig`] describe a generic vehicle; the
+//! measured properties of the Udacity kidnapped-vehicle log are set by
+//! [`crate::evaluation::log_config`], which documents each of them. The figures below are on that
+//! log with [`crate::evaluation`]'s protocol, seeds 1..=10, GPS start, 200 particles.
+//! - Motion model: CTRV of a reference point `reference_offset_m` ahead of the centre of
+//!   rotation (default 0: the rear axle or centre, what the pose is usually given for), whose
+//!   velocity leads the heading by `atan(offset * yaw_rate / speed) + yaw_rate * heading_lead_s`.
+//!   The speed over a step can be extrapolated `speed_lookahead_steps` ahead with the last speed
+//!   change (default 0: the control's speed is held over the step).
+//! - Motion noise: additive Gaussian on (x, y, heading) after the CTRV step, default sigma
 //!   (0.01 m, 0.01 m, 0.0003 rad) per step, five times larger right after an initialisation
-//!   (decaying over 50 steps). The logged controls then reproduce the ground truth to about 1 cm
-//!   per step, so a tight model lets the filter average the noisy observations over many steps.
+//!   (decaying over 50 steps, so a cloud that collapsed on a biased first update can still move).
+//! - Robust motion model (Probabilistic Robotics' mixture models applied to motion): with prior
+//!   probability `motion_outlier_prior` (default 0.001 per step; the log has 4 wrong controls in
+//!   2443 steps, 0.0016) the control is wrong, and then either the translation did not happen
+//!   ([`MotionComponent::Hold`]: a dropped odometry update; the log's vehicle stands still for a
+//!   step while its controls say 0.6-0.9 m) or it was anything between none and twice the
+//!   commanded one ([`MotionComponent::Spread`]). Every step `motion_outlier_fraction` (default
+//!   0.05) of the particles, evenly spread over the set, sample the two outlier components (the
+//!   spread ones stratified along the track); each particle counts with its component's prior
+//!   over its share of the set, and the posterior is collapsed onto the heaviest component:
+//!   normally the nominal one, and the outliers are moved back to nominal draws (nothing wasted);
+//!   when the observations contradict the control, the whole previous set is moved by the
+//!   winning outlier component. No threshold on residuals is involved; the prior is the only
+//!   parameter. Measured: without the outlier components the error reaches 0.88 m at the
+//!   log's wrong controls; a prior of 0.0003 or 0.001 gives the same runs on seeds 1..=10, 0.003
+//!   adds a false alarm (0.31 m, global start) and 0.01 several; a fraction of 0.02 or 0.1
+//!   changes the largest error after step 100 by under 0.03 m. A wrong control is decided on the
+//!   observations of that one step, so it is missed when they happen to be ambiguous: on seeds
+//!   11..=40, 8-9 of 30 runs miss one of the log's two shortest wrong moves (0.55 m with 9
+//!   observations, 0.72 m with 5) for a step and err by that much there.
 //! - Control artefacts: a yaw rate wrapped by `2 pi / dt` (the log's heading wraps at 2 pi) is
-//!   unwrapped by wrapping `yaw_rate * dt` to (-pi, pi]. When even the best particle cannot explain
-//!   the observations after prediction (mean squared Mahalanobis residual per observation above
-//!   `suspect_fit`), the control is treated as suspect and the prediction is redone from the
-//!   previous particles with an extra along-track noise `suspect_along_track_sigma_m` (the log has
-//!   steps where the vehicle stands still while the controls say it drives 0.9 m). The retry is
-//!   kept only if it raises the best log-likelihood by `suspect_min_gain` and halves the residual,
-//!   and only with 3 or more observations (fewer can be over-fitted by a wide cloud).
+//!   unwrapped by wrapping `yaw_rate * dt` to (-pi, pi].
 //! - Likelihood: each observation contributes `-0.5 min(d^2, gate^2)`, `d` its Mahalanobis distance
 //!   to the associated landmark; the gate keeps one outlier from wiping out a good particle and
 //!   keeps every weight finite.
@@ -51,6 +66,29 @@ pub struct Control {
     pub speed_mps: f64,
     /// Yaw rate, rad/s (counter-clockwise positive).
     pub yaw_rate_radps: f64,
+}
+
+/// The parts of the robust motion model (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub enum MotionComponent {
+    /// The control was right: CTRV plus Gaussian noise.
+    #[default]
+    Nominal,
+    /// The translation did not happen (a dropped wheel-odometry update, wheels spinning on the
+    /// spot): the position holds, the heading still turns by the yaw rate.
+    Hold,
+    /// The translation was anything between none and twice the commanded one.
+    Spread,
+}
+
+/// How a prediction uses the motion components.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum OutlierPlan {
+    /// This fraction of the particles, evenly spread over the set, alternate between `Hold`
+    /// and `Spread`; the rest are `Nominal`.
+    Mixture(f64),
+    /// Every particle takes this component.
+    All(MotionComponent),
 }
 
 /// Standard deviations of a pose: x, y and heading.
@@ -174,7 +212,8 @@ impl Default for RecoveryConfig {
     }
 }
 
-/// Parameters of the particle filter. The defaults are tuned on the kidnapped-vehicle data.
+/// Parameters of the particle filter. The defaults describe a generic vehicle (see the module
+/// docs); [`crate::evaluation::log_config`] adds the measured properties of the kidnapped-vehicle log.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ParticleFilterConfig {
     /// Number of particles (tracking; a global initialisation uses `kld.max_particles` if set).
@@ -191,15 +230,22 @@ pub struct ParticleFilterConfig {
     /// metres. Its velocity leads the heading by `atan(offset * yaw_rate / speed)`; 0 is plain
     /// CTRV of the rear axle.
     pub reference_offset_m: f64,
-    /// Extra noise along the direction of motion when a control is suspect (see the module
-    /// docs), metres.
-    pub suspect_along_track_sigma_m: f64,
-    /// Mean squared Mahalanobis residual per observation of the best particle above which the
-    /// control is suspect; infinity disables the check.
-    pub suspect_fit: f64,
-    /// The retry of a suspect control is kept only if it raises the best log-likelihood by at
-    /// least this much (and halves the residual).
-    pub suspect_min_gain: f64,
+    /// The speed applied over a step is the control's speed extrapolated this many steps ahead
+    /// with the acceleration between the last two controls: 0 holds the control's speed over the
+    /// step, 0.5 is the step's mean speed under constant acceleration, 1 the speed at the end of
+    /// the step.
+    pub speed_lookahead_steps: f64,
+    /// The direction of motion leads the heading by `yaw_rate * heading_lead_s` (on top of the
+    /// reference offset's slip), seconds: a heading that is logged late relative to the motion.
+    pub heading_lead_s: f64,
+    /// Robust motion model: the fraction of particles that every step sample the outlier
+    /// components ([`MotionComponent::Hold`] and [`MotionComponent::Spread`], half each) to test
+    /// the control against the observations (see the module docs). 0 disables the test.
+    pub motion_outlier_fraction: f64,
+    /// Prior probability that a step's control is wrong (shared equally by the two outlier
+    /// components). Each particle counts with its component's prior over its share of the set,
+    /// so the test does not depend on how many particles sample it.
+    pub motion_outlier_prior: f64,
     /// Observation noise along the map x axis, metres.
     pub observation_sigma_x_m: f64,
     /// Observation noise along the map y axis, metres.
@@ -223,12 +269,13 @@ impl Default for ParticleFilterConfig {
         Self {
             particles: 200,
             motion_noise: PoseSigma::new(0.01, 0.01, 0.0003),
-            reference_offset_m: 1.1,
+            reference_offset_m: 0.0,
+            speed_lookahead_steps: 0.0,
+            heading_lead_s: 0.0,
             warmup_noise_factor: 5.0,
             warmup_steps: 50,
-            suspect_along_track_sigma_m: 0.6,
-            suspect_fit: 4.0,
-            suspect_min_gain: 7.0,
+            motion_outlier_fraction: 0.05,
+            motion_outlier_prior: 0.001,
             observation_sigma_x_m: 0.3,
             observation_sigma_y_m: 0.3,
             sensor_range_m: 50.0,
@@ -273,11 +320,11 @@ pub struct StepDiagnostics {
     pub resampled: bool,
     /// Particles replaced by recovery hypotheses.
     pub injected: usize,
-    /// Whether the control was treated as suspect and the prediction redone.
-    pub suspect_control: bool,
-    /// When the control was checked as suspect: the best fit of the normal prediction and of the
-    /// retry (whether or not the retry was kept).
-    pub suspect_fits: Option<(f64, f64)>,
+    /// Particles moved by the outlier component of the motion model.
+    pub motion_outliers: usize,
+    /// The motion component the step's posterior was collapsed onto: `Nominal` unless the
+    /// observations contradicted the control.
+    pub motion_component: MotionComponent,
     /// Mean squared Mahalanobis residual per observation of the best particle (0 without
     /// observations).
     pub best_fit: f64,
@@ -339,8 +386,10 @@ pub struct ParticleFilter {
     normal_table: NormalTable,
     particles: Particles,
     spare: Particles,
-    alternative: Particles,
-    alternative_likelihoods: Vec<f64>,
+    /// Per particle: the motion component that moved it in the last prediction.
+    outlier_flags: Vec<MotionComponent>,
+    /// The outlier particles of the last prediction: index and the along-track offset (x, y) added.
+    outlier_offsets: Vec<(usize, f64, f64)>,
     /// `ln w_i`, normalised.
     log_weights: Vec<f64>,
     weights: Vec<f64>,
@@ -352,6 +401,8 @@ pub struct ParticleFilter {
     bin_keys: Vec<u64>,
     initialised: bool,
     steps_since_init: u32,
+    /// Speed and dt of the last control used in a prediction, for the acceleration.
+    previous_speed: Option<(f64, f64)>,
     best: Pose2,
     mean: Pose2,
     covariance: [[f64; 3]; 3],
@@ -427,14 +478,31 @@ impl ParticleFilter {
         if !config.warmup_noise_factor.is_finite() {
             return Err(ConfigError("warmup_noise_factor must be finite".into()));
         }
+        if !config.heading_lead_s.is_finite() {
+            return Err(ConfigError("heading_lead_s must be finite".into()));
+        }
+        if !config.speed_lookahead_steps.is_finite() {
+            return Err(ConfigError("speed_lookahead_steps must be finite".into()));
+        }
         if !config.reference_offset_m.is_finite() {
             return Err(ConfigError("reference_offset_m must be finite".into()));
         }
         if config.particles == 0 {
             return Err(ConfigError("particles must be at least 1".into()));
         }
-        let along_valid = config.suspect_along_track_sigma_m.is_finite() && config.suspect_along_track_sigma_m >= 0.0;
-        if !(config.motion_noise.is_valid() && along_valid) {
+        if !(0.0..1.0).contains(&config.motion_outlier_fraction) {
+            return Err(ConfigError(format!(
+                "motion_outlier_fraction must be in [0, 1), got {}",
+                config.motion_outlier_fraction
+            )));
+        }
+        if !(config.motion_outlier_prior > 0.0 && config.motion_outlier_prior < 1.0) {
+            return Err(ConfigError(format!(
+                "motion_outlier_prior must be in (0, 1), got {}",
+                config.motion_outlier_prior
+            )));
+        }
+        if !config.motion_noise.is_valid() {
             return Err(ConfigError("motion noise sigmas must be finite and non-negative".into()));
         }
         if let Some(kld) = config.kld {
@@ -470,8 +538,8 @@ impl ParticleFilter {
             normal_table: NormalTable::new(),
             particles: Particles::default(),
             spare: Particles::default(),
-            alternative: Particles::default(),
-            alternative_likelihoods: Vec::new(),
+            outlier_flags: Vec::new(),
+            outlier_offsets: Vec::new(),
             log_weights: Vec::new(),
             weights: Vec::new(),
             log_likelihoods: Vec::new(),
@@ -482,6 +550,7 @@ impl ParticleFilter {
             bin_keys: Vec::new(),
             initialised: false,
             steps_since_init: 0,
+            previous_speed: None,
             best: Pose2::default(),
             mean: Pose2::default(),
             covariance: [[0.0; 3]; 3],
@@ -573,6 +642,7 @@ impl ParticleFilter {
     /// Initialises `config.particles` particles around a fix.
     pub fn init_from_fix(&mut self, fix: &GpsFix) {
         self.replace_particles_around(fix.pose, fix.sigma, self.config.particles);
+        self.previous_speed = None;
         self.w_slow = 0.0;
         self.w_fast = 0.0;
     }
@@ -588,6 +658,7 @@ impl ParticleFilter {
         }
         self.reset_weights();
         self.set_estimates_unweighted();
+        self.previous_speed = None;
         self.w_slow = 0.0;
         self.w_fast = 0.0;
         self.initialised = true;
@@ -645,6 +716,19 @@ impl ParticleFilter {
             dt_s = 0.0;
         }
         let predicted = !just_initialised && dt_s > 0.0;
+        if predicted {
+            let speed_mps = control.speed_mps;
+            if let Some((previous_mps, previous_dt_s)) = self.previous_speed
+                && self.config.speed_lookahead_steps != 0.0
+            {
+                let accel_mps2 = (speed_mps - previous_mps) / previous_dt_s;
+                let extrapolated_mps = speed_mps + accel_mps2 * self.config.speed_lookahead_steps * dt_s;
+                if extrapolated_mps.is_finite() {
+                    control.speed_mps = extrapolated_mps;
+                }
+            }
+            self.previous_speed = Some((speed_mps, dt_s));
+        }
         let mut noise = self.config.motion_noise;
         if predicted {
             self.steps_since_init = self.steps_since_init.saturating_add(1);
@@ -652,34 +736,43 @@ impl ParticleFilter {
             let remaining = (1.0 - f64::from(self.steps_since_init) / warmup).max(0.0);
             let factor = 1.0 + (self.config.warmup_noise_factor.max(1.0) - 1.0) * remaining;
             noise = PoseSigma::new(noise.x_m * factor, noise.y_m * factor, noise.heading_rad * factor);
-            // The previous set stays in `spare` for a suspect-control retry.
-            self.predict_into(false, false, control, dt_s, noise, 0.0);
-            std::mem::swap(&mut self.particles, &mut self.spare);
         }
-        self.diagnostics = StepDiagnostics { observations_used: self.observations.len(), ..StepDiagnostics::default() };
+        let motion_outliers = if predicted {
+            let plan = OutlierPlan::Mixture(self.config.motion_outlier_fraction);
+            let outliers = self.predict(control, dt_s, noise, plan);
+            std::mem::swap(&mut self.particles, &mut self.spare);
+            outliers
+        } else {
+            self.outlier_flags.clear();
+            self.outlier_flags.resize(self.particles.len(), MotionComponent::Nominal);
+            self.outlier_offsets.clear();
+            0
+        };
+        self.diagnostics = StepDiagnostics {
+            observations_used: self.observations.len(),
+            motion_outliers,
+            ..StepDiagnostics::default()
+        };
         if !self.observations.is_empty() {
             let mut log_likelihoods = std::mem::take(&mut self.log_likelihoods);
-            let mut best_log_likelihood = self.compute_log_likelihoods(false, &mut log_likelihoods);
+            let mut best_log_likelihood = self.compute_log_likelihoods(&mut log_likelihoods);
             let n_obs = self.observations.len() as f64;
-            if predicted && n_obs >= 3.0 && -2.0 * best_log_likelihood / n_obs > self.config.suspect_fit {
-                // Predict again from the previous set with the wide noise; keep it only if it
-                // explains the observations much better (a spurious trigger keeps the tight set).
-                self.predict_into(true, true, control, dt_s, noise, self.config.suspect_along_track_sigma_m);
-                let mut alternative_likelihoods = std::mem::take(&mut self.alternative_likelihoods);
-                let alternative_best = self.compute_log_likelihoods(true, &mut alternative_likelihoods);
-                self.diagnostics.suspect_fits =
-                    Some((-2.0 * best_log_likelihood / n_obs, -2.0 * alternative_best / n_obs));
-                // Keep the retry only for a decisive gain: its extra along-track freedom alone buys
-                // about chi^2(1) / 2 of log-likelihood, rarely more than a few units.
-                if alternative_best - best_log_likelihood >= self.config.suspect_min_gain
-                    && alternative_best > 0.5 * best_log_likelihood
-                {
-                    std::mem::swap(&mut self.particles, &mut self.alternative);
-                    std::mem::swap(&mut log_likelihoods, &mut alternative_likelihoods);
-                    best_log_likelihood = alternative_best;
-                    self.diagnostics.suspect_control = true;
+            if motion_outliers > 0 {
+                let component = self.collapse_motion_mixture(&log_likelihoods);
+                if component == MotionComponent::Nominal {
+                    // The restored outliers are nominal draws now: score them where they are.
+                    for &(index, _, _) in &self.outlier_offsets {
+                        log_likelihoods[index] = -0.5 * self.pose_fit(&self.particles.pose(index)) * n_obs;
+                    }
+                } else {
+                    // The control was wrong: the few outliers detected it, now the whole previous
+                    // set (still in `spare`) is moved by the winning component.
+                    std::mem::swap(&mut self.particles, &mut self.spare);
+                    self.diagnostics.motion_outliers = self.predict(control, dt_s, noise, OutlierPlan::All(component));
+                    std::mem::swap(&mut self.particles, &mut self.spare);
+                    self.compute_log_likelihoods(&mut log_likelihoods);
                 }
-                self.alternative_likelihoods = alternative_likelihoods;
+                best_log_likelihood = log_likelihoods.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             }
             self.log_likelihoods = log_likelihoods;
             let fit_before_injection = -2.0 * best_log_likelihood / n_obs;
@@ -722,16 +815,11 @@ impl ParticleFilter {
         PoseEstimate { stamp: input.stamp, pose: self.mean, covariance: self.covariance, health }
     }
 
-    /// Moves every particle of `source` by CTRV plus noise into `target`.
-    fn predict_into(
-        &mut self,
-        from_spare: bool,
-        into_alternative: bool,
-        control: Control,
-        dt_s: f64,
-        noise: PoseSigma,
-        along_track_sigma_m: f64,
-    ) {
+    /// Moves every particle by the motion model into `spare`: CTRV plus Gaussian noise; the
+    /// outliers of `plan` then either drop the translation (`Hold`) or add an along-track offset
+    /// stratified over `[-distance, distance]` (`Spread`). Records each particle's component and
+    /// each outlier's offset; returns the number of outliers.
+    fn predict(&mut self, control: Control, dt_s: f64, noise: PoseSigma, plan: OutlierPlan) -> usize {
         // The log's yaw rate jumps by 2 pi / dt when its heading wraps: unwrap the heading change.
         let dtheta = wrap_angle(control.yaw_rate_radps * dt_s);
         let distance = control.speed_mps * dt_s;
@@ -739,15 +827,44 @@ impl ParticleFilter {
         let straight = dtheta.abs() < CTRV_MIN_YAW_RATE_RADPS * dt_s;
         let radius = if straight { 0.0 } else { distance / dtheta };
         // The reference point moves on the same circle as the rear axle, along heading + slip.
-        let slip = if control.speed_mps.abs() > 1e-3 {
+        let offset_slip = if control.speed_mps.abs() > 1e-3 {
             (self.config.reference_offset_m * dtheta / dt_s.max(1e-9) / control.speed_mps).atan()
         } else {
             0.0
         };
+        let slip = offset_slip + self.config.heading_lead_s * dtheta / dt_s.max(1e-9);
         let (sin_b, cos_b) = slip.sin_cos();
-        let mut target = std::mem::take(if into_alternative { &mut self.alternative } else { &mut self.spare });
-        let source = if from_spare { &self.spare } else { &self.particles };
+        let mut target = std::mem::take(&mut self.spare);
+        let source = &self.particles;
         let n = source.len();
+        // Without a translation the outlier components coincide with the nominal one.
+        let outliers = match plan {
+            _ if distance == 0.0 || n == 0 => 0,
+            OutlierPlan::Mixture(fraction) => {
+                ((fraction * n as f64 + self.rng.random::<f64>()).floor() as usize).min(n)
+            }
+            OutlierPlan::All(MotionComponent::Nominal) => 0,
+            OutlierPlan::All(_) => n,
+        };
+        // Outlier k sits at index floor(start + k * stride). In a mixture the even ones hold and
+        // the odd ones spread; spread outlier j takes stratum (j + rotation) mod `spread_count`
+        // of the along-track offset.
+        let spread_count = match plan {
+            OutlierPlan::Mixture(_) => outliers / 2,
+            OutlierPlan::All(MotionComponent::Spread) => outliers,
+            OutlierPlan::All(_) => 0,
+        };
+        let component_of = |k: usize| match plan {
+            OutlierPlan::Mixture(_) if k.is_multiple_of(2) => (MotionComponent::Hold, 0),
+            OutlierPlan::Mixture(_) => (MotionComponent::Spread, k / 2),
+            OutlierPlan::All(component) => (component, k),
+        };
+        let stride = n as f64 / outliers.max(1) as f64;
+        let start = self.rng.random::<f64>() * stride;
+        let rotation = if spread_count > 0 { self.rng.random_range(0..spread_count) } else { 0 };
+        self.outlier_flags.clear();
+        self.outlier_flags.resize(n, MotionComponent::Nominal);
+        self.outlier_offsets.clear();
         target.x.resize(n, 0.0);
         target.y.resize(n, 0.0);
         target.heading.resize(n, 0.0);
@@ -781,11 +898,6 @@ impl ParticleFilter {
                 y += radius * (c - c2);
             }
             let [n1, n2, n3] = table.draw3(rng.next_u64());
-            if along_track_sigma_m > 0.0 {
-                let along = along_track_sigma_m * table.draw(rng.next_u64());
-                x += along * c;
-                y += along * s;
-            }
             tx[i] = x + noise.x_m * n1;
             ty[i] = y + noise.y_m * n2;
             let epsilon = noise.heading_rad * n3;
@@ -815,23 +927,45 @@ impl ParticleFilter {
             tc[i] = new_cos;
             ts[i] = new_sin;
         }
-        if into_alternative {
-            self.alternative = target;
-        } else {
-            self.spare = target;
+        // The outliers, apart from the hot loop: the offset from the nominal prediction.
+        for k in 0..outliers {
+            let i = ((start + k as f64 * stride) as usize).min(n - 1);
+            let (c0, s0) = (sc[i], ss[i]);
+            let (c, s) = (c0 * cos_b - s0 * sin_b, s0 * cos_b + c0 * sin_b);
+            let (component, j) = component_of(k);
+            let (dx, dy) = if component == MotionComponent::Hold {
+                // Minus the CTRV displacement.
+                if straight {
+                    (-distance * c, -distance * s)
+                } else {
+                    let s2 = s * cos_d + c * sin_d;
+                    let c2 = c * cos_d - s * sin_d;
+                    (-radius * (s2 - s), -radius * (c - c2))
+                }
+            } else {
+                let stratum = (j + rotation) % spread_count.max(1);
+                let u = (stratum as f64 + rng.random::<f64>()) / spread_count.max(1) as f64;
+                let along = distance * (2.0 * u - 1.0);
+                (along * c, along * s)
+            };
+            tx[i] += dx;
+            ty[i] += dy;
+            self.outlier_flags[i] = component;
+            self.outlier_offsets.push((i, dx, dy));
         }
+        self.spare = target;
+        outliers
     }
 
-    /// Fills `out` with the log-likelihood of every particle (of `alternative` when asked) and
-    /// returns the largest.
-    fn compute_log_likelihoods(&self, alternative: bool, out: &mut Vec<f64>) -> f64 {
+    /// Fills `out` with the log-likelihood of every particle and returns the largest.
+    fn compute_log_likelihoods(&self, out: &mut Vec<f64>) -> f64 {
         let inv_sx2 = 1.0 / (self.config.observation_sigma_x_m * self.config.observation_sigma_x_m);
         let inv_sy2 = 1.0 / (self.config.observation_sigma_y_m * self.config.observation_sigma_y_m);
         let gate2 = self.config.gate_sigmas * self.config.gate_sigmas;
         let range2 = self.config.sensor_range_m * self.config.sensor_range_m;
         let positions = self.lookup.positions();
         let lookup = &self.lookup;
-        let particles = if alternative { &self.alternative } else { &self.particles };
+        let particles = &self.particles;
         // A landmark within the gate of an observation closer than `range - gate` is always in
         // range, so only the far observations need the range test.
         let (near, far) = (&self.near_observations[..], &self.far_observations[..]);
@@ -900,6 +1034,74 @@ impl ParticleFilter {
         }
         // The previous log-weights were normalised, so log_norm = ln(sum_i w_prev_i L_i).
         Some(log_norm)
+    }
+
+    /// Collapses the mixture posterior of the motion model onto its heaviest component, before
+    /// the weights are updated, and returns that component. The components' masses are the
+    /// Bayes comparison of "the control was right", "the translation did not happen" and "the
+    /// translation was anything" given all observations of the step: every particle counts with
+    /// its component's prior share over its share of the particles (`1 - prior` for the nominal
+    /// one, `prior / 2` for each outlier one).
+    ///
+    /// - Nominal wins (nearly every step): the outlier particles are moved back by their offset,
+    ///   which makes them nominal draws (the caller scores them again). No particle is wasted,
+    ///   and no lone outlier that happens to fit this step's noise better lingers in the set.
+    /// - An outlier component wins (the observations contradict the control): the caller moves
+    ///   the whole previous set by that component.
+    fn collapse_motion_mixture(&mut self, log_likelihoods: &[f64]) -> MotionComponent {
+        const COMPONENTS: [MotionComponent; 3] =
+            [MotionComponent::Nominal, MotionComponent::Hold, MotionComponent::Spread];
+        let index_of = |component: MotionComponent| component as usize;
+        let n = log_likelihoods.len();
+        let flags = &self.outlier_flags;
+        // Every outlier, and the nominal particle after each (a systematic subsample of the
+        // nominal ones, as the outliers are evenly spread): the nominal mass is estimated from as
+        // many particles as the outlier masses, which keeps the test at a few percent of a step.
+        self.indices.clear();
+        for &(index, _, _) in &self.outlier_offsets {
+            self.indices.push(index);
+            let next = (index + 1) % n;
+            if flags[next] == MotionComponent::Nominal {
+                self.indices.push(next);
+            }
+        }
+        let mut counts = [0usize; 3];
+        for &index in &self.indices {
+            counts[index_of(flags[index])] += 1;
+        }
+        let prior = self.config.motion_outlier_prior;
+        let component_priors = [1.0 - prior, 0.5 * prior, 0.5 * prior];
+        let mut log_factors = [f64::NEG_INFINITY; 3];
+        for k in 0..3 {
+            if counts[k] > 0 {
+                log_factors[k] = (component_priors[k] / counts[k] as f64).ln();
+            }
+        }
+        let posterior = |i: usize| self.log_weights[i] + log_likelihoods[i] + log_factors[index_of(flags[i])];
+        let max = self.indices.iter().map(|&i| posterior(i)).fold(f64::NEG_INFINITY, f64::max);
+        let mut masses = [0.0; 3];
+        if max.is_finite() {
+            for &i in &self.indices {
+                masses[index_of(flags[i])] += exp_nonpositive(posterior(i) - max);
+            }
+        }
+        let mut winner = MotionComponent::Nominal;
+        for component in COMPONENTS {
+            if masses[index_of(component)] > masses[index_of(winner)] {
+                winner = component;
+            }
+        }
+        if winner == MotionComponent::Nominal {
+            let offsets = std::mem::take(&mut self.outlier_offsets);
+            for &(index, dx, dy) in &offsets {
+                self.particles.x[index] -= dx;
+                self.particles.y[index] -= dy;
+                self.outlier_flags[index] = MotionComponent::Nominal;
+            }
+            self.outlier_offsets = offsets;
+        }
+        self.diagnostics.motion_component = winner;
+        winner
     }
 
     fn update_recovery_averages(&mut self, mean_likelihood: f64) {
@@ -1177,6 +1379,102 @@ mod tests {
         assert_eq!(exp_nonpositive(-800.0), 0.0);
         assert_eq!(exp_nonpositive(f64::NEG_INFINITY), 0.0);
         assert!(exp_nonpositive(f64::NAN).is_nan());
+    }
+
+    /// Regression: a control that says the vehicle drove 0.9 m while it stood still must not move
+    /// the estimate (the kidnapped-vehicle log has such steps).
+    #[test]
+    fn a_wrong_control_is_recognised_and_not_followed() {
+        let map = square_map();
+        let truth = Pose2::new(8.0, 9.0, 0.4);
+        let mut filter = ParticleFilter::new(ParticleFilterConfig::default(), map.clone(), 5).unwrap();
+        let fix = GpsFix { pose: Pose2::new(8.1, 8.9, 0.41), sigma: PoseSigma::new(0.1, 0.1, 0.005) };
+        let mut input =
+            StepInput { observations: observe(&map, &truth), gps: Some(fix), dt_s: 0.1, ..StepInput::default() };
+        for _ in 0..30 {
+            filter.step(&input);
+            assert_eq!(filter.diagnostics().motion_component, MotionComponent::Nominal);
+            input.gps = None;
+        }
+        input.control = Control { speed_mps: 9.0, yaw_rate_radps: 0.0 };
+        filter.step(&input);
+        assert_eq!(filter.diagnostics().motion_component, MotionComponent::Hold);
+        let best = filter.best_particle();
+        assert!(best.position().distance(truth.position()) < 0.1, "{best:?}");
+    }
+
+    #[test]
+    fn right_controls_are_followed() {
+        let map = square_map();
+        let mut truth = Pose2::new(-5.0, 9.0, 0.1);
+        let mut filter = ParticleFilter::new(ParticleFilterConfig::default(), map.clone(), 6).unwrap();
+        let fix = GpsFix { pose: truth, sigma: PoseSigma::new(0.1, 0.1, 0.005) };
+        let control = Control { speed_mps: 8.0, yaw_rate_radps: 0.0 };
+        for step in 0..40 {
+            if step > 0 {
+                truth = Pose2::new(
+                    truth.x_m + 0.8 * truth.heading_rad.cos(),
+                    truth.y_m + 0.8 * truth.heading_rad.sin(),
+                    0.1,
+                );
+            }
+            let input = StepInput {
+                observations: observe(&map, &truth),
+                gps: (step == 0).then_some(fix),
+                control: if step > 0 { control } else { Control::default() },
+                dt_s: 0.1,
+                ..StepInput::default()
+            };
+            filter.step(&input);
+            assert_eq!(filter.diagnostics().motion_component, MotionComponent::Nominal, "step {step}");
+            assert!(filter.diagnostics().motion_outliers > 0 || step == 0, "step {step}");
+        }
+        let best = filter.best_particle();
+        assert!(best.position().distance(truth.position()) < 0.1, "{best:?} vs {truth:?}");
+    }
+
+    /// Drives identical particles without noise or observations and returns the pose after each
+    /// control.
+    fn dead_reckon(config: ParticleFilterConfig, controls: &[Control]) -> Vec<Pose2> {
+        let config = ParticleFilterConfig {
+            motion_noise: PoseSigma::new(0.0, 0.0, 0.0),
+            motion_outlier_fraction: 0.0,
+            warmup_noise_factor: 1.0,
+            ..config
+        };
+        let mut filter = ParticleFilter::new(config, square_map(), 1).unwrap();
+        filter.init_from_fix(&GpsFix { pose: Pose2::new(0.0, 0.0, 0.0), sigma: PoseSigma::new(0.0, 0.0, 0.0) });
+        controls
+            .iter()
+            .map(|&control| filter.step(&StepInput { control, dt_s: 0.1, ..StepInput::default() }).pose)
+            .collect()
+    }
+
+    #[test]
+    fn speed_lookahead_extrapolates_the_last_speed_change() {
+        let controls = [10.0, 12.0, 12.0].map(|speed_mps| Control { speed_mps, yaw_rate_radps: 0.0 });
+        let held = dead_reckon(ParticleFilterConfig::default(), &controls);
+        let config = ParticleFilterConfig { speed_lookahead_steps: 1.0, ..ParticleFilterConfig::default() };
+        let ahead = dead_reckon(config, &controls);
+        let x = |poses: &[Pose2]| poses.iter().map(|p| p.x_m).collect::<Vec<_>>();
+        for (got, want) in x(&held).iter().zip([1.0, 2.2, 3.4]) {
+            assert!((got - want).abs() < 1e-9, "held: {:?}", x(&held));
+        }
+        // The first step has no previous speed; the second extrapolates 12 + 2, the third 12 + 0.
+        for (got, want) in x(&ahead).iter().zip([1.0, 2.4, 3.6]) {
+            assert!((got - want).abs() < 1e-9, "lookahead: {:?}", x(&ahead));
+        }
+    }
+
+    #[test]
+    fn heading_lead_turns_the_direction_of_motion() {
+        let control = [Control { speed_mps: 10.0, yaw_rate_radps: 1.0 }];
+        let config = ParticleFilterConfig { heading_lead_s: 0.15, ..ParticleFilterConfig::default() };
+        let pose = dead_reckon(config, &control)[0];
+        // CTRV's chord follows the mid-step heading (0.05 rad); the lead adds 0.15 s * 1 rad/s.
+        let direction = pose.y_m.atan2(pose.x_m);
+        assert!((direction - 0.2).abs() < 1e-9, "{pose:?}");
+        assert!((pose.heading_rad - 0.1).abs() < 1e-9, "{pose:?}");
     }
 
     #[test]
