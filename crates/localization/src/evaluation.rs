@@ -62,22 +62,23 @@ pub const LOG_MOTION_SIGMA_HEADING_RAD: f64 = 0.0002;
 /// weighted-mean error after step 100):
 /// - [`LOG_SPEED_LOOKAHEAD_STEPS`] = 1: the log's displacement from step i to i + 1 is row
 ///   i + 1's speed times dt (residual sd 2.8 mm), not row i's (sd 5.3 mm, and 2 cm short per step
-///   while braking at 2 m/s^2, 0.31 m over the 15 braking steps before steps 237 and 1870). The
-///   filter only has rows up to i, so it extrapolates: sd 2.8 mm, at most 2.5 cm over any 20
-///   steps. Error 0.18 / 0.13 m with it; 0.32 / 0.30 m with 0.5 (a constant-acceleration mean
-///   speed); 0.54 / 0.51 m with 0 (held speed).
+///   while braking at 2 m/s^2, 0.31 m over the 15 braking steps before steps 237 and 1870: the
+///   cause of the 0.21-0.29 m errors of the earlier filter). The filter only has rows up to i, so
+///   it extrapolates: sd 2.8 mm, at most 2.5 cm over any 20 steps. Error 0.17 / 0.13 m with it;
+///   0.35 / 0.34 m with 0.5 (a constant-acceleration mean speed); 0.57 / 0.56 m with 0 (held).
 /// - [`LOG_HEADING_LEAD_S`] = 0.15 s with `reference_offset_m` = 0: the log moves along the
 ///   heading of step i + 2, 1.5 steps beyond the mid-step heading a CTRV chord follows (lateral
 ///   residual sd 2.1 mm). The earlier model, a reference point 1.1 m ahead (`atan(1.1 m *
 ///   yaw_rate / speed)`), fits fast turns but not slow ones (its best offset is 0.56 m at
 ///   2-4 m/s and 1.24 m at 8-10 m/s), drifts 0.19 m sideways over 20 steps of the slow turn
-///   after step 1870, and gives error 0.65 / 0.63 m there.
+///   after step 1870, and gives error 0.28 / 0.26 m.
 /// - [`LOG_MOTION_SIGMA_XY_M`] = 5 mm (twice the residual sd above) and
 ///   [`LOG_MOTION_SIGMA_HEADING_RAD`] = 0.0002 rad (the yaw rate reproduces the heading change
 ///   to 3.4e-5 rad): the cloud stays tight, which matters most for the best particle. Error
-///   0.17-0.18 / 0.13 m; with 4 or 6 mm 0.19-0.21 / 0.13-0.16 m; with the generic (10 mm,
-///   0.0003 rad) 0.22 / 0.14 m; heading 0.0003 rad raises the mean yaw error from 0.0011 to
-///   0.0013 rad.
+///   0.17 / 0.13 m (global 0.18 / 0.13 m); 4, 6 and 7.5 mm each put one run's best particle at
+///   0.21 m; the generic 10 mm with 0.0003 rad puts 7 of 20 runs' best particle at 0.21 m (the
+///   weighted mean stays at 0.13 m); 0.0003 rad raises the mean yaw error from 0.0011 to 0.0013
+///   rad and one global run to 0.20 m.
 #[must_use]
 pub fn log_config(config: ParticleFilterConfig) -> ParticleFilterConfig {
     ParticleFilterConfig {

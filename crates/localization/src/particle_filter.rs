@@ -10,7 +10,7 @@
 //! Design notes. The defaults of [`ParticleFilterConfig`] describe a generic vehicle; the
 //! measured properties of the Udacity kidnapped-vehicle log are set by
 //! [`crate::evaluation::log_config`], which documents each of them. The figures below are on that
-//! log with [`crate::evaluation`]'s protocol, seeds 1..=10, GPS start, 200 particles.
+//! log with [`crate::evaluation`]'s protocol, seeds 1..=10, GPS and global start, 200 particles.
 //! - Motion model: CTRV of a reference point `reference_offset_m` ahead of the centre of
 //!   rotation (default 0: the rear axle or centre, what the pose is usually given for), whose
 //!   velocity leads the heading by `atan(offset * yaw_rate / speed) + yaw_rate * heading_lead_s`.
@@ -31,13 +31,14 @@
 //!   normally the nominal one, and the outliers are moved back to nominal draws (nothing wasted);
 //!   when the observations contradict the control, the whole previous set is moved by the
 //!   winning outlier component. No threshold on residuals is involved; the prior is the only
-//!   parameter. Measured: without the outlier components the error reaches 0.88 m at the
-//!   log's wrong controls; a prior of 0.0003 or 0.001 gives the same runs on seeds 1..=10, 0.003
-//!   adds a false alarm (0.31 m, global start) and 0.01 several; a fraction of 0.02 or 0.1
-//!   changes the largest error after step 100 by under 0.03 m. A wrong control is decided on the
+//!   parameter. Measured: without the outlier components the error reaches 0.89 m at the
+//!   log's wrong controls; priors of 0.0003 and 0.003 give the same runs as 0.001 on seeds
+//!   1..=10, 0.01 raises false alarms (0.46 m); a fraction of 0.02 misses one wrong control on
+//!   one global run (0.39 m), 0.1 is as good as 0.05. A wrong control is decided on the
 //!   observations of that one step, so it is missed when they happen to be ambiguous: on seeds
-//!   11..=40, 8-9 of 30 runs miss one of the log's two shortest wrong moves (0.55 m with 9
-//!   observations, 0.72 m with 5) for a step and err by that much there.
+//!   11..=40, 7 of 30 runs (GPS start, and 7 of 30 global) miss one of the log's two shortest
+//!   wrong moves (0.55 m with 9 observations, 0.72 m with 5) for a step and err by that much
+//!   there; every other step of those 60 runs stays under 0.19 m.
 //! - Control artefacts: a yaw rate wrapped by `2 pi / dt` (the log's heading wraps at 2 pi) is
 //!   unwrapped by wrapping `yaw_rate * dt` to (-pi, pi].
 //! - Likelihood: each observation contributes `-0.5 min(d^2, gate^2)`, `d` its Mahalanobis distance
