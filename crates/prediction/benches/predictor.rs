@@ -1,7 +1,8 @@
 //! Benchmark of one prediction cycle: `prediction/step/50` predicts 50 objects (seeded random
 //! lanes, positions and speeds on a stadium loop) that have been tracked for a while, so every
 //! cycle runs the full multiple-model update and samples 50 points per trajectory.
-//! `prediction/step_into/50` is the same cycle writing into a reused output buffer.
+//! `prediction/step_into/50` is the same cycle writing into a reused output buffer;
+//! `prediction/step_without_intent/50` the cycle without the intent fusion (`intent: None`).
 
 use common::Stamp;
 use common::frenet::{FrenetRoad, Lanes};
@@ -39,6 +40,18 @@ fn objects_at(road: &FrenetRoad, states: &[(f64, f64, f64)], t_s: f64) -> Object
 }
 
 fn bench_step(c: &mut Criterion) {
+    bench_step_with(c, "prediction/step/50", PredictorConfig::default());
+}
+
+fn bench_step_without_intent(c: &mut Criterion) {
+    bench_step_with(
+        c,
+        "prediction/step_without_intent/50",
+        PredictorConfig { intent: None, ..PredictorConfig::default() },
+    );
+}
+
+fn bench_step_with(c: &mut Criterion, name: &str, config: PredictorConfig) {
     let road = RoadGeometry::stadium(1000.0, 200.0).build(Lanes::default()).expect("the stadium builds");
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let states: Vec<(f64, f64, f64)> = (0..50)
@@ -48,12 +61,12 @@ fn bench_step(c: &mut Criterion) {
         })
         .collect();
     let lists: Vec<ObjectList> = (0..100).map(|k| objects_at(&road, &states, 0.1 * k as f64)).collect();
-    let mut predictor = Predictor::new(PredictorConfig::default()).expect("the default config is valid");
+    let mut predictor = Predictor::new(config).expect("the config is valid");
     for list in &lists[..10] {
         predictor.step(list, &road);
     }
     let mut k = 10;
-    c.bench_function("prediction/step/50", |b| {
+    c.bench_function(name, |b| {
         b.iter(|| {
             // Cycle through the lists; a jump back in time resets the tracks, so restart cleanly.
             if k == lists.len() {
@@ -102,5 +115,5 @@ fn bench_step_into(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_step, bench_step_into);
+criterion_group!(benches, bench_step, bench_step_into, bench_step_without_intent);
 criterion_main!(benches);

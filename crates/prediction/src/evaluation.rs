@@ -14,6 +14,10 @@
 //! A detection is a true positive when a crossing of its direction follows within
 //! `max_lead_s`; a crossing is recalled when a detection of its direction precedes it within
 //! `max_lead_s`, and its lead time is the crossing stamp minus the earliest such detection's.
+//! [`evaluate_sustained_lane_changes`] is the stricter variant where a confident intent must hold
+//! until the crossing: an early flicker that is retracted counts as a false alarm, and the lead
+//! time is measured from the confident intent that is not retracted; [`intent_flips`] counts
+//! changes of the most probable intent.
 
 use crate::predictor::{Predictor, maneuver_probability, most_likely};
 use common::Vec2;
@@ -263,11 +267,125 @@ pub fn evaluate_lane_changes(
     scores
 }
 
+/// How [`evaluate_sustained_lane_changes`] scores: a confident intent must be sustained until the
+/// crossing to count.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SustainedScoring {
+    /// A direction is confident above this probability (0.8).
+    pub threshold: f64,
+    /// A confident direction is retracted when its probability falls to this or below (0.5: it
+    /// is no longer the most probable intent).
+    pub retract_below: f64,
+    /// A detection must precede its crossing by at most this, seconds (5).
+    pub max_lead_s: f64,
+    /// A retraction this close before the crossing still counts as sustained, seconds (0.2):
+    /// a predictor that hands a completed change to lane keeping when the *observed* `d` crosses
+    /// the line may do so a sample before the true `d` does.
+    pub crossing_tolerance_s: f64,
+}
+
+impl Default for SustainedScoring {
+    fn default() -> Self {
+        Self { threshold: 0.8, retract_below: 0.5, max_lead_s: 5.0, crossing_tolerance_s: 0.2 }
+    }
+}
+
+/// Lane-change scores where early flickers count against the detector: an *episode* of a
+/// direction starts at the first sample above `threshold` and ends at the first later sample at
+/// or below `retract_below`. An episode is a true positive when a crossing of its direction
+/// happens within `max_lead_s` of its start and before it ends (up to `crossing_tolerance_s`
+/// after its end); every other episode is a false alarm, including a confident intent that is
+/// retracted before the crossing and confirmed again later. A crossing's lead time is measured
+/// from the start of the earliest true-positive episode alive at it; crossings without one are
+/// missed.
+#[must_use]
+pub fn evaluate_sustained_lane_changes(
+    samples: &[IntentSample],
+    lanes: Lanes,
+    scoring: &SustainedScoring,
+) -> LaneChangeScores {
+    let mut crossings: Vec<(Stamp, i32)> = Vec::new();
+    // (start, end, direction); end None while still confident at the last sample.
+    let mut episodes: Vec<(Stamp, Option<Stamp>, i32)> = Vec::new();
+    let mut open: [Option<usize>; 2] = [None, None];
+    let mut previous_lane = None;
+    for sample in samples {
+        let lane = lanes.lane_of(sample.d_m);
+        if let (Some(before), Some(now)) = (previous_lane, lane)
+            && before != now
+        {
+            crossings.push((sample.stamp, if now < before { -1 } else { 1 }));
+        }
+        if lane.is_some() {
+            previous_lane = lane;
+        }
+        for (slot, (probability, direction)) in [(sample.p_left, -1), (sample.p_right, 1)].into_iter().enumerate() {
+            match open[slot] {
+                None if probability > scoring.threshold => {
+                    episodes.push((sample.stamp, None, direction));
+                    open[slot] = Some(episodes.len() - 1);
+                }
+                Some(index) if !(probability > scoring.retract_below) => {
+                    episodes[index].1 = Some(sample.stamp);
+                    open[slot] = None;
+                }
+                _ => {}
+            }
+        }
+    }
+    let alive_at = |episode: &(Stamp, Option<Stamp>, i32), crossing: Stamp, direction: i32| {
+        let (start, end, episode_direction) = *episode;
+        let lead = crossing.since(start).as_secs_f64();
+        let before_end = end.is_none_or(|end| crossing.since(end).as_secs_f64() <= scoring.crossing_tolerance_s);
+        episode_direction == direction && (0.0..=scoring.max_lead_s).contains(&lead) && before_end
+    };
+    let mut scores = LaneChangeScores { crossings: crossings.len(), ..LaneChangeScores::default() };
+    for episode in &episodes {
+        if crossings.iter().any(|(c, d)| alive_at(episode, *c, *d)) {
+            scores.true_positives += 1;
+        } else {
+            scores.false_positives += 1;
+        }
+    }
+    for (crossing, direction) in &crossings {
+        let earliest = episodes.iter().filter(|e| alive_at(e, *crossing, *direction)).map(|e| e.0).min();
+        match earliest {
+            Some(stamp) => scores.lead_times_s.push(crossing.since(stamp).as_secs_f64()),
+            None => scores.missed += 1,
+        }
+    }
+    scores
+}
+
+/// How often the most probable of (left, keep, right) changes along an object's series, where
+/// keep is everything that is not a lane change (`1 - p_left - p_right`).
+#[must_use]
+pub fn intent_flips(samples: &[IntentSample]) -> usize {
+    let arg_max = |s: &IntentSample| {
+        let keep = 1.0 - s.p_left - s.p_right;
+        if s.p_left > keep && s.p_left >= s.p_right {
+            0
+        } else if s.p_right > keep && s.p_right > s.p_left {
+            2
+        } else {
+            1
+        }
+    };
+    samples.windows(2).filter(|w| arg_max(&w[0]) != arg_max(&w[1])).count()
+}
+
 /// Figures of a predictor run against ground truth ([`evaluate_run`]).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct RunEvaluation {
     /// Lane-change lead time, precision and recall (threshold 0.8, 5 s window).
     pub lane_changes: LaneChangeScores,
+    /// The same where a detection must be sustained until the crossing
+    /// ([`evaluate_sustained_lane_changes`] with [`SustainedScoring::default`]).
+    pub sustained_lane_changes: LaneChangeScores,
+    /// Changes of the most probable intent, summed over objects ([`intent_flips`]).
+    pub intent_flips: usize,
+    /// Objects seen.
+    pub objects: usize,
     /// Mean ADE/FDE of each object's most probable trajectory.
     pub most_likely: DisplacementErrors,
     /// Mean of the per-prediction minimum over the object's trajectories (minADE / minFDE).
@@ -337,7 +455,11 @@ pub fn evaluate_run(
     }
     for series in intents.values() {
         evaluation.lane_changes.merge(&evaluate_lane_changes(series, road.lanes(), 0.8, 5.0));
+        let sustained = evaluate_sustained_lane_changes(series, road.lanes(), &SustainedScoring::default());
+        evaluation.sustained_lane_changes.merge(&sustained);
+        evaluation.intent_flips += intent_flips(series);
     }
+    evaluation.objects = intents.len();
     evaluation.most_likely = most_likely_summary.mean();
     evaluation.best_of_all = best_summary.mean();
     evaluation
@@ -399,5 +521,33 @@ mod tests {
         assert!((scores.lead_times_s[0] - 1.5).abs() < 1e-6);
         assert_eq!((scores.true_positives, scores.false_positives, scores.missed), (1, 1, 0));
         assert!((scores.precision() - 0.5).abs() < 1e-12 && scores.recall() == 1.0);
+    }
+
+    #[test]
+    fn a_retracted_early_flicker_is_a_false_alarm_and_does_not_set_the_lead_time() {
+        let lanes = Lanes::default();
+        // Left crossing at 3 s. Confident at 0.5..0.7 s (flicker, retracted to 0.3), then from 2 s on.
+        let samples: Vec<IntentSample> = (0..60)
+            .map(|k| {
+                let t = 0.1 * k as f64;
+                let flicker = (0.5..0.75).contains(&t);
+                let p_left = if flicker || (2.0..4.0).contains(&t) { 0.9 } else { 0.3 };
+                IntentSample { stamp: stamp(t), p_left, p_right: 0.05, d_m: if t < 3.0 { 5.0 } else { 3.0 } }
+            })
+            .collect();
+        let loose = evaluate_lane_changes(&samples, lanes, 0.8, 5.0);
+        assert_eq!((loose.true_positives, loose.false_positives), (2, 0), "the loose score counts both");
+        assert!((loose.lead_times_s[0] - 2.5).abs() < 1e-6);
+        let strict = evaluate_sustained_lane_changes(&samples, lanes, &SustainedScoring::default());
+        assert_eq!((strict.true_positives, strict.false_positives, strict.missed), (1, 1, 0));
+        assert!((strict.lead_times_s[0] - 1.0).abs() < 1e-6, "{strict:?}");
+        // Retracted 0.3 s before the crossing: not sustained, the crossing is missed.
+        let late_drop: Vec<IntentSample> = samples
+            .iter()
+            .map(|s| IntentSample { p_left: if s.stamp.as_secs_f64() > 2.65 { 0.3 } else { s.p_left }, ..*s })
+            .collect();
+        let strict = evaluate_sustained_lane_changes(&late_drop, lanes, &SustainedScoring::default());
+        assert_eq!((strict.true_positives, strict.false_positives, strict.missed), (0, 2, 1));
+        assert_eq!(intent_flips(&samples), 4);
     }
 }

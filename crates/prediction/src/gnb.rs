@@ -97,11 +97,16 @@ pub enum Feature {
     RelativeHeading,
     /// Signed offset from the nearest lane centre one second ahead at constant `d_dot`, metres.
     LaneOffsetIn1s,
+    /// Offset from the nearest lane centre in the direction of the lateral motion,
+    /// `LaneOffset * tanh(d_dot / 0.2 m/s)`, metres: positive while departing from the centre
+    /// (a lane change before its lane line), negative while approaching it (settling into a lane
+    /// after a change), about 0 when keeping the lane.
+    LaneDeparture,
 }
 
 impl Feature {
     /// Every feature, for listing in help texts.
-    pub const ALL: [Feature; 12] = [
+    pub const ALL: [Feature; 13] = [
         Feature::S,
         Feature::D,
         Feature::SDot,
@@ -114,6 +119,7 @@ impl Feature {
         Feature::LateralDirection,
         Feature::RelativeHeading,
         Feature::LaneOffsetIn1s,
+        Feature::LaneDeparture,
     ];
 
     /// The feature's name on command lines.
@@ -132,6 +138,7 @@ impl Feature {
             Feature::LateralDirection => "lateral_direction",
             Feature::RelativeHeading => "relative_heading",
             Feature::LaneOffsetIn1s => "lane_offset_1s",
+            Feature::LaneDeparture => "lane_departure",
         }
     }
 
@@ -174,6 +181,7 @@ impl Feature {
             Feature::LateralDirection => (sample.d_dot_mps / 0.2).tanh(),
             Feature::RelativeHeading => sample.d_dot_mps.atan2(sample.s_dot_mps),
             Feature::LaneOffsetIn1s => offset(sample.d_m + sample.d_dot_mps),
+            Feature::LaneDeparture => offset(sample.d_m) * (sample.d_dot_mps / 0.2).tanh(),
         }
     }
 }
@@ -328,6 +336,12 @@ impl GaussianNaiveBayes {
     #[must_use]
     pub fn features(&self) -> &[Feature] {
         &self.features
+    }
+
+    /// The lane geometry of the engineered features: (lane width, lane-centre offset), metres.
+    #[must_use]
+    pub fn lane_geometry(&self) -> (f64, f64) {
+        (self.lane_width_m, self.lane_center_offset_m)
     }
 
     /// Log prior of each class (left, keep, right).

@@ -22,6 +22,14 @@ pub struct IntentFilterConfig {
     /// Upper bound on the magnitude of one observation's log-likelihood ratio, nats: caps the
     /// weight of a single outlier snapshot.
     pub max_log_likelihood_ratio: f64,
+    /// The time between observations that `transition` is for, seconds (default 0.1):
+    /// [`IntentFilter::update_after`] scales the transition to other gaps.
+    #[serde(default = "default_step_s")]
+    pub step_s: f64,
+}
+
+fn default_step_s() -> f64 {
+    0.1
 }
 
 impl IntentFilterConfig {
@@ -35,7 +43,29 @@ impl IntentFilterConfig {
             transition: [[stay, other, other], [other, stay, other], [other, other, stay]],
             floor: 1e-4,
             max_log_likelihood_ratio: 2.5,
+            step_s: default_step_s(),
         }
+    }
+
+    /// The transition matrix estimated from labelled sequences observed every `step_s`: the
+    /// maximum-likelihood Markov chain (counts of consecutive label pairs, row-normalised) with
+    /// one pseudo-count per entry, so that transitions never seen stay possible. The chain then
+    /// reproduces the data's maneuver durations: an intent lasting `n` observations on average
+    /// keeps itself with probability about `1 - 1/n`.
+    #[must_use]
+    pub fn from_label_sequences<'a>(sequences: impl IntoIterator<Item = &'a [Intent]>, step_s: f64) -> Self {
+        let mut counts = [[1.0f64; 3]; 3];
+        for sequence in sequences {
+            for pair in sequence.windows(2) {
+                counts[pair[0].index()][pair[1].index()] += 1.0;
+            }
+        }
+        for row in &mut counts {
+            let sum: f64 = row.iter().sum();
+            row.iter_mut().for_each(|v| *v /= sum);
+        }
+        let step_s = if step_s.is_finite() && step_s > 0.0 { step_s } else { default_step_s() };
+        Self { transition: counts, step_s, ..Self::default() }
     }
 }
 
@@ -79,6 +109,9 @@ impl IntentFilter {
         if !(config.max_log_likelihood_ratio.is_finite() && config.max_log_likelihood_ratio > 0.0) {
             config.max_log_likelihood_ratio = 2.5;
         }
+        if !(config.step_s.is_finite() && config.step_s > 0.0) {
+            config.step_s = default_step_s();
+        }
         let prior = classifier.log_priors().map(f64::exp);
         Self { config, belief: prior, prior }
     }
@@ -106,9 +139,49 @@ impl IntentFilter {
         self.belief = self.prior;
     }
 
-    /// One predict + update step with a new observation; returns the new belief.
+    /// The configuration in use (normalised).
+    #[must_use]
+    pub fn config(&self) -> &IntentFilterConfig {
+        &self.config
+    }
+
+    /// The class priors the filter starts from (left, keep, right).
+    #[must_use]
+    pub fn prior(&self) -> [f64; 3] {
+        self.prior
+    }
+
+    /// One predict + update step with a new observation taken `step_s` after the previous one;
+    /// returns the new belief.
     pub fn update(&mut self, classifier: &GaussianNaiveBayes, sample: &LaneSample) -> [f64; 3] {
-        let t = &self.config.transition;
+        let t = self.config.transition;
+        self.update_with(&t, classifier, sample)
+    }
+
+    /// [`IntentFilter::update`] for an observation `dt_s` after the previous one: the transition's
+    /// off-diagonal probabilities are scaled by `dt_s / step_s` (first order in the rates, the
+    /// scale bounded to [0, 10] and every row kept a distribution).
+    pub fn update_after(&mut self, classifier: &GaussianNaiveBayes, sample: &LaneSample, dt_s: f64) -> [f64; 3] {
+        let ratio = (dt_s / self.config.step_s).clamp(0.0, 10.0);
+        let ratio = if ratio.is_finite() { ratio } else { 1.0 };
+        if (ratio - 1.0).abs() < 1e-9 {
+            return self.update(classifier, sample);
+        }
+        let mut t = self.config.transition;
+        for (i, row) in t.iter_mut().enumerate() {
+            let leaving: f64 = (0..3).filter(|j| *j != i).map(|j| row[j]).sum();
+            let scale = if leaving * ratio > 1.0 { 1.0 / leaving } else { ratio };
+            for (j, value) in row.iter_mut().enumerate() {
+                if j != i {
+                    *value *= scale;
+                }
+            }
+            row[i] = (1.0 - (0..3).filter(|j| *j != i).map(|j| row[j]).sum::<f64>()).max(0.0);
+        }
+        self.update_with(&t, classifier, sample)
+    }
+
+    fn update_with(&mut self, t: &[[f64; 3]; 3], classifier: &GaussianNaiveBayes, sample: &LaneSample) -> [f64; 3] {
         let predicted = [0, 1, 2].map(|j| (0..3).map(|i| t[i][j] * self.belief[i]).sum::<f64>());
         let likelihoods = classifier.log_likelihoods(sample);
         let best = likelihoods.iter().copied().fold(f64::NEG_INFINITY, f64::max);

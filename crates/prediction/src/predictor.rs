@@ -20,7 +20,10 @@
 //! the stale observation; after the timeout it starts afresh. A stamp that goes backwards resets
 //! the object.
 
+use crate::gnb::{Feature, GaussianNaiveBayes, GnbOptions, Intent, LaneSample};
+use crate::intent::{IntentFilter, IntentFilterConfig};
 use crate::process::{FrenetState, ModelParameters, Plan, ProcessModel, ProcessNoise, near_lane};
+use crate::synthetic::{TrafficConfig, intent_training_set};
 use common::frenet::FrenetRoad;
 use common::gaussian::normal_log_pdf;
 use common::messages::{
@@ -100,6 +103,82 @@ pub struct PredictorConfig {
     pub max_update_gap_s: f64,
     /// Time constant of the low-pass longitudinal acceleration estimate, seconds (default 0.5).
     pub acceleration_time_constant_s: f64,
+    /// The lane-change intent classifier and filter fused with the model probabilities
+    /// (default: on, with the built-in classifier); `None` (`null` when serialised) leaves the
+    /// probabilities to the multiple-model estimation alone.
+    pub intent: Option<IntentFusion>,
+}
+
+/// How the hybrid intent filter ([`crate::intent`]) feeds the predictor.
+///
+/// Per object the filter's belief `b` over (left, keep, right) is updated with every observation
+/// that updates the model probabilities. The published probability of model `i` is
+/// `mu_i (b_g / pi_g)^weight`, normalised, where `mu_i` is the multiple-model probability, `g`
+/// the model's intent group (the lane change left, the lane change right, and keep for every
+/// other model) and `pi` the classifier's class prior: the filter's evidence for each group, as
+/// a likelihood ratio, multiplies the estimator's. The estimator's own recursion is not changed
+/// (the fusion is applied to the output only, so the same observations are not fed back twice).
+/// When an object crosses into the target lane of a change, the estimator hands the change to
+/// lane keeping; the filter, trained on whole maneuvers, still sees the change while the object
+/// settles into its new lane, so the intent is not fused until the filter's belief in that
+/// direction falls below 1/2.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct IntentFusion {
+    /// Exponent of the intent evidence (default 1: the two combined as independent experts;
+    /// 0 ignores the intent).
+    pub weight: f64,
+    /// The classifier, trained for the lane geometry in its options (the object's `d` is mapped
+    /// from the road's lanes to the classifier's by lane index and offset). `None`: the built-in
+    /// classifier ([`IntentFusion::builtin`]), trained when the predictor is built.
+    pub classifier: Option<GaussianNaiveBayes>,
+    /// The filter. `None`: with the built-in classifier, the transition matrix is estimated from
+    /// the built-in training set's label sequences; with a supplied classifier,
+    /// [`IntentFilterConfig::default`].
+    pub filter: Option<IntentFilterConfig>,
+}
+
+impl Default for IntentFusion {
+    fn default() -> Self {
+        Self { weight: 1.0, classifier: None, filter: None }
+    }
+}
+
+/// Seed of the built-in classifier's training traffic.
+const BUILTIN_TRAINING_SEED: u64 = 0x1a7e;
+/// The built-in classifier's features: the lateral speed and the signed position within the lane.
+pub const BUILTIN_INTENT_FEATURES: [Feature; 2] = [Feature::DDot, Feature::LaneOffset];
+
+impl IntentFusion {
+    /// The built-in classifier and filter: a Gaussian Naive Bayes on [`BUILTIN_INTENT_FEATURES`]
+    /// trained on [`intent_training_set`] traffic (300 objects for 15 s at 10 Hz, lane changes of
+    /// 1.5 to 6 s, 4 m lanes, the observation noise of `noise`), and the filter's transition
+    /// matrix estimated from the same label sequences, so it carries the maneuver durations of
+    /// the data. Deterministic; no data files.
+    pub fn builtin(noise: &ObservationNoise) -> Result<(GaussianNaiveBayes, IntentFilterConfig), ConfigError> {
+        let lanes = common::frenet::Lanes::default();
+        let traffic = TrafficConfig {
+            objects: 300,
+            duration_s: 15.0,
+            step_s: 0.1,
+            lane_change_duration_s: 6.0,
+            shortest_lane_change_s: Some(1.5),
+            d_noise_m: noise.d_m,
+            velocity_noise_mps: noise.d_dot_mps,
+            speed_range_mps: (8.0, 30.0),
+        };
+        let set = intent_training_set(&traffic, lanes, BUILTIN_TRAINING_SEED).map_err(ConfigError::Invalid)?;
+        let options = GnbOptions {
+            features: BUILTIN_INTENT_FEATURES.to_vec(),
+            lane_width_m: lanes.width_m,
+            lane_center_offset_m: lanes.center_d(0),
+            variance_floor: 1e-4,
+        };
+        let classifier = GaussianNaiveBayes::train(&set.samples, &set.labels, &options)
+            .map_err(|e| ConfigError::Invalid(format!("intent classifier: {e}")))?;
+        let filter = IntentFilterConfig::from_label_sequences(set.label_sequences(), traffic.step_s);
+        Ok((classifier, filter))
+    }
 }
 
 impl Default for PredictorConfig {
@@ -121,6 +200,7 @@ impl Default for PredictorConfig {
             track_timeout_s: 3.0,
             max_update_gap_s: 1.0,
             acceleration_time_constant_s: 0.5,
+            intent: Some(IntentFusion::default()),
         }
     }
 }
@@ -150,6 +230,7 @@ impl PredictorConfig {
         positive(self.acceleration_time_constant_s, "acceleration_time_constant_s")?;
         positive(self.parameters.lane_keep_omega_radps, "parameters.lane_keep_omega_radps")?;
         positive(self.parameters.lane_change_duration_s, "parameters.lane_change_duration_s")?;
+        positive(self.parameters.shortest_lane_change_s, "parameters.shortest_lane_change_s")?;
         positive(self.parameters.stop_decel_mps2, "parameters.stop_decel_mps2")?;
         positive(self.parameters.max_acceleration_mps2, "parameters.max_acceleration_mps2")?;
         let noise = &self.observation_noise;
@@ -172,6 +253,11 @@ impl PredictorConfig {
         if self.models.is_empty() {
             return Err(ConfigError::Invalid("models must not be empty".into()));
         }
+        if let Some(intent) = &self.intent
+            && !(intent.weight.is_finite() && (0.0..=10.0).contains(&intent.weight))
+        {
+            return Err(ConfigError::Invalid(format!("intent.weight must be in [0, 10], got {}", intent.weight)));
+        }
         for (index, spec) in self.models.iter().enumerate() {
             positive(spec.prior, &format!("models[{index}].prior"))?;
             let psd = [spec.noise.longitudinal_psd_m2ps3, spec.noise.lateral_psd_m2ps3];
@@ -190,6 +276,47 @@ struct Track {
     state: FrenetState,
     /// One probability per model of the bank; 0 for models not applicable at the last update.
     probabilities: Vec<f64>,
+    /// The intent filter, when the intent is fused.
+    intent: Option<IntentFilter>,
+    /// The direction of a change that has crossed into its target lane and is settling there:
+    /// the filter still (rightly) sees that maneuver, but the estimator has handed it to lane
+    /// keeping, so the intent is not fused until the filter's belief in it falls below 1/2.
+    settling: Option<Intent>,
+}
+
+/// The resolved intent fusion of a predictor.
+#[derive(Debug, Clone)]
+struct IntentModel {
+    classifier: GaussianNaiveBayes,
+    /// A filter at its prior, cloned for every new track.
+    filter: IntentFilter,
+    weight: f64,
+    /// The classifier's lane geometry: (lane width, lane-centre offset), metres.
+    lane_width_m: f64,
+    lane_center_offset_m: f64,
+}
+
+impl IntentModel {
+    /// The classifier's view of an observation: `d` mapped from the road's lanes to the
+    /// classifier's by lane index and offset (scaled by the width ratio, as is `d_dot`).
+    fn sample(&self, state: &FrenetState, lanes: common::frenet::Lanes) -> LaneSample {
+        let scale = self.lane_width_m / lanes.width_m;
+        LaneSample {
+            s_m: state.s_m,
+            d_m: self.lane_center_offset_m + (state.d_m - lanes.center_d(0)) * scale,
+            s_dot_mps: state.s_dot_mps,
+            d_dot_mps: state.d_dot_mps * scale,
+        }
+    }
+}
+
+/// The intent group of a model: the lane changes their direction, every other model keep.
+fn intent_group(model: ProcessModel) -> Intent {
+    match model {
+        ProcessModel::LaneChangeLeft => Intent::Left,
+        ProcessModel::LaneChangeRight => Intent::Right,
+        _ => Intent::Keep,
+    }
 }
 
 /// The prediction stage. Build with [`Predictor::new`], call [`Predictor::step`] every cycle.
@@ -201,6 +328,10 @@ pub struct Predictor {
     plans: Vec<Option<Plan>>,
     /// Scratch: log-weights of the update.
     log_weights: Vec<f64>,
+    /// Scratch: the published (fused) probabilities of the current object.
+    published: Vec<f64>,
+    /// The intent classifier and filter, when fused.
+    intent: Option<IntentModel>,
     /// Scratch: the reference frames (unwrapped s, point, right normal) at the current object's
     /// position and trajectory points, shared by the models (see `sample_points`).
     frames: Vec<Option<ReferenceFrame>>,
@@ -227,12 +358,33 @@ impl Predictor {
         config.validate()?;
         let point_count = (config.horizon_s / config.step_s).round() as usize;
         let models = config.models.len();
+        let intent = match &config.intent {
+            None => None,
+            Some(fusion) => {
+                let (classifier, filter) = match (&fusion.classifier, fusion.filter) {
+                    (Some(classifier), filter) => (classifier.clone(), filter.unwrap_or_default()),
+                    (None, filter) => {
+                        let (classifier, estimated) = IntentFusion::builtin(&config.observation_noise)?;
+                        (classifier, filter.unwrap_or(estimated))
+                    }
+                };
+                let (lane_width_m, lane_center_offset_m) = classifier.lane_geometry();
+                if !(lane_width_m.is_finite() && lane_width_m > 0.0 && lane_center_offset_m.is_finite()) {
+                    return Err(ConfigError::Invalid(format!(
+                        "intent.classifier lane geometry {lane_width_m} m / {lane_center_offset_m} m"
+                    )));
+                }
+                let filter = IntentFilter::new(&classifier, filter);
+                Some(IntentModel { classifier, filter, weight: fusion.weight, lane_width_m, lane_center_offset_m })
+            }
+        };
         Ok(Self {
             config,
-
             tracks: HashMap::new(),
             plans: vec![None; models],
             log_weights: vec![0.0; models],
+            published: vec![0.0; models],
+            intent,
             frames: vec![None; point_count + 1],
         })
     }
@@ -254,6 +406,13 @@ impl Predictor {
     #[must_use]
     pub fn model_probabilities(&self, id: u32) -> Option<&[f64]> {
         self.tracks.get(&id).map(|t| t.probabilities.as_slice())
+    }
+
+    /// The intent filter's belief (left, keep, right) of an object, if it is tracked and the
+    /// intent is fused.
+    #[must_use]
+    pub fn intent_belief(&self, id: u32) -> Option<[f64; 3]> {
+        self.tracks.get(&id).and_then(|t| t.intent.as_ref()).map(IntentFilter::belief)
     }
 
     /// Forgets every object.
@@ -355,18 +514,35 @@ impl Predictor {
             *plan = spec.model.plan(&observed, lanes, &config.parameters);
         }
         let mut normal = true;
-        let track =
-            self.tracks.entry(object.id).or_insert_with(|| Track { stamp, state: observed, probabilities: Vec::new() });
+        let intent_model = self.intent.as_ref();
+        let track = self.tracks.entry(object.id).or_insert_with(|| Track {
+            stamp,
+            state: observed,
+            probabilities: Vec::new(),
+            intent: intent_model.map(|m| m.filter.clone()),
+            settling: None,
+        });
         let dt_s = stamp.since(track.stamp).as_secs_f64();
         let fresh = track.probabilities.is_empty() || dt_s < 0.0;
         if fresh {
             set_priors(&mut track.probabilities, &config.models, &self.plans);
+            track.settling = None;
+            if let (Some(filter), Some(model)) = (track.intent.as_mut(), intent_model) {
+                filter.reset();
+                filter.update(&model.classifier, &model.sample(&observed, lanes));
+            }
         } else if dt_s > 0.0 && dt_s <= config.max_update_gap_s {
             // Low-pass estimate of the longitudinal acceleration from successive speeds.
             let raw = (observed.s_dot_mps - track.state.s_dot_mps) / dt_s;
             let alpha = dt_s / (config.acceleration_time_constant_s + dt_s);
             observed.s_ddot_mps2 = track.state.s_ddot_mps2 + alpha * (raw - track.state.s_ddot_mps2);
             let displacement_m = road.s_delta(track.state.s_m, observed.s_m);
+            if let (Some(filter), Some(model)) = (track.intent.as_mut(), intent_model) {
+                let belief = filter.update_after(&model.classifier, &model.sample(&observed, lanes), dt_s);
+                if track.settling.is_some_and(|direction| belief[direction.index()] < 0.5) {
+                    track.settling = None;
+                }
+            }
             for (i, spec) in config.models.iter().enumerate() {
                 let log_likelihood = match spec.model.plan(&track.state, lanes, &config.parameters) {
                     Some(plan) => log_likelihood(&plan, &track.state, &observed, displacement_m, dt_s, spec, config),
@@ -390,6 +566,7 @@ impl Predictor {
                     let completed =
                         if now < before { ProcessModel::LaneChangeLeft } else { ProcessModel::LaneChangeRight };
                     transfer_completed_change(&mut track.probabilities, &config.models, &self.plans, completed);
+                    track.settling = Some(intent_group(completed));
                 }
                 apply_floor(&mut track.probabilities, &self.plans, config.probability_floor);
             }
@@ -401,6 +578,8 @@ impl Predictor {
         }
         track.stamp = stamp;
         track.state = observed;
+        let filter = track.intent.as_ref().filter(|_| track.settling.is_none());
+        publish(&mut self.published, &track.probabilities, filter, intent_model, &config.models);
         out.object = *object;
         let trajectories = &mut out.trajectories;
         let mut count = 0;
@@ -418,7 +597,7 @@ impl Predictor {
                 model.plan(&observed, lanes, &config.parameters).map(|plan| (plan, ProcessNoise::default_for(model)));
         }
         let bank =
-            self.plans.iter().zip(&config.models).zip(&track.probabilities).filter_map(|((plan, spec), p)| {
+            self.plans.iter().zip(&config.models).zip(&self.published).filter_map(|((plan, spec), p)| {
                 plan.as_ref().map(|plan| (*plan, spec.noise, spec.model.maneuver(), *p))
             });
         let fallback = fallback.map(|(plan, noise)| (plan, noise, Maneuver::ConstantVelocity, 1.0));
@@ -434,6 +613,35 @@ impl Predictor {
         }
         trajectories.truncate(count);
         normal
+    }
+}
+
+/// The published probabilities: the estimator's `probabilities` times each model's intent
+/// evidence `(b_g / pi_g)^weight` ([`IntentFusion`]), normalised; the estimator's alone when the
+/// intent is not fused or the product degenerates.
+fn publish(
+    published: &mut [f64],
+    probabilities: &[f64],
+    filter: Option<&IntentFilter>,
+    model: Option<&IntentModel>,
+    models: &[ModelSpec],
+) {
+    published.copy_from_slice(probabilities);
+    let (Some(filter), Some(model)) = (filter, model) else { return };
+    if model.weight == 0.0 {
+        return;
+    }
+    let (belief, prior) = (filter.belief(), filter.prior());
+    let evidence = [0, 1, 2].map(|g| (belief[g] / prior[g]).powf(model.weight));
+    let mut sum = 0.0;
+    for ((p, mu), spec) in published.iter_mut().zip(probabilities).zip(models) {
+        *p = mu * evidence[intent_group(spec.model).index()];
+        sum += *p;
+    }
+    if sum > 0.0 && sum.is_finite() {
+        published.iter_mut().for_each(|p| *p /= sum);
+    } else {
+        published.copy_from_slice(probabilities);
     }
 }
 

@@ -10,7 +10,10 @@
 //! Longitudinal motion is constant acceleration with a stop at zero speed (an object never starts
 //! to reverse under a braking model). Lateral motion is one of: constant lateral velocity; a
 //! critically damped approach to the lane centre (lane keeping); the jerk-minimal quintic
-//! ([`common::polynomial::Polynomial::quintic`]) to the adjacent lane's centre (lane change).
+//! ([`common::polynomial::Polynomial::quintic`]) to the adjacent lane's centre (lane change),
+//! whose duration is estimated from the observed `d` and `d_dot` between
+//! [`ModelParameters::shortest_lane_change_s`] and [`ModelParameters::lane_change_duration_s`], so
+//! that a fast change (a 1.5 s cut-in) is followed as well as a leisurely one.
 
 use common::frenet::Lanes;
 use common::polynomial::{AxisState, Polynomial};
@@ -117,17 +120,20 @@ impl ProcessModel {
                 };
                 let target_d_m = lanes.center_d(target);
                 // Progress along the template change from the current lane's centre (a full-width
-                // quintic of `lane_change_duration_s`): the remaining time and the template's
-                // acceleration there. The start acceleration is the model's own (the template's),
-                // not an estimate, which is what separates it from lane keeping and constant
-                // velocity in the one-step likelihood.
+                // quintic): the remaining time and the template's acceleration there. The start
+                // acceleration is the model's own (the template's), not an estimate, which is what
+                // separates it from lane keeping and constant velocity in the one-step likelihood.
+                // The template's duration is estimated from the observed lateral speed
+                // ([`lane_change_duration_s`]), so that fast changes (cut-ins) are followed too.
                 let origin_d_m = lanes.center_d(current);
-                let full_s = parameters.lane_change_duration_s;
-                let progress = ((start.d_m - origin_d_m) / (target_d_m - origin_d_m)).clamp(0.0, 0.999);
+                let width_m = target_d_m - origin_d_m;
+                let progress = ((start.d_m - origin_d_m) / width_m).clamp(0.0, 0.999);
                 let u = invert_smoothstep(progress);
-                let duration_s = (full_s * (1.0 - u)).max(0.5);
+                let toward_target_mps = start.d_dot_mps * width_m.signum();
+                let full_s = lane_change_duration_s(progress, u, toward_target_mps, width_m.abs(), parameters);
+                let duration_s = (full_s * (1.0 - u)).max(0.3);
                 let template_acceleration =
-                    (target_d_m - origin_d_m) * (60.0 * u - 180.0 * u * u + 120.0 * u * u * u) / (full_s * full_s);
+                    width_m * (60.0 * u - 180.0 * u * u + 120.0 * u * u * u) / (full_s * full_s);
                 let polynomial = Polynomial::quintic(
                     AxisState::new(start.d_m, start.d_dot_mps, template_acceleration),
                     AxisState::new(target_d_m, 0.0, 0.0),
@@ -161,6 +167,48 @@ pub fn near_lane(lanes: Lanes, d_m: f64) -> Option<usize> {
     lanes.lane_of(d_m.clamp(0.0, lanes.total_width_m() - 1e-9))
 }
 
+/// Progress below which the template's normalised time is not trusted for the duration estimate
+/// (the observed `d` is within noise of the lane centre).
+const TRUSTED_PROGRESS: f64 = 0.1;
+/// Peak rate of the quintic smoothstep, `ds/du` at `u = 1/2`.
+const SMOOTHSTEP_PEAK_RATE: f64 = 1.875;
+
+/// The duration of a whole lane change of `width_m` that is consistent with the observed speed
+/// towards the target, seconds, clamped to
+/// [`ModelParameters::shortest_lane_change_s`, `ModelParameters::lane_change_duration_s`].
+///
+/// The template (the smoothstep over duration `T`) moves at `width * s'(u) / T` at normalised
+/// time `u`, so `T = width * s'(u) / speed`. Close to the lane centre the progress (hence `u`) is
+/// within the noise of `d`, and the template's peak rate `s'(1/2) = 1.875` (the bound: no change
+/// of duration `T` is faster) is blended in linearly up to [`TRUSTED_PROGRESS`]. A slow or
+/// opposite lateral speed gives the nominal duration, so lane keeping objects are unaffected.
+fn lane_change_duration_s(
+    progress: f64,
+    u: f64,
+    toward_target_mps: f64,
+    width_m: f64,
+    parameters: &ModelParameters,
+) -> f64 {
+    let nominal_s = parameters.lane_change_duration_s;
+    let shortest_s = parameters.shortest_lane_change_s.min(nominal_s);
+    if !(toward_target_mps > 0.0) || !(width_m > 0.0) {
+        return nominal_s;
+    }
+    let rate = if progress >= TRUSTED_PROGRESS {
+        smoothstep_rate(u)
+    } else {
+        let trusted_rate = smoothstep_rate(invert_smoothstep(TRUSTED_PROGRESS));
+        SMOOTHSTEP_PEAK_RATE + (trusted_rate - SMOOTHSTEP_PEAK_RATE) * progress / TRUSTED_PROGRESS
+    };
+    let estimate_s = width_m * rate / toward_target_mps;
+    if estimate_s.is_finite() { estimate_s.clamp(shortest_s, nominal_s) } else { nominal_s }
+}
+
+/// `ds/du` of the quintic smoothstep `10u^3 - 15u^4 + 6u^5`: `30 u^2 (1 - u)^2`.
+fn smoothstep_rate(u: f64) -> f64 {
+    30.0 * u * u * (1.0 - u) * (1.0 - u)
+}
+
 /// The normalised time `u` in [0, 1] at which the quintic smoothstep `10u^3 - 15u^4 + 6u^5`
 /// reaches `fraction` (bisection; the function is monotone).
 fn invert_smoothstep(fraction: f64) -> f64 {
@@ -186,8 +234,13 @@ fn invert_smoothstep(fraction: f64) -> f64 {
 pub struct ModelParameters {
     /// Natural frequency of the critically damped lane-keeping response, rad/s.
     pub lane_keep_omega_radps: f64,
-    /// Duration of a whole-lane change (jerk-minimal quintic), seconds.
+    /// Duration of a whole-lane change (jerk-minimal quintic) at a low lateral speed, seconds:
+    /// the longest template the lane-change models use.
     pub lane_change_duration_s: f64,
+    /// The shortest whole-lane change the lane-change models follow, seconds: a change observed
+    /// moving faster laterally than the nominal template is given a shorter template (down to
+    /// this), estimated from the observed `d` and `d_dot` (a cut-in takes about 1.5 s).
+    pub shortest_lane_change_s: f64,
     /// Deceleration of the stopping model, m/s^2 (positive).
     pub stop_decel_mps2: f64,
     /// Bound on the acceleration the constant-acceleration model extrapolates, m/s^2.
@@ -199,6 +252,7 @@ impl Default for ModelParameters {
         Self {
             lane_keep_omega_radps: 0.8,
             lane_change_duration_s: 4.0,
+            shortest_lane_change_s: 1.2,
             stop_decel_mps2: 2.5,
             max_acceleration_mps2: 4.0,
         }

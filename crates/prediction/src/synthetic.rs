@@ -1,7 +1,8 @@
 //! Seeded synthetic data: for the clustering demonstration a four-way intersection with forward,
 //! left and right maneuvers from each of four approaches (12 maneuvers), right-hand traffic,
 //! and the online evaluation of prototype matching on it; for the predictor, noisy highway
-//! traffic with lane changes and its ground truth ([`highway_traffic`]).
+//! traffic with lane changes and its ground truth ([`highway_traffic`]), and the same traffic as
+//! labelled Frenet observations for the intent classifier and filter ([`intent_training_set`]).
 //!
 //! Geometry: two perpendicular two-lane roads crossing at the origin, lanes 3.5 m wide, the
 //! intersection box `[-7, 7]^2` m, approach and exit legs 45 m long. A right turn follows a
@@ -10,7 +11,10 @@
 //! speed near the box (4..6 m/s); points are recorded every 0.1 s with Gaussian position noise.
 
 use crate::clustering::PrototypeMatcher;
+use crate::gnb::{Intent, LaneSample};
 use common::Vec2;
+use common::frenet::Lanes;
+use common::polynomial::{AxisState, Polynomial};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -214,7 +218,7 @@ pub fn online_accuracy(
     }
 }
 
-/// Options of the generated highway traffic ([`highway_traffic`]).
+/// Options of the generated highway traffic ([`highway_traffic`], [`intent_training_set`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrafficConfig {
     /// Number of objects.
@@ -223,8 +227,12 @@ pub struct TrafficConfig {
     pub duration_s: f64,
     /// Time between object lists, seconds.
     pub step_s: f64,
-    /// Duration of a lane change (jerk-minimal quintic between lane centres), seconds.
+    /// Duration of a lane change (jerk-minimal quintic between lane centres), seconds; the
+    /// longest one when [`TrafficConfig::shortest_lane_change_s`] is set.
     pub lane_change_duration_s: f64,
+    /// When set, each lane change takes a duration uniform between this and
+    /// [`TrafficConfig::lane_change_duration_s`], seconds (fast changes such as cut-ins).
+    pub shortest_lane_change_s: Option<f64>,
     /// One-sigma noise of the observed lateral offset, metres.
     pub d_noise_m: f64,
     /// One-sigma noise of each observed velocity component (along and across the road), m/s.
@@ -240,11 +248,111 @@ impl Default for TrafficConfig {
             duration_s: 15.0,
             step_s: 0.1,
             lane_change_duration_s: 4.0,
+            shortest_lane_change_s: None,
             d_noise_m: 0.05,
             velocity_noise_mps: 0.1,
             speed_range_mps: (8.0, 30.0),
         }
     }
+}
+
+impl TrafficConfig {
+    /// Checks the configuration; the error names it.
+    fn validate(&self) -> Result<(), String> {
+        let (low, high) = self.speed_range_mps;
+        let shortest_ok = self.shortest_lane_change_s.is_none_or(|s| s > 0.0 && s <= self.lane_change_duration_s);
+        let valid = self.duration_s.is_finite()
+            && self.step_s > 0.0
+            && self.step_s.is_finite()
+            && self.duration_s / self.step_s < 1e6
+            && self.lane_change_duration_s > 0.0
+            && shortest_ok
+            && self.duration_s > self.lane_change_duration_s + 3.0
+            && low.is_finite()
+            && high.is_finite()
+            && 0.0 <= low
+            && low < high;
+        if valid { Ok(()) } else { Err(format!("bad traffic configuration {self:?}")) }
+    }
+}
+
+/// One scripted lane change: from the centre of `from_lane` to the centre of `target_lane`, a
+/// jerk-minimal quintic starting at `start_s` and lasting `duration_s`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ScriptedChange {
+    /// Start time, seconds.
+    pub start_s: f64,
+    /// The lane it starts in.
+    pub from_lane: usize,
+    /// The lane it ends in (adjacent).
+    pub target_lane: usize,
+    /// Duration, seconds.
+    pub duration_s: f64,
+}
+
+impl ScriptedChange {
+    /// The true `(d, d_dot)` at `t_s` of an object in `lane` that may perform `change`.
+    #[must_use]
+    pub fn lateral(lanes: Lanes, lane: usize, change: Option<&ScriptedChange>, t_s: f64) -> (f64, f64) {
+        let Some(change) = change.filter(|c| t_s >= c.start_s) else { return (lanes.center_d(lane), 0.0) };
+        let (start_d, end_d) = (lanes.center_d(change.from_lane), lanes.center_d(change.target_lane));
+        let elapsed = t_s - change.start_s;
+        if elapsed >= change.duration_s {
+            return (end_d, 0.0);
+        }
+        match Polynomial::quintic(AxisState::new(start_d, 0.0, 0.0), AxisState::new(end_d, 0.0, 0.0), change.duration_s)
+        {
+            Ok(polynomial) => (polynomial.position(elapsed), polynomial.velocity(elapsed)),
+            Err(_) => (end_d, 0.0),
+        }
+    }
+
+    /// The true intent at `t_s`: the change's direction while it lasts (from its start until the
+    /// object settles at the target lane's centre), keep otherwise, as in the lesson's labels.
+    #[must_use]
+    pub fn intent(change: Option<&ScriptedChange>, t_s: f64) -> Intent {
+        match change {
+            Some(c) if t_s >= c.start_s && t_s < c.start_s + c.duration_s => {
+                if c.target_lane < c.from_lane {
+                    Intent::Left
+                } else {
+                    Intent::Right
+                }
+            }
+            _ => Intent::Keep,
+        }
+    }
+}
+
+/// The objects of generated traffic: (start s, speed, lane, optional lane change). The draws are
+/// those of [`highway_traffic`]'s first versions (a fixed duration draws nothing), so seeded
+/// scenarios are unchanged.
+fn scripted_objects(
+    config: &TrafficConfig,
+    lanes: Lanes,
+    road_length_m: f64,
+    rng: &mut ChaCha8Rng,
+) -> Vec<(f64, f64, usize, Option<ScriptedChange>)> {
+    let (low, high) = config.speed_range_mps;
+    let mut objects = Vec::with_capacity(config.objects);
+    for i in 0..config.objects {
+        let lane = rng.random_range(0..lanes.count);
+        let start_s = rng.random_range(2.0..config.duration_s - config.lane_change_duration_s - 1.0);
+        let target = match i % 3 {
+            1 => lanes.left_of(lane),
+            2 => lanes.right_of(lane),
+            _ => None,
+        };
+        let duration_s = match config.shortest_lane_change_s {
+            Some(shortest) if target.is_some() && shortest < config.lane_change_duration_s => {
+                rng.random_range(shortest..config.lane_change_duration_s)
+            }
+            _ => config.lane_change_duration_s,
+        };
+        let change = target.map(|target_lane| ScriptedChange { start_s, from_lane: lane, target_lane, duration_s });
+        objects.push((rng.random_range(0.0..road_length_m), rng.random_range(low..high), lane, change));
+    }
+    objects
 }
 
 /// Generated traffic: the object lists the predictor sees and the ground truth per object id.
@@ -254,6 +362,8 @@ pub struct TrafficScenario {
     pub lists: Vec<common::messages::ObjectList>,
     /// Noise-free positions and `d` per object id, one per step.
     pub truth: std::collections::BTreeMap<u32, Vec<crate::evaluation::TruthPoint>>,
+    /// The scripted lane change of each object id that changes lanes.
+    pub changes: std::collections::BTreeMap<u32, ScriptedChange>,
 }
 
 /// Seeded traffic on `road`: constant-speed objects in random lanes; one in three keeps its lane,
@@ -267,63 +377,25 @@ pub fn highway_traffic(
 ) -> Result<TrafficScenario, String> {
     use crate::evaluation::TruthPoint;
     use common::messages::{ObjectList, TrackedObject};
-    use common::polynomial::{AxisState, Polynomial};
-    let (low, high) = config.speed_range_mps;
-    let valid = config.duration_s.is_finite()
-        && config.step_s > 0.0
-        && config.step_s.is_finite()
-        && config.duration_s / config.step_s < 1e6
-        && config.lane_change_duration_s > 0.0
-        && config.duration_s > config.lane_change_duration_s + 3.0
-        && low.is_finite()
-        && high.is_finite()
-        && 0.0 <= low
-        && low < high;
-    if !valid {
-        return Err(format!("bad traffic configuration {config:?}"));
-    }
+    config.validate()?;
     let d_noise = Normal::new(0.0, config.d_noise_m).map_err(|e| format!("d noise: {e}"))?;
     let v_noise = Normal::new(0.0, config.velocity_noise_mps).map_err(|e| format!("velocity noise: {e}"))?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let lanes = road.lanes();
-    // (start s, speed, lane, optional lane change (start time, target lane))
-    let mut objects = Vec::with_capacity(config.objects);
-    for i in 0..config.objects {
-        let lane = rng.random_range(0..lanes.count);
-        let start_s = rng.random_range(2.0..config.duration_s - config.lane_change_duration_s - 1.0);
-        let change = match i % 3 {
-            1 => lanes.left_of(lane).map(|target| (start_s, target)),
-            2 => lanes.right_of(lane).map(|target| (start_s, target)),
-            _ => None,
-        };
-        objects.push((rng.random_range(0.0..road.length_m()), rng.random_range(low..high), lane, change));
-    }
+    let objects = scripted_objects(config, lanes, road.length_m(), &mut rng);
     let steps = (config.duration_s / config.step_s).round() as usize;
     let mut scenario = TrafficScenario::default();
+    for (id, (_, _, _, change)) in objects.iter().enumerate() {
+        if let Some(change) = change {
+            scenario.changes.insert(id as u32, *change);
+        }
+    }
     for k in 0..=steps {
         let t = k as f64 * config.step_s;
         let stamp = common::Stamp::from_secs_f64(t);
         let mut list = ObjectList { stamp, objects: Vec::with_capacity(objects.len()) };
         for (id, (s0, speed, lane, change)) in objects.iter().enumerate() {
-            let start_d = lanes.center_d(*lane);
-            let (d_m, d_dot_mps) = match change {
-                Some((t0, target)) if t >= *t0 => {
-                    let end_d = lanes.center_d(*target);
-                    let elapsed = t - t0;
-                    if elapsed < config.lane_change_duration_s {
-                        let polynomial = Polynomial::quintic(
-                            AxisState::new(start_d, 0.0, 0.0),
-                            AxisState::new(end_d, 0.0, 0.0),
-                            config.lane_change_duration_s,
-                        )
-                        .map_err(|e| e.to_string())?;
-                        (polynomial.position(elapsed), polynomial.velocity(elapsed))
-                    } else {
-                        (end_d, 0.0)
-                    }
-                }
-                _ => (start_d, 0.0),
-            };
+            let (d_m, d_dot_mps) = ScriptedChange::lateral(lanes, *lane, change.as_ref(), t);
             let s_m = road.wrap_s(s0 + speed * t);
             scenario.truth.entry(id as u32).or_default().push(TruthPoint {
                 stamp,
@@ -351,4 +423,57 @@ pub fn highway_traffic(
         scenario.lists.push(list);
     }
     Ok(scenario)
+}
+
+/// Labelled observation sequences for the intent classifier and filter, one per object.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct IntentTrainingSet {
+    /// Every object's observations, object after object.
+    pub samples: Vec<LaneSample>,
+    /// The true intent of each observation ([`ScriptedChange::intent`]).
+    pub labels: Vec<Intent>,
+    /// The true (noise-free) `d` of each observation, metres.
+    pub truth_d_m: Vec<f64>,
+    /// The index range of each object's sequence in `samples` and `labels`.
+    pub sequences: Vec<std::ops::Range<usize>>,
+}
+
+impl IntentTrainingSet {
+    /// The label sequences, one per object (for [`crate::intent::IntentFilterConfig::from_label_sequences`]).
+    pub fn label_sequences(&self) -> impl Iterator<Item = &[Intent]> {
+        self.sequences.iter().map(|range| &self.labels[range.clone()])
+    }
+}
+
+/// The traffic of [`highway_traffic`] observed directly in Frenet coordinates (no road
+/// geometry: `s` is not wrapped, the noise is added to `d`, `s_dot` and `d_dot`), with each
+/// observation's true intent. Cheap enough to run when a predictor is built. Errors on a bad
+/// configuration.
+pub fn intent_training_set(config: &TrafficConfig, lanes: Lanes, seed: u64) -> Result<IntentTrainingSet, String> {
+    config.validate()?;
+    let d_noise = Normal::new(0.0, config.d_noise_m).map_err(|e| format!("d noise: {e}"))?;
+    let v_noise = Normal::new(0.0, config.velocity_noise_mps).map_err(|e| format!("velocity noise: {e}"))?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let objects = scripted_objects(config, lanes, 1000.0, &mut rng);
+    let steps = (config.duration_s / config.step_s).round() as usize;
+    let mut set = IntentTrainingSet::default();
+    set.samples.reserve(objects.len() * (steps + 1));
+    set.labels.reserve(objects.len() * (steps + 1));
+    for (s0, speed, lane, change) in &objects {
+        let first = set.samples.len();
+        for k in 0..=steps {
+            let t = k as f64 * config.step_s;
+            let (d_m, d_dot_mps) = ScriptedChange::lateral(lanes, *lane, change.as_ref(), t);
+            set.samples.push(LaneSample {
+                s_m: s0 + speed * t,
+                d_m: d_m + d_noise.sample(&mut rng),
+                s_dot_mps: speed + v_noise.sample(&mut rng),
+                d_dot_mps: d_dot_mps + v_noise.sample(&mut rng),
+            });
+            set.labels.push(ScriptedChange::intent(change.as_ref(), t));
+            set.truth_d_m.push(d_m);
+        }
+        set.sequences.push(first..set.samples.len());
+    }
+    Ok(set)
 }

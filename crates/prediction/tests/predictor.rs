@@ -215,7 +215,8 @@ fn noisy_traffic_lane_changes_are_detected_early_with_few_false_alarms() {
     use prediction::evaluation::{LaneChangeScores, evaluate_run};
     use prediction::synthetic::{TrafficConfig, highway_traffic};
     let road = road();
-    let mut total = LaneChangeScores::default();
+    let (mut total, mut sustained, mut without_intent) =
+        (LaneChangeScores::default(), LaneChangeScores::default(), LaneChangeScores::default());
     for seed in 0..5 {
         let scenario = highway_traffic(&road, &TrafficConfig::default(), seed).unwrap();
         let mut predictor = Predictor::new(PredictorConfig::default()).unwrap();
@@ -237,19 +238,32 @@ fn noisy_traffic_lane_changes_are_detected_early_with_few_false_alarms() {
         assert_eq!(run.degraded_cycles, 0);
         assert!(run.scored > 0);
         total.merge(scores);
+        sustained.merge(&run.sustained_lane_changes);
+        let mut predictor = Predictor::new(PredictorConfig { intent: None, ..PredictorConfig::default() }).unwrap();
+        without_intent.merge(&evaluate_run(&mut predictor, &road, &scenario.lists, &scenario.truth, 0).lane_changes);
     }
-    println!(
-        "all: crossings {}, recall {:.2}, precision {:.2}, mean lead {:?} s",
-        total.crossings,
-        total.recall(),
-        total.precision(),
-        total.mean_lead_time_s()
-    );
+    let line = |name: &str, s: &LaneChangeScores| {
+        println!(
+            "{name}: crossings {}, recall {:.2}, precision {:.2}, mean lead {:?} s",
+            s.crossings,
+            s.recall(),
+            s.precision(),
+            s.mean_lead_time_s()
+        );
+    };
+    line("all", &total);
+    line("all, sustained", &sustained);
+    line("all, without intent", &without_intent);
     assert!(total.crossings >= 20);
-    // Measured over seeds 0..5: recall 0.96, precision 1.00, mean lead 0.87 s (23 crossings).
-    assert!(total.recall() >= 0.9, "{total:?}");
-    assert!(total.precision() >= 0.9, "{total:?}");
-    assert!(total.mean_lead_time_s().unwrap() > 0.7, "{total:?}");
+    // Measured over seeds 0..5 (23 crossings): recall 1.00, precision 1.00, mean lead 1.21 s
+    // (sustained: the same); without the intent fusion recall 0.96, precision 1.00, lead 0.87 s.
+    assert!(total.recall() >= 0.95, "{total:?}");
+    assert!(total.precision() >= 0.95, "{total:?}");
+    assert!(sustained.precision() >= 0.95 && sustained.recall() >= 0.95, "{sustained:?}");
+    assert!(total.mean_lead_time_s().unwrap() > 1.0, "{total:?}");
+    // The fused intent detects earlier than the estimator alone, at no loss of precision.
+    let gain_s = total.mean_lead_time_s().unwrap() - without_intent.mean_lead_time_s().unwrap();
+    assert!(gain_s > 0.2 && total.precision() >= without_intent.precision(), "{total:?} vs {without_intent:?}");
 }
 
 // Guards the shared reference frames (central-difference normals, interpolation for other speed
@@ -336,5 +350,87 @@ fn step_into_reuses_buffers_and_equals_step() {
         let expected = a.step(&list, &road);
         b.step_into(&list, &road, &mut buffer);
         assert_eq!(buffer, expected, "cycle {k}");
+    }
+}
+
+/// One cut-in: an object at 12 m/s in lane 2 (d = 10) moves to lane 1 (d = 6) in 1.5 s, starting
+/// at 1 s. `profile` gives (d, d_dot) at the time since the start of the change.
+fn cut_in(profile: impl Fn(f64) -> (f64, f64), config: PredictorConfig) -> (f64, f64, f64, f64) {
+    let road = road();
+    let mut predictor = Predictor::new(config).expect("a valid config");
+    let (start_s, duration_s) = (1.0, 1.5);
+    let (mut first_above_half, mut halfway) = (None, None);
+    let (mut end_d_at_halfway, mut lane_change_d_at_arrival) = (f64::NAN, f64::NAN);
+    for k in 0..40 {
+        let t = 0.1 * k as f64;
+        let (d, d_dot) = if t < start_s {
+            (10.0, 0.0)
+        } else if t < start_s + duration_s {
+            profile(t - start_s)
+        } else {
+            (6.0, 0.0)
+        };
+        let predictions = predictor.step(&list(t, vec![object(&road, 1, 200.0 + 12.0 * t, d, 12.0, d_dot)]), &road);
+        check_probabilities(&predictions);
+        let prediction = &predictions.objects[0];
+        let p_left = maneuver_probability(prediction, Maneuver::LaneChangeLeft);
+        if p_left > 0.5 && first_above_half.is_none() && t >= start_s {
+            first_above_half = Some(t - start_s);
+        }
+        if d <= 8.0 && halfway.is_none() {
+            halfway = Some(t - start_s);
+        }
+        if d > 8.0 && t >= start_s {
+            // The last prediction before the lane line (d = 8) is crossed: where the most likely
+            // trajectory ends, and where the lane-change trajectory is when the object arrives.
+            let best = most_likely(prediction).expect("every object has trajectories");
+            end_d_at_halfway = best.points.last().expect("50 points").d_m;
+            let change = prediction.trajectories.iter().find(|t| t.maneuver == Maneuver::LaneChangeLeft);
+            let change = change.expect("lane 2 has a lane on its left");
+            let remaining_steps = ((start_s + duration_s - t) / 0.1).round() as usize;
+            lane_change_d_at_arrival = change.points[remaining_steps.saturating_sub(1)].d_m;
+        }
+    }
+    (
+        first_above_half.unwrap_or(f64::INFINITY),
+        halfway.expect("the line is crossed"),
+        end_d_at_halfway,
+        lane_change_d_at_arrival,
+    )
+}
+
+// The pipeline's scripted cut-in moves a car one lane over in 1.5 s; with a fixed 4 s lane-change
+// template the prediction was late and the ego reacted late.
+#[test]
+fn a_fast_cut_in_is_predicted_before_half_way_and_ends_in_the_target_lane() {
+    let quintic = Polynomial::quintic(AxisState::new(10.0, 0.0, 0.0), AxisState::new(6.0, 0.0, 0.0), 1.5).unwrap();
+    let smooth = |t: f64| (quintic.position(t), quintic.velocity(t));
+    // The pipeline's traffic model: a constant lateral speed over the change.
+    let constant_rate = |t: f64| (10.0 - 4.0 * t / 1.5, -4.0 / 1.5);
+    let fixed = prediction::ModelParameters { shortest_lane_change_s: 4.0, ..prediction::ModelParameters::default() };
+    for (name, profile) in [("quintic", &smooth as &dyn Fn(f64) -> (f64, f64)), ("constant rate", &constant_rate)] {
+        for (variant, config, asserted) in [
+            ("default", PredictorConfig::default(), true),
+            // The duration estimate alone covers the smooth change; the constant-rate profile is
+            // better explained by constant velocity until the intent filter weighs in.
+            ("without intent", PredictorConfig { intent: None, ..PredictorConfig::default() }, name == "quintic"),
+            (
+                "fixed 4 s template, without intent (before)",
+                PredictorConfig { intent: None, parameters: fixed, ..PredictorConfig::default() },
+                false,
+            ),
+        ] {
+            let (above_half_s, halfway_s, end_d, arrival_d) = cut_in(profile, config);
+            println!(
+                "{name} cut-in, {variant}: p(left) > 0.5 at {above_half_s:.1} s, half way at {halfway_s:.1} s; \
+                 before the line: most likely trajectory ends at d = {end_d:.2} m, lane-change trajectory at \
+                 arrival d = {arrival_d:.2} m"
+            );
+            if asserted {
+                assert!(above_half_s < halfway_s, "{name}, {variant}: {above_half_s} s vs half way {halfway_s} s");
+                assert!((end_d - 6.0).abs() < 1.0, "{name}, {variant}: ends at {end_d} m, not in lane 1");
+                assert!((arrival_d - 6.0).abs() < 1.0, "{name}, {variant}: at arrival {arrival_d} m");
+            }
+        }
     }
 }
