@@ -15,7 +15,7 @@ use prediction::evaluation::{
     IntentSample, LaneChangeScores, SustainedScoring, evaluate_sustained_lane_changes, intent_flips,
 };
 use prediction::gnb::{Feature, GaussianNaiveBayes, GnbOptions};
-use prediction::intent::{IntentFilter, IntentFilterConfig};
+use prediction::intent::{IntentFilter, IntentFilterConfig, PhasedIntentModel};
 use prediction::predictor::BUILTIN_INTENT_FEATURES;
 use prediction::synthetic::{TrafficConfig, intent_training_set};
 use std::process::ExitCode;
@@ -54,6 +54,10 @@ struct Args {
     /// One-sigma noise of the observed velocities (training and evaluation), m/s.
     #[arg(long, default_value_t = 0.1)]
     v_noise: f64,
+    /// Phases per lane change of the filter's model (0: the filter over the classifier's three
+    /// classes, `IntentFilter`).
+    #[arg(long, default_value_t = 0)]
+    phases: usize,
     /// First evaluation seed.
     #[arg(long, default_value_t = 1)]
     first_seed: u64,
@@ -144,6 +148,11 @@ fn run(args: &Args) -> Result<(), String> {
     if let Some(floor) = args.floor {
         filter_config.floor = floor;
     }
+    let phased = if args.phases > 0 {
+        Some(PhasedIntentModel::train(&train, &options, args.phases, filter_config).map_err(|e| e.to_string())?)
+    } else {
+        None
+    };
     println!("features: {:?}", options.features);
     println!("transition (rows from left/keep/right): {:.4?}", filter_config.transition);
     let evaluation = TrafficConfig {
@@ -158,10 +167,12 @@ fn run(args: &Args) -> Result<(), String> {
     let (mut snapshot_scores, mut filter_scores) = (LaneChangeScores::default(), LaneChangeScores::default());
     let (mut snapshot_flips, mut filter_flips, mut vehicles) = (0, 0, 0);
     let mut all_snapshots = Vec::new();
+    let mut all_filtered = Vec::new();
     for seed in args.first_seed..args.first_seed + args.seeds {
         let set = intent_training_set(&evaluation, lanes, seed)?;
         for range in &set.sequences {
             let mut filter = IntentFilter::new(&model, filter_config);
+            let mut phased_filter = phased.as_ref().map(PhasedIntentModel::filter);
             let (mut snapshot, mut filtered) = (Vec::new(), Vec::new());
             for (k, i) in range.clone().enumerate() {
                 let stamp = Stamp::from_secs_f64(k as f64 * evaluation.step_s);
@@ -173,7 +184,10 @@ fn run(args: &Args) -> Result<(), String> {
                     p_right: posterior[2],
                     d_m: set.truth_d_m[i],
                 });
-                let belief = filter.update(&model, sample);
+                let belief = match (&phased, phased_filter.as_mut()) {
+                    (Some(phased), Some(f)) => f.update_after(phased, sample, evaluation.step_s),
+                    _ => filter.update(&model, sample),
+                };
                 filtered.push(IntentSample { stamp, p_left: belief[0], p_right: belief[2], d_m: set.truth_d_m[i] });
             }
             snapshot_scores.merge(&evaluate_sustained_lane_changes(&snapshot, lanes, &scoring));
@@ -181,6 +195,7 @@ fn run(args: &Args) -> Result<(), String> {
             snapshot_flips += intent_flips(&snapshot);
             all_snapshots.push(snapshot);
             filter_flips += intent_flips(&filtered);
+            all_filtered.push(filtered);
             vehicles += 1;
         }
     }
@@ -211,6 +226,11 @@ fn run(args: &Args) -> Result<(), String> {
             scores.merge(&evaluate_sustained_lane_changes(series, lanes, &strict));
         }
         summary(&format!("p>{threshold}"), &scores, 0, vehicles);
+        let mut scores = LaneChangeScores::default();
+        for series in &all_filtered {
+            scores.merge(&evaluate_sustained_lane_changes(series, lanes, &strict));
+        }
+        summary(&format!("filter p>{threshold}"), &scores, 0, vehicles);
     }
     if args.json {
         println!("{}", serde_json::json!({ "snapshot": a, "filter": b }));

@@ -97,16 +97,11 @@ pub enum Feature {
     RelativeHeading,
     /// Signed offset from the nearest lane centre one second ahead at constant `d_dot`, metres.
     LaneOffsetIn1s,
-    /// Offset from the nearest lane centre in the direction of the lateral motion,
-    /// `LaneOffset * tanh(d_dot / 0.2 m/s)`, metres: positive while departing from the centre
-    /// (a lane change before its lane line), negative while approaching it (settling into a lane
-    /// after a change), about 0 when keeping the lane.
-    LaneDeparture,
 }
 
 impl Feature {
     /// Every feature, for listing in help texts.
-    pub const ALL: [Feature; 13] = [
+    pub const ALL: [Feature; 12] = [
         Feature::S,
         Feature::D,
         Feature::SDot,
@@ -119,7 +114,6 @@ impl Feature {
         Feature::LateralDirection,
         Feature::RelativeHeading,
         Feature::LaneOffsetIn1s,
-        Feature::LaneDeparture,
     ];
 
     /// The feature's name on command lines.
@@ -138,7 +132,6 @@ impl Feature {
             Feature::LateralDirection => "lateral_direction",
             Feature::RelativeHeading => "relative_heading",
             Feature::LaneOffsetIn1s => "lane_offset_1s",
-            Feature::LaneDeparture => "lane_departure",
         }
     }
 
@@ -181,7 +174,6 @@ impl Feature {
             Feature::LateralDirection => (sample.d_dot_mps / 0.2).tanh(),
             Feature::RelativeHeading => sample.d_dot_mps.atan2(sample.s_dot_mps),
             Feature::LaneOffsetIn1s => offset(sample.d_m + sample.d_dot_mps),
-            Feature::LaneDeparture => offset(sample.d_m) * (sample.d_dot_mps / 0.2).tanh(),
         }
     }
 }
@@ -342,6 +334,12 @@ impl GaussianNaiveBayes {
     #[must_use]
     pub fn lane_geometry(&self) -> (f64, f64) {
         (self.lane_width_m, self.lane_center_offset_m)
+    }
+
+    /// Per feature, the per-class means and (floored) variances (left, keep, right).
+    #[must_use]
+    pub fn moments(&self) -> (&[[f64; 3]], &[[f64; 3]]) {
+        (&self.means, &self.variances)
     }
 
     /// Log prior of each class (left, keep, right).

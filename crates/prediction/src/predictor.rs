@@ -21,7 +21,7 @@
 //! the object.
 
 use crate::gnb::{Feature, GaussianNaiveBayes, GnbOptions, Intent, LaneSample};
-use crate::intent::{IntentFilter, IntentFilterConfig};
+use crate::intent::{IntentFilterConfig, PhasedIntentFilter, PhasedIntentModel};
 use crate::process::{FrenetState, ModelParameters, Plan, ProcessModel, ProcessNoise, near_lane};
 use crate::synthetic::{TrafficConfig, intent_training_set};
 use common::frenet::FrenetRoad;
@@ -128,13 +128,14 @@ pub struct IntentFusion {
     /// Exponent of the intent evidence (default 1: the two combined as independent experts;
     /// 0 ignores the intent).
     pub weight: f64,
-    /// The classifier, trained for the lane geometry in its options (the object's `d` is mapped
-    /// from the road's lanes to the classifier's by lane index and offset). `None`: the built-in
-    /// classifier ([`IntentFusion::builtin`]), trained when the predictor is built.
+    /// A three-class classifier, trained for the lane geometry in its options (the object's `d`
+    /// is mapped from the road's lanes to the classifier's by lane index and offset), filtered
+    /// as by [`crate::intent::IntentFilter`]. `None`: the built-in phase-resolved model
+    /// ([`IntentFusion::builtin`]), trained when the predictor is built.
     pub classifier: Option<GaussianNaiveBayes>,
-    /// The filter. `None`: with the built-in classifier, the transition matrix is estimated from
-    /// the built-in training set's label sequences; with a supplied classifier,
-    /// [`IntentFilterConfig::default`].
+    /// The filter. `None`: [`IntentFilterConfig::default`]. With the built-in model only its
+    /// floor, cap and step are used (the transition matrix is estimated from the training data);
+    /// with a supplied classifier all of it.
     pub filter: Option<IntentFilterConfig>,
 }
 
@@ -149,18 +150,22 @@ const BUILTIN_TRAINING_SEED: u64 = 0x1a7e;
 /// The built-in classifier's features: the lateral speed and the signed position within the lane.
 pub const BUILTIN_INTENT_FEATURES: [Feature; 2] = [Feature::DDot, Feature::LaneOffset];
 
+/// Phases per lane change of the built-in intent model.
+pub const BUILTIN_INTENT_PHASES: usize = 8;
+
 impl IntentFusion {
-    /// The built-in classifier and filter: a Gaussian Naive Bayes on [`BUILTIN_INTENT_FEATURES`]
-    /// trained on [`intent_training_set`] traffic (300 objects for 15 s at 10 Hz, lane changes of
-    /// 1.5 to 6 s, 4 m lanes, the observation noise of `noise`), and the filter's transition
-    /// matrix estimated from the same label sequences, so it carries the maneuver durations of
-    /// the data. Deterministic; no data files.
-    pub fn builtin(noise: &ObservationNoise) -> Result<(GaussianNaiveBayes, IntentFilterConfig), ConfigError> {
+    /// The built-in intent model: a [`PhasedIntentModel`] with [`BUILTIN_INTENT_PHASES`] phases
+    /// per lane change on [`BUILTIN_INTENT_FEATURES`], trained on [`intent_training_set`] traffic
+    /// (300 objects for 15 s at 10 Hz, lane changes of 1.5 to 6 s, 4 m lanes, the observation
+    /// noise of `noise`); its transition matrix is estimated from the same label sequences, so
+    /// it carries the maneuver durations of the data. `filter` supplies the floor, the cap on one
+    /// observation's evidence and the step. Deterministic; no data files.
+    pub fn builtin(noise: &ObservationNoise, filter: IntentFilterConfig) -> Result<PhasedIntentModel, ConfigError> {
         let lanes = common::frenet::Lanes::default();
         let traffic = TrafficConfig {
             objects: 300,
             duration_s: 15.0,
-            step_s: 0.1,
+            step_s: filter.step_s,
             lane_change_duration_s: 6.0,
             shortest_lane_change_s: Some(1.5),
             d_noise_m: noise.d_m,
@@ -174,10 +179,8 @@ impl IntentFusion {
             lane_center_offset_m: lanes.center_d(0),
             variance_floor: 1e-4,
         };
-        let classifier = GaussianNaiveBayes::train(&set.samples, &set.labels, &options)
-            .map_err(|e| ConfigError::Invalid(format!("intent classifier: {e}")))?;
-        let filter = IntentFilterConfig::from_label_sequences(set.label_sequences(), traffic.step_s);
-        Ok((classifier, filter))
+        PhasedIntentModel::train(&set, &options, BUILTIN_INTENT_PHASES, filter)
+            .map_err(|e| ConfigError::Invalid(format!("intent model: {e}")))
     }
 }
 
@@ -277,7 +280,7 @@ struct Track {
     /// One probability per model of the bank; 0 for models not applicable at the last update.
     probabilities: Vec<f64>,
     /// The intent filter, when the intent is fused.
-    intent: Option<IntentFilter>,
+    intent: Option<PhasedIntentFilter>,
     /// The direction of a change that has crossed into its target lane and is settling there:
     /// the filter still (rightly) sees that maneuver, but the estimator has handed it to lane
     /// keeping, so the intent is not fused until the filter's belief in it falls below 1/2.
@@ -287,9 +290,11 @@ struct Track {
 /// The resolved intent fusion of a predictor.
 #[derive(Debug, Clone)]
 struct IntentModel {
-    classifier: GaussianNaiveBayes,
+    model: PhasedIntentModel,
     /// A filter at its prior, cloned for every new track.
-    filter: IntentFilter,
+    filter: PhasedIntentFilter,
+    /// The model's intent prior (left, keep, right).
+    prior: [f64; 3],
     weight: f64,
     /// The classifier's lane geometry: (lane width, lane-centre offset), metres.
     lane_width_m: f64,
@@ -361,21 +366,20 @@ impl Predictor {
         let intent = match &config.intent {
             None => None,
             Some(fusion) => {
-                let (classifier, filter) = match (&fusion.classifier, fusion.filter) {
-                    (Some(classifier), filter) => (classifier.clone(), filter.unwrap_or_default()),
-                    (None, filter) => {
-                        let (classifier, estimated) = IntentFusion::builtin(&config.observation_noise)?;
-                        (classifier, filter.unwrap_or(estimated))
-                    }
+                let filter = fusion.filter.unwrap_or_default();
+                let model = match &fusion.classifier {
+                    Some(classifier) => PhasedIntentModel::from_classifier(classifier, filter),
+                    None => IntentFusion::builtin(&config.observation_noise, filter)?,
                 };
-                let (lane_width_m, lane_center_offset_m) = classifier.lane_geometry();
+                let (lane_width_m, lane_center_offset_m) = model.lane_geometry();
                 if !(lane_width_m.is_finite() && lane_width_m > 0.0 && lane_center_offset_m.is_finite()) {
                     return Err(ConfigError::Invalid(format!(
                         "intent.classifier lane geometry {lane_width_m} m / {lane_center_offset_m} m"
                     )));
                 }
-                let filter = IntentFilter::new(&classifier, filter);
-                Some(IntentModel { classifier, filter, weight: fusion.weight, lane_width_m, lane_center_offset_m })
+                let prior = model.intent_prior();
+                let filter = model.filter();
+                Some(IntentModel { model, filter, prior, weight: fusion.weight, lane_width_m, lane_center_offset_m })
             }
         };
         Ok(Self {
@@ -412,7 +416,8 @@ impl Predictor {
     /// intent is fused.
     #[must_use]
     pub fn intent_belief(&self, id: u32) -> Option<[f64; 3]> {
-        self.tracks.get(&id).and_then(|t| t.intent.as_ref()).map(IntentFilter::belief)
+        let model = &self.intent.as_ref()?.model;
+        self.tracks.get(&id).and_then(|t| t.intent.as_ref()).map(|f| f.intent_belief(model))
     }
 
     /// Forgets every object.
@@ -528,8 +533,8 @@ impl Predictor {
             set_priors(&mut track.probabilities, &config.models, &self.plans);
             track.settling = None;
             if let (Some(filter), Some(model)) = (track.intent.as_mut(), intent_model) {
-                filter.reset();
-                filter.update(&model.classifier, &model.sample(&observed, lanes));
+                filter.reset(&model.model);
+                filter.update_after(&model.model, &model.sample(&observed, lanes), 0.0);
             }
         } else if dt_s > 0.0 && dt_s <= config.max_update_gap_s {
             // Low-pass estimate of the longitudinal acceleration from successive speeds.
@@ -538,7 +543,7 @@ impl Predictor {
             observed.s_ddot_mps2 = track.state.s_ddot_mps2 + alpha * (raw - track.state.s_ddot_mps2);
             let displacement_m = road.s_delta(track.state.s_m, observed.s_m);
             if let (Some(filter), Some(model)) = (track.intent.as_mut(), intent_model) {
-                let belief = filter.update_after(&model.classifier, &model.sample(&observed, lanes), dt_s);
+                let belief = filter.update_after(&model.model, &model.sample(&observed, lanes), dt_s);
                 if track.settling.is_some_and(|direction| belief[direction.index()] < 0.5) {
                     track.settling = None;
                 }
@@ -622,7 +627,7 @@ impl Predictor {
 fn publish(
     published: &mut [f64],
     probabilities: &[f64],
-    filter: Option<&IntentFilter>,
+    filter: Option<&PhasedIntentFilter>,
     model: Option<&IntentModel>,
     models: &[ModelSpec],
 ) {
@@ -631,7 +636,7 @@ fn publish(
     if model.weight == 0.0 {
         return;
     }
-    let (belief, prior) = (filter.belief(), filter.prior());
+    let (belief, prior) = (filter.intent_belief(&model.model), model.prior);
     let evidence = [0, 1, 2].map(|g| (belief[g] / prior[g]).powf(model.weight));
     let mut sum = 0.0;
     for ((p, mu), spec) in published.iter_mut().zip(probabilities).zip(models) {

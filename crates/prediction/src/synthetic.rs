@@ -324,6 +324,16 @@ impl ScriptedChange {
     }
 }
 
+impl ScriptedChange {
+    /// The elapsed fraction of the change at `t_s`, in [0, 1), while it lasts.
+    #[must_use]
+    pub fn progress(change: Option<&ScriptedChange>, t_s: f64) -> Option<f64> {
+        change
+            .filter(|c| t_s >= c.start_s && t_s < c.start_s + c.duration_s)
+            .map(|c| ((t_s - c.start_s) / c.duration_s).clamp(0.0, 1.0 - 1e-12))
+    }
+}
+
 /// The objects of generated traffic: (start s, speed, lane, optional lane change). The draws are
 /// those of [`highway_traffic`]'s first versions (a fixed duration draws nothing), so seeded
 /// scenarios are unchanged.
@@ -434,6 +444,9 @@ pub struct IntentTrainingSet {
     pub labels: Vec<Intent>,
     /// The true (noise-free) `d` of each observation, metres.
     pub truth_d_m: Vec<f64>,
+    /// The fraction of its lane change an observation is at, in [0, 1), where its label is a
+    /// change ([`ScriptedChange::progress`]); `None` for keep.
+    pub progress: Vec<Option<f64>>,
     /// The index range of each object's sequence in `samples` and `labels`.
     pub sequences: Vec<std::ops::Range<usize>>,
 }
@@ -472,6 +485,7 @@ pub fn intent_training_set(config: &TrafficConfig, lanes: Lanes, seed: u64) -> R
             });
             set.labels.push(ScriptedChange::intent(change.as_ref(), t));
             set.truth_d_m.push(d_m);
+            set.progress.push(ScriptedChange::progress(change.as_ref(), t));
         }
         set.sequences.push(first..set.samples.len());
     }
