@@ -93,6 +93,13 @@ fn timed_cycles(predictor: &mut Predictor, road: &FrenetRoad, lists: &[common::m
     start.elapsed().as_secs_f64() / lists.len().max(1) as f64
 }
 
+#[expect(clippy::disallowed_methods, reason = "the example times the construction it runs")]
+fn timed_construction(config: &PredictorConfig) -> Result<f64, String> {
+    let start = std::time::Instant::now();
+    std::hint::black_box(Predictor::new(config.clone()).map_err(|e| e.to_string())?);
+    Ok(start.elapsed().as_secs_f64())
+}
+
 fn run(args: &Args) -> Result<(), String> {
     let (road, road_name) = road(args)?;
     let config = TrafficConfig {
@@ -132,6 +139,7 @@ fn run(args: &Args) -> Result<(), String> {
         let evaluation = evaluate_run(&mut predictor, &road, &scenario.lists, &scenario.truth, 10);
         let mut timing_predictor = Predictor::new(predictor_config).map_err(|e| e.to_string())?;
         let cycle_s = timed_cycles(&mut timing_predictor, &road, &scenario.lists);
+        let construction_s = timed_construction(timing_predictor.config())?;
         let scores = &evaluation.lane_changes;
         let sustained = &evaluation.sustained_lane_changes;
         let lead = |s: &prediction::evaluation::LaneChangeScores| {
@@ -156,10 +164,11 @@ fn run(args: &Args) -> Result<(), String> {
             evaluation.intent_flips as f64 / evaluation.objects.max(1) as f64
         );
         println!(
-            "mean cycle time: {:.1} us for {} objects; degraded cycles: {}",
+            "mean cycle time: {:.1} us for {} objects; degraded cycles: {}; construction {:.1} ms",
             cycle_s * 1e6,
             args.objects,
-            evaluation.degraded_cycles
+            evaluation.degraded_cycles,
+            construction_s * 1e3
         );
         json.insert(
             name.replace([' ', ','], "_"),

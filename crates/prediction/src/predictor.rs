@@ -12,6 +12,12 @@
 //! variant), so identical models keep identical probabilities. When an object crosses into the
 //! target lane of a lane change, that change is complete: its probability moves to lane keeping.
 //!
+//! The published probabilities fuse the estimator's with the lane-change intent filter's
+//! posterior ([`IntentFusion`], on by default): the filter's evidence for left / keep / right
+//! multiplies the estimator's probabilities of the lane change left / right and of the other
+//! models. The built-in intent model is trained on generated traffic when the predictor is
+//! built (about 10 ms; no data files).
+//!
 //! Robustness: objects with a non-finite or implausible field (|speed| > 150 m/s, coordinates
 //! beyond 1e7 m) are skipped and counted in `health`. Slow and stopped objects are predicted like
 //! any other. An object that leaves the list keeps its state for

@@ -1,7 +1,9 @@
 //! The GNB classifier on the Udacity lesson's training data (10-fold cross-validation, bounds
 //! measured on this data) and the hybrid intent filter on a synthetic noisy lane change: the
 //! filtered intent flips far less, raises no false alarm before the change, and is confident
-//! before the line crossing and no later than a debounced snapshot classifier.
+//! before the line crossing and no later than a debounced snapshot classifier. (The stronger
+//! property, earlier than the snapshot at equal false alarms, is tested on generated traffic
+//! with the phase-resolved filter in `tests/intent.rs`.)
 
 use common::polynomial::{AxisState, Polynomial};
 use common::testdata::data_path;

@@ -255,7 +255,7 @@ fn noisy_traffic_lane_changes_are_detected_early_with_few_false_alarms() {
     line("all, sustained", &sustained);
     line("all, without intent", &without_intent);
     assert!(total.crossings >= 20);
-    // Measured over seeds 0..5 (23 crossings): recall 1.00, precision 1.00, mean lead 1.21 s
+    // Measured over seeds 0..5 (23 crossings): recall 1.00, precision 1.00, mean lead 1.27 s
     // (sustained: the same); without the intent fusion recall 0.96, precision 1.00, lead 0.87 s.
     assert!(total.recall() >= 0.95, "{total:?}");
     assert!(total.precision() >= 0.95, "{total:?}");
@@ -327,6 +327,11 @@ fn a_partial_serialised_config_takes_defaults() {
     assert_eq!(config.step_s, PredictorConfig::default().step_s);
     assert_eq!(config.models, PredictorConfig::default().models);
     assert!(serde_json::from_str::<PredictorConfig>(r#"{"horizon": 3.0}"#).is_err(), "unknown fields are errors");
+    assert!(config.intent.is_some(), "the intent fusion is on by default");
+    let off: PredictorConfig = serde_json::from_str(r#"{"intent": null}"#).unwrap();
+    assert_eq!(off.intent, None);
+    let weight: PredictorConfig = serde_json::from_str(r#"{"intent": {"weight": 0.5}}"#).unwrap();
+    assert_eq!(weight.intent.map(|i| i.weight), Some(0.5));
 }
 
 // `step_into` reuses the previous output's vectors; the result must equal `step`'s even when the
