@@ -178,7 +178,9 @@ const SMOOTHSTEP_PEAK_RATE: f64 = 1.875;
 /// [`ModelParameters::shortest_lane_change_s`, `ModelParameters::lane_change_duration_s`].
 ///
 /// The template (the smoothstep over duration `T`) moves at `width * s'(u) / T` at normalised
-/// time `u`, so `T = width * s'(u) / speed`. Close to the lane centre the progress (hence `u`) is
+/// time `u`, so `T = width * s'(u) / speed`, with the speed reduced by
+/// [`ModelParameters::lane_change_speed_margin_mps`] first so that speed noise does not shorten
+/// a change of the nominal duration. Close to the lane centre the progress (hence `u`) is
 /// within the noise of `d`, and the template's peak rate `s'(1/2) = 1.875` (the bound: no change
 /// of duration `T` is faster) is blended in linearly up to [`TRUSTED_PROGRESS`]. A slow or
 /// opposite lateral speed gives the nominal duration, so lane keeping objects are unaffected.
@@ -200,7 +202,11 @@ fn lane_change_duration_s(
         let trusted_rate = smoothstep_rate(invert_smoothstep(TRUSTED_PROGRESS));
         SMOOTHSTEP_PEAK_RATE + (trusted_rate - SMOOTHSTEP_PEAK_RATE) * progress / TRUSTED_PROGRESS
     };
-    let estimate_s = width_m * rate / toward_target_mps;
+    let speed_mps = toward_target_mps - parameters.lane_change_speed_margin_mps.max(0.0);
+    if !(speed_mps > 0.0) {
+        return nominal_s;
+    }
+    let estimate_s = width_m * rate / speed_mps;
     if estimate_s.is_finite() { estimate_s.clamp(shortest_s, nominal_s) } else { nominal_s }
 }
 
@@ -241,6 +247,9 @@ pub struct ModelParameters {
     /// moving faster laterally than the nominal template is given a shorter template (down to
     /// this), estimated from the observed `d` and `d_dot` (a cut-in takes about 1.5 s).
     pub shortest_lane_change_s: f64,
+    /// The observed lateral speed is reduced by this before the lane-change duration is
+    /// estimated from it, m/s (default 0.15, 1.5 sigma of the default `d_dot` noise).
+    pub lane_change_speed_margin_mps: f64,
     /// Deceleration of the stopping model, m/s^2 (positive).
     pub stop_decel_mps2: f64,
     /// Bound on the acceleration the constant-acceleration model extrapolates, m/s^2.
@@ -253,6 +262,7 @@ impl Default for ModelParameters {
             lane_keep_omega_radps: 0.8,
             lane_change_duration_s: 4.0,
             shortest_lane_change_s: 1.2,
+            lane_change_speed_margin_mps: 0.15,
             stop_decel_mps2: 2.5,
             max_acceleration_mps2: 4.0,
         }
@@ -404,6 +414,23 @@ mod tests {
         assert!(plan(ProcessModel::LaneChangeRight, &state(11.0, 20.0, 0.0)).is_none(), "no lane right of lane 2");
         assert!(plan(ProcessModel::LaneKeeping, &state(-9.0, 20.0, 0.0)).is_none(), "off the carriageway");
         assert!(plan(ProcessModel::ConstantVelocity, &state(-9.0, 20.0, 0.0)).is_some());
+    }
+
+    #[test]
+    fn a_fast_lane_change_gets_a_short_template() {
+        // Half way through a 1.5 s change from d = 10 to d = 6 the quintic moves at its peak,
+        // 1.875 * 4 m / 1.5 s = 5 m/s: the remaining half takes 0.75 s (with the speed margin,
+        // 1.875 * 4 / 4.85 * 0.5 = 0.77 s).
+        let fast = plan(ProcessModel::LaneChangeLeft, &state(8.0, 12.0, -5.0)).unwrap();
+        assert!((fast.at(0.8).d_m - 6.0).abs() < 0.01, "{:?}", fast.at(0.8));
+        // Never shorter than the shortest change, never longer than the nominal one.
+        let faster = plan(ProcessModel::LaneChangeLeft, &state(8.0, 12.0, -20.0)).unwrap();
+        assert!((faster.at(0.6).d_m - 6.0).abs() < 0.01 && (faster.at(0.5).d_m - 6.0).abs() > 0.01);
+        let slow = plan(ProcessModel::LaneChangeLeft, &state(8.0, 12.0, -0.5)).unwrap();
+        assert!((slow.at(1.5).d_m - 6.0).abs() > 0.05 && (slow.at(2.0).d_m - 6.0).abs() < 1e-6);
+        // Moving away from the target, or keeping the lane: the nominal template.
+        let away = plan(ProcessModel::LaneChangeLeft, &state(10.0, 12.0, 1.0)).unwrap();
+        assert!((away.at(4.0).d_m - 6.0).abs() < 1e-6 && (away.at(3.0).d_m - 6.0).abs() > 0.1);
     }
 
     #[test]
