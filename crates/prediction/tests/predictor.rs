@@ -360,12 +360,12 @@ fn step_into_reuses_buffers_and_equals_step() {
 
 /// One cut-in: an object at 12 m/s in lane 2 (d = 10) moves to lane 1 (d = 6) in 1.5 s, starting
 /// at 1 s. `profile` gives (d, d_dot) at the time since the start of the change.
-fn cut_in(profile: impl Fn(f64) -> (f64, f64), config: PredictorConfig) -> (f64, f64, f64, f64) {
+fn cut_in(profile: impl Fn(f64) -> (f64, f64), config: PredictorConfig) -> (f64, f64, f64, f64, f64) {
     let road = road();
     let mut predictor = Predictor::new(config).expect("a valid config");
     let (start_s, duration_s) = (1.0, 1.5);
     let (mut first_above_half, mut halfway) = (None, None);
-    let (mut end_d_at_halfway, mut lane_change_d_at_arrival) = (f64::NAN, f64::NAN);
+    let (mut end_d_at_halfway, mut lane_change_d_at_arrival, mut p_left_before_line) = (f64::NAN, f64::NAN, 0.0);
     for k in 0..40 {
         let t = 0.1 * k as f64;
         let (d, d_dot) = if t < start_s {
@@ -390,6 +390,7 @@ fn cut_in(profile: impl Fn(f64) -> (f64, f64), config: PredictorConfig) -> (f64,
             // trajectory ends, and where the lane-change trajectory is when the object arrives.
             let best = most_likely(prediction).expect("every object has trajectories");
             end_d_at_halfway = best.points.last().expect("50 points").d_m;
+            p_left_before_line = p_left;
             let change = prediction.trajectories.iter().find(|t| t.maneuver == Maneuver::LaneChangeLeft);
             let change = change.expect("lane 2 has a lane on its left");
             let remaining_steps = ((start_s + duration_s - t) / 0.1).round() as usize;
@@ -401,6 +402,7 @@ fn cut_in(profile: impl Fn(f64) -> (f64, f64), config: PredictorConfig) -> (f64,
         halfway.expect("the line is crossed"),
         end_d_at_halfway,
         lane_change_d_at_arrival,
+        p_left_before_line,
     )
 }
 
@@ -425,14 +427,15 @@ fn a_fast_cut_in_is_predicted_before_half_way_and_ends_in_the_target_lane() {
                 false,
             ),
         ] {
-            let (above_half_s, halfway_s, end_d, arrival_d) = cut_in(profile, config);
+            let (above_half_s, halfway_s, end_d, arrival_d, p_left) = cut_in(profile, config);
             println!(
                 "{name} cut-in, {variant}: p(left) > 0.5 at {above_half_s:.1} s, half way at {halfway_s:.1} s; \
-                 before the line: most likely trajectory ends at d = {end_d:.2} m, lane-change trajectory at \
-                 arrival d = {arrival_d:.2} m"
+                 before the line: p(left) {p_left:.2}, most likely trajectory ends at d = {end_d:.2} m, \
+                 lane-change trajectory at arrival d = {arrival_d:.2} m"
             );
             if asserted {
                 assert!(above_half_s < halfway_s, "{name}, {variant}: {above_half_s} s vs half way {halfway_s} s");
+                assert!(p_left > 0.5, "{name}, {variant}: p(left) {p_left} just before the line");
                 assert!((end_d - 6.0).abs() < 1.0, "{name}, {variant}: ends at {end_d} m, not in lane 1");
                 assert!((arrival_d - 6.0).abs() < 1.0, "{name}, {variant}: at arrival {arrival_d} m");
             }
