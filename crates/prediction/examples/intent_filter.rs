@@ -1,12 +1,16 @@
 //! The hybrid intent filter against the single-snapshot classifier on generated highway traffic
-//! ([`prediction::synthetic::intent_training_set`]): both use the same Gaussian Naive Bayes,
-//! trained on other seeds; the filter adds the Bayes recursion over intents with the transition
-//! matrix estimated from the training labels. Scores per detector: sustained lane-change lead
-//! time, false alarms, recall ([`prediction::evaluation::evaluate_sustained_lane_changes`]) and
-//! flips of the most probable intent per vehicle.
+//! ([`prediction::synthetic::intent_training_set`]): both use the same features and training
+//! data (other seeds); the snapshot is the three-class Gaussian Naive Bayes posterior, the filter
+//! the phase-resolved model (`--phases`, default the predictor's; 0 for the three-class
+//! `IntentFilter`) with the transition matrix estimated from the training labels. Scores per
+//! detector: sustained lane-change lead time, false alarms, recall
+//! ([`prediction::evaluation::evaluate_sustained_lane_changes`]) and flips of the most probable
+//! intent per vehicle; then the snapshot debounced and both at higher thresholds. The defaults
+//! reproduce `tests/intent.rs`.
 //!
 //! `cargo run --release -p prediction --example intent_filter [--seeds N] [--objects N]
-//! [--shortest S] [--longest S] [--features LIST] [--stay P] [--json]`
+//! [--shortest S] [--longest S] [--d-noise M] [--v-noise MPS] [--phases K] [--features LIST]
+//! [--stay P] [--cap NATS] [--json]`
 
 use clap::Parser;
 use common::Stamp;
@@ -24,17 +28,18 @@ use std::process::ExitCode;
 #[derive(Parser, Debug)]
 #[command(about)]
 struct Args {
-    /// Number of evaluation seeds (1 ..= N; training uses seed 1000).
-    #[arg(long, default_value_t = 5)]
+    /// Number of evaluation seeds (from --first-seed; training uses seed 1000).
+    #[arg(long, default_value_t = 10)]
     seeds: u64,
     /// Objects per evaluation seed.
     #[arg(long, default_value_t = 60)]
     objects: usize,
-    /// Shortest lane change of the evaluation traffic, seconds (default: all take --longest).
-    #[arg(long)]
-    shortest: Option<f64>,
+    /// Shortest lane change of the evaluation traffic, seconds (durations uniform up to
+    /// --longest; equal to it for a fixed duration).
+    #[arg(long, default_value_t = 3.0)]
+    shortest: f64,
     /// Longest lane change of the evaluation traffic, seconds.
-    #[arg(long, default_value_t = 4.0)]
+    #[arg(long, default_value_t = 6.0)]
     longest: f64,
     /// Comma-separated classifier features (default: the predictor's built-in set).
     #[arg(long)]
@@ -49,14 +54,14 @@ struct Args {
     #[arg(long)]
     floor: Option<f64>,
     /// One-sigma noise of the observed `d` (training and evaluation), metres.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = 0.1)]
     d_noise: f64,
     /// One-sigma noise of the observed velocities (training and evaluation), m/s.
     #[arg(long, default_value_t = 0.1)]
     v_noise: f64,
     /// Phases per lane change of the filter's model (0: the filter over the classifier's three
-    /// classes, `IntentFilter`).
-    #[arg(long, default_value_t = 0)]
+    /// classes, `IntentFilter`; default: the predictor's built-in model).
+    #[arg(long, default_value_t = prediction::predictor::BUILTIN_INTENT_PHASES)]
     phases: usize,
     /// First evaluation seed.
     #[arg(long, default_value_t = 1)]
@@ -158,7 +163,7 @@ fn run(args: &Args) -> Result<(), String> {
     let evaluation = TrafficConfig {
         objects: args.objects,
         lane_change_duration_s: args.longest,
-        shortest_lane_change_s: args.shortest,
+        shortest_lane_change_s: (args.shortest < args.longest).then_some(args.shortest),
         d_noise_m: args.d_noise,
         velocity_noise_mps: args.v_noise,
         ..TrafficConfig::default()
@@ -203,7 +208,7 @@ fn run(args: &Args) -> Result<(), String> {
         "evaluation: {} seeds x {} objects, lane changes {}..{} s, noise d {} m, velocity {} m/s",
         args.seeds,
         args.objects,
-        args.shortest.unwrap_or(args.longest),
+        args.shortest.min(args.longest),
         args.longest,
         evaluation.d_noise_m,
         evaluation.velocity_noise_mps
