@@ -330,6 +330,18 @@ impl GaussianNaiveBayes {
         &self.features
     }
 
+    /// The lane geometry of the engineered features: (lane width, lane-centre offset), metres.
+    #[must_use]
+    pub fn lane_geometry(&self) -> (f64, f64) {
+        (self.lane_width_m, self.lane_center_offset_m)
+    }
+
+    /// Per feature, the per-class means and (floored) variances (left, keep, right).
+    #[must_use]
+    pub fn moments(&self) -> (&[[f64; 3]], &[[f64; 3]]) {
+        (&self.means, &self.variances)
+    }
+
     /// Log prior of each class (left, keep, right).
     #[must_use]
     pub fn log_priors(&self) -> [f64; 3] {
