@@ -97,6 +97,7 @@ fn a_run_is_reproducible_apart_from_wall_clock_fields() {
         let mut value = serde_json::to_value(report).expect("reports serialise");
         let object = value.as_object_mut().expect("an object");
         object.remove("wall_time_s");
+        object.remove("peak_rss_mb");
         object.remove("realtime_factor");
         for stage in object["stages"].as_object_mut().expect("stages").values_mut() {
             let stage = stage.as_object_mut().expect("a stage");

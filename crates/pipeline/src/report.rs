@@ -35,6 +35,9 @@ pub struct Report {
     pub wall_time_s: f64,
     /// Simulated seconds per wall second (not deterministic).
     pub realtime_factor: f64,
+    /// Peak resident memory of the process so far, MB (`VmHWM`; `None` off Linux; not
+    /// deterministic, and shared by the runs of a sweep).
+    pub peak_rss_mb: Option<f64>,
     /// Distance driven, metres.
     pub distance_m: f64,
     /// Mean speed, m/s.
@@ -114,6 +117,7 @@ impl Report {
             sim_time_s: 0.0,
             wall_time_s: 0.0,
             realtime_factor: 0.0,
+            peak_rss_mb: None,
             distance_m: 0.0,
             mean_speed_mps: 0.0,
             collisions: 0,
@@ -183,6 +187,7 @@ impl Report {
         self.sim_time_s = world.now.as_secs_f64();
         self.wall_time_s = wall_time_s;
         self.realtime_factor = if wall_time_s > 0.0 { self.sim_time_s / wall_time_s } else { 0.0 };
+        self.peak_rss_mb = peak_rss_mb();
         self.distance_m = world.distance_m;
         self.mean_speed_mps = motion.mean_speed_mps();
         self.max_accel_mps2 = motion.max_accel_mps2;
@@ -209,4 +214,14 @@ impl Report {
             trajectory: Some(stages[3].report()),
         };
     }
+}
+
+/// The process's peak resident set (`VmHWM` in `/proc/self/status`), MB; `None` where there is
+/// no such file.
+#[must_use]
+pub fn peak_rss_mb() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|line| line.starts_with("VmHWM:"))?;
+    let kilobytes: f64 = line.trim_start_matches("VmHWM:").trim().trim_end_matches("kB").trim().parse().ok()?;
+    Some(kilobytes / 1024.0)
 }
