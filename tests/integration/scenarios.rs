@@ -45,6 +45,15 @@ fn udacity_highway_drives_a_clean_lap() {
 }
 
 #[test]
+fn dense_traffic_is_driven_through_cleanly() {
+    let report = run("highway-dense");
+    assert_drives_within_limits("highway-dense", &report, 4400.0);
+    // 90 vehicles at 14-21 m/s on three lanes: the ego still keeps up with the fast ones.
+    assert!(report.mean_speed_mps > 0.8 * 22.35, "mean speed {}", report.mean_speed_mps);
+    assert!(report.lane_changes >= 1, "it overtakes");
+}
+
+#[test]
 fn a_stopped_vehicle_is_passed() {
     let report = run("stopped-vehicle");
     assert_drives_within_limits("stopped-vehicle", &report, 4400.0);
