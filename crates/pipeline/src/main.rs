@@ -8,6 +8,11 @@ use pipeline::scenario::{self, LoadedScenario};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+/// jemalloc rather than the system allocator: a sweep runs run after run on worker threads, and
+/// glibc's per-thread arenas kept growing with the number of seeds (see ARCHITECTURE.md).
+#[global_allocator]
+static ALLOCATOR: tikv_jemallocator::Jemalloc = tikv_jemallocator::Jemalloc;
+
 /// The built-in default scenario, so `cargo run -p pipeline` needs no file.
 const DEFAULT_SCENARIO: &str = include_str!("../../../scenarios/highway.ron");
 
