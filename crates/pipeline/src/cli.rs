@@ -10,7 +10,11 @@ use std::sync::atomic::Ordering;
 
 /// Runs one scenario with the full stack, prints a summary and writes the report.
 pub fn run_once(loaded: &LoadedScenario, report_dir: Option<&Path>, record: Option<&Path>, json: bool) -> ExitCode {
-    let options = RunOptions { record: record.map(Path::to_path_buf), ..RunOptions::default() };
+    let options = RunOptions {
+        record: record.map(Path::to_path_buf),
+        report_dir: report_dir.map(Path::to_path_buf),
+        ..RunOptions::default()
+    };
     let stop = options.stop.clone();
     if let Err(error) = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed)) {
         tracing::warn!("cannot install the Ctrl-C handler: {error}");
@@ -28,7 +32,11 @@ pub fn run_once(loaded: &LoadedScenario, report_dir: Option<&Path>, record: Opti
             eprintln!("error: cannot write the report into {}: {error}", dir.display());
             return ExitCode::from(2);
         }
-        println!("report: {}", dir.join("report.json").display());
+        println!(
+            "report: {} and {}",
+            dir.join("report.json").display(),
+            dir.join(crate::html_report::REPORT_FILE).display()
+        );
     }
     if let Some(path) = record {
         let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
@@ -58,11 +66,16 @@ pub fn run_once(loaded: &LoadedScenario, report_dir: Option<&Path>, record: Opti
     }
 }
 
-/// Writes `report.json` into `dir` (created if needed).
+/// Writes `report.json` into `dir` (created if needed), and `report.html` with its SVG plots when
+/// the run streamed its replay there (`RunOptions::report_dir`).
 pub fn write_report(dir: &Path, report: &Report) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)?;
     let text = serde_json::to_string_pretty(report).map_err(std::io::Error::other)?;
-    std::fs::write(dir.join("report.json"), text + "\n")
+    std::fs::write(dir.join("report.json"), text + "\n")?;
+    if dir.join(crate::replay::REPLAY_FILE).exists() {
+        crate::html_report::write(dir, report)?;
+    }
+    Ok(())
 }
 
 fn print_summary(report: &Report) {

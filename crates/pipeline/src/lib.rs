@@ -5,13 +5,18 @@
 //! This is the only crate with threads, clocks, files and a command line.
 
 pub mod cli;
+pub mod html_report;
+pub mod json_text;
 pub mod metrics;
 pub mod recording;
+pub mod replay;
 pub mod report;
+pub mod run_log;
 pub mod runtime;
 pub mod scenario;
 pub mod stage_thread;
 pub mod stages;
+pub mod svg;
 pub mod sweep;
 pub mod traffic;
 pub mod units_de;

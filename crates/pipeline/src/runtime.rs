@@ -12,11 +12,13 @@
 //! the run is not reproducible.
 
 use crate::metrics::{MotionMetrics, StageStats};
-use crate::recording::{Frame, Recorder};
+use crate::recording::StepTiming;
 use crate::report::Report;
+use crate::run_log::{Batch, OwnedFrame, QUEUE_BATCHES, RunLog, RunLogSink};
 use crate::scenario::LoadedScenario;
 use crate::stage_thread::{Stage, StageFault, StageThread};
 use crate::world::{LocalizationInput, TICK_S, World, WorldError};
+use behavior::planner::Explanation;
 use common::geometry::Pose2;
 use common::messages::{BehaviorDecision, EgoState, Health, PoseEstimate, Predictions, Trajectory};
 use common::time::{Duration, Stamp};
@@ -44,6 +46,48 @@ pub struct TrajectoryStageInput {
     pub predictions: Arc<Predictions>,
 }
 
+/// Localization's output: the estimate and a small sample of the particles behind it (for the
+/// recording and the report; empty for a localization without particles).
+#[derive(Debug, Clone)]
+pub struct LocalizationOutput {
+    /// The estimate.
+    pub estimate: PoseEstimate,
+    /// At most [`PARTICLE_SAMPLE`] particles, evenly spaced through the filter's set.
+    pub particles: Arc<[Pose2]>,
+}
+
+/// Particles kept in [`LocalizationOutput::particles`].
+pub const PARTICLE_SAMPLE: usize = 100;
+
+impl LocalizationOutput {
+    /// The estimate with every `len / PARTICLE_SAMPLE`-th of `len` particles.
+    pub fn with_particle_sample(estimate: PoseEstimate, particles: impl Iterator<Item = Pose2>, len: usize) -> Self {
+        let stride = len.div_ceil(PARTICLE_SAMPLE).max(1);
+        Self { estimate, particles: particles.step_by(stride).take(PARTICLE_SAMPLE).collect() }
+    }
+}
+
+impl From<PoseEstimate> for LocalizationOutput {
+    fn from(estimate: PoseEstimate) -> Self {
+        Self { estimate, particles: Arc::from([]) }
+    }
+}
+
+/// Behavior's output: the decision and, when the stage has one, why (every candidate's costs).
+#[derive(Debug, Clone)]
+pub struct BehaviorOutput {
+    /// The decision.
+    pub decision: BehaviorDecision,
+    /// The cost breakdown behind it.
+    pub explanation: Option<Arc<Explanation>>,
+}
+
+impl From<BehaviorDecision> for BehaviorOutput {
+    fn from(decision: BehaviorDecision) -> Self {
+        Self { decision, explanation: None }
+    }
+}
+
 /// The four stages, as the runtime sees them.
 pub struct Stages<L, P, B, T> {
     /// Localization.
@@ -65,16 +109,20 @@ pub struct RunOptions {
     pub stop: Arc<AtomicBool>,
     /// Write an MCAP recording here (scene at 10 Hz, every decision and stage step).
     pub record: Option<std::path::PathBuf>,
+    /// Stream the report's replay and time series into this folder (see `replay.rs`).
+    pub report_dir: Option<std::path::PathBuf>,
 }
 
 impl Default for RunOptions {
     fn default() -> Self {
-        Self { stall_timeout: std::time::Duration::from_secs(5), stop: Arc::new(AtomicBool::new(false)), record: None }
+        Self {
+            stall_timeout: std::time::Duration::from_secs(5),
+            stop: Arc::new(AtomicBool::new(false)),
+            record: None,
+            report_dir: None,
+        }
     }
 }
-
-/// Ticks between recorded scene frames (10 Hz).
-const RECORD_EVERY_TICKS: u64 = 5;
 
 /// How a run ended.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -98,6 +146,7 @@ pub struct RunOutcome {
 
 struct Latest {
     pose: Option<PoseEstimate>,
+    particles: Arc<[Pose2]>,
     predictions: Arc<Predictions>,
     decision: Option<BehaviorDecision>,
     plan: Option<Arc<Trajectory>>,
@@ -120,9 +169,11 @@ pub fn run<L, P, B, T>(
     options: &RunOptions,
 ) -> Result<RunOutcome, WorldError>
 where
-    L: Stage<Input = LocalizationInput, Output = PoseEstimate>,
+    L: Stage<Input = LocalizationInput>,
+    L::Output: Into<LocalizationOutput>,
     P: Stage<Input = common::messages::ObjectList, Output = Arc<Predictions>>,
-    B: Stage<Input = BehaviorStageInput, Output = BehaviorDecision>,
+    B: Stage<Input = BehaviorStageInput>,
+    B::Output: Into<BehaviorOutput>,
     T: Stage<Input = TrajectoryStageInput, Output = Arc<Trajectory>>,
 {
     let scenario = &loaded.scenario;
@@ -169,6 +220,7 @@ where
     let mut report = Report::new(scenario);
     let mut latest = Latest {
         pose: None,
+        particles: Arc::from([]),
         predictions: Arc::new(Predictions { health: Health::degraded("no prediction yet"), ..Predictions::default() }),
         decision: None,
         plan: None,
@@ -180,18 +232,33 @@ where
     let mut last_input_age_ms = [0.0f64; 4];
     let stop_distance_m = scenario.stop.laps.map(|laps| laps.get() * world.road.length_m());
     let max_ticks = (scenario.stop.max_duration_s.get() / TICK_S).round() as u64;
-    let mut recorder = match &options.record {
-        Some(path) => match Recorder::create(path) {
-            Ok(mut recorder) => match recorder.record_map(Stamp::ZERO, &world.road, &world.landmarks) {
-                Ok(()) => Some(recorder),
-                Err(error) => {
-                    tracing::error!("recording stopped: {error}");
-                    None
-                }
-            },
-            Err(error) => return Err(WorldError::Road(format!("cannot create {}: {error}", path.display()))),
-        },
-        None => None,
+    let header = crate::replay::ReplayHeader {
+        scenario: &scenario.name,
+        seed: scenario.seed,
+        speed_limit_mps: world.speed_limit_mps,
+        max_accel_mps2: trajectory::frenet_planner::FrenetPlannerConfig::default().max_accel_mps2,
+        max_jerk_mps3: trajectory::frenet_planner::FrenetPlannerConfig::default().max_jerk_mps3,
+    };
+    let sink = RunLogSink::create(
+        options.record.as_deref(),
+        options.report_dir.as_deref(),
+        &header,
+        &world.road,
+        &world.landmarks,
+    )
+    .map_err(|error| WorldError::Road(error.to_string()))?;
+    // The recording and the report streams are written on their own thread (see run_log.rs).
+    let (mut log, log_thread) = match sink {
+        Some(sink) => {
+            let (sender, receiver) = crossbeam_channel::bounded::<Batch>(QUEUE_BATCHES);
+            let log = RunLog::new(sender, &sink);
+            let thread = std::thread::Builder::new()
+                .name("run-log".to_owned())
+                .spawn(move || sink.run(&receiver))
+                .map_err(spawn_error)?;
+            (log, Some(thread))
+        }
+        None => (RunLog::disabled(), None),
     };
     let wall_start = wall_clock();
     let wall_clock_mode = scenario.clock == crate::scenario::ClockMode::Wall;
@@ -206,12 +273,8 @@ where
         // 1. Outputs whose latency has passed become visible.
         macro_rules! record_timing {
             ($stage:expr, $index:expr, $step_us:expr) => {
-                if let Some(active) = recorder.as_mut()
-                    && let Err(error) = active.record_timing(now, $stage.name(), $step_us, last_input_age_ms[$index])
-                {
-                    tracing::error!("recording stopped: {error}");
-                    recorder = None;
-                }
+                let timing = StepTiming { step_us: $step_us, input_age_ms: last_input_age_ms[$index] };
+                log.stage_step($index, timing);
             };
         }
         macro_rules! collect_due {
@@ -253,25 +316,34 @@ where
                 }
             };
         }
-        collect_due!(localization, 0, |pose: PoseEstimate| {
-            if let Some(truth) = truth_at_localization {
+        collect_due!(localization, 0, |output: L::Output| {
+            let output: LocalizationOutput = output.into();
+            let pose = &output.estimate;
+            let error = truth_at_localization.map(|truth| {
                 let error_m = (pose.pose.x_m - truth.x_m).hypot(pose.pose.y_m - truth.y_m);
-                report.record_localization(error_m, angle_diff(pose.pose.heading_rad, truth.heading_rad).abs());
+                (error_m, angle_diff(pose.pose.heading_rad, truth.heading_rad).abs())
+            });
+            if let Some((error_m, heading_error_rad)) = error {
+                report.record_localization(error_m, heading_error_rad);
             }
-            latest.pose = Some(pose);
+            log.localization(now, &output, error);
+            latest.pose = Some(output.estimate);
+            latest.particles = output.particles;
         });
-        collect_due!(prediction, 1, |predictions: Arc<Predictions>| latest.predictions = predictions);
-        collect_due!(behavior, 2, |decision: BehaviorDecision| {
-            report.record_decision(&decision);
-            if let Some(active) = recorder.as_mut()
-                && let Err(error) = active.record_decision(now, &decision)
-            {
-                tracing::error!("recording stopped: {error}");
-                recorder = None;
-            }
-            latest.decision = Some(decision);
+        collect_due!(prediction, 1, |predictions: Arc<Predictions>| {
+            log.prediction(now, &predictions);
+            latest.predictions = predictions;
         });
-        collect_due!(trajectory, 3, |plan: Arc<Trajectory>| latest.plan = Some(plan));
+        collect_due!(behavior, 2, |output: B::Output| {
+            let output: BehaviorOutput = output.into();
+            report.record_decision(&output.decision);
+            log.decision(now, &output);
+            latest.decision = Some(output.decision);
+        });
+        collect_due!(trajectory, 3, |plan: Arc<Trajectory>| {
+            log.plan(now, &plan);
+            latest.plan = Some(plan);
+        });
 
         // 2. Stages whose tick it is start on the latest data.
         macro_rules! submit {
@@ -321,28 +393,27 @@ where
             }
         }
         in_collision = colliding;
-        if tick % RECORD_EVERY_TICKS == 0
-            && let Some(active) = recorder.as_mut()
-        {
-            let vehicles: Vec<(u32, common::OrientedBox)> = world
-                .traffic
-                .vehicles
-                .iter()
-                .filter(|v| world.road.s_delta(world.ego.s_m, v.s_m).abs() < 150.0)
-                .map(|v| (v.id, world.vehicle_box(v)))
-                .collect();
-            let frame = Frame {
-                stamp: world.now,
-                ego: world.ego_box(),
-                vehicles: &vehicles,
-                plan: latest.plan.as_deref(),
-                predictions: Some(&latest.predictions),
-                estimate: latest.pose.as_ref(),
-            };
-            if let Err(error) = active.record_frame(&frame) {
-                tracing::error!("recording stopped: {error}");
-                recorder = None;
-            }
+        if log.is_active() {
+            let frame = log.wants_frame(tick).then(|| {
+                let vehicles = world
+                    .traffic
+                    .vehicles
+                    .iter()
+                    .filter(|v| world.road.s_delta(world.ego.s_m, v.s_m).abs() < 150.0)
+                    .map(|v| (v.id, world.vehicle_box(v)))
+                    .collect();
+                OwnedFrame::new(
+                    world.now,
+                    world.ego_box(),
+                    world.ego.speed_mps,
+                    vehicles,
+                    latest.plan.clone(),
+                    Arc::clone(&latest.predictions),
+                    latest.pose.clone(),
+                    Arc::clone(&latest.particles),
+                )
+            });
+            log.tick(tick, world.now, world.ego.pose.position(), TICK_S, frame);
         }
         if stop_distance_m.is_some_and(|stop| world.distance_m >= stop) {
             break;
@@ -357,10 +428,11 @@ where
         }
     }
     report.finish(&world, &motion, &stats, wall_seconds_since(wall_start));
-    if let Some(active) = recorder {
-        match active.finish() {
+    log.close();
+    if let Some(thread) = log_thread {
+        match thread.join() {
             Ok(counts) => report.recorded_messages = counts.values().sum(),
-            Err(error) => tracing::error!("the recording could not be finished: {error}"),
+            Err(_) => tracing::error!("the recording thread panicked; the recording is incomplete"),
         }
     }
     Ok(RunOutcome { report, ending })

@@ -204,17 +204,28 @@ fn a_recorded_run_has_every_channel_with_a_schema_and_simulated_log_times() {
     let scene_channel = summary.channels.values().find(|c| c.topic == "/scene").unwrap().id;
     // 20 s at 10 Hz.
     assert_eq!(stats.channel_message_counts.get(&scene_channel), Some(&200));
-    // One timing message per stage step.
-    let timing_channel = summary.channels.values().find(|c| c.topic == "/stages/timing").unwrap().id;
-    let steps: u64 = [
-        &outcome.report.stages.localization,
-        &outcome.report.stages.prediction,
-        &outcome.report.stages.behavior,
-        &outcome.report.stages.trajectory,
-    ]
-    .iter()
-    .map(|stage| stage.as_ref().unwrap().steps)
-    .sum();
-    assert_eq!(stats.channel_message_counts.get(&timing_channel), Some(&steps));
+    // One status message per stage step, on each stage's topic.
+    let count = |topic: &str| {
+        let channel = summary.channels.values().find(|c| c.topic == topic).unwrap().id;
+        stats.channel_message_counts.get(&channel).copied().unwrap_or(0)
+    };
+    let stages = &outcome.report.stages;
+    for (topic, stage) in [
+        ("/localization/status", &stages.localization),
+        ("/prediction/status", &stages.prediction),
+        ("/behavior/decision", &stages.behavior),
+        ("/trajectory/status", &stages.trajectory),
+    ] {
+        assert_eq!(count(topic), stage.as_ref().unwrap().steps, "{topic}");
+    }
+    // The particle cloud goes with the scene once there is an estimate (from the first 0.1 s on).
+    assert!(count("/localization/particles") >= 198 && count("/localization/particles") <= 200);
+    assert_eq!(count("/localization/particles"), count("/localization/estimate"));
+    assert_eq!(count("/map"), 1);
+    // Every message's log time is within the run.
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        assert!(message.log_time <= 20_000_000_000, "{} at {}", message.channel.topic, message.log_time);
+    }
     std::fs::remove_file(&path).ok();
 }

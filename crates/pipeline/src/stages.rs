@@ -4,12 +4,14 @@
 //! Each adapter only translates types (the world's sensor frames into the stage's inputs, the
 //! road handed over once at construction); the algorithms live in the stage crates.
 
-use crate::runtime::{BehaviorStageInput, RunOptions, RunOutcome, Stages, TrajectoryStageInput, run};
+use crate::runtime::{
+    BehaviorOutput, BehaviorStageInput, LocalizationOutput, RunOptions, RunOutcome, Stages, TrajectoryStageInput, run,
+};
 use crate::scenario::LoadedScenario;
 use crate::stage_thread::Stage;
 use crate::world::{LocalizationInput, World, WorldError};
 use common::frenet::FrenetRoad;
-use common::messages::{BehaviorDecision, ObjectList, PoseEstimate, Predictions, Trajectory};
+use common::messages::{ObjectList, Predictions, Trajectory};
 use std::sync::Arc;
 
 /// The particle filter as the localization stage.
@@ -20,8 +22,8 @@ pub struct LocalizationStage {
 
 impl Stage for LocalizationStage {
     type Input = LocalizationInput;
-    type Output = PoseEstimate;
-    fn step(&mut self, input: LocalizationInput) -> PoseEstimate {
+    type Output = LocalizationOutput;
+    fn step(&mut self, input: LocalizationInput) -> LocalizationOutput {
         let step_input = localization::particle_filter::StepInput {
             stamp: input.stamp,
             dt_s: input.dt_s,
@@ -32,7 +34,9 @@ impl Stage for LocalizationStage {
             observations: input.observations,
             gps: input.gps.map(|pose| localization::particle_filter::GpsFix { pose, sigma: self.gps_sigma }),
         };
-        self.filter.step(&step_input)
+        let estimate = self.filter.step(&step_input);
+        let particles = self.filter.particles().map(|(pose, _weight)| pose);
+        LocalizationOutput::with_particle_sample(estimate, particles, self.filter.particle_count())
     }
 }
 
@@ -59,8 +63,8 @@ pub struct BehaviorStage {
 
 impl Stage for BehaviorStage {
     type Input = BehaviorStageInput;
-    type Output = BehaviorDecision;
-    fn step(&mut self, input: BehaviorStageInput) -> BehaviorDecision {
+    type Output = BehaviorOutput;
+    fn step(&mut self, input: BehaviorStageInput) -> BehaviorOutput {
         let behavior_input = behavior::planner::BehaviorInput {
             stamp: input.ego.stamp,
             ego: input.ego,
@@ -70,7 +74,8 @@ impl Stage for BehaviorStage {
             speed_limit_mps: self.speed_limit_mps,
             goal: None,
         };
-        self.planner.step(&behavior_input)
+        let decision = self.planner.step(&behavior_input);
+        BehaviorOutput { decision, explanation: Some(Arc::new(self.planner.explanation().clone())) }
     }
 }
 

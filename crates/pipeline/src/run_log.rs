@@ -1,0 +1,336 @@
+//! What the runtime tells the outside world while it runs: the MCAP recording
+//! ([`crate::recording`]) and the report streams ([`crate::replay`]).
+//!
+//! The simulation thread only collects events ([`RunLog`]: stage steps, stage outputs as `Arc`s,
+//! ticks, frames as owned snapshots) into batches and sends each batch over a bounded channel;
+//! a [`RunLogSink`] on its own thread (started by `runtime.rs`) serialises, compresses and writes
+//! them. Serialising and compressing on the simulation thread made `--record` cost a third of
+//! the run; off it, the cost is a few `Arc` clones per frame. The channel is bounded, so a slow
+//! disk slows the run instead of growing memory; the files' content does not depend on timing.
+//! Each writer stops (with one error in the log) on its first IO error, so a full disk never
+//! ends a run.
+
+use crate::recording::{Frame, Recorder, StepTiming};
+use crate::replay::{REPLAY_EVERY_TICKS, ReplayHeader, ReplayWriter};
+use crate::runtime::{BehaviorOutput, LocalizationOutput};
+use common::frenet::FrenetRoad;
+use common::geometry::{OrientedBox, Pose2, Vec2};
+use common::maps::LandmarkMap;
+use common::messages::{PoseEstimate, Predictions, Trajectory};
+use common::time::Stamp;
+use crossbeam_channel::{Receiver, Sender};
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::Arc;
+
+/// World ticks between recorded scene frames (10 Hz).
+pub const RECORD_EVERY_TICKS: u64 = 5;
+/// World ticks per batch sent to the sink (one wake-up of its thread per 0.4 s simulated).
+const BATCH_TICKS: u64 = 20;
+/// Batches in flight at most.
+pub const QUEUE_BATCHES: usize = 32;
+
+/// A frame the sink can own: the scene at one tick.
+#[derive(Debug, Clone)]
+pub struct OwnedFrame {
+    stamp: Stamp,
+    ego: OrientedBox,
+    speed_mps: f64,
+    vehicles: Vec<(u32, OrientedBox)>,
+    plan: Option<Arc<Trajectory>>,
+    predictions: Arc<Predictions>,
+    estimate: Option<PoseEstimate>,
+    particles: Arc<[Pose2]>,
+}
+
+impl OwnedFrame {
+    /// A snapshot of the scene (the `Arc`s are shared, not copied).
+    #[must_use]
+    #[expect(clippy::too_many_arguments, reason = "one argument per part of the scene")]
+    pub fn new(
+        stamp: Stamp,
+        ego: OrientedBox,
+        speed_mps: f64,
+        vehicles: Vec<(u32, OrientedBox)>,
+        plan: Option<Arc<Trajectory>>,
+        predictions: Arc<Predictions>,
+        estimate: Option<PoseEstimate>,
+        particles: Arc<[Pose2]>,
+    ) -> Self {
+        Self { stamp, ego, speed_mps, vehicles, plan, predictions, estimate, particles }
+    }
+
+    fn as_frame(&self) -> Frame<'_> {
+        Frame {
+            stamp: self.stamp,
+            ego: self.ego,
+            speed_mps: self.speed_mps,
+            vehicles: &self.vehicles,
+            plan: self.plan.as_deref(),
+            predictions: Some(&self.predictions),
+            estimate: self.estimate.as_ref(),
+            particles: &self.particles,
+        }
+    }
+}
+
+/// One thing that happened in the run.
+#[derive(Debug, Clone)]
+enum Event {
+    StageStep { index: usize, timing: StepTiming },
+    Localization { now: Stamp, output: LocalizationOutput, error: Option<(f64, f64)> },
+    Prediction { now: Stamp, predictions: Arc<Predictions> },
+    Decision { now: Stamp, output: BehaviorOutput },
+    Plan { now: Stamp, plan: Arc<Trajectory> },
+    Tick { tick: u64, now: Stamp, position: Vec2, dt_s: f64, frame: Option<Box<OwnedFrame>> },
+}
+
+/// Events sent together (the channel's message type; `runtime.rs` creates the channel).
+#[derive(Debug)]
+pub struct Batch(Vec<Event>);
+
+/// The simulation thread's side: collects events and sends them in batches.
+pub struct RunLog {
+    sender: Option<Sender<Batch>>,
+    batch: Vec<Event>,
+    recording: bool,
+    reporting: bool,
+}
+
+impl RunLog {
+    /// A log that writes nothing.
+    #[must_use]
+    pub fn disabled() -> Self {
+        Self { sender: None, batch: Vec::new(), recording: false, reporting: false }
+    }
+
+    /// A log feeding `sink`'s thread through `sender`.
+    #[must_use]
+    pub fn new(sender: Sender<Batch>, sink: &RunLogSink) -> Self {
+        Self {
+            sender: Some(sender),
+            batch: Vec::with_capacity(64),
+            recording: sink.recorder.is_some(),
+            reporting: sink.replay.is_some(),
+        }
+    }
+
+    /// True when anything is written (the runtime skips the calls otherwise).
+    #[must_use]
+    pub fn is_active(&self) -> bool {
+        self.sender.is_some()
+    }
+
+    /// Whether the tick's frame is wanted (recording at 10 Hz, replay at 5 Hz).
+    #[must_use]
+    pub fn wants_frame(&self, tick: u64) -> bool {
+        (self.recording && tick % RECORD_EVERY_TICKS == 0) || (self.reporting && tick % REPLAY_EVERY_TICKS == 0)
+    }
+
+    fn push(&mut self, event: Event) {
+        if self.sender.is_some() {
+            self.batch.push(event);
+        }
+    }
+
+    /// A step of stage `index` (in [`crate::replay::STAGE_NAMES`] order) was collected.
+    pub fn stage_step(&mut self, index: usize, timing: StepTiming) {
+        self.push(Event::StageStep { index, timing });
+    }
+
+    /// A localization output arrived; `error` is its position and heading error against the
+    /// ground truth, when known.
+    pub fn localization(&mut self, now: Stamp, output: &LocalizationOutput, error: Option<(f64, f64)>) {
+        self.push(Event::Localization { now, output: output.clone(), error });
+    }
+
+    /// A prediction output arrived.
+    pub fn prediction(&mut self, now: Stamp, predictions: &Arc<Predictions>) {
+        self.push(Event::Prediction { now, predictions: Arc::clone(predictions) });
+    }
+
+    /// A behavior output arrived.
+    pub fn decision(&mut self, now: Stamp, output: &BehaviorOutput) {
+        self.push(Event::Decision { now, output: output.clone() });
+    }
+
+    /// A trajectory output arrived.
+    pub fn plan(&mut self, now: Stamp, plan: &Arc<Trajectory>) {
+        self.push(Event::Plan { now, plan: Arc::clone(plan) });
+    }
+
+    /// The world ticked to `now` with the ego at `position`; `frame` is given when
+    /// [`RunLog::wants_frame`] said so.
+    pub fn tick(&mut self, tick: u64, now: Stamp, position: Vec2, dt_s: f64, frame: Option<OwnedFrame>) {
+        self.push(Event::Tick { tick, now, position, dt_s, frame: frame.map(Box::new) });
+        if tick % BATCH_TICKS == 0 {
+            self.flush();
+        }
+    }
+
+    fn flush(&mut self) {
+        if self.batch.is_empty() {
+            return;
+        }
+        let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(64));
+        if let Some(sender) = &self.sender
+            && sender.send(Batch(batch)).is_err()
+        {
+            // The sink's thread ended (it logs why): nothing more to write.
+            self.sender = None;
+        }
+    }
+
+    /// Sends the last batch and closes the channel, so the sink's thread finishes.
+    pub fn close(mut self) {
+        self.flush();
+    }
+}
+
+/// The writing side: owns the recorder and the report streams, on its own thread.
+pub struct RunLogSink {
+    recorder: Option<Recorder>,
+    replay: Option<ReplayWriter>,
+    timings: [StepTiming; 4],
+}
+
+/// Why the run log could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum RunLogError {
+    /// The MCAP file could not be created.
+    #[error("cannot create the recording {path}: {error}")]
+    Recording {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        error: mcap::McapError,
+    },
+    /// The report folder or its streams could not be created.
+    #[error("cannot write the report streams into {path}: {error}")]
+    Report {
+        /// The folder.
+        path: String,
+        /// What went wrong.
+        error: std::io::Error,
+    },
+}
+
+impl RunLogSink {
+    /// Starts the recording (when `record` is set) and the report streams (when `report_dir` is
+    /// set), and writes the static map to both; `None` when neither is asked for.
+    pub fn create(
+        record: Option<&Path>,
+        report_dir: Option<&Path>,
+        header: &ReplayHeader<'_>,
+        road: &FrenetRoad,
+        landmarks: &LandmarkMap,
+    ) -> Result<Option<Self>, RunLogError> {
+        if record.is_none() && report_dir.is_none() {
+            return Ok(None);
+        }
+        let mut sink = Self { recorder: None, replay: None, timings: [StepTiming::default(); 4] };
+        if let Some(path) = record {
+            let recorder = Recorder::create(path)
+                .map_err(|error| RunLogError::Recording { path: path.display().to_string(), error })?;
+            sink.recorder = Some(recorder);
+            sink.record(|recorder| recorder.record_map(Stamp::ZERO, road, landmarks));
+        }
+        if let Some(dir) = report_dir {
+            let replay = ReplayWriter::create(dir, header, road, landmarks)
+                .map_err(|error| RunLogError::Report { path: dir.display().to_string(), error })?;
+            sink.replay = Some(replay);
+        }
+        Ok(Some(sink))
+    }
+
+    fn record(&mut self, write: impl FnOnce(&mut Recorder) -> Result<(), mcap::McapError>) {
+        if let Some(recorder) = self.recorder.as_mut()
+            && let Err(error) = write(recorder)
+        {
+            tracing::error!("recording stopped: {error}");
+            self.recorder = None;
+        }
+    }
+
+    fn stream(&mut self, write: impl FnOnce(&mut ReplayWriter) -> std::io::Result<()>) {
+        if let Some(replay) = self.replay.as_mut()
+            && let Err(error) = write(replay)
+        {
+            tracing::error!("report streams in {} stopped: {error}", replay.dir().display());
+            self.replay = None;
+        }
+    }
+
+    fn handle(&mut self, event: Event) {
+        match event {
+            Event::StageStep { index, timing } => {
+                // The recording writes the timing with the stage's output (its status topic).
+                self.timings[index] = timing;
+                if let Some(replay) = self.replay.as_mut() {
+                    replay.stage_step(index, timing);
+                }
+            }
+            Event::Localization { now, output, error } => {
+                let timing = self.timings[0];
+                self.record(|recorder| {
+                    recorder.record_localization(now, &output.estimate, output.particles.len(), error, timing)
+                });
+                if let (Some(replay), Some((error_m, _))) = (self.replay.as_mut(), error) {
+                    replay.localization_error(error_m);
+                }
+            }
+            Event::Prediction { now, predictions } => {
+                let timing = self.timings[1];
+                self.record(|recorder| recorder.record_prediction(now, &predictions, timing));
+            }
+            Event::Decision { now, output } => {
+                let timing = self.timings[2];
+                self.record(|recorder| {
+                    recorder.record_decision(now, &output.decision, output.explanation.as_deref(), timing)
+                });
+                if let Some(replay) = self.replay.as_mut() {
+                    replay.decision(output.decision.state);
+                }
+            }
+            Event::Plan { now, plan } => {
+                let timing = self.timings[3];
+                self.record(|recorder| recorder.record_plan(now, &plan, timing));
+            }
+            Event::Tick { tick, now, position, dt_s, frame } => {
+                if let Some(frame) = frame {
+                    let frame = frame.as_frame();
+                    if tick % RECORD_EVERY_TICKS == 0 {
+                        self.record(|recorder| recorder.record_frame(&frame));
+                    }
+                    if tick % REPLAY_EVERY_TICKS == 0 {
+                        self.stream(|replay| replay.frame(&frame));
+                    }
+                }
+                self.stream(|replay| replay.tick(tick, now, position, dt_s));
+            }
+        }
+    }
+
+    /// Writes every batch until the channel closes, then finishes both writers; returns the
+    /// recording's message counts per topic (empty without one).
+    pub fn run(mut self, batches: &Receiver<Batch>) -> BTreeMap<&'static str, u64> {
+        for Batch(events) in batches {
+            for event in events {
+                self.handle(event);
+            }
+        }
+        if let Some(replay) = self.replay
+            && let Err(error) = replay.finish()
+        {
+            tracing::error!("the report streams could not be finished: {error}");
+        }
+        match self.recorder.map(Recorder::finish) {
+            Some(Ok(counts)) => counts,
+            Some(Err(error)) => {
+                tracing::error!("the recording could not be finished: {error}");
+                BTreeMap::new()
+            }
+            None => BTreeMap::new(),
+        }
+    }
+}
