@@ -99,10 +99,13 @@
     }
     // Ground truth (the ego's centre) relative to the estimate, in centimetres.
     var tx = cx + (frame.e[0] - frame.m[0]) * 100, ty = cy - (frame.e[1] - frame.m[1]) * 100;
-    ctx.strokeStyle = '#3ddc5a';
-    ctx.lineWidth = 2;
+    ctx.lineWidth = 4;
+    ctx.strokeStyle = '#000';
     ctx.beginPath();
-    ctx.moveTo(tx - 6, ty); ctx.lineTo(tx + 6, ty); ctx.moveTo(tx, ty - 6); ctx.lineTo(tx, ty + 6);
+    ctx.moveTo(tx - 10, ty); ctx.lineTo(tx + 10, ty); ctx.moveTo(tx, ty - 10); ctx.lineTo(tx, ty + 10);
+    ctx.stroke();
+    ctx.lineWidth = 2;
+    ctx.strokeStyle = '#3ddc5a';
     ctx.stroke();
     ctx.lineWidth = 1;
     ctx.fillStyle = '#eee';

@@ -34,7 +34,7 @@ pub fn push_fixed(out: &mut String, value: f64, decimals: usize) {
         return;
     }
     let mut digits = decimals;
-    while fraction % 10 == 0 {
+    while fraction.is_multiple_of(10) {
         fraction /= 10;
         digits -= 1;
     }

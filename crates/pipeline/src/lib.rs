@@ -18,6 +18,7 @@ pub mod stage_thread;
 pub mod stages;
 pub mod svg;
 pub mod sweep;
+pub mod sweep_report;
 pub mod traffic;
 pub mod units_de;
 pub mod world;

@@ -31,7 +31,7 @@ struct RunArgs {
     /// Override the scenario's seed.
     #[arg(long)]
     seed: Option<u64>,
-    /// Write report.json (and later the HTML report) into this folder.
+    /// Write report.json, report.html and its SVG plots into this folder.
     #[arg(long)]
     report: Option<PathBuf>,
     /// Write an MCAP recording (Foxglove opens it) to this file.
@@ -62,7 +62,7 @@ enum Command {
         /// Run only shard I of N (I in 0..N) of the seed range, as I/N.
         #[arg(long)]
         shard: Option<String>,
-        /// Folder for runs.jsonl and summary.json.
+        /// Folder for runs.jsonl, summary.json and index.html (with full reports of the worst seeds).
         #[arg(long)]
         report: PathBuf,
     },

@@ -212,7 +212,7 @@ impl ReplayWriter {
     /// ticks writes a series line stamped `now`.
     pub fn tick(&mut self, tick: u64, now: Stamp, position: Vec2, dt_s: f64) -> std::io::Result<()> {
         self.motion.record(position, dt_s);
-        if tick % SERIES_EVERY_TICKS != 0 {
+        if !tick.is_multiple_of(SERIES_EVERY_TICKS) {
             return Ok(());
         }
         let out = &mut self.line;

@@ -124,7 +124,8 @@ impl RunLog {
     /// Whether the tick's frame is wanted (recording at 10 Hz, replay at 5 Hz).
     #[must_use]
     pub fn wants_frame(&self, tick: u64) -> bool {
-        (self.recording && tick % RECORD_EVERY_TICKS == 0) || (self.reporting && tick % REPLAY_EVERY_TICKS == 0)
+        (self.recording && tick.is_multiple_of(RECORD_EVERY_TICKS))
+            || (self.reporting && tick.is_multiple_of(REPLAY_EVERY_TICKS))
     }
 
     fn push(&mut self, event: Event) {
@@ -163,7 +164,7 @@ impl RunLog {
     /// [`RunLog::wants_frame`] said so.
     pub fn tick(&mut self, tick: u64, now: Stamp, position: Vec2, dt_s: f64, frame: Option<OwnedFrame>) {
         self.push(Event::Tick { tick, now, position, dt_s, frame: frame.map(Box::new) });
-        if tick % BATCH_TICKS == 0 {
+        if tick.is_multiple_of(BATCH_TICKS) {
             self.flush();
         }
     }
@@ -299,10 +300,10 @@ impl RunLogSink {
             Event::Tick { tick, now, position, dt_s, frame } => {
                 if let Some(frame) = frame {
                     let frame = frame.as_frame();
-                    if tick % RECORD_EVERY_TICKS == 0 {
+                    if tick.is_multiple_of(RECORD_EVERY_TICKS) {
                         self.record(|recorder| recorder.record_frame(&frame));
                     }
-                    if tick % REPLAY_EVERY_TICKS == 0 {
+                    if tick.is_multiple_of(REPLAY_EVERY_TICKS) {
                         self.stream(|replay| replay.frame(&frame));
                     }
                 }

@@ -220,24 +220,27 @@ impl Plot {
             let mut pen_down = false;
             let column_w = plot_w / COLUMNS as f64;
             let mut last_y: Option<f64> = None;
+            let mut last_column = 0;
+            // Columns without a sample are bridged when the gap is under a second of simulated
+            // time (short runs have fewer samples than columns); longer gaps lift the pen.
+            let max_gap = ((COLUMNS as f64 / self.duration_s).ceil() as usize).max(2);
             for (column, value) in series.columns.iter().enumerate() {
                 let x = left + (column as f64 + 0.5) * column_w;
-                match value {
-                    Some(value) => {
-                        let y = y_of(*value);
-                        if !pen_down {
-                            let _ = write!(path, "M{x:.1} {y:.1}");
-                            pen_down = true;
-                        } else if self.combine == Combine::Last && last_y != Some(y) {
-                            let _ = write!(path, "H{x:.1}V{y:.1}");
-                        } else {
-                            let _ = write!(path, "L{x:.1} {y:.1}");
-                        }
-                        last_y = Some(y);
+                if let Some(value) = value {
+                    let y = y_of(*value);
+                    if pen_down && self.combine == Combine::Max && column - last_column > max_gap {
+                        pen_down = false;
                     }
-                    // States persist between samples; other series have a gap.
-                    None if self.combine == Combine::Last => {}
-                    None => pen_down = false,
+                    last_column = column;
+                    if !pen_down {
+                        let _ = write!(path, "M{x:.1} {y:.1}");
+                        pen_down = true;
+                    } else if self.combine == Combine::Last && last_y != Some(y) {
+                        let _ = write!(path, "H{x:.1}V{y:.1}");
+                    } else {
+                        let _ = write!(path, "L{x:.1} {y:.1}");
+                    }
+                    last_y = Some(y);
                 }
             }
             if self.combine == Combine::Last && pen_down {

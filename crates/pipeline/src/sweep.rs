@@ -2,7 +2,8 @@
 //! line per run in `runs.jsonl`, and a summary naming the worst seed per metric.
 //!
 //! Memory grows with `--jobs`, not with the number of seeds: each run's report is written out as
-//! soon as it finishes and only the per-metric worst values are kept.
+//! soon as it finishes and only the per-metric worst values are kept (and one small row per seed
+//! for `index.html`, see `sweep_report.rs`, which re-runs the worst seeds with full reports).
 
 use crate::report::Report;
 use crate::runtime::RunOptions;
@@ -100,6 +101,8 @@ pub fn run_sweep(loaded: &LoadedScenario, plan: &SweepPlan, dir: &Path) -> ExitC
     let next = AtomicUsize::new(0);
     let (sender, receiver) = crossbeam_channel::bounded::<(u64, Result<Report, String>)>(plan.jobs);
     let mut worst: Vec<Worst> = Vec::new();
+    // One small row per seed for index.html (the reports themselves are not kept).
+    let mut rows: Vec<crate::sweep_report::SweepRow> = Vec::with_capacity(plan.seeds.len());
     let mut failures = 0;
     std::thread::scope(|scope| {
         for worker in 0..plan.jobs.min(plan.seeds.len()) {
@@ -135,9 +138,11 @@ pub fn run_sweep(loaded: &LoadedScenario, plan: &SweepPlan, dir: &Path) -> ExitC
                         let _ = writeln!(runs_file, "{line}");
                     }
                     update_worst(&mut worst, &report, seed);
+                    rows.push(crate::sweep_report::SweepRow::from_report(seed, &report));
                 }
                 Err(reason) => {
                     failures += 1;
+                    rows.push(crate::sweep_report::SweepRow::failed(seed, reason.clone()));
                     let _ = writeln!(runs_file, "{}", serde_json::json!({ "seed": seed, "error": reason }));
                 }
             }
@@ -153,6 +158,13 @@ pub fn run_sweep(loaded: &LoadedScenario, plan: &SweepPlan, dir: &Path) -> ExitC
     if let Err(error) = std::fs::write(dir.join("summary.json"), summary.to_string() + "\n") {
         eprintln!("error: cannot write summary.json: {error}");
         return ExitCode::from(2);
+    }
+    match crate::sweep_report::write_index(loaded, dir, &mut rows) {
+        Ok(()) => println!("index: {}", dir.join("index.html").display()),
+        Err(error) => {
+            eprintln!("error: cannot write index.html: {error}");
+            return ExitCode::from(2);
+        }
     }
     if failures > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS }
 }
