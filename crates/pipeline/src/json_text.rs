@@ -1,7 +1,7 @@
 //! Writing JSON text straight into a reused `String`: fixed-point numbers (rounded to the
 //! precision a viewer needs, e.g. centimetres) and escaped strings. Used by the recording
-//! (`recording.rs`) and the report streams (`replay.rs`) on the simulation's hot path, where
-//! building `serde_json::Value` trees per message was the cost (see ARCHITECTURE.md, "Recording").
+//! (`recording.rs`) and the report streams (`replay.rs`), where building `serde_json::Value`
+//! trees per message was most of what `--record` cost.
 
 use std::fmt::Write as _;
 

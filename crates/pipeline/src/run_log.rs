@@ -28,7 +28,7 @@ pub const RECORD_EVERY_TICKS: u64 = 5;
 /// World ticks per batch sent to the sink (one wake-up of its thread per 0.4 s simulated).
 const BATCH_TICKS: u64 = 20;
 /// Batches in flight at most.
-pub const QUEUE_BATCHES: usize = 32;
+pub const QUEUE_BATCHES: usize = 8;
 
 /// A frame the sink can own: the scene at one tick.
 #[derive(Debug, Clone)]
