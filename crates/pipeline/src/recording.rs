@@ -55,6 +55,9 @@ const ZSTD_LEVEL: u32 = 1;
 /// At most this many points of the plan are drawn (evenly spaced, ends kept; the plan's
 /// 0.02 s points are smooth curves, a viewer cannot tell).
 const PLAN_POINTS: usize = 20;
+/// The particle cloud goes with every second frame (5 Hz): it is the largest message after the
+/// scene and barely changes in 0.1 s.
+const PARTICLE_EVERY_FRAMES: u64 = 2;
 /// At most this many points of each predicted trajectory are drawn.
 const PREDICTION_POINTS: usize = 16;
 
@@ -331,6 +334,7 @@ pub struct Recorder {
     sequence: u32,
     buffer: String,
     points: Vec<u8>,
+    estimates_recorded: u64,
     counts: [u64; TOPICS.len()],
 }
 
@@ -356,6 +360,7 @@ impl Recorder {
             sequence: 0,
             buffer: String::with_capacity(64 * 1024),
             points: Vec::new(),
+            estimates_recorded: 0,
             counts: [0; TOPICS.len()],
         })
     }
@@ -491,32 +496,39 @@ impl Recorder {
             push_pose(out, estimate.pose.x_m, estimate.pose.y_m, estimate.pose.heading_rad);
             out.push('}');
             self.write_buffer(Topic::Estimate, frame.stamp)?;
-
-            self.points.clear();
-            // Quantised to 1/1024 m and 1/4096 rad: the low mantissa bits are zero, so zstd
-            // compresses the points instead of storing noise.
-            let quantise = |value: f64, steps: f64| ((value * steps).round() / steps) as f32;
-            for particle in frame.particles {
-                let dx_m = quantise(particle.x_m - estimate.pose.x_m, 1024.0);
-                let dy_m = quantise(particle.y_m - estimate.pose.y_m, 1024.0);
-                for value in [dx_m, dy_m, 0.0, quantise(particle.heading_rad, 4096.0)] {
-                    self.points.extend_from_slice(&value.to_le_bytes());
-                }
+            self.estimates_recorded += 1;
+            if (self.estimates_recorded - 1).is_multiple_of(PARTICLE_EVERY_FRAMES) {
+                self.record_particles(frame, estimate)?;
             }
-            let out = &mut self.buffer;
-            out.clear();
-            out.push_str(r#"{"timestamp":"#);
-            push_time(out, estimate.stamp);
-            out.push_str(r#","frame_id":"map","pose":"#);
-            push_pose(out, estimate.pose.x_m, estimate.pose.y_m, 0.0);
-            out.push_str(r#","point_stride":16,"fields":"#);
-            out.push_str(PARTICLE_FIELDS);
-            out.push_str(r#","data":""#);
-            push_base64(out, &self.points);
-            out.push_str(r#""}"#);
-            self.write_buffer(Topic::Particles, frame.stamp)?;
         }
         Ok(())
+    }
+
+    /// Writes the particle cloud around `estimate`.
+    fn record_particles(&mut self, frame: &Frame<'_>, estimate: &PoseEstimate) -> Result<(), mcap::McapError> {
+        self.points.clear();
+        // Quantised to 1/1024 m and 1/4096 rad: the low mantissa bits are zero, so zstd
+        // compresses the points instead of storing noise.
+        let quantise = |value: f64, steps: f64| ((value * steps).round() / steps) as f32;
+        for particle in frame.particles {
+            let dx_m = quantise(particle.x_m - estimate.pose.x_m, 1024.0);
+            let dy_m = quantise(particle.y_m - estimate.pose.y_m, 1024.0);
+            for value in [dx_m, dy_m, 0.0, quantise(particle.heading_rad, 4096.0)] {
+                self.points.extend_from_slice(&value.to_le_bytes());
+            }
+        }
+        let out = &mut self.buffer;
+        out.clear();
+        out.push_str(r#"{"timestamp":"#);
+        push_time(out, estimate.stamp);
+        out.push_str(r#","frame_id":"map","pose":"#);
+        push_pose(out, estimate.pose.x_m, estimate.pose.y_m, 0.0);
+        out.push_str(r#","point_stride":16,"fields":"#);
+        out.push_str(PARTICLE_FIELDS);
+        out.push_str(r#","data":""#);
+        push_base64(out, &self.points);
+        out.push_str(r#""}"#);
+        self.write_buffer(Topic::Particles, frame.stamp)
     }
 
     fn begin_status(&mut self, stamp: Stamp, timing: StepTiming, health: &Health) {
@@ -734,7 +746,8 @@ mod tests {
         }
         let counts = recorder.finish().unwrap();
         assert_eq!(counts.get("/scene"), Some(&10));
-        assert_eq!(counts.get("/localization/particles"), Some(&5));
+        // Every second frame with an estimate (k = 5, 7, 9).
+        assert_eq!(counts.get("/localization/particles"), Some(&3));
         let bytes = std::fs::read(&path).unwrap();
         let summary = mcap::Summary::read(&bytes).unwrap().expect("the file has a summary");
         for channel in summary.channels.values() {
@@ -743,8 +756,8 @@ mod tests {
             assert!(serde_json::from_slice::<Value>(&schema.data).is_ok(), "schema of {} is JSON", channel.topic);
         }
         let stats = summary.stats.expect("statistics are written");
-        // The map, 10 scenes and ego poses, 5 estimates and particle clouds.
-        assert_eq!(stats.message_count, 31);
+        // The map, 10 scenes and ego poses, 5 estimates, 3 particle clouds.
+        assert_eq!(stats.message_count, 29);
         assert_eq!(stats.message_end_time, 900_000_000);
         assert_eq!(stats.message_start_time, 0);
         let mut scene_messages = 0;
@@ -773,7 +786,7 @@ mod tests {
             }
         }
         assert_eq!(scene_messages, 10);
-        assert_eq!(particle_messages, 5);
+        assert_eq!(particle_messages, 3);
         std::fs::remove_dir_all(&dir).ok();
     }
 }

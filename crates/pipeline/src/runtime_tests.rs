@@ -218,9 +218,9 @@ fn a_recorded_run_has_every_channel_with_a_schema_and_simulated_log_times() {
     ] {
         assert_eq!(count(topic), stage.as_ref().unwrap().steps, "{topic}");
     }
-    // The particle cloud goes with the scene once there is an estimate (from the first 0.1 s on).
-    assert!(count("/localization/particles") >= 198 && count("/localization/particles") <= 200);
-    assert_eq!(count("/localization/particles"), count("/localization/estimate"));
+    // The particle cloud goes with every second scene once there is an estimate (from 0.1 s on).
+    assert!((198..=200).contains(&count("/localization/estimate")), "{}", count("/localization/estimate"));
+    assert_eq!(count("/localization/particles"), count("/localization/estimate").div_ceil(2));
     assert_eq!(count("/map"), 1);
     // Every message's log time is within the run.
     for message in mcap::MessageStream::new(&bytes).unwrap() {
