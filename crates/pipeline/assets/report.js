@@ -97,21 +97,13 @@
     for (var i = 0; i + 1 < k.length; i += 2) {
       ctx.fillRect(cx + Math.max(-size / 2, Math.min(size / 2, k[i])) - 1, cy - Math.max(-size / 2, Math.min(size / 2, k[i + 1])) - 1, 3, 3);
     }
-    // Ground truth (the ego's centre) relative to the estimate, in centimetres.
-    var tx = cx + (frame.e[0] - frame.m[0]) * 100, ty = cy - (frame.e[1] - frame.m[1]) * 100;
-    ctx.lineWidth = 4;
-    ctx.strokeStyle = '#000';
-    ctx.beginPath();
-    ctx.moveTo(tx - 10, ty); ctx.lineTo(tx + 10, ty); ctx.moveTo(tx, ty - 10); ctx.lineTo(tx, ty + 10);
-    ctx.stroke();
-    ctx.lineWidth = 2;
-    ctx.strokeStyle = '#3ddc5a';
-    ctx.stroke();
+    // No ground-truth mark here: the estimate is up to a localization period older than the
+    // frame, so the ego has moved metres since (the error plot below scores the estimate).
     ctx.lineWidth = 1;
     ctx.fillStyle = '#eee';
     ctx.font = '11px sans-serif';
     ctx.fillText('particles around the estimate', x0 + 6, y0 + 14);
-    ctx.fillText('1 px = 1 cm; green + = truth', x0 + 6, y0 + size - 6);
+    ctx.fillText('1 px = 1 cm, box 20 cm', x0 + 6, y0 + size - 6);
   }
 
   function draw() {

@@ -199,8 +199,10 @@ fn a_recorded_run_has_every_channel_with_a_schema_and_simulated_log_times() {
     assert!(summary.channels.values().all(|c| c.schema.is_some()));
     let stats = summary.stats.expect("statistics");
     assert_eq!(stats.message_count, outcome.report.recorded_messages);
-    // Log time is simulated time: the last message is within the 20 s run.
+    // Log time is simulated time: the map at 0, the last message within the 20 s run's last tick.
+    assert_eq!(stats.message_start_time, 0);
     assert!(stats.message_end_time <= 20_000_000_000, "{}", stats.message_end_time);
+    assert!(stats.message_end_time >= 19_900_000_000, "{}", stats.message_end_time);
     let scene_channel = summary.channels.values().find(|c| c.topic == "/scene").unwrap().id;
     // 20 s at 10 Hz.
     assert_eq!(stats.channel_message_counts.get(&scene_channel), Some(&200));

@@ -145,7 +145,7 @@ fn index_html(scenario: &str, rows: &[SweepRow], linked: &[u64], limits: (f64, f
 <style>
 body {{ font-family: system-ui, sans-serif; margin: 16px; color: #222; }}
 table {{ border-collapse: collapse; font-size: 13px; }}
-th, td {{ border: 1px solid #ddd; padding: 3px 8px; text-align: right; }}
+th, td {{ border: 1px solid #ddd; padding: 3px 8px; text-align: right; white-space: nowrap; }}
 th {{ background: #f3f3f3; }}
 td.bad {{ color: #b00; font-weight: bold; }}
 td.text {{ text-align: left; }}
