@@ -58,8 +58,12 @@ const PLAN_POINTS: usize = 20;
 /// The particle cloud goes with every second frame (5 Hz): it is the largest message after the
 /// scene and barely changes in 0.1 s.
 const PARTICLE_EVERY_FRAMES: u64 = 2;
-/// At most this many points of each predicted trajectory are drawn.
-const PREDICTION_POINTS: usize = 16;
+/// At most this many points of each predicted trajectory are drawn (0.5 s apart on the 5 s
+/// horizon: chords of 10 m, a few centimetres off the curve on the tightest bends).
+const PREDICTION_POINTS: usize = 10;
+/// Predicted trajectories less likely than this are not drawn (most objects have one likely
+/// hypothesis and several at 0.1%; drawn at 20% opacity they were most of the scene's bytes).
+pub const MIN_DRAWN_PROBABILITY: f64 = 0.01;
 
 /// Evenly spaced elements of `points`, at most about `max` of them, always the first and last.
 pub fn decimated<T>(points: &[T], max: usize) -> impl Iterator<Item = &T> {
@@ -463,7 +467,11 @@ impl Recorder {
             entity_begin(out, frame.stamp, "predictions", lifetime_ns);
             entity_spheres(out);
             entity_lines(out);
-            let trajectories = predictions.objects.iter().flat_map(|object| object.trajectories.iter());
+            let trajectories = predictions
+                .objects
+                .iter()
+                .flat_map(|object| object.trajectories.iter())
+                .filter(|trajectory| trajectory.probability >= MIN_DRAWN_PROBABILITY);
             for (k, trajectory) in trajectories.enumerate() {
                 if k > 0 {
                     out.push(',');

@@ -14,7 +14,7 @@
 //! - series: `{"t":s,"v":mps,"a":mps2,"j":mps3,"le":m|null,"b":state,"s":[us|null;4],"g":[ms|null;4]}`.
 
 use crate::json_text::{push_fixed, push_str};
-use crate::recording::{Frame, StepTiming, decimated};
+use crate::recording::{Frame, MIN_DRAWN_PROBABILITY, StepTiming, decimated};
 use common::frenet::FrenetRoad;
 use common::geometry::Vec2;
 use common::maps::LandmarkMap;
@@ -314,7 +314,7 @@ impl ReplayWriter {
         if let Some(predictions) = frame.predictions {
             let mut first_trajectory = true;
             for trajectory in predictions.objects.iter().flat_map(|object| object.trajectories.iter()) {
-                if trajectory.points.is_empty() {
+                if trajectory.points.is_empty() || trajectory.probability < MIN_DRAWN_PROBABILITY {
                     continue;
                 }
                 if !first_trajectory {
