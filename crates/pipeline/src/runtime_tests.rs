@@ -121,6 +121,7 @@ fn deterministic_json(report: &Report) -> String {
     let mut value = serde_json::to_value(report).unwrap();
     let object = value.as_object_mut().unwrap();
     object.remove("wall_time_s");
+    object.remove("peak_rss_mb");
     object.remove("realtime_factor");
     for stage in ["localization", "prediction", "behavior", "trajectory"] {
         let stage = object["stages"][stage].as_object_mut().unwrap();
@@ -202,22 +203,35 @@ fn a_recorded_run_has_every_channel_with_a_schema_and_simulated_log_times() {
     assert!(summary.channels.values().all(|c| c.schema.is_some()));
     let stats = summary.stats.expect("statistics");
     assert_eq!(stats.message_count, outcome.report.recorded_messages);
-    // Log time is simulated time: the last message is within the 20 s run.
+    // Log time is simulated time: the map at 0, the last message within the 20 s run's last tick.
+    assert_eq!(stats.message_start_time, 0);
     assert!(stats.message_end_time <= 20_000_000_000, "{}", stats.message_end_time);
+    assert!(stats.message_end_time >= 19_900_000_000, "{}", stats.message_end_time);
     let scene_channel = summary.channels.values().find(|c| c.topic == "/scene").unwrap().id;
     // 20 s at 10 Hz.
     assert_eq!(stats.channel_message_counts.get(&scene_channel), Some(&200));
-    // One timing message per stage step.
-    let timing_channel = summary.channels.values().find(|c| c.topic == "/stages/timing").unwrap().id;
-    let steps: u64 = [
-        &outcome.report.stages.localization,
-        &outcome.report.stages.prediction,
-        &outcome.report.stages.behavior,
-        &outcome.report.stages.trajectory,
-    ]
-    .iter()
-    .map(|stage| stage.as_ref().unwrap().steps)
-    .sum();
-    assert_eq!(stats.channel_message_counts.get(&timing_channel), Some(&steps));
+    // One status message per stage step, on each stage's topic.
+    let count = |topic: &str| {
+        let channel = summary.channels.values().find(|c| c.topic == topic).unwrap().id;
+        stats.channel_message_counts.get(&channel).copied().unwrap_or(0)
+    };
+    let stages = &outcome.report.stages;
+    for (topic, stage) in [
+        ("/localization/status", &stages.localization),
+        ("/prediction/status", &stages.prediction),
+        ("/behavior/decision", &stages.behavior),
+        ("/trajectory/status", &stages.trajectory),
+    ] {
+        assert_eq!(count(topic), stage.as_ref().unwrap().steps, "{topic}");
+    }
+    // The particle cloud goes with every second scene once there is an estimate (from 0.1 s on).
+    assert!((198..=200).contains(&count("/localization/estimate")), "{}", count("/localization/estimate"));
+    assert_eq!(count("/localization/particles"), count("/localization/estimate").div_ceil(2));
+    assert_eq!(count("/map"), 1);
+    // Every message's log time is within the run.
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        assert!(message.log_time <= 20_000_000_000, "{} at {}", message.channel.topic, message.log_time);
+    }
     std::fs::remove_file(&path).ok();
 }
