@@ -96,4 +96,19 @@ fn print_summary(report: &Report) {
         report.longest_lane_change_s
     );
     println!("  localization rmse {:.3} m, max {:.3} m", report.localization_rmse_m, report.localization_max_error_m);
+    if !report.kidnaps.is_empty() {
+        let recoveries: Vec<String> = report
+            .kidnaps
+            .iter()
+            .map(|k| match k.recovery_s {
+                Some(recovery_s) => format!("at {:.1} s found again after {recovery_s:.2} s", k.at_s),
+                None => format!("at {:.1} s never found again", k.at_s),
+            })
+            .collect();
+        println!("  kidnapped: {}", recoveries.join("; "));
+        println!(
+            "  localization while localized: rmse {:.3} m, max {:.3} m",
+            report.localization_settled_rmse_m, report.localization_settled_max_error_m
+        );
+    }
 }

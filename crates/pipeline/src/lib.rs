@@ -1,6 +1,8 @@
 //! `pipeline`: the closed-loop driving simulation. Scenarios ([`scenario`]) describe a road,
 //! traffic and sensors; the [`world`] simulates them; the runtime runs each stage on its own
-//! thread at its own rate (work in progress: see the pipeline issue).
+//! thread at its own rate, connected by bounded latest-value channels ([`runtime`], the one file
+//! that wires them); reports, recordings and sweeps come out of [`report`], [`html_report`],
+//! [`recording`] and [`sweep`].
 //!
 //! This is the only crate with threads, clocks, files and a command line.
 
