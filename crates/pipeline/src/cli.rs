@@ -83,4 +83,22 @@ fn print_summary(report: &Report) {
         report.longest_lane_change_s
     );
     println!("  localization rmse {:.3} m, max {:.3} m", report.localization_rmse_m, report.localization_max_error_m);
+    if let Some(parking) = &report.parking {
+        match parking.time_to_park_s {
+            Some(time_s) if parking.reached => println!(
+                "  PARKED in {time_s:.1} s: {:.3} m and {:.2} deg from the slot, {} direction switches, {} plan(s), {:.0} ms planning",
+                parking.final_position_error_m,
+                parking.final_heading_error_rad.to_degrees(),
+                parking.direction_switches,
+                parking.plans,
+                parking.planning_ms
+            ),
+            _ => println!(
+                "  NOT PARKED: {} ({:.3} m and {:.2} deg from the slot)",
+                parking.message.as_deref().unwrap_or("unknown reason"),
+                parking.final_position_error_m,
+                parking.final_heading_error_rad.to_degrees()
+            ),
+        }
+    }
 }

@@ -6,6 +6,8 @@
 
 pub mod cli;
 pub mod metrics;
+pub mod parking;
+pub mod parking_world;
 pub mod recording;
 pub mod report;
 pub mod runtime;

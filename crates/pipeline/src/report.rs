@@ -85,6 +85,9 @@ pub struct Report {
     pub stages: StagesReport,
     /// Messages written to the MCAP recording (0 without `--record`).
     pub recorded_messages: u64,
+    /// The parking outcome, in parking runs only (left out of highway reports).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub parking: Option<crate::parking::ParkingReport>,
     #[serde(skip)]
     localization_squared_sum: f64,
     #[serde(skip)]
@@ -141,6 +144,7 @@ impl Report {
             behavior_states: Vec::new(),
             stages: StagesReport::default(),
             recorded_messages: 0,
+            parking: None,
             localization_squared_sum: 0.0,
             localization_samples: 0,
             settled_squared_sum: 0.0,

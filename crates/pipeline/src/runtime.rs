@@ -426,3 +426,249 @@ pub fn tick_stamp(tick: u64) -> Stamp {
 #[cfg(test)]
 #[path = "runtime_tests.rs"]
 mod tests;
+
+/// Takes a parking stage's output when it is due (blocking on the simulated clock, latest value
+/// on the wall clock), as `run` does; `Err` only when the stage panicked.
+fn collect_parking_stage<S: Stage>(
+    stage: &mut StageThread<S>,
+    stats: &mut StageStats,
+    now: Stamp,
+    wall_clock_mode: bool,
+    stall_timeout: std::time::Duration,
+) -> Result<Option<crate::stage_thread::Collected<S::Output>>, StageFault> {
+    if let Some(collected) = stage.try_recover() {
+        stats.step_us.record(collected.step_us);
+        return Ok(Some(collected));
+    }
+    let collected = if wall_clock_mode && stage.due.is_some() {
+        stage.try_collect()?
+    } else if stage.due.is_some_and(|due| due <= now) {
+        match stage.collect(stall_timeout) {
+            Ok(collected) => Some(collected),
+            Err(StageFault::Stalled(name)) => {
+                stats.stalls += 1;
+                tracing::warn!(stage = name, "stage stalled; continuing on its last output");
+                None
+            }
+            Err(fault @ StageFault::Panicked(_)) => return Err(fault),
+        }
+    } else {
+        None
+    };
+    if let Some(collected) = &collected {
+        stats.step_us.record(collected.step_us);
+    }
+    Ok(collected)
+}
+
+/// Runs a parking scenario (see `parking.rs`): localization and the Hybrid A* trajectory stage on
+/// their own threads, the ego following the plan in `world`, on the simulated clock (or the wall
+/// clock) with the scenario's rates and latencies. Prediction and behavior do not run (no
+/// traffic). The run ends when the ego stands in the slot within the tolerances at the end of
+/// its plan (`reached`), when planning fails (no path: `reached: false` with the reason), at
+/// `max_duration_s`, on Ctrl-C, or when a stage panics.
+pub fn run_parking<L, T>(
+    loaded: &LoadedScenario,
+    mut world: crate::parking_world::ParkingWorld,
+    localization: L,
+    planner: T,
+    options: &RunOptions,
+) -> Result<RunOutcome, WorldError>
+where
+    L: Stage<Input = LocalizationInput, Output = PoseEstimate>,
+    T: Stage<Input = crate::parking_world::ParkingPlanInput, Output = Arc<crate::parking_world::ParkingPlan>>,
+{
+    let scenario = &loaded.scenario;
+    let spec =
+        scenario.parking.clone().ok_or_else(|| WorldError::Road("the scenario has no parking section".into()))?;
+    let rates = scenario.rates;
+    let latencies = scenario.latency;
+    let spawn_error = |e: std::io::Error| WorldError::Road(format!("cannot start a stage thread: {e}"));
+    let mut localization = StageThread::spawn(
+        "localization",
+        localization,
+        rate_period(rates.localization_hz.get()),
+        latency(latencies.localization_ms.get()),
+    )
+    .map_err(spawn_error)?;
+    let mut trajectory = StageThread::spawn(
+        "trajectory",
+        planner,
+        rate_period(rates.trajectory_hz.get()),
+        latency(latencies.trajectory_ms.get()),
+    )
+    .map_err(spawn_error)?;
+    if options.record.is_some() {
+        tracing::warn!("--record is not supported for parking runs yet; no recording is written");
+    }
+    let mut stats = [StageStats::new(rates.localization_hz.get()), StageStats::new(rates.trajectory_hz.get())];
+    let mut motion = MotionMetrics::default();
+    let mut report = Report::new(scenario);
+    let mut parking = crate::parking::ParkingReport {
+        reached: false,
+        message: None,
+        final_position_error_m: 0.0,
+        final_heading_error_rad: 0.0,
+        time_to_park_s: None,
+        direction_switches: 0,
+        plans: 0,
+        path_length_m: 0.0,
+        planning_expansions: 0,
+        planning_ms: 0.0,
+    };
+    let slot = Pose2::new(spec.slot.x_m, spec.slot.y_m, spec.slot.heading_rad);
+    // No lanes in a lot: one lane as wide as the world, so the lane metrics stay zero.
+    let no_lanes = common::frenet::Lanes { count: 1, width_m: 1e9 };
+    let speed_limit_mps = spec.speed_mps.get() * 1.01;
+    let mut plan: Option<Arc<crate::parking_world::ParkingPlan>> = None;
+    let mut truth_at_localization: Option<Pose2> = None;
+    let (mut squared_error_sum, mut error_samples) = (0.0f64, 0u64);
+    let mut in_collision = false;
+    let max_ticks = (scenario.stop.max_duration_s.get() / TICK_S).round() as u64;
+    let wall_start = wall_clock();
+    let wall_clock_mode = scenario.clock == crate::scenario::ClockMode::Wall;
+    let mut ending = Ending::Completed;
+
+    for _ in 0..max_ticks {
+        if options.stop.load(Ordering::Relaxed) {
+            ending = Ending::Interrupted;
+            parking.message = Some("interrupted before the car parked".into());
+            break;
+        }
+        let now = world.now;
+        // 1. Outputs whose latency has passed become visible.
+        match collect_parking_stage(&mut localization, &mut stats[0], now, wall_clock_mode, options.stall_timeout) {
+            Ok(Some(collected)) => {
+                let estimate = collected.output;
+                if let Some(truth) = truth_at_localization {
+                    let error_m = (estimate.pose.x_m - truth.x_m).hypot(estimate.pose.y_m - truth.y_m);
+                    squared_error_sum += error_m * error_m;
+                    error_samples += 1;
+                    report.record_localization(
+                        estimate.stamp.as_secs_f64(),
+                        error_m,
+                        angle_diff(estimate.pose.heading_rad, truth.heading_rad).abs(),
+                    );
+                }
+            }
+            Ok(None) => {}
+            Err(fault) => {
+                ending = Ending::StageFailed(fault.to_string());
+                break;
+            }
+        }
+        match collect_parking_stage(&mut trajectory, &mut stats[1], now, wall_clock_mode, options.stall_timeout) {
+            Ok(Some(collected)) => {
+                let new_plan = collected.output;
+                if plan.as_ref().is_none_or(|old| old.id != new_plan.id) {
+                    parking.plans += 1;
+                    parking.planning_expansions += new_plan.expansions;
+                    parking.planning_ms += collected.step_us / 1000.0;
+                    parking.path_length_m = new_plan.length_m;
+                }
+                if let Some(reason) = &new_plan.failure {
+                    tracing::error!("parking failed: {reason}");
+                    parking.message = Some(reason.clone());
+                    break;
+                }
+                plan = Some(new_plan);
+            }
+            Ok(None) => {}
+            Err(fault) => {
+                ending = Ending::StageFailed(fault.to_string());
+                break;
+            }
+        }
+
+        // 2. Stages whose tick it is start on the latest data.
+        if localization.is_tick(now) {
+            if localization.is_busy() {
+                stats[0].skipped_ticks += 1;
+            } else {
+                truth_at_localization = Some(world.pose);
+                stats[0].input_age_ms.record(0.0);
+                if let Err(fault) = localization.submit(now, world.localization_input()) {
+                    ending = Ending::StageFailed(fault.to_string());
+                    break;
+                }
+            }
+        }
+        if trajectory.is_tick(now) {
+            if trajectory.is_busy() {
+                stats[1].skipped_ticks += 1;
+            } else {
+                stats[1].input_age_ms.record(0.0);
+                let input =
+                    crate::parking_world::ParkingPlanInput { stamp: now, ego: world.pose, current: plan.clone() };
+                if let Err(fault) = trajectory.submit(now, input) {
+                    ending = Ending::StageFailed(fault.to_string());
+                    break;
+                }
+            }
+        }
+
+        // 3. The world moves.
+        world.step(plan.as_ref().map(|p| &p.trajectory));
+        motion.record(world.pose.position(), TICK_S, speed_limit_mps, 0.5e9, no_lanes);
+        let colliding = world.in_collision();
+        if colliding && !in_collision {
+            report.collisions += 1;
+            if report.collision_events.len() < 10 {
+                // The lot has no vehicle ids: 0 stands for the lot.
+                report.collision_events.push((world.now.as_secs_f64(), 0));
+            }
+        }
+        in_collision = colliding;
+        let plan_done =
+            plan.as_ref().and_then(|p| p.trajectory.points.last()).is_some_and(|last| world.now >= last.stamp);
+        let position_error_m = world.pose.position().distance(slot.position());
+        let heading_error_rad = angle_diff(world.pose.heading_rad, slot.heading_rad).abs();
+        if plan_done && position_error_m <= spec.tolerance_m.get() && heading_error_rad <= spec.tolerance_rad.get() {
+            parking.reached = true;
+            parking.time_to_park_s = Some(world.now.as_secs_f64());
+            break;
+        }
+        if wall_clock_mode {
+            let target = std::time::Duration::from_secs_f64(world.now.as_secs_f64());
+            let elapsed = wall_start.elapsed();
+            if target > elapsed {
+                std::thread::sleep(target - elapsed);
+            }
+        }
+    }
+    if !parking.reached && parking.message.is_none() {
+        parking.message = Some(match &ending {
+            Ending::StageFailed(reason) => format!("the run ended early: {reason}"),
+            _ => format!("not in the slot after {:.1} s (the time limit)", world.now.as_secs_f64()),
+        });
+    }
+    parking.final_position_error_m = world.pose.position().distance(slot.position());
+    parking.final_heading_error_rad = angle_diff(world.pose.heading_rad, slot.heading_rad).abs();
+    parking.direction_switches = world.direction_switches;
+    let wall_time_s = wall_seconds_since(wall_start);
+    report.sim_time_s = world.now.as_secs_f64();
+    report.wall_time_s = wall_time_s;
+    report.realtime_factor = if wall_time_s > 0.0 { report.sim_time_s / wall_time_s } else { 0.0 };
+    report.peak_rss_mb = crate::report::peak_rss_mb();
+    report.distance_m = world.distance_m;
+    report.mean_speed_mps = motion.mean_speed_mps();
+    report.max_accel_mps2 = motion.max_accel_mps2;
+    report.max_jerk_mps3 = motion.max_jerk_mps3;
+    report.max_accel_at_s = motion.max_accel_tick as f64 * TICK_S;
+    report.max_jerk_at_s = motion.max_jerk_tick as f64 * TICK_S;
+    report.max_speed_mps = motion.max_speed_mps;
+    report.speed_limit_exceeded_s = motion.speed_limit_exceeded_s;
+    report.starved_ticks = world.starved_ticks;
+    if error_samples > 0 {
+        report.localization_rmse_m = (squared_error_sum / error_samples as f64).sqrt();
+        report.localization_settled_rmse_m = report.localization_rmse_m;
+    }
+    report.stages = crate::report::StagesReport {
+        localization: Some(stats[0].report()),
+        prediction: None,
+        behavior: None,
+        trajectory: Some(stats[1].report()),
+    };
+    report.parking = Some(parking);
+    Ok(RunOutcome { report, ending })
+}

@@ -44,6 +44,9 @@ pub struct Scenario {
     /// Simulated or wall clock.
     #[serde(default)]
     pub clock: ClockMode,
+    /// A parking run instead of a highway run (see `parking.rs`); `None` for the highway.
+    #[serde(default)]
+    pub parking: Option<crate::parking::ParkingSpec>,
 }
 
 fn default_seed() -> u64 {
@@ -591,6 +594,7 @@ fn check(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioError> 
     {
         error_at("gps_outage_s", "gps_outage_s starts after it ends".into());
     }
+    errors.extend(crate::parking::check(loaded, text, file));
     errors
 }
 

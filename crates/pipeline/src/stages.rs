@@ -183,6 +183,9 @@ pub fn build_stack(
 
 /// Runs a scenario with the real stack.
 pub fn run_with_stack(loaded: &LoadedScenario, options: &RunOptions) -> Result<RunOutcome, StackError> {
+    if loaded.scenario.parking.is_some() {
+        return crate::parking_world::run_parking_with_stack(loaded, options);
+    }
     let stages = build_stack(loaded)?;
     Ok(run(loaded, stages, options)?)
 }

@@ -1,0 +1,625 @@
+//! The parking world and its stages: the lot ([`crate::parking`]), the ego as a rear-axle pose
+//! that follows the planned trajectory point by point every 0.02 s (forward and in reverse, as the
+//! highway world does), landmarks on a ring around the lot, and the sensors; the particle filter
+//! and the Hybrid A* planner as stages; [`run_parking_with_stack`] runs them through
+//! `runtime::run_parking`.
+//!
+//! Hybrid A* gives a geometric path; [`retime`] turns it into a trajectory with a trapezoidal
+//! speed profile per driving direction (from and to a standstill, with a pause at every switch),
+//! sampled every 0.02 s exactly on the path's arcs.
+
+use crate::parking::{ParkingSpec, build_lot, footprint_collides};
+use crate::runtime::{RunOptions, RunOutcome, run_parking};
+use crate::scenario::{LoadedScenario, SensorSpec};
+use crate::stage_thread::Stage;
+use crate::stages::StackError;
+use crate::world::{LocalizationInput, TICK_S, WorldError, point_at};
+use common::geometry::{OrientedBox, Pose2, Vec2};
+use common::maps::{Landmark, LandmarkMap, OccupancyGrid};
+use common::messages::{Health, PoseEstimate, Trajectory, TrajectoryPoint};
+use common::motion::arc;
+use common::time::{Duration, Stamp};
+use common::units::angle_diff;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use std::sync::Arc;
+use trajectory::hybrid_astar::{
+    Direction, Goal, HybridAStar, HybridAStarConfig, HybridPath, HybridPlan, VehicleConfig,
+};
+
+/// The simulated parking lot with the ego in it.
+pub struct ParkingWorld {
+    /// The lot.
+    pub lot: OccupancyGrid,
+    /// The landmark map (known to localization).
+    pub landmarks: LandmarkMap,
+    /// The ego's rear-axle pose.
+    pub pose: Pose2,
+    /// Signed speed, m/s (negative in reverse).
+    pub speed_mps: f64,
+    /// The ego's geometry.
+    pub vehicle: VehicleConfig,
+    /// Simulated time.
+    pub now: Stamp,
+    /// Distance driven, metres.
+    pub distance_m: f64,
+    /// Ticks on which the ego had no planned point (it stands still).
+    pub starved_ticks: u64,
+    /// Changes of driving direction so far.
+    pub direction_switches: u64,
+    last_direction: Option<Direction>,
+    sensors: SensorSpec,
+    rng: ChaCha8Rng,
+    last_localization: Option<(Stamp, Pose2)>,
+}
+
+impl ParkingWorld {
+    /// Builds the world of a parking scenario.
+    pub fn new(loaded: &LoadedScenario) -> Result<Self, WorldError> {
+        let scenario = &loaded.scenario;
+        let spec = parking_spec(loaded)?;
+        let lot = build_lot(&spec.lot, loaded).map_err(|e| WorldError::Road(format!("parking lot: {e}")))?;
+        let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed);
+        let landmarks = ring_landmarks(&lot, spec.landmarks, &mut rng);
+        Ok(Self {
+            lot,
+            landmarks,
+            pose: Pose2::new(spec.start.x_m, spec.start.y_m, spec.start.heading_rad),
+            speed_mps: 0.0,
+            vehicle: spec.vehicle(scenario.ego.length_m.get(), scenario.ego.width_m.get()),
+            now: Stamp::ZERO,
+            distance_m: 0.0,
+            starved_ticks: 0,
+            direction_switches: 0,
+            last_direction: None,
+            sensors: scenario.sensors,
+            rng,
+            last_localization: None,
+        })
+    }
+
+    /// Advances one tick: the ego moves to the plan's point for the new time, or stands still.
+    pub fn step(&mut self, plan: Option<&Trajectory>) {
+        let next = self.now + Duration::from_secs_f64(TICK_S);
+        let previous = self.pose;
+        match plan.and_then(|plan| point_at(plan, next)) {
+            Some((pose, speed_mps)) => {
+                self.pose = pose;
+                self.speed_mps = speed_mps;
+            }
+            None => {
+                self.starved_ticks += 1;
+                self.speed_mps = 0.0;
+            }
+        }
+        let moved = self.pose.position() - previous.position();
+        self.distance_m += moved.length();
+        if moved.length() > 1e-9 {
+            let direction =
+                if moved.dot(previous.direction()) >= 0.0 { Direction::Forward } else { Direction::Reverse };
+            if self.last_direction.is_some_and(|last| last != direction) {
+                self.direction_switches += 1;
+            }
+            self.last_direction = Some(direction);
+        }
+        self.now = next;
+    }
+
+    /// The ego's footprint.
+    #[must_use]
+    pub fn footprint(&self) -> OrientedBox {
+        self.vehicle.footprint().at(&self.pose)
+    }
+
+    /// True when the footprint overlaps an occupied cell or leaves the lot.
+    #[must_use]
+    pub fn in_collision(&self) -> bool {
+        footprint_collides(&self.lot, &self.footprint())
+    }
+
+    /// The localization stage's input, as the highway world makes it: odometry of the rear axle
+    /// since the previous call (signed speed), landmark observations in the vehicle frame, a GPS
+    /// fix unless in an outage.
+    pub fn localization_input(&mut self) -> LocalizationInput {
+        let pose = self.pose;
+        let (dt_s, yaw_rate_radps) = match self.last_localization {
+            Some((stamp, previous)) => {
+                let dt = self.now.since(stamp).as_secs_f64().max(1e-6);
+                (dt, angle_diff(pose.heading_rad, previous.heading_rad) / dt)
+            }
+            None => (0.0, 0.0),
+        };
+        self.last_localization = Some((self.now, pose));
+        let gauss = |rng: &mut ChaCha8Rng, sigma: f64| Normal::new(0.0, sigma).map_or(0.0, |n| n.sample(rng));
+        let speed_mps = self.speed_mps + gauss(&mut self.rng, self.sensors.odometry_speed_sigma_mps.get());
+        let yaw_rate_radps = yaw_rate_radps + gauss(&mut self.rng, self.sensors.odometry_yaw_rate_sigma_radps.get());
+        let vehicle_from_map = pose.to_transform().inverse();
+        let range = self.sensors.landmark_range_m.get();
+        let sigma = self.sensors.landmark_sigma_m.get();
+        let mut observations = Vec::new();
+        for index in self.landmarks.within(pose.position(), range) {
+            let in_vehicle = vehicle_from_map * self.landmarks.landmarks()[index].position();
+            observations.push(in_vehicle + Vec2::new(gauss(&mut self.rng, sigma), gauss(&mut self.rng, sigma)));
+        }
+        let now_s = self.now.as_secs_f64();
+        let in_outage = self.sensors.gps_outage_s.is_some_and(|(start, end)| now_s >= start.get() && now_s < end.get());
+        let gps = (!in_outage).then(|| {
+            let sigma = self.sensors.gps_sigma_m.get();
+            Pose2::new(
+                pose.x_m + gauss(&mut self.rng, sigma),
+                pose.y_m + gauss(&mut self.rng, sigma),
+                pose.heading_rad + gauss(&mut self.rng, self.sensors.gps_heading_sigma_rad.get()),
+            )
+        });
+        LocalizationInput { stamp: self.now, dt_s, speed_mps, yaw_rate_radps, observations, gps }
+    }
+}
+
+fn parking_spec(loaded: &LoadedScenario) -> Result<&ParkingSpec, WorldError> {
+    loaded.scenario.parking.as_ref().ok_or_else(|| WorldError::Road("the scenario has no parking section".into()))
+}
+
+/// `count` landmarks on a ring 5 to 10 m outside the lot's circumcircle, jittered by the seed.
+fn ring_landmarks(lot: &OccupancyGrid, count: usize, rng: &mut ChaCha8Rng) -> LandmarkMap {
+    let size = lot.size_m();
+    let centre = lot.origin() + 0.5 * size;
+    let radius_m = 0.5 * size.length() + 5.0;
+    let spacing_rad = std::f64::consts::TAU / count.max(1) as f64;
+    let landmarks = (0..count)
+        .map(|i| {
+            let angle = (i as f64 + rng.random_range(-0.25..0.25)) * spacing_rad;
+            let r = radius_m + rng.random_range(0.0..5.0);
+            Landmark { id: i as u32 + 1, x_m: centre.x + r * angle.cos(), y_m: centre.y + r * angle.sin() }
+        })
+        .collect();
+    LandmarkMap::new(landmarks)
+}
+
+/// The speed profile along a parking path.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpeedProfile {
+    /// Cruise speed, m/s.
+    pub speed_mps: f64,
+    /// Acceleration and deceleration, m/s^2.
+    pub accel_mps2: f64,
+    /// Standstill at each change of direction, seconds.
+    pub switch_pause_s: f64,
+}
+
+/// One constant-curvature piece of a path.
+struct Piece {
+    from: Pose2,
+    to: Pose2,
+    /// Signed length (negative in reverse), metres.
+    length_m: f64,
+    curvature_1pm: f64,
+    /// True when `arc(from, length_m, curvature_1pm)` reproduces `to` (else: interpolate linearly).
+    exact: bool,
+}
+
+impl Piece {
+    fn pose_at(&self, fraction: f64) -> Pose2 {
+        if self.exact {
+            arc(&self.from, self.length_m * fraction, self.curvature_1pm)
+        } else {
+            let p = self.from.position().lerp(self.to.position(), fraction);
+            Pose2::new(
+                p.x,
+                p.y,
+                self.from.heading_rad + angle_diff(self.to.heading_rad, self.from.heading_rad) * fraction,
+            )
+        }
+    }
+}
+
+fn pieces_of(path: &HybridPath) -> Vec<(Direction, Piece)> {
+    path.poses
+        .windows(2)
+        .map(|pair| {
+            let (from, to) = (pair[0].pose, pair[1].pose);
+            let direction = pair[1].direction;
+            let curvature_1pm = pair[1].curvature_1pm;
+            let chord_m = from.position().distance(to.position());
+            let turn_rad = angle_diff(to.heading_rad, from.heading_rad);
+            let length_m = if curvature_1pm.abs() > 1e-9 && turn_rad.abs() > 1e-9 {
+                turn_rad / curvature_1pm
+            } else {
+                direction.sign() * chord_m
+            };
+            let end = arc(&from, length_m, curvature_1pm);
+            let exact = end.position().distance(to.position()) < 1e-3
+                && angle_diff(end.heading_rad, to.heading_rad).abs() < 1e-3
+                && length_m.abs() <= 4.0 * chord_m + 1e-6;
+            let length_m = if exact { length_m } else { direction.sign() * chord_m };
+            (direction, Piece { from, to, length_m, curvature_1pm, exact })
+        })
+        .collect()
+}
+
+/// Distance and speed after `t_s` on a trapezoidal profile over `length_m` (from and to rest);
+/// also returns the total duration.
+fn trapezoid(length_m: f64, profile: SpeedProfile) -> (f64, impl Fn(f64) -> (f64, f64, f64)) {
+    let (v, a) = (profile.speed_mps, profile.accel_mps2);
+    let peak_mps = v.min((a * length_m).sqrt());
+    let ramp_s = peak_mps / a;
+    let ramp_m = 0.5 * peak_mps * ramp_s;
+    let cruise_s = ((length_m - 2.0 * ramp_m) / peak_mps.max(1e-9)).max(0.0);
+    let total_s = 2.0 * ramp_s + cruise_s;
+    let at = move |t: f64| {
+        let t = t.clamp(0.0, total_s);
+        if t < ramp_s {
+            (0.5 * a * t * t, a * t, a)
+        } else if t < ramp_s + cruise_s {
+            (ramp_m + peak_mps * (t - ramp_s), peak_mps, 0.0)
+        } else {
+            let left = total_s - t;
+            (length_m - 0.5 * a * left * left, a * left, -a)
+        }
+    };
+    (total_s, at)
+}
+
+/// The path as a trajectory from `start`: per driving direction a trapezoidal speed profile from
+/// and to a standstill, a pause between directions, points every 0.02 s on the path's arcs (plus
+/// the end of each direction). Speeds and accelerations are signed (negative in reverse).
+#[must_use]
+pub fn retime(path: &HybridPath, start: Stamp, profile: SpeedProfile) -> Trajectory {
+    let pieces = pieces_of(path);
+    let mut points = Vec::new();
+    let Some(first) = path.poses.first() else {
+        return Trajectory { stamp: start, points, health: Health::degraded("an empty path") };
+    };
+    let point = |t_s: f64, pose: Pose2, speed_mps: f64, accel_mps2: f64, curvature_1pm: f64| TrajectoryPoint {
+        stamp: start + Duration::from_secs_f64(t_s),
+        x_m: pose.x_m,
+        y_m: pose.y_m,
+        heading_rad: pose.heading_rad,
+        speed_mps,
+        accel_mps2,
+        curvature_1pm,
+    };
+    let mut segment_start_s = 0.0;
+    let mut index = 0;
+    while index < pieces.len() {
+        let direction = pieces[index].0;
+        let end = pieces[index..].iter().position(|(d, _)| *d != direction).map_or(pieces.len(), |n| index + n);
+        let segment = &pieces[index..end];
+        let mut starts_m = Vec::with_capacity(segment.len());
+        let mut length_m = 0.0;
+        for (_, piece) in segment {
+            starts_m.push(length_m);
+            length_m += piece.length_m.abs();
+        }
+        let (total_s, at) = trapezoid(length_m, profile);
+        let sign = direction.sign();
+        let end_pose = segment.last().map_or(first.pose, |(_, piece)| piece.to);
+        let steps = (total_s / TICK_S).ceil().max(1.0) as usize;
+        let mut current = 0;
+        // After a switch the segment's first point is the held pose pushed below.
+        let first_step = usize::from(!points.is_empty());
+        for k in first_step..=steps {
+            let t_s = if k == steps { total_s } else { k as f64 * TICK_S };
+            let (s_m, v_mps, a_mps2) = at(t_s);
+            while current + 1 < segment.len() && starts_m[current + 1] <= s_m {
+                current += 1;
+            }
+            let piece = &segment[current].1;
+            let piece_length_m = piece.length_m.abs();
+            let pose = if k == steps {
+                end_pose
+            } else if piece_length_m > 0.0 {
+                piece.pose_at(((s_m - starts_m[current]) / piece_length_m).clamp(0.0, 1.0))
+            } else {
+                piece.to
+            };
+            points.push(point(segment_start_s + t_s, pose, sign * v_mps, sign * a_mps2, piece.curvature_1pm));
+        }
+        index = end;
+        if index < pieces.len() {
+            // The standstill at the switch (at least one tick): the end pose, held.
+            segment_start_s += total_s + profile.switch_pause_s.max(TICK_S);
+            points.push(point(segment_start_s, end_pose, 0.0, 0.0, 0.0));
+        }
+    }
+    if points.is_empty() {
+        points.push(point(0.0, first.pose, 0.0, 0.0, 0.0));
+    }
+    Trajectory { stamp: start, points, health: Health::Nominal }
+}
+
+/// The trajectory stage's input: the ego's true pose (the point-following world tracks the plan
+/// perfectly; see ARCHITECTURE.md, "Which pose each stage sees") and the plan it follows.
+#[derive(Debug, Clone)]
+pub struct ParkingPlanInput {
+    /// Time of the input.
+    pub stamp: Stamp,
+    /// The ego's rear-axle pose.
+    pub ego: Pose2,
+    /// The plan the ego is following, if any.
+    pub current: Option<Arc<ParkingPlan>>,
+}
+
+/// The trajectory stage's output.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParkingPlan {
+    /// Increases with every new plan (1 for the first).
+    pub id: u64,
+    /// The timed path (empty when planning failed).
+    pub trajectory: Trajectory,
+    /// Hybrid A* expansions of this plan.
+    pub expansions: u64,
+    /// Changes of driving direction in the plan.
+    pub direction_switches: u64,
+    /// Length of the path, metres.
+    pub length_m: f64,
+    /// Why there is no plan, when planning failed.
+    pub failure: Option<String>,
+}
+
+/// Hybrid A* as the trajectory stage: plans once from the ego to the slot and keeps the plan
+/// while the ego is on it; replans when the ego is farther than the deviation limit from the
+/// plan's point for now (or the plan failed).
+pub struct ParkingPlanner {
+    planner: HybridAStar,
+    slot: Pose2,
+    profile: SpeedProfile,
+    handover: Duration,
+    replan_deviation_m: f64,
+    plans: u64,
+}
+
+impl ParkingPlanner {
+    fn on_plan(&self, plan: &ParkingPlan, input: &ParkingPlanInput) -> bool {
+        let points = &plan.trajectory.points;
+        let (Some(first), Some(last)) = (points.first(), points.last()) else { return false };
+        let expected = match point_at(&plan.trajectory, input.stamp) {
+            Some((pose, _)) => pose,
+            None if input.stamp < first.stamp => first.pose(),
+            None => last.pose(),
+        };
+        expected.position().distance(input.ego.position()) <= self.replan_deviation_m
+    }
+}
+
+impl Stage for ParkingPlanner {
+    type Input = ParkingPlanInput;
+    type Output = Arc<ParkingPlan>;
+    fn step(&mut self, input: ParkingPlanInput) -> Arc<ParkingPlan> {
+        if let Some(current) = &input.current
+            && current.failure.is_none()
+            && self.on_plan(current, &input)
+        {
+            return Arc::clone(current);
+        }
+        self.plans += 1;
+        let start = input.stamp + self.handover;
+        let failed = |reason: String, expansions: u64| ParkingPlan {
+            id: self.plans,
+            trajectory: Trajectory { stamp: start, points: Vec::new(), health: Health::degraded(reason.clone()) },
+            expansions,
+            direction_switches: 0,
+            length_m: 0.0,
+            failure: Some(reason),
+        };
+        let plan = match self.planner.plan(&input.ego, &Goal::pose(self.slot)) {
+            Ok(HybridPlan { path: Some(path), expansions }) => ParkingPlan {
+                id: self.plans,
+                trajectory: retime(&path, start, self.profile),
+                expansions: expansions as u64,
+                direction_switches: path.direction_switches() as u64,
+                length_m: path.length_m,
+                failure: None,
+            },
+            Ok(HybridPlan { path: None, expansions }) => failed(
+                format!(
+                    "Hybrid A* found no path from ({:.2}, {:.2}) to the slot ({:.2}, {:.2}) after {expansions} expansions",
+                    input.ego.x_m, input.ego.y_m, self.slot.x_m, self.slot.y_m
+                ),
+                expansions as u64,
+            ),
+            Err(error) => failed(format!("Hybrid A* cannot plan: {error}"), 0),
+        };
+        Arc::new(plan)
+    }
+}
+
+/// The particle filter as the parking run's localization stage (the same translation as
+/// `stages::LocalizationStage`; the reference point is the rear axle).
+pub struct ParkingLocalization {
+    filter: localization::particle_filter::ParticleFilter,
+    gps_sigma: localization::particle_filter::PoseSigma,
+}
+
+impl Stage for ParkingLocalization {
+    type Input = LocalizationInput;
+    type Output = PoseEstimate;
+    fn step(&mut self, input: LocalizationInput) -> PoseEstimate {
+        use localization::particle_filter::{Control, GpsFix, StepInput};
+        let step_input = StepInput {
+            stamp: input.stamp,
+            dt_s: input.dt_s,
+            control: Control { speed_mps: input.speed_mps, yaw_rate_radps: input.yaw_rate_radps },
+            observations: input.observations,
+            gps: input.gps.map(|pose| GpsFix { pose, sigma: self.gps_sigma }),
+        };
+        self.filter.step(&step_input)
+    }
+}
+
+/// Builds the parking stages for a scenario and its world.
+pub fn build_parking_stack(
+    loaded: &LoadedScenario,
+    world: &ParkingWorld,
+) -> Result<(ParkingLocalization, ParkingPlanner), StackError> {
+    let scenario = &loaded.scenario;
+    let spec = parking_spec(loaded)?;
+    let config_error = |stage: &'static str, message: String| StackError::Config { stage, message };
+    let landmark_sigma_m = scenario.sensors.landmark_sigma_m.get().max(0.05);
+    let filter_config = localization::particle_filter::ParticleFilterConfig {
+        sensor_range_m: scenario.sensors.landmark_range_m.get(),
+        observation_sigma_x_m: landmark_sigma_m,
+        observation_sigma_y_m: landmark_sigma_m,
+        reference_offset_m: 0.0,
+        ..localization::particle_filter::ParticleFilterConfig::default()
+    };
+    let filter =
+        localization::particle_filter::ParticleFilter::new(filter_config, world.landmarks.clone(), scenario.seed)
+            .map_err(|e| config_error("localization", e.0))?;
+    let gps_sigma = localization::particle_filter::PoseSigma::new(
+        scenario.sensors.gps_sigma_m.get().max(0.05),
+        scenario.sensors.gps_sigma_m.get().max(0.05),
+        scenario.sensors.gps_heading_sigma_rad.get().max(0.005),
+    );
+    // The reference parking settings: 5 degree headings, 1 m primitives, checks every cell.
+    let planner_config = HybridAStarConfig {
+        vehicle: world.vehicle,
+        heading_bins: 72,
+        step_m: 1.0,
+        sample_step_m: 0.25,
+        steer_samples: 5,
+        max_expansions: spec.max_expansions,
+        ..HybridAStarConfig::default()
+    };
+    let planner =
+        HybridAStar::new(planner_config, world.lot.clone()).map_err(|e| config_error("trajectory", e.to_string()))?;
+    Ok((
+        ParkingLocalization { filter, gps_sigma },
+        ParkingPlanner {
+            planner,
+            slot: Pose2::new(spec.slot.x_m, spec.slot.y_m, spec.slot.heading_rad),
+            profile: SpeedProfile {
+                speed_mps: spec.speed_mps.get(),
+                accel_mps2: spec.accel_mps2.get(),
+                switch_pause_s: spec.switch_pause_s.get(),
+            },
+            handover: Duration::from_secs_f64(scenario.latency.trajectory_ms.get() / 1000.0),
+            replan_deviation_m: spec.replan_deviation_m.get(),
+            plans: 0,
+        },
+    ))
+}
+
+/// Runs a parking scenario with the particle filter and Hybrid A*.
+pub fn run_parking_with_stack(loaded: &LoadedScenario, options: &RunOptions) -> Result<RunOutcome, StackError> {
+    let world = ParkingWorld::new(loaded)?;
+    let (localization, planner) = build_parking_stack(loaded, &world)?;
+    Ok(run_parking(loaded, world, localization, planner, options)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::runtime::Ending;
+    use std::path::Path;
+
+    fn shipped_text() -> String {
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/parking.ron")).unwrap()
+    }
+
+    fn load(text: &str, base_dir: &Path) -> LoadedScenario {
+        crate::scenario::parse(text, "parking-test.ron", base_dir).unwrap()
+    }
+
+    /// The shipped scenario with its generated lot replaced by `lot` (RON).
+    fn with_lot(lot: &str) -> String {
+        let text = shipped_text();
+        let start = text.find("lot: Generated(").unwrap();
+        let end = start + text[start..].find("\n        ),\n").unwrap() + "\n        ),\n".len();
+        format!("{}lot: {lot},\n{}", &text[..start], &text[end..])
+    }
+
+    #[test]
+    fn retimed_paths_start_and_end_at_rest_and_respect_the_profile() {
+        let loaded = load(&shipped_text(), Path::new("."));
+        let world = ParkingWorld::new(&loaded).unwrap();
+        let (_, mut planner) = build_parking_stack(&loaded, &world).unwrap();
+        let plan = planner.step(ParkingPlanInput { stamp: Stamp::ZERO, ego: world.pose, current: None });
+        assert!(plan.failure.is_none(), "{plan:?}");
+        let points = &plan.trajectory.points;
+        assert_eq!(points[0].stamp, Stamp::from_secs_f64(0.02), "the plan takes over after the latency");
+        assert!(points[0].pose().position().distance(world.pose.position()) < 1e-9);
+        let last = points.last().unwrap();
+        assert!(last.pose().position().distance(Vec2::new(14.7, 2.0)) < 1e-6 && last.speed_mps == 0.0);
+        assert!(points.windows(2).all(|w| w[0].stamp <= w[1].stamp));
+        assert!(points.iter().all(|p| p.speed_mps.abs() <= 1.5 + 1e-9 && p.accel_mps2.abs() <= 0.5 + 1e-9));
+        assert!(points.iter().any(|p| p.speed_mps < -1.0), "it backs into the slot");
+        // Consecutive points are at most one tick of cruise apart along the path.
+        for w in points.windows(2) {
+            let dt_s = w[1].stamp.since(w[0].stamp).as_secs_f64();
+            let step_m = w[0].pose().position().distance(w[1].pose().position());
+            assert!(step_m <= 1.5 * dt_s + 1e-6, "{step_m} m in {dt_s} s");
+        }
+        // On the plan the stage keeps it instead of planning again.
+        let again = planner.step(ParkingPlanInput {
+            stamp: Stamp::from_secs_f64(1.0),
+            ego: point_at(&plan.trajectory, Stamp::from_secs_f64(1.0)).unwrap().0,
+            current: Some(Arc::clone(&plan)),
+        });
+        assert!(Arc::ptr_eq(&plan, &again));
+        // Off the plan it replans from where the ego is.
+        let moved = Pose2::new(world.pose.x_m + 1.0, world.pose.y_m, 0.0);
+        let replanned = planner.step(ParkingPlanInput { stamp: Stamp::ZERO, ego: moved, current: Some(plan) });
+        assert_eq!(replanned.id, 2);
+        assert!(replanned.trajectory.points[0].pose().position().distance(moved.position()) < 1e-9);
+    }
+
+    // Bad input: a slot no path reaches must end the run cleanly with `reached: false`.
+    #[test]
+    fn a_walled_off_slot_ends_the_run_without_parking() {
+        let dir = std::env::temp_dir().join(format!("parking-walled-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let generated = load(&shipped_text(), Path::new("."));
+        let spec = generated.scenario.parking.clone().unwrap();
+        let mut grid = build_lot(&spec.lot, &generated).unwrap();
+        // A wall across the free slot's mouth, between its neighbours.
+        for column in 0..grid.columns() {
+            for row in 0..grid.rows() {
+                let centre = grid.cell_center(column, row);
+                if (centre.x - 14.7).abs() <= 1.4 && (5.8..=6.1).contains(&centre.y) {
+                    grid.set_occupied(column, row, true);
+                }
+            }
+        }
+        std::fs::write(dir.join("walled.csv"), trajectory::scenarios::grid_to_csv(&grid)).unwrap();
+        let loaded = load(&with_lot(r#"File(path: "walled.csv", cell_size_m: 0.25)"#), &dir);
+        let outcome = run_parking_with_stack(&loaded, &RunOptions::default()).unwrap();
+        let parking = outcome.report.parking.as_ref().unwrap();
+        assert_eq!(outcome.ending, Ending::Completed);
+        assert!(!parking.reached && parking.time_to_park_s.is_none());
+        assert!(parking.message.as_deref().unwrap().contains("found no path"), "{parking:?}");
+        assert!(outcome.report.sim_time_s < 1.0, "it ends at the failed plan: {}", outcome.report.sim_time_s);
+        assert_eq!(outcome.report.distance_m, 0.0);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_expansion_limit_ends_the_run_without_parking() {
+        let text = shipped_text().replace("max_expansions: 100000", "max_expansions: 3");
+        let outcome = run_parking_with_stack(&load(&text, Path::new(".")), &RunOptions::default()).unwrap();
+        let parking = outcome.report.parking.as_ref().unwrap();
+        assert!(!parking.reached);
+        assert!(parking.message.as_deref().unwrap().contains("after 3 expansions"), "{parking:?}");
+    }
+
+    /// A planner that panics: the run ends with an error naming the stage, and a report.
+    struct PanickingPlanner;
+    impl Stage for PanickingPlanner {
+        type Input = ParkingPlanInput;
+        type Output = Arc<ParkingPlan>;
+        fn step(&mut self, _: ParkingPlanInput) -> Arc<ParkingPlan> {
+            panic!("deliberate test panic")
+        }
+    }
+
+    #[test]
+    fn a_panicking_planner_is_named_and_the_report_kept() {
+        let loaded = load(&shipped_text(), Path::new("."));
+        let world = ParkingWorld::new(&loaded).unwrap();
+        let (localization, _) = build_parking_stack(&loaded, &world).unwrap();
+        let outcome = run_parking(&loaded, world, localization, PanickingPlanner, &RunOptions::default()).unwrap();
+        assert_eq!(outcome.ending, Ending::StageFailed("stage 'trajectory' panicked".into()));
+        let parking = outcome.report.parking.unwrap();
+        assert!(!parking.reached && parking.message.unwrap().contains("panicked"));
+    }
+}
