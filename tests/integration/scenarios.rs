@@ -108,3 +108,44 @@ fn a_run_is_reproducible_apart_from_wall_clock_fields() {
     };
     assert_eq!(strip(&run("highway")), strip(&run("highway")));
 }
+
+#[test]
+fn the_car_backs_into_the_parking_slot() {
+    let report = run("parking");
+    let parking = report.parking.as_ref().expect("a parking run reports its parking section");
+    // parking.ron's own pass criteria: in the slot within 0.3 m and 5 degrees, no collision with
+    // the parked cars or the lot's edge, within the 90 s limit, localization error bounded.
+    assert!(parking.reached, "{parking:?}");
+    assert!(parking.final_position_error_m <= 0.3, "{parking:?}");
+    assert!(parking.final_heading_error_rad <= 5f64.to_radians(), "{parking:?}");
+    assert_eq!(report.collisions, 0, "{:?}", report.collision_events);
+    let time_to_park_s = parking.time_to_park_s.expect("parked");
+    assert!(time_to_park_s < 90.0 && report.sim_time_s < 90.0, "{time_to_park_s} s");
+    assert!(parking.direction_switches >= 1, "it backs in: {parking:?}");
+    assert_eq!(parking.plans, 1, "planned once and followed to the end");
+    assert!(report.localization_max_error_m < 0.3, "localization error {}", report.localization_max_error_m);
+    assert!(report.localization_rmse_m < 0.1, "localization RMSE {}", report.localization_rmse_m);
+    assert!(report.max_speed_mps <= 1.5 + 1e-6 && report.speed_limit_exceeded_s == 0.0, "{}", report.max_speed_mps);
+    assert!(report.max_accel_mps2 <= 2.0, "accel {} at {} s", report.max_accel_mps2, report.max_accel_at_s);
+    assert!((report.distance_m - parking.path_length_m).abs() < 0.1, "drove the plan: {} m", report.distance_m);
+}
+
+#[test]
+fn a_parking_run_is_reproducible_apart_from_wall_clock_fields() {
+    let strip = |report: &pipeline::report::Report| {
+        let mut value = serde_json::to_value(report).expect("reports serialise");
+        let object = value.as_object_mut().expect("an object");
+        object.remove("wall_time_s");
+        object.remove("peak_rss_mb");
+        object.remove("realtime_factor");
+        for stage in object["stages"].as_object_mut().expect("stages").values_mut() {
+            if let Some(stage) = stage.as_object_mut() {
+                stage.remove("step_p50_us");
+                stage.remove("step_p99_us");
+            }
+        }
+        object["parking"].as_object_mut().expect("a parking section").remove("planning_ms");
+        value.to_string()
+    };
+    assert_eq!(strip(&run("parking")), strip(&run("parking")));
+}
