@@ -122,6 +122,8 @@ fn deterministic_json(report: &Report) -> String {
     let object = value.as_object_mut().unwrap();
     object.remove("wall_time_s");
     object.remove("realtime_factor");
+    // Peak memory is the whole test process's, which parallel tests raise (not deterministic).
+    object.remove("peak_rss_mb");
     for stage in ["localization", "prediction", "behavior", "trajectory"] {
         let stage = object["stages"][stage].as_object_mut().unwrap();
         stage.remove("step_p50_us");
