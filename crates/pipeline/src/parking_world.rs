@@ -572,11 +572,12 @@ mod tests {
         let generated = load(&shipped_text(), Path::new("."));
         let spec = generated.scenario.parking.clone().unwrap();
         let mut grid = build_lot(&spec.lot, &generated).unwrap();
-        // A wall across the free slot's mouth, between its neighbours.
+        // A wall across the free slot's mouth, between its neighbours: the slot is still reachable
+        // holonomically (behind the parked cars), so Hybrid A* searches until its expansion limit.
         for column in 0..grid.columns() {
             for row in 0..grid.rows() {
                 let centre = grid.cell_center(column, row);
-                if (centre.x - 14.7).abs() <= 1.4 && (5.8..=6.1).contains(&centre.y) {
+                if (centre.x - 14.7).abs() <= 1.7 && (5.8..=6.1).contains(&centre.y) {
                     grid.set_occupied(column, row, true);
                 }
             }
