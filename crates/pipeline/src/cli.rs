@@ -46,6 +46,10 @@ pub fn run_once(loaded: &LoadedScenario, report_dir: Option<&Path>, record: Opti
         }
     }
     match outcome.ending {
+        // A parking run that did not park (no path, time limit) failed its task.
+        Ending::Completed if outcome.report.parking.as_ref().is_some_and(|parking| !parking.reached) => {
+            ExitCode::from(1)
+        }
         Ending::Completed => ExitCode::SUCCESS,
         Ending::Interrupted => {
             eprintln!("interrupted: the report covers the run so far");

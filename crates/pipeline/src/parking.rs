@@ -479,6 +479,18 @@ mod tests {
             found[0].starts_with("p.ron:17:") && found[0].contains("expected a positive finite number"),
             "{found:?}"
         );
+        let dir = std::env::temp_dir().join(format!("parking-bad-csv-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("bad.csv"), "0,0,0\n0,x,0\n").unwrap();
+        let text = PARKING.replace("lot: Generated()", "lot: File(path: \"bad.csv\")");
+        let found = match crate::scenario::parse(&text, "p.ron", &dir) {
+            Ok(_) => Vec::new(),
+            Err(errors) => errors.iter().map(ToString::to_string).collect(),
+        };
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert!(found[0].starts_with("p.ron:15:") && found[0].contains("the lot cannot be built"), "{found:?}");
+        assert!(found[0].contains("bad.csv:2:"), "the CSV's own line is named: {found:?}");
         let text = PARKING.replace("lot: Generated()", "lot: Generated(free_slot: 9)");
         let found = errors(&text);
         assert!(found[0].starts_with("p.ron:15:") && found[0].contains("free_slot 9 does not exist"), "{found:?}");

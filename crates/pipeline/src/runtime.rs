@@ -567,7 +567,6 @@ where
                     parking.path_length_m = new_plan.length_m;
                 }
                 if let Some(reason) = &new_plan.failure {
-                    tracing::error!("parking failed: {reason}");
                     parking.message = Some(reason.clone());
                     break;
                 }
