@@ -299,11 +299,43 @@ pub fn footprint_collides(grid: &OccupancyGrid, footprint: &OrientedBox) -> bool
     })
 }
 
+/// The road a parking scenario gets when it leaves `road` out (it is not driven): 100 m, three
+/// lanes, so the ego's default lane exists.
+#[must_use]
+pub fn unused_road() -> crate::scenario::RoadSpec {
+    let geometry = common::road_geometry::RoadGeometry {
+        start: Pose2::new(0.0, 0.0, 0.0),
+        segments: vec![common::road_geometry::Segment::Straight { length_m: 100.0 }],
+        closed: false,
+    };
+    crate::scenario::RoadSpec {
+        reference: crate::scenario::Reference::Segments(geometry),
+        lanes: crate::scenario::LaneCount::new(3).expect("3 lanes are allowed"),
+        lane_width_m: positive(4.0),
+        speed_limit_mps: positive(5.0),
+    }
+}
+
+/// True unless the scenario text is a struct without a top-level `field` (so a defaulted field
+/// can be told from a written one); true when the text cannot be read as a RON value.
+fn has_top_level_field(text: &str, field: &str) -> bool {
+    match ron::from_str::<ron::Value>(text) {
+        Ok(ron::Value::Map(map)) => map.iter().any(|(key, _)| matches!(key, ron::Value::String(name) if name == field)),
+        _ => true,
+    }
+}
+
 /// The checks of a `parking` section: the lot builds (its CSV exists and parses), and the start
 /// and the slot are finite, on the grid and collision-free for the ego's footprint. Each error is
 /// located at its field inside the `parking` section.
 pub fn check(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioError> {
-    let Some(spec) = &loaded.scenario.parking else { return Vec::new() };
+    let Some(spec) = &loaded.scenario.parking else {
+        if has_top_level_field(text, "road") {
+            return Vec::new();
+        }
+        let message = "missing field `road` (only a parking scenario may leave it out)".to_owned();
+        return vec![ScenarioError { file: file.to_owned(), line: 1, column: 1, message }];
+    };
     let mut errors = Vec::new();
     let section = text.find("ParkingSpec").or_else(|| text.find("parking:")).unwrap_or(0);
     let mut error_at = |needle: &str, message: String| {
@@ -463,6 +495,18 @@ mod tests {
             "{found:?}"
         );
         assert!(found[1].starts_with("p.ron:17:9:") && found[1].contains("overlaps an obstacle"), "{found:?}");
+    }
+
+    #[test]
+    fn only_a_parking_scenario_may_leave_the_road_out() {
+        let start = PARKING.find("    road: RoadSpec(").unwrap();
+        let end = start + PARKING[start..].find("\n    ),\n").unwrap() + "\n    ),\n".len();
+        let without_road = format!("{}{}", &PARKING[..start], &PARKING[end..]);
+        assert_eq!(errors(&without_road), Vec::<String>::new());
+        let section = without_road.find("    parking: Some(").unwrap();
+        let highway_without_road = format!("{})", &without_road[..section]);
+        let found = errors(&highway_without_road);
+        assert_eq!(found, ["p.ron:1:1: missing field `road` (only a parking scenario may leave it out)"]);
     }
 
     #[test]

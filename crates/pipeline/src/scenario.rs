@@ -21,7 +21,8 @@ pub struct Scenario {
     pub seed: u64,
     /// When the run ends.
     pub stop: Stop,
-    /// The road.
+    /// The road (a parking run does not drive on it and may leave it out).
+    #[serde(default = "crate::parking::unused_road")]
     pub road: RoadSpec,
     /// Landmarks for localization.
     #[serde(default)]
@@ -90,6 +91,12 @@ fn default_lane_width() -> Positive {
 pub struct LaneCount(usize);
 
 impl LaneCount {
+    /// A count, or `None` outside 1 to 8.
+    #[must_use]
+    pub fn new(count: usize) -> Option<Self> {
+        (1..=8).contains(&count).then_some(Self(count))
+    }
+
     /// The count.
     #[must_use]
     pub fn get(self) -> usize {
