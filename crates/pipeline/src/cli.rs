@@ -54,6 +54,10 @@ pub fn run_once(loaded: &LoadedScenario, report_dir: Option<&Path>, record: Opti
         }
     }
     match outcome.ending {
+        // A parking run that did not park (no path, time limit) failed its task.
+        Ending::Completed if outcome.report.parking.as_ref().is_some_and(|parking| !parking.reached) => {
+            ExitCode::from(1)
+        }
         Ending::Completed => ExitCode::SUCCESS,
         Ending::Interrupted => {
             eprintln!("interrupted: the report covers the run so far");
@@ -110,5 +114,23 @@ fn print_summary(report: &Report) {
             "  localization while localized: rmse {:.3} m, max {:.3} m",
             report.localization_settled_rmse_m, report.localization_settled_max_error_m
         );
+    }
+    if let Some(parking) = &report.parking {
+        match parking.time_to_park_s {
+            Some(time_s) if parking.reached => println!(
+                "  PARKED in {time_s:.1} s: {:.3} m and {:.2} deg from the slot, {} direction switches, {} plan(s), {:.0} ms planning",
+                parking.final_position_error_m,
+                parking.final_heading_error_rad.to_degrees(),
+                parking.direction_switches,
+                parking.plans,
+                parking.planning_ms
+            ),
+            _ => println!(
+                "  NOT PARKED: {} ({:.3} m and {:.2} deg from the slot)",
+                parking.message.as_deref().unwrap_or("unknown reason"),
+                parking.final_position_error_m,
+                parking.final_heading_error_rad.to_degrees()
+            ),
+        }
     }
 }

@@ -10,6 +10,8 @@ pub mod cli;
 pub mod html_report;
 pub mod json_text;
 pub mod metrics;
+pub mod parking;
+pub mod parking_world;
 pub mod recording;
 pub mod replay;
 pub mod report;

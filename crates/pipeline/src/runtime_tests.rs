@@ -123,6 +123,8 @@ fn deterministic_json(report: &Report) -> String {
     object.remove("wall_time_s");
     object.remove("peak_rss_mb");
     object.remove("realtime_factor");
+    // Peak memory is the whole test process's, which parallel tests raise (not deterministic).
+    object.remove("peak_rss_mb");
     for stage in ["localization", "prediction", "behavior", "trajectory"] {
         let stage = object["stages"][stage].as_object_mut().unwrap();
         stage.remove("step_p50_us");
