@@ -4,9 +4,10 @@
 //! and the Hybrid A* planner as stages; [`run_parking_with_stack`] runs them through
 //! `runtime::run_parking`.
 //!
-//! Hybrid A* gives a geometric path; [`retime`] turns it into a trajectory with a trapezoidal
-//! speed profile per driving direction (from and to a standstill, with a pause at every switch),
-//! sampled every 0.02 s exactly on the path's arcs.
+//! Hybrid A* gives a geometric path; [`retime`] turns it into a trajectory with a smooth,
+//! jerk-bounded speed profile per driving direction (from and to a standstill, with a pause at
+//! every switch), sampled every 0.02 s exactly on the path's arcs. The path's curvature still
+//! steps between arcs, so the lateral jerk does (13.7 m/s^3 at 1.5 m/s on the shipped lot).
 
 use crate::parking::{ParkingSpec, build_lot, footprint_collides};
 use crate::runtime::{RunOptions, RunOutcome, run_parking};
@@ -237,30 +238,55 @@ fn pieces_of(path: &HybridPath) -> Vec<(Direction, Piece)> {
         .collect()
 }
 
-/// Distance and speed after `t_s` on a trapezoidal profile over `length_m` (from and to rest);
-/// also returns the total duration.
-fn trapezoid(length_m: f64, profile: SpeedProfile) -> (f64, impl Fn(f64) -> (f64, f64, f64)) {
-    let (v, a) = (profile.speed_mps, profile.accel_mps2);
-    let peak_mps = v.min((a * length_m).sqrt());
-    let ramp_s = peak_mps / a;
+/// Jerk bound of the parking speed profile, m/s^3 (a comfortable, slow manoeuvre).
+const PARKING_MAX_JERK_MPS3: f64 = 1.0;
+
+/// Distance, speed and acceleration after `t_s` on a smooth speed profile over `length_m`, from
+/// and to rest (also returns the total duration). Each ramp is a smoothstep in speed,
+/// `v = peak (3u^2 - 2u^3)` over `ramp_s`, so the acceleration is continuous (at most
+/// `profile.accel_mps2`) and the jerk is bounded by [`PARKING_MAX_JERK_MPS3`]; short pieces
+/// lower the peak speed until both ramps fit.
+fn speed_profile(length_m: f64, profile: SpeedProfile) -> (f64, impl Fn(f64) -> (f64, f64, f64)) {
+    let accel_mps2 = profile.accel_mps2.max(1e-6);
+    // Peak acceleration 1.5 peak / ramp and start jerk 6 peak / ramp^2 set the ramp's length.
+    let ramp_for = |peak_mps: f64| (1.5 * peak_mps / accel_mps2).max((6.0 * peak_mps / PARKING_MAX_JERK_MPS3).sqrt());
+    let fits = |peak_mps: f64| peak_mps * ramp_for(peak_mps) <= length_m;
+    let mut peak_mps = profile.speed_mps.max(0.0);
+    if !fits(peak_mps) {
+        let (mut low, mut high) = (0.0, peak_mps);
+        for _ in 0..60 {
+            let mid = 0.5 * (low + high);
+            if fits(mid) { low = mid } else { high = mid }
+        }
+        peak_mps = low;
+    }
+    let ramp_s = ramp_for(peak_mps).max(1e-9);
     let ramp_m = 0.5 * peak_mps * ramp_s;
-    let cruise_s = ((length_m - 2.0 * ramp_m) / peak_mps.max(1e-9)).max(0.0);
-    let total_s = 2.0 * ramp_s + cruise_s;
+    let cruise_s = if peak_mps > 1e-9 { ((length_m - 2.0 * ramp_m) / peak_mps).max(0.0) } else { 0.0 };
+    let total_s = if peak_mps > 1e-9 { 2.0 * ramp_s + cruise_s } else { 0.0 };
+    let ramp = move |t: f64| {
+        let u = (t / ramp_s).clamp(0.0, 1.0);
+        (
+            peak_mps * ramp_s * (u * u * u - 0.5 * u * u * u * u),
+            peak_mps * u * u * (3.0 - 2.0 * u),
+            peak_mps * 6.0 * u * (1.0 - u) / ramp_s,
+        )
+    };
     let at = move |t: f64| {
         let t = t.clamp(0.0, total_s);
         if t < ramp_s {
-            (0.5 * a * t * t, a * t, a)
+            ramp(t)
         } else if t < ramp_s + cruise_s {
             (ramp_m + peak_mps * (t - ramp_s), peak_mps, 0.0)
         } else {
-            let left = total_s - t;
-            (length_m - 0.5 * a * left * left, a * left, -a)
+            let (s_m, v_mps, a_mps2) = ramp(total_s - t);
+            (length_m - s_m, v_mps, -a_mps2)
         }
     };
     (total_s, at)
 }
 
-/// The path as a trajectory from `start`: per driving direction a trapezoidal speed profile from
+/// The path as a trajectory from `start`: per driving direction a smooth speed profile from
 /// and to a standstill, a pause between directions, points every 0.02 s on the path's arcs (plus
 /// the end of each direction). Speeds and accelerations are signed (negative in reverse).
 #[must_use]
@@ -291,7 +317,7 @@ pub fn retime(path: &HybridPath, start: Stamp, profile: SpeedProfile) -> Traject
             starts_m.push(length_m);
             length_m += piece.length_m.abs();
         }
-        let (total_s, at) = trapezoid(length_m, profile);
+        let (total_s, at) = speed_profile(length_m, profile);
         let sign = direction.sign();
         let end_pose = segment.last().map_or(first.pose, |(_, piece)| piece.to);
         let steps = (total_s / TICK_S).ceil().max(1.0) as usize;
