@@ -30,6 +30,9 @@ pub struct Vehicle {
     pub d_dot_mps: f64,
     /// Seconds left in a lane change (0 when in lane).
     pub lane_change_left_s: f64,
+    /// Where the lane change started (d, metres) and how long it lasts in all (seconds): d
+    /// follows the minimum-jerk quintic between the lane centres.
+    pub lane_change_from: (f64, f64),
     /// A forced maximum speed (scripted events), m/s.
     pub speed_cap_mps: Option<f64>,
     /// A scripted hard brake: deceleration (m/s^2) applied until the speed cap is reached.
@@ -52,6 +55,7 @@ impl Vehicle {
             width_m: 2.0,
             d_dot_mps: 0.0,
             lane_change_left_s: 0.0,
+            lane_change_from: (0.0, 0.0),
             speed_cap_mps: None,
             forced_decel_mps2: None,
         }
@@ -173,6 +177,7 @@ impl Traffic {
         if let Some(vehicle) = self.vehicles.get_mut(index) {
             vehicle.lane = lane;
             vehicle.lane_change_left_s = duration_s;
+            vehicle.lane_change_from = (vehicle.d_m, duration_s);
         }
         self.rebuild_order();
     }
@@ -233,6 +238,7 @@ impl Traffic {
             if let Some(target) = changes[index] {
                 vehicle.lane = target;
                 vehicle.lane_change_left_s = lane_change_s;
+                vehicle.lane_change_from = (vehicle.d_m, lane_change_s);
             }
             let accel = accels[index];
             let new_speed = (vehicle.speed_mps + accel * dt_s).max(0.0);
@@ -241,11 +247,14 @@ impl Traffic {
             vehicle.speed_mps = new_speed;
             let target_d = self.lane_width_m * (vehicle.lane as f64 + 0.5);
             if vehicle.lane_change_left_s > 0.0 {
-                let remaining = vehicle.lane_change_left_s;
-                let step = (target_d - vehicle.d_m) * (dt_s / remaining).min(1.0);
-                vehicle.d_dot_mps = step / dt_s;
-                vehicle.d_m += step;
-                vehicle.lane_change_left_s = (remaining - dt_s).max(0.0);
+                // Minimum jerk from the start d to the lane centre: 10u^3 - 15u^4 + 6u^5.
+                let (from_d, total_s) = vehicle.lane_change_from;
+                vehicle.lane_change_left_s = (vehicle.lane_change_left_s - dt_s).max(0.0);
+                let u = if total_s > 0.0 { (1.0 - vehicle.lane_change_left_s / total_s).clamp(0.0, 1.0) } else { 1.0 };
+                let shape = u * u * u * (10.0 + u * (-15.0 + 6.0 * u));
+                let rate = if total_s > 0.0 { 30.0 * u * u * (1.0 - u) * (1.0 - u) / total_s } else { 0.0 };
+                vehicle.d_m = from_d + (target_d - from_d) * shape;
+                vehicle.d_dot_mps = (target_d - from_d) * rate;
             } else {
                 vehicle.d_dot_mps = 0.0;
                 vehicle.d_m = target_d;
@@ -301,5 +310,29 @@ mod tests {
             }
         }
         assert!(changes > 0, "MOBIL never changed lanes");
+    }
+
+    #[test]
+    fn a_lane_change_follows_the_minimum_jerk_profile() {
+        let road = RoadGeometry::stadium(1000.0, 200.0).build(Lanes::default()).unwrap();
+        let mut traffic =
+            Traffic::new(vec![vehicle(1, 100.0, 0, 15.0)], IdmSpec::default(), MobilSpec::default(), 3, 4.0);
+        traffic.force_lane_change(0, 1, 1.5);
+        let far_ego = (road.length_m() * 0.99, 0.0, 4.5, 99);
+        let mut d = vec![traffic.vehicles[0].d_m];
+        let mut d_dot = vec![traffic.vehicles[0].d_dot_mps];
+        for _ in 0..100 {
+            traffic.step(&road, 0.02, far_ego);
+            d.push(traffic.vehicles[0].d_m);
+            d_dot.push(traffic.vehicles[0].d_dot_mps);
+        }
+        // From the centre of lane 0 (d = 2) to lane 1's (d = 6) in 1.5 s (75 ticks), smoothly.
+        assert!((d[75] - 6.0).abs() < 1e-9 && (d[100] - 6.0).abs() < 1e-9, "{} {}", d[75], d[100]);
+        assert!(d_dot[1] < 0.05, "starts gently: {}", d_dot[1]);
+        let peak = d_dot.iter().copied().fold(0.0_f64, f64::max);
+        assert!((peak - 1.875 * 4.0 / 1.5).abs() < 0.01, "peak lateral speed {peak}");
+        assert!(d.windows(2).all(|w| w[1] >= w[0] - 1e-12), "monotonic");
+        // Half way in time it is half way across.
+        assert!((d[38] - 4.0).abs() < 0.15, "{}", d[38]);
     }
 }
