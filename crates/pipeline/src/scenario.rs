@@ -694,6 +694,23 @@ mod shipped {
     use super::*;
 
     #[test]
+    fn kidnapping_needs_the_lane_follow_driver_and_no_traffic() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+        let text = std::fs::read_to_string(dir.join("kidnapped.ron")).unwrap();
+        let errors = |text: &str| match parse(text, "k.ron", &dir) {
+            Ok(_) => Vec::new(),
+            Err(errors) => errors.iter().map(ToString::to_string).collect::<Vec<_>>(),
+        };
+        assert!(errors(&text).is_empty(), "{:?}", errors(&text));
+        let planner = text.replace("driver: LaneFollow(speed_mps: 15.0)", "driver: Planner");
+        let found = errors(&planner);
+        assert!(found.len() == 1 && found[0].contains("Kidnap needs ego driver LaneFollow"), "{found:?}");
+        let traffic = text.replace("vehicles: 0,", "vehicles: 5,");
+        let found = errors(&traffic);
+        assert!(found.len() == 1 && found[0].contains("LaneFollow driver ignores traffic"), "{found:?}");
+    }
+
+    #[test]
     fn every_shipped_scenario_validates() {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
         let mut count = 0;
