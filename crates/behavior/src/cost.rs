@@ -52,6 +52,24 @@ pub struct CostTerms {
 }
 
 impl CostTerms {
+    /// Whether every feasibility, safety and legality term is zero (only comfort and efficiency
+    /// costs remain).
+    #[must_use]
+    pub fn is_safe_feasible_and_legal(&self) -> bool {
+        [
+            self.collision,
+            self.acceleration,
+            self.buffer,
+            self.time_to_collision,
+            self.traffic_speed,
+            self.target_gap,
+            self.speed_limit,
+            self.off_road,
+        ]
+        .iter()
+        .all(|term| *term == 0.0)
+    }
+
     /// `(name, value)` for every term, in field order (the same order as [`Weights::named`]).
     #[must_use]
     pub fn named(&self) -> [(&'static str, f64); 13] {

@@ -553,6 +553,10 @@ impl BehaviorPlanner {
         self.explanation.candidates.clear();
         self.explanation.abort = None;
         let mut best: Option<(usize, f64, Option<FollowTarget>)> = None;
+        // A lane change under way that is still safe, feasible and legal is carried on, whatever
+        // its comfort and efficiency costs: turning back half-way only for those leaves the car
+        // straddling the line (seen as a 5.1 s straddle on a highway sweep).
+        let mut committed: Option<(usize, Option<FollowTarget>)> = None;
         for state in successors {
             let target = match state {
                 BehaviorState::KeepLane => ego_lane,
@@ -573,7 +577,15 @@ impl BehaviorPlanner {
             if best.is_none_or(|(_, total, _)| candidate.total < total) {
                 best = Some((index, candidate.total, follow));
             }
+            if frame.abandoning_change && state == previous && candidate.terms.is_safe_feasible_and_legal() {
+                committed = Some((index, follow));
+            }
             self.explanation.candidates.push(candidate);
+        }
+        if let (Some((index, follow)), Some((best_index, _, _))) = (committed, best)
+            && self.explanation.candidates[best_index].state == BehaviorState::KeepLane
+        {
+            best = Some((index, self.explanation.candidates[index].total, follow));
         }
         let Some((chosen_index, _, follow)) = best else {
             let reason = "no successor could be evaluated: keeping lane and slowing down".to_owned();
