@@ -80,7 +80,7 @@ fn stale_predictions_are_used_and_the_run_stays_clean() {
 #[test]
 fn a_cut_in_is_survived() {
     // The scenario's own criteria: no collision and the hard acceleration bound. An emergency
-    // may exceed the comfort bounds: up to 16.9 m/s^3 of jerk and a 5.2 s swerve across a lane
+    // may exceed the comfort bounds: up to 28.9 m/s^3 of jerk and a 3.2 s swerve across a lane
     // line were seen over seeds 1..=20 (see the pipeline issue); those are not asserted here.
     for seed in 1..=3 {
         let mut loaded = pipeline::scenario::load(&scenario_path("cut-in")).expect("the shipped scenario is valid");

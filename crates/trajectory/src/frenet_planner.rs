@@ -34,7 +34,8 @@ use serde::{Deserialize, Serialize};
 use std::collections::BinaryHeap;
 
 /// Weights of a candidate's cost: `lateral * C_d + longitudinal * C_s` with
-/// `C_d = jerk * J_d + time * T_d + lateral_offset * (d_T - lane centre)^2 + lane * |lane - target|`
+/// `C_d = jerk * J_d + time * T_d + lateral_offset * (d_T - lane centre)^2 + lane * |lane - target|
+///  + lateral_delay * max(0, T_d - time left in the previous plan's manoeuvre to that lane)`
 /// and `C_s = jerk * J_s + time * T_s + speed * (v_T - v_ref)^2 + follow_distance * offset^2`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -52,6 +53,10 @@ pub struct CostWeights {
     pub speed: f64,
     /// Per square metre of deviation from the follow position.
     pub follow_distance: f64,
+    /// Per second a lateral manoeuvre would end later than the previous plan's manoeuvre to the
+    /// same lane. Without it the horizon is chosen afresh at every replan from the remaining
+    /// offset (the cheapest horizon shrinks only as offset^(1/3)), and a manoeuvre creeps.
+    pub lateral_delay: f64,
     /// Scale of the lateral cost.
     pub lateral: f64,
     /// Scale of the longitudinal cost.
@@ -67,6 +72,7 @@ impl Default for CostWeights {
             lane: 1000.0,
             speed: 1.0,
             follow_distance: 0.05,
+            lateral_delay: 1.0,
             lateral: 1.0,
             longitudinal: 1.0,
         }
@@ -257,6 +263,7 @@ impl FrenetPlannerConfig {
             ("weights.lane", w.lane),
             ("weights.speed", w.speed),
             ("weights.follow_distance", w.follow_distance),
+            ("weights.lateral_delay", w.lateral_delay),
             ("weights.lateral", w.lateral),
             ("weights.longitudinal", w.longitudinal),
         ] {
@@ -562,6 +569,8 @@ pub struct FrenetPlanner {
     positions: Vec<Vec2>,
     frenet: Vec<(f64, f64)>,
     lane_table: LaneTable,
+    /// When stitched: the time left in the previous plan's lateral manoeuvre and its end lane.
+    lateral_commitment: Option<(f64, usize)>,
 }
 
 /// At most this many braking candidates are checked after the budget is spent.
@@ -607,6 +616,7 @@ impl FrenetPlanner {
             positions: Vec::with_capacity(steps + 3),
             frenet: Vec::with_capacity(steps + 3),
             lane_table: LaneTable::default(),
+            lateral_commitment: None,
         })
     }
 
@@ -690,6 +700,14 @@ impl FrenetPlanner {
                 .position(|track| track.primary && track.object_id == follow.object_id)
                 .map(|track| Leader { track, gap_m })
         });
+        self.lateral_commitment = match (stitched, self.previous) {
+            (Some(_), Some(previous)) => {
+                let left_s = previous.d.duration_s() - (input.now - previous.start).as_secs_f64();
+                let end_d = previous.d.polynomial.position(previous.d.duration_s());
+                (left_s > 0.0).then(|| (left_s, nearest_lane(lanes, end_d)))
+            }
+            _ => None,
+        };
         self.build_lattice(road, start, start_lane, target_lane, desired_mps, follow);
         self.stats.sorted = self.pairs.len();
 
@@ -1019,15 +1037,22 @@ impl FrenetPlanner {
             if low_speed {
                 ends.push(d0);
             }
+            // The previous manoeuvre to this lane: its remaining time is one more horizon, and
+            // ending later than it costs.
+            let committed_left_s =
+                self.lateral_commitment.filter(|(_, end_lane)| *end_lane == lane).map(|(left, _)| left);
+            let continuation = committed_left_s.filter(|left| *left >= 0.3);
             for &d_end in &ends {
-                for &duration in &config.lateral_horizons_s {
+                for duration in config.lateral_horizons_s.iter().copied().chain(continuation) {
                     let Ok(polynomial) = Polynomial::quintic(start.d, AxisState::new(d_end, 0.0, 0.0), duration) else {
                         continue;
                     };
+                    let delay_s = committed_left_s.map_or(0.0, |left| (duration - left).max(0.0));
                     let cost = weights.jerk * jerk_squared_integral(&polynomial)
                         + weights.time * duration
                         + weights.lateral_offset * (d_end - centre).powi(2)
-                        + weights.lane * lane_gap;
+                        + weights.lane * lane_gap
+                        + weights.lateral_delay * delay_s;
                     let plausible = within_frenet_limits(&polynomial, config, false, f64::INFINITY);
                     self.lateral.push(LateralCandidate {
                         path: ExtendedPolynomial::new(polynomial),
