@@ -13,9 +13,9 @@ use crate::parking::{ParkingSpec, build_lot, footprint_collides};
 use crate::runtime::{RunOptions, RunOutcome, run_parking};
 use crate::scenario::{LoadedScenario, SensorSpec};
 use crate::stage_thread::Stage;
-use crate::stages::StackError;
-use crate::world::{LocalizationInput, TICK_S, WorldError, point_at};
-use common::geometry::{OrientedBox, Pose2, Vec2};
+use crate::stages::{LocalizationStage, StackError};
+use crate::world::{LocalizationInput, TICK_S, WorldError, point_at, simulate_localization_input};
+use common::geometry::{OrientedBox, Pose2};
 use common::maps::{Landmark, LandmarkMap, OccupancyGrid};
 use common::messages::{Health, PoseEstimate, Trajectory, TrajectoryPoint};
 use common::motion::arc;
@@ -23,7 +23,6 @@ use common::time::{Duration, Stamp};
 use common::units::angle_diff;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
 use std::sync::Arc;
 use trajectory::hybrid_astar::{
     Direction, Goal, HybridAStar, HybridAStarConfig, HybridPath, HybridPlan, VehicleConfig,
@@ -123,37 +122,15 @@ impl ParkingWorld {
     /// since the previous call (signed speed), landmark observations in the vehicle frame, a GPS
     /// fix unless in an outage.
     pub fn localization_input(&mut self) -> LocalizationInput {
-        let pose = self.pose;
-        let (dt_s, yaw_rate_radps) = match self.last_localization {
-            Some((stamp, previous)) => {
-                let dt = self.now.since(stamp).as_secs_f64().max(1e-6);
-                (dt, angle_diff(pose.heading_rad, previous.heading_rad) / dt)
-            }
-            None => (0.0, 0.0),
-        };
-        self.last_localization = Some((self.now, pose));
-        let gauss = |rng: &mut ChaCha8Rng, sigma: f64| Normal::new(0.0, sigma).map_or(0.0, |n| n.sample(rng));
-        let speed_mps = self.speed_mps + gauss(&mut self.rng, self.sensors.odometry_speed_sigma_mps.get());
-        let yaw_rate_radps = yaw_rate_radps + gauss(&mut self.rng, self.sensors.odometry_yaw_rate_sigma_radps.get());
-        let vehicle_from_map = pose.to_transform().inverse();
-        let range = self.sensors.landmark_range_m.get();
-        let sigma = self.sensors.landmark_sigma_m.get();
-        let mut observations = Vec::new();
-        for index in self.landmarks.within(pose.position(), range) {
-            let in_vehicle = vehicle_from_map * self.landmarks.landmarks()[index].position();
-            observations.push(in_vehicle + Vec2::new(gauss(&mut self.rng, sigma), gauss(&mut self.rng, sigma)));
-        }
-        let now_s = self.now.as_secs_f64();
-        let in_outage = self.sensors.gps_outage_s.is_some_and(|(start, end)| now_s >= start.get() && now_s < end.get());
-        let gps = (!in_outage).then(|| {
-            let sigma = self.sensors.gps_sigma_m.get();
-            Pose2::new(
-                pose.x_m + gauss(&mut self.rng, sigma),
-                pose.y_m + gauss(&mut self.rng, sigma),
-                pose.heading_rad + gauss(&mut self.rng, self.sensors.gps_heading_sigma_rad.get()),
-            )
-        });
-        LocalizationInput { stamp: self.now, dt_s, speed_mps, yaw_rate_radps, observations, gps }
+        simulate_localization_input(
+            &self.sensors,
+            &self.landmarks,
+            &mut self.rng,
+            &mut self.last_localization,
+            self.now,
+            self.pose,
+            self.speed_mps,
+        )
     }
 }
 
@@ -450,26 +427,15 @@ impl Stage for ParkingPlanner {
     }
 }
 
-/// The particle filter as the parking run's localization stage (the same translation as
-/// `stages::LocalizationStage`; the reference point is the rear axle).
-pub struct ParkingLocalization {
-    filter: localization::particle_filter::ParticleFilter,
-    gps_sigma: localization::particle_filter::PoseSigma,
-}
+/// The particle filter as the parking run's localization stage (the highway's stage, with the
+/// estimate as its output).
+pub struct ParkingLocalization(LocalizationStage);
 
 impl Stage for ParkingLocalization {
     type Input = LocalizationInput;
     type Output = PoseEstimate;
     fn step(&mut self, input: LocalizationInput) -> PoseEstimate {
-        use localization::particle_filter::{Control, GpsFix, StepInput};
-        let step_input = StepInput {
-            stamp: input.stamp,
-            dt_s: input.dt_s,
-            control: Control { speed_mps: input.speed_mps, yaw_rate_radps: input.yaw_rate_radps },
-            observations: input.observations,
-            gps: input.gps.map(|pose| GpsFix { pose, sigma: self.gps_sigma }),
-        };
-        self.filter.step(&step_input)
+        self.0.estimate(input)
     }
 }
 
@@ -481,22 +447,7 @@ pub fn build_parking_stack(
     let scenario = &loaded.scenario;
     let spec = parking_spec(loaded)?;
     let config_error = |stage: &'static str, message: String| StackError::Config { stage, message };
-    let landmark_sigma_m = scenario.sensors.landmark_sigma_m.get().max(0.05);
-    let filter_config = localization::particle_filter::ParticleFilterConfig {
-        sensor_range_m: scenario.sensors.landmark_range_m.get(),
-        observation_sigma_x_m: landmark_sigma_m,
-        observation_sigma_y_m: landmark_sigma_m,
-        reference_offset_m: 0.0,
-        ..localization::particle_filter::ParticleFilterConfig::default()
-    };
-    let filter =
-        localization::particle_filter::ParticleFilter::new(filter_config, world.landmarks.clone(), scenario.seed)
-            .map_err(|e| config_error("localization", e.0))?;
-    let gps_sigma = localization::particle_filter::PoseSigma::new(
-        scenario.sensors.gps_sigma_m.get().max(0.05),
-        scenario.sensors.gps_sigma_m.get().max(0.05),
-        scenario.sensors.gps_heading_sigma_rad.get().max(0.005),
-    );
+    let localization = ParkingLocalization(LocalizationStage::new(scenario, world.landmarks.clone())?);
     // The reference parking settings: 5 degree headings, 1 m primitives, checks every cell.
     let planner_config = HybridAStarConfig {
         vehicle: world.vehicle,
@@ -510,7 +461,7 @@ pub fn build_parking_stack(
     let planner =
         HybridAStar::new(planner_config, world.lot.clone()).map_err(|e| config_error("trajectory", e.to_string()))?;
     Ok((
-        ParkingLocalization { filter, gps_sigma },
+        localization,
         ParkingPlanner {
             planner,
             slot: Pose2::new(spec.slot.x_m, spec.slot.y_m, spec.slot.heading_rad),
@@ -537,6 +488,7 @@ pub fn run_parking_with_stack(loaded: &LoadedScenario, options: &RunOptions) -> 
 mod tests {
     use super::*;
     use crate::runtime::Ending;
+    use common::geometry::Vec2;
     use std::path::Path;
 
     fn shipped_text() -> String {

@@ -7,11 +7,12 @@
 use crate::runtime::{
     BehaviorOutput, BehaviorStageInput, LocalizationOutput, RunOptions, RunOutcome, Stages, TrajectoryStageInput, run,
 };
-use crate::scenario::LoadedScenario;
+use crate::scenario::{LoadedScenario, Scenario};
 use crate::stage_thread::Stage;
 use crate::world::{LocalizationInput, World, WorldError};
 use common::frenet::FrenetRoad;
-use common::messages::{ObjectList, Predictions, Trajectory};
+use common::maps::LandmarkMap;
+use common::messages::{ObjectList, PoseEstimate, Predictions, Trajectory};
 use std::sync::Arc;
 
 /// The particle filter as the localization stage.
@@ -20,10 +21,31 @@ pub struct LocalizationStage {
     gps_sigma: localization::particle_filter::PoseSigma,
 }
 
-impl Stage for LocalizationStage {
-    type Input = LocalizationInput;
-    type Output = LocalizationOutput;
-    fn step(&mut self, input: LocalizationInput) -> LocalizationOutput {
+impl LocalizationStage {
+    /// The particle filter for a scenario's sensors on a landmark map. The simulated odometry
+    /// describes the pose the worlds report (the vehicle's centre, or the rear axle when
+    /// parking), so the filter's reference offset is 0.
+    pub fn new(scenario: &Scenario, landmarks: LandmarkMap) -> Result<Self, StackError> {
+        let landmark_sigma_m = scenario.sensors.landmark_sigma_m.get().max(0.05);
+        let filter_config = localization::particle_filter::ParticleFilterConfig {
+            sensor_range_m: scenario.sensors.landmark_range_m.get(),
+            observation_sigma_x_m: landmark_sigma_m,
+            observation_sigma_y_m: landmark_sigma_m,
+            reference_offset_m: 0.0,
+            ..localization::particle_filter::ParticleFilterConfig::default()
+        };
+        let filter = localization::particle_filter::ParticleFilter::new(filter_config, landmarks, scenario.seed)
+            .map_err(|e| StackError::Config { stage: "localization", message: e.0 })?;
+        let gps_sigma = localization::particle_filter::PoseSigma::new(
+            scenario.sensors.gps_sigma_m.get().max(0.05),
+            scenario.sensors.gps_sigma_m.get().max(0.05),
+            scenario.sensors.gps_heading_sigma_rad.get().max(0.005),
+        );
+        Ok(Self { filter, gps_sigma })
+    }
+
+    /// One filter step: the estimate only.
+    pub fn estimate(&mut self, input: LocalizationInput) -> PoseEstimate {
         let step_input = localization::particle_filter::StepInput {
             stamp: input.stamp,
             dt_s: input.dt_s,
@@ -34,7 +56,15 @@ impl Stage for LocalizationStage {
             observations: input.observations,
             gps: input.gps.map(|pose| localization::particle_filter::GpsFix { pose, sigma: self.gps_sigma }),
         };
-        let estimate = self.filter.step(&step_input);
+        self.filter.step(&step_input)
+    }
+}
+
+impl Stage for LocalizationStage {
+    type Input = LocalizationInput;
+    type Output = LocalizationOutput;
+    fn step(&mut self, input: LocalizationInput) -> LocalizationOutput {
+        let estimate = self.estimate(input);
         let particles = self.filter.particles().map(|(pose, _weight)| pose);
         LocalizationOutput::with_particle_sample(estimate, particles, self.filter.particle_count())
     }
@@ -130,23 +160,7 @@ pub fn build_stack(
     let config_error =
         |stage: &'static str| move |e: &dyn std::fmt::Display| StackError::Config { stage, message: e.to_string() };
 
-    let landmark_sigma_m = scenario.sensors.landmark_sigma_m.get().max(0.05);
-    let filter_config = localization::particle_filter::ParticleFilterConfig {
-        sensor_range_m: scenario.sensors.landmark_range_m.get(),
-        observation_sigma_x_m: landmark_sigma_m,
-        observation_sigma_y_m: landmark_sigma_m,
-        // The simulated odometry describes the vehicle's centre, which is the pose reported.
-        reference_offset_m: 0.0,
-        ..localization::particle_filter::ParticleFilterConfig::default()
-    };
-    let filter =
-        localization::particle_filter::ParticleFilter::new(filter_config, world.landmarks.clone(), scenario.seed)
-            .map_err(|e| config_error("localization")(&e.0))?;
-    let gps_sigma = localization::particle_filter::PoseSigma::new(
-        scenario.sensors.gps_sigma_m.get().max(0.05),
-        scenario.sensors.gps_sigma_m.get().max(0.05),
-        scenario.sensors.gps_heading_sigma_rad.get().max(0.005),
-    );
+    let localization = LocalizationStage::new(scenario, world.landmarks.clone())?;
 
     let predictor = prediction::predictor::Predictor::new(prediction::predictor::PredictorConfig::default())
         .map_err(|e| config_error("prediction")(&e))?;
@@ -175,7 +189,7 @@ pub fn build_stack(
         .map_err(|e| config_error("trajectory")(&e))?;
 
     Ok(Stages {
-        localization: LocalizationStage { filter, gps_sigma },
+        localization,
         prediction: PredictionStage { predictor, road: Arc::clone(&road) },
         behavior: BehaviorStage { planner, road: Arc::clone(&road), speed_limit_mps },
         trajectory: TrajectoryStage {

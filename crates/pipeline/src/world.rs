@@ -365,37 +365,15 @@ impl World {
     /// The localization stage's input: odometry since the previous call, noisy landmark
     /// observations in the vehicle frame, and a GPS fix unless in an outage.
     pub fn localization_input(&mut self) -> LocalizationInput {
-        let pose = self.ego.pose;
-        let (dt_s, yaw_rate_radps) = match self.last_localization {
-            Some((stamp, previous)) => {
-                let dt = self.now.since(stamp).as_secs_f64().max(1e-6);
-                (dt, angle_diff(pose.heading_rad, previous.heading_rad) / dt)
-            }
-            None => (0.0, 0.0),
-        };
-        self.last_localization = Some((self.now, pose));
-        let gauss = |rng: &mut ChaCha8Rng, sigma: f64| Normal::new(0.0, sigma).map_or(0.0, |n| n.sample(rng));
-        let speed_mps = self.ego.speed_mps + gauss(&mut self.rng, self.sensors.odometry_speed_sigma_mps.get());
-        let yaw_rate_radps = yaw_rate_radps + gauss(&mut self.rng, self.sensors.odometry_yaw_rate_sigma_radps.get());
-        let vehicle_from_map = pose.to_transform().inverse();
-        let range = self.sensors.landmark_range_m.get();
-        let sigma = self.sensors.landmark_sigma_m.get();
-        let mut observations = Vec::new();
-        for index in self.landmarks.within(pose.position(), range) {
-            let in_vehicle = vehicle_from_map * self.landmarks.landmarks()[index].position();
-            observations.push(in_vehicle + Vec2::new(gauss(&mut self.rng, sigma), gauss(&mut self.rng, sigma)));
-        }
-        let now_s = self.now.as_secs_f64();
-        let in_outage = self.sensors.gps_outage_s.is_some_and(|(start, end)| now_s >= start.get() && now_s < end.get());
-        let gps = (!in_outage).then(|| {
-            let sigma = self.sensors.gps_sigma_m.get();
-            Pose2::new(
-                pose.x_m + gauss(&mut self.rng, sigma),
-                pose.y_m + gauss(&mut self.rng, sigma),
-                pose.heading_rad + gauss(&mut self.rng, self.sensors.gps_heading_sigma_rad.get()),
-            )
-        });
-        LocalizationInput { stamp: self.now, dt_s, speed_mps, yaw_rate_radps, observations, gps }
+        simulate_localization_input(
+            &self.sensors,
+            &self.landmarks,
+            &mut self.rng,
+            &mut self.last_localization,
+            self.now,
+            self.ego.pose,
+            self.ego.speed_mps,
+        )
     }
 }
 
@@ -418,6 +396,51 @@ pub fn point_at(plan: &Trajectory, time: Stamp) -> Option<(Pose2, f64)> {
         Pose2::new(lerp(lower.x_m, upper.x_m), lerp(lower.y_m, upper.y_m), heading),
         lerp(lower.speed_mps, upper.speed_mps),
     ))
+}
+
+/// The sensors' view of a vehicle at `pose` moving at `speed_mps` (signed) at `now`: odometry
+/// since `last` (which it updates), landmark observations within range in the vehicle frame, and
+/// a GPS fix unless in an outage, each with the scenario's noise. Shared by the highway and the
+/// parking worlds.
+pub(crate) fn simulate_localization_input(
+    sensors: &SensorSpec,
+    landmarks: &LandmarkMap,
+    rng: &mut ChaCha8Rng,
+    last: &mut Option<(Stamp, Pose2)>,
+    now: Stamp,
+    pose: Pose2,
+    speed_mps: f64,
+) -> LocalizationInput {
+    let (dt_s, yaw_rate_radps) = match *last {
+        Some((stamp, previous)) => {
+            let dt = now.since(stamp).as_secs_f64().max(1e-6);
+            (dt, angle_diff(pose.heading_rad, previous.heading_rad) / dt)
+        }
+        None => (0.0, 0.0),
+    };
+    *last = Some((now, pose));
+    let gauss = |rng: &mut ChaCha8Rng, sigma: f64| Normal::new(0.0, sigma).map_or(0.0, |n| n.sample(rng));
+    let speed_mps = speed_mps + gauss(rng, sensors.odometry_speed_sigma_mps.get());
+    let yaw_rate_radps = yaw_rate_radps + gauss(rng, sensors.odometry_yaw_rate_sigma_radps.get());
+    let vehicle_from_map = pose.to_transform().inverse();
+    let range = sensors.landmark_range_m.get();
+    let sigma = sensors.landmark_sigma_m.get();
+    let mut observations = Vec::new();
+    for index in landmarks.within(pose.position(), range) {
+        let in_vehicle = vehicle_from_map * landmarks.landmarks()[index].position();
+        observations.push(in_vehicle + Vec2::new(gauss(rng, sigma), gauss(rng, sigma)));
+    }
+    let now_s = now.as_secs_f64();
+    let in_outage = sensors.gps_outage_s.is_some_and(|(start, end)| now_s >= start.get() && now_s < end.get());
+    let gps = (!in_outage).then(|| {
+        let sigma = sensors.gps_sigma_m.get();
+        Pose2::new(
+            pose.x_m + gauss(rng, sigma),
+            pose.y_m + gauss(rng, sigma),
+            pose.heading_rad + gauss(rng, sensors.gps_heading_sigma_rad.get()),
+        )
+    });
+    LocalizationInput { stamp: now, dt_s, speed_mps, yaw_rate_radps, observations, gps }
 }
 
 fn timed_events(events: &[Event]) -> Vec<Event> {
