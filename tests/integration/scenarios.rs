@@ -78,20 +78,16 @@ fn stale_predictions_are_used_and_the_run_stays_clean() {
 }
 
 #[test]
-fn a_cut_in_is_survived() {
-    // The scenario's own criteria: no collision and the hard acceleration bound. An emergency
-    // may exceed the comfort bounds: up to 28.9 m/s^3 of jerk and a 3.2 s swerve across a lane
-    // line were seen over seeds 1..=20 (see the pipeline issue); those are not asserted here.
+fn a_cut_in_is_met_within_the_limits() {
+    // The cutter appears 12 m ahead 6.7 m/s slower, inside the hard headway: the planner brakes
+    // with its jerk-limited emergency profile. Over seeds 1..=20 the worst were 6.6 m/s^2,
+    // 8.9 m/s^3 and a 2.4 s lane change (before that profile: 28.9 m/s^3 and a 3.2 s swerve).
     for seed in 1..=3 {
         let mut loaded = pipeline::scenario::load(&scenario_path("cut-in")).expect("the shipped scenario is valid");
         loaded.scenario.seed = seed;
         let outcome = pipeline::stages::run_with_stack(&loaded, &RunOptions::default()).expect("the stack builds");
         assert_eq!(outcome.ending, Ending::Completed);
-        let report = outcome.report;
-        assert_eq!(report.collisions, 0, "seed {seed}: {:?}", report.collision_events);
-        assert!(report.max_accel_mps2 <= 10.0, "seed {seed}: accel {}", report.max_accel_mps2);
-        assert_eq!(report.speed_limit_exceeded_s, 0.0, "seed {seed}");
-        assert!(report.distance_m >= 4400.0, "seed {seed}: drove {}", report.distance_m);
+        assert_drives_within_limits(&format!("cut-in seed {seed}"), &outcome.report, 4400.0);
     }
 }
 

@@ -14,14 +14,18 @@
 //!    road and checked on that output (speed, total acceleration and jerk by finite differences
 //!    over 0.02 s, curvature, no reversing) and against the obstacles (oriented boxes plus a
 //!    headway gap); the first that passes is the plan.
-//! 5. **Fallback**: if none passes, the least-bad candidate checked (preferring limit excesses to
-//!    collisions, and later collisions to earlier ones; braking-in-lane candidates are always
-//!    checked) is returned with [`Health::Degraded`] and the reason. The output is never empty
-//!    and never NaN.
+//! 5. **Fallback**: if none passes, braking in the start lane is always checked: the lattice's
+//!    stopping candidates, then the emergency profiles of [`crate::braking`] (as hard as the
+//!    limits allow, to a stop or to a leader's speed). The least-bad candidate is returned with
+//!    [`Health::Degraded`] and the reason: a small limit excess first, then short of the headway
+//!    but keeping `min_gap_m` within the limits (the cheapest such: no harder than needed), then
+//!    closer within the limits (largest gap first), larger excesses, and collisions last (later
+//!    first). The output is never empty and never NaN.
 //!
 //! All `s` inside one plan are unwrapped from the start `s` (the road wraps them when mapping to
 //! Cartesian). Trajectory points are vehicle-centre positions.
 
+use crate::braking::BrakingProfile;
 use crate::jmt::{AxisState, ExtendedPolynomial, Polynomial, jerk_squared_integral};
 use common::frenet::{FrenetRoad, Lanes};
 use common::geometry::{OrientedBox, Vec2};
@@ -399,11 +403,41 @@ impl FrenetState {
     }
 }
 
-/// The plan kept for stitching: the chosen polynomials from the plan's start.
+/// A longitudinal motion: a lattice polynomial or the emergency braking profile.
+#[derive(Debug, Clone, Copy)]
+enum LongitudinalPath {
+    Polynomial(ExtendedPolynomial),
+    Braking(BrakingProfile),
+}
+
+impl LongitudinalPath {
+    fn position(&self, t_s: f64) -> f64 {
+        match self {
+            Self::Polynomial(path) => path.position(t_s),
+            Self::Braking(path) => path.position(t_s),
+        }
+    }
+
+    fn velocity(&self, t_s: f64) -> f64 {
+        match self {
+            Self::Polynomial(path) => path.velocity(t_s),
+            Self::Braking(path) => path.velocity(t_s),
+        }
+    }
+
+    fn state(&self, t_s: f64) -> AxisState {
+        match self {
+            Self::Polynomial(path) => path.state(t_s),
+            Self::Braking(path) => path.state(t_s),
+        }
+    }
+}
+
+/// The plan kept for stitching: the chosen motions from the plan's start.
 #[derive(Debug, Clone, Copy)]
 struct Plan {
     start: Stamp,
-    s: ExtendedPolynomial,
+    s: LongitudinalPath,
     d: ExtendedPolynomial,
 }
 
@@ -424,9 +458,11 @@ struct LateralCandidate {
 
 #[derive(Debug, Clone, Copy)]
 struct LongitudinalCandidate {
-    path: ExtendedPolynomial,
+    path: LongitudinalPath,
     cost: f64,
     stop: bool,
+    /// The emergency braking profile (checked last, after the lattice's stopping candidates).
+    emergency: bool,
     /// Passes the Frenet-domain pre-check.
     plausible: bool,
 }
@@ -490,21 +526,35 @@ enum Failure {
     /// Over a kinematic limit by this fraction (or reversing: 1).
     Limits { excess: f64 },
     /// Closer than the headway gap to a vehicle ahead; `deficit_m_s` integrates the shortfall,
-    /// `excess` is the limit excess as in `Limits` (0 when within).
-    Headway { step: usize, object_id: u32, deficit_m_s: f64, excess: f64 },
+    /// `closest_m` is the smallest bumper gap to a vehicle it was short of, `excess` is the limit
+    /// excess as in `Limits` (0 when within).
+    Headway { step: usize, object_id: u32, deficit_m_s: f64, closest_m: f64, excess: f64 },
     /// Boxes overlap.
     Collision { step: usize, object_id: u32, excess: f64 },
 }
 
 impl Failure {
-    /// Lower is less bad: any limit excess beats a headway violation (smaller shortfall first),
-    /// which beats a collision (later first).
-    fn badness(&self, steps: usize) -> f64 {
+    /// Lower is less bad. In order: a small limit excess (up to [`SMALL_EXCESS`]); a headway
+    /// violation within the limits that keeps at least `min_gap_m` bumper to bumper (all such
+    /// rank equal: the cheapest of them is taken, see `plan`); one within the limits that comes
+    /// closer (the larger closest gap first); a larger limit excess; a headway violation beyond
+    /// the limits; a collision (later first). A time gap too short after a cut-in is recovered by
+    /// braking within the limits, and no harder than keeping the distance needs.
+    fn badness(&self, steps: usize, min_gap_m: f64) -> f64 {
         match *self {
-            Failure::Limits { excess } => excess.min(1e5),
-            Failure::Headway { deficit_m_s, excess, .. } => 1e6 + deficit_m_s.min(4e5) + 10.0 * excess.min(1e4),
-            Failure::Collision { step, excess, .. } => 2e6 + (steps.saturating_sub(step)) as f64 + excess.min(0.5),
+            Failure::Limits { excess } if excess <= SMALL_EXCESS => excess,
+            Failure::Headway { closest_m, excess, .. } if excess <= 0.0 => {
+                1e6 + if closest_m >= min_gap_m { 0.0 } else { 1.0 + (min_gap_m - closest_m).min(4e5) }
+            }
+            Failure::Limits { excess } => 2e6 + excess.min(4e5),
+            Failure::Headway { deficit_m_s, excess, .. } => 3e6 + deficit_m_s.min(4e5) + 10.0 * excess.min(1e4),
+            Failure::Collision { step, excess, .. } => 4e6 + (steps.saturating_sub(step)) as f64 + excess.min(0.5),
         }
+    }
+
+    /// A headway violation within the limits that keeps at least `min_gap_m`.
+    fn keeps_distance_within_limits(&self, min_gap_m: f64) -> bool {
+        matches!(*self, Failure::Headway { closest_m, excess, .. } if excess <= 0.0 && closest_m >= min_gap_m)
     }
 
     fn describe(&self, dt_s: f64) -> String {
@@ -564,6 +614,8 @@ pub struct FrenetPlanner {
     longitudinal_failures: Vec<u8>,
     tried: Vec<bool>,
     order: Vec<Ranked>,
+    /// Scratch: the checked candidates short of the headway that keep the distance, within the limits.
+    keeping_distance: Vec<(usize, Failure)>,
     tracks: Vec<Track>,
     samples: Vec<ObjectSample>,
     positions: Vec<Vec2>,
@@ -575,6 +627,12 @@ pub struct FrenetPlanner {
 
 /// At most this many braking candidates are checked after the budget is spent.
 const MAX_EMERGENCY_CHECKS: usize = 32;
+/// A limit excess up to this fraction ranks before a headway violation in the fallback.
+const SMALL_EXCESS: f64 = 0.1;
+/// Fractions of the checked limits the emergency braking profiles use.
+const EMERGENCY_STRENGTHS: [f64; 2] = [0.95, 0.75];
+/// Added to an emergency profile's cost: dearer than any lattice candidate.
+const EMERGENCY_COST: f64 = 1e4;
 
 /// After this many failed pairs a lateral or longitudinal candidate is not checked again.
 const MAX_FAILURES_PER_CANDIDATE: u8 = 3;
@@ -611,6 +669,7 @@ impl FrenetPlanner {
             longitudinal_failures: Vec::new(),
             tried: Vec::new(),
             order: Vec::new(),
+            keeping_distance: Vec::new(),
             tracks: Vec::new(),
             samples: Vec::new(),
             positions: Vec::with_capacity(steps + 3),
@@ -722,8 +781,14 @@ impl FrenetPlanner {
         let mut order = BinaryHeap::from(order);
         let mut chosen: Option<usize> = None;
         let mut least_bad: Option<(f64, usize, Failure)> = None;
+        let mut keeping_distance = std::mem::take(&mut self.keeping_distance);
+        keeping_distance.clear();
+        let min_gap_m = self.config.min_gap_m;
         let mut record = |index: usize, failure: Failure, steps: usize| {
-            let badness = failure.badness(steps);
+            if failure.keeps_distance_within_limits(min_gap_m) {
+                keeping_distance.push((index, failure));
+            }
+            let badness = failure.badness(steps, min_gap_m);
             if least_bad.is_none_or(|(best, _, _)| badness < best) {
                 least_bad = Some((badness, index, failure));
             }
@@ -762,7 +827,8 @@ impl FrenetPlanner {
             }
         }
         if chosen.is_none() {
-            // Always try braking in the start lane (cheapest first) before giving up.
+            // Always try braking in the start lane (cheapest first) before giving up: the
+            // lattice's stopping candidates, then the emergency profiles.
             let mut braking: Vec<Ranked> = order
                 .drain()
                 .chain(deferred)
@@ -774,7 +840,10 @@ impl FrenetPlanner {
                 })
                 .collect();
             braking.sort_unstable_by(|a, b| b.cmp(a));
-            for ranked in braking.into_iter().take(MAX_EMERGENCY_CHECKS) {
+            let (emergency, lattice): (Vec<Ranked>, Vec<Ranked>) = braking.into_iter().partition(|ranked| {
+                self.longitudinal[self.pairs[ranked.index as usize].longitudinal as usize].emergency
+            });
+            for ranked in lattice.into_iter().take(MAX_EMERGENCY_CHECKS).chain(emergency) {
                 let index = ranked.index as usize;
                 self.stats.checked += 1;
                 match self.check(&context, index) {
@@ -787,6 +856,25 @@ impl FrenetPlanner {
             }
         }
         self.order = order.into_vec();
+        // Short of the headway but keeping the distance, within the limits: the cheapest such.
+        // (Ranking these by their shortfall would always pick the hardest braking: a stop
+        // shortens the shortfall a little more than matching the leader's speed does.)
+        if chosen.is_none()
+            && let Some((badness, _, failure)) = least_bad
+            && failure.keeps_distance_within_limits(min_gap_m)
+        {
+            let emergency_cost = self.config.weights.longitudinal * EMERGENCY_COST;
+            let base_cost = |index: usize| {
+                let pair = self.pairs[index];
+                pair.cost - if self.longitudinal[pair.longitudinal as usize].emergency { emergency_cost } else { 0.0 }
+            };
+            let cheapest =
+                keeping_distance.iter().min_by(|a, b| base_cost(a.0).total_cmp(&base_cost(b.0)).then(a.0.cmp(&b.0)));
+            if let Some(&(index, failure)) = cheapest {
+                least_bad = Some((badness, index, failure));
+            }
+        }
+        self.keeping_distance = keeping_distance;
         let index = match (chosen, least_bad) {
             (Some(index), _) => {
                 self.stats.feasible = true;
@@ -1145,9 +1233,10 @@ impl FrenetPlanner {
                         + gap_cost;
                     let plausible = stop || within_frenet_limits(&polynomial, config, true, s_dot_ceiling);
                     self.longitudinal.push(LongitudinalCandidate {
-                        path: ExtendedPolynomial::new(polynomial),
+                        path: LongitudinalPath::Polynomial(ExtendedPolynomial::new(polynomial)),
                         cost,
                         stop,
+                        emergency: false,
                         plausible,
                     });
                 }
@@ -1174,10 +1263,39 @@ impl FrenetPlanner {
                             + weights.speed * (end_speed * factor - reference_mps).powi(2);
                         let plausible = within_frenet_limits(&polynomial, config, true, s_dot_ceiling);
                         self.longitudinal.push(LongitudinalCandidate {
-                            path: ExtendedPolynomial::new(polynomial),
+                            path: LongitudinalPath::Polynomial(ExtendedPolynomial::new(polynomial)),
                             cost,
                             stop: false,
+                            emergency: false,
                             plausible,
+                        });
+                    }
+                }
+            }
+            if lane == start_lane {
+                // The emergency braking profiles: as hard as the limits allow (two strengths,
+                // since the road's curvature adds to the braking), to a stop and to each
+                // leader's speed. Priced like the rest plus a large constant: they are a last
+                // resort, and are checked after the lattice's own stopping candidates.
+                let mut targets = vec![0.0];
+                targets.extend(leaders.iter().map(|leader| self.track_s_at(leader.track, 0.0).1.max(0.0)));
+                for strength in EMERGENCY_STRENGTHS {
+                    let decel = strength * config.limit_safety_factor * config.max_accel_mps2;
+                    let jerk = strength * config.limit_safety_factor * config.max_jerk_mps3;
+                    for &target in &targets {
+                        if target >= start.s.velocity {
+                            continue;
+                        }
+                        let profile = BrakingProfile::new(start.s, target, decel, jerk);
+                        let cost = EMERGENCY_COST
+                            + weights.jerk * profile.jerk_squared_integral()
+                            + weights.speed * (target * factor - reference_mps).powi(2);
+                        self.longitudinal.push(LongitudinalCandidate {
+                            path: LongitudinalPath::Braking(profile),
+                            cost,
+                            stop: true,
+                            emergency: true,
+                            plausible: true,
                         });
                     }
                 }
@@ -1198,7 +1316,7 @@ impl FrenetPlanner {
     }
 
     /// Samples a candidate at every step from -dt to horizon + dt into the scratch buffers.
-    fn sample_candidate(&mut self, road: &FrenetRoad, s: &ExtendedPolynomial, d: &ExtendedPolynomial) {
+    fn sample_candidate(&mut self, road: &FrenetRoad, s: &LongitudinalPath, d: &ExtendedPolynomial) {
         self.positions.clear();
         self.frenet.clear();
         let dt = self.config.dt_s;
@@ -1237,8 +1355,8 @@ impl FrenetPlanner {
         let excess = ratios.iter().fold(if reverse { 1.0_f64 } else { 0.0 }, |worst, r| worst.max(r - 1.0));
         let excess = nan_to_inf(excess).max(0.0);
         match self.collision(context) {
-            Some(Failure::Headway { step, object_id, deficit_m_s, .. }) => {
-                Some(Failure::Headway { step, object_id, deficit_m_s, excess })
+            Some(Failure::Headway { step, object_id, deficit_m_s, closest_m, .. }) => {
+                Some(Failure::Headway { step, object_id, deficit_m_s, closest_m, excess })
             }
             Some(Failure::Collision { step, object_id, .. }) => Some(Failure::Collision { step, object_id, excess }),
             Some(limits @ Failure::Limits { .. }) => Some(limits),
@@ -1255,6 +1373,7 @@ impl FrenetPlanner {
         }
         let mut first_headway: Option<(usize, u32)> = None;
         let mut headway_deficit_m_s = 0.0;
+        let mut closest_m = f64::INFINITY;
         let config = &self.config;
         let lanes = context.road.lanes();
         let ego_length = config.vehicle_length_m + 2.0 * config.collision_margin_long_m;
@@ -1288,19 +1407,22 @@ impl FrenetPlanner {
                     < 0.5 * (track.width_m + config.vehicle_width_m) + config.collision_margin_lat_m;
                 // Headway ahead (the ego's speed sets it) and, once the ego has left its start
                 // lane, behind (the other vehicle's speed sets it: no cutting in).
-                let deficit = if !lateral_overlap {
-                    0.0
+                let (deficit, gap_m) = if !lateral_overlap {
+                    (0.0, f64::INFINITY)
                 } else if ahead > 0.0 {
-                    config.min_gap_m + config.min_time_gap_s * speed.max(0.0) - (ahead - half_lengths)
+                    let gap_m = ahead - half_lengths;
+                    (config.min_gap_m + config.min_time_gap_s * speed.max(0.0) - gap_m, gap_m)
                 } else if !ego_in_start_lane {
                     let later = self.sample(index, k + 1);
                     let object_speed = if k < self.steps { (later.s_m - sample.s_m) / config.dt_s } else { speed };
-                    config.min_gap_m + config.min_time_gap_s * object_speed.max(0.0) - (-ahead - half_lengths)
+                    let gap_m = -ahead - half_lengths;
+                    (config.min_gap_m + config.min_time_gap_s * object_speed.max(0.0) - gap_m, gap_m)
                 } else {
-                    0.0
+                    (0.0, f64::INFINITY)
                 };
                 if deficit > 0.0 {
                     headway_deficit_m_s += deficit * config.dt_s;
+                    closest_m = closest_m.min(gap_m);
                     first_headway.get_or_insert((k, track.object_id));
                 }
                 // Bounding circles first: the heading (an atan2) only when they meet.
@@ -1326,6 +1448,7 @@ impl FrenetPlanner {
             step,
             object_id,
             deficit_m_s: headway_deficit_m_s,
+            closest_m,
             excess: 0.0,
         })
     }

@@ -6,6 +6,7 @@
 //! - [`ptg`]: the lesson's sampling-based polynomial trajectory generator with bounded costs.
 //! - [`frenet_planner`]: the lattice planner the pipeline drives with (lateral quintics x
 //!   longitudinal quartics/quintics, stitched, lazily checked on the Cartesian output).
+//! - [`braking`]: the jerk-limited emergency braking profile the lattice falls back on.
 //!
 //! Discrete search on [`common::maps::OccupancyGrid`]s:
 //! - [`grid_search`]: A* and Dijkstra, 4- or 8-connected, with typed errors for bad requests.
@@ -34,6 +35,7 @@
 //! [`scenarios`] come from a seed); bad requests are typed errors, "no path" is an ordinary
 //! result; every planner output is finite.
 
+pub mod braking;
 pub mod collision;
 pub mod dubins;
 pub mod dynamic_programming;

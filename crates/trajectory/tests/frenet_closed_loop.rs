@@ -396,3 +396,22 @@ fn waits_for_a_faster_car_before_cutting_into_its_lane() {
     assert_hard_limits(&report);
     assert!((report.final_d_m - 2.0).abs() < 0.3, "{report:?}");
 }
+
+#[test]
+fn close_cut_ins_are_met_by_braking_within_the_limits_not_by_stopping() {
+    let road = stadium();
+    // Cars appearing (bumper-to-bumper gap, speed) ahead of the ego at 21.7 m/s, all far inside
+    // the hard headway (2 m + 0.5 s): every candidate fails it until the gap has opened again.
+    // Before the emergency braking profile, the last case was met with 14 m/s^3 of jerk.
+    for (gap_m, speed_mps) in [(12.0, 15.0), (8.0, 15.0), (10.0, 13.0), (6.0, 17.0), (12.0, 12.0), (15.0, 10.0)] {
+        let cutter = [Car { id: 4, s_m: 20.0 + gap_m + 4.8, d_m: 6.0, speed_mps }];
+        let report = run(&road, &cutter, 20.0, 6.0, 21.7, 20.0, |_, _, _| {
+            decision(1, 21.7, Some(FollowTarget { object_id: 4, gap_m: 20.0 }))
+        });
+        assert_hard_limits(&report);
+        assert!(report.degraded > 0, "the cut-in is inside the headway: {report:?}");
+        assert!(report.min_gap_m > 1.5, "{gap_m} m at {speed_mps} m/s: {report:?}");
+        // Settled behind the cutter at its speed, not braked to a stop.
+        assert!((report.final_speed_mps - speed_mps).abs() < 0.5, "{gap_m} m at {speed_mps} m/s: {report:?}");
+    }
+}
