@@ -52,6 +52,13 @@ pub struct CostTerms {
 }
 
 impl CostTerms {
+    /// Whether every safety term is zero: no collision, buffer, time-to-collision or off-road
+    /// cost (a demand to brake harder than the rough model's limit is feasibility, not safety).
+    #[must_use]
+    pub fn is_safe(&self) -> bool {
+        [self.collision, self.buffer, self.time_to_collision, self.off_road].iter().all(|term| *term == 0.0)
+    }
+
     /// Whether every feasibility, safety and legality term is zero (only comfort and efficiency
     /// costs remain).
     #[must_use]

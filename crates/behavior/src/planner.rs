@@ -278,6 +278,11 @@ struct Frame<'a> {
     since_last_change: Option<(Side, f64)>,
     /// A lane change is under way and not complete: keeping the lane would turn back.
     abandoning_change: bool,
+    /// ... and the ego's body reaches over the line into the target lane, or will within
+    /// [`NO_RETURN_LOOKAHEAD_S`] at its lateral speed: turning back from there is no safer than
+    /// going on (and leaves the car straddling the line for longer), so only a safety problem
+    /// stops the change.
+    past_no_return: bool,
 }
 
 /// A rough trajectory for one successor.
@@ -288,6 +293,10 @@ struct Rough {
     brake_excess_mps2: f64,
     follow: Option<FollowTarget>,
 }
+
+/// How far ahead a lane change's point of no return is judged, seconds (one behavior period at
+/// 2 Hz: the next decision comes too late to turn back before the body crosses the line).
+const NO_RETURN_LOOKAHEAD_S: f64 = 0.5;
 
 /// The behavior planner (see the module documentation).
 #[derive(Debug)]
@@ -494,6 +503,7 @@ impl BehaviorPlanner {
             goal,
             since_last_change: self.last_change.map(|(side, at)| (side, stamp.since(at).as_secs_f64())),
             abandoning_change: false,
+            past_no_return: false,
         };
 
         // Where a lane change in progress is going, and whether it is done.
@@ -514,6 +524,14 @@ impl BehaviorPlanner {
         }
         frame.abandoning_change =
             matches!(previous, BehaviorState::LaneChangeLeft | BehaviorState::LaneChangeRight) && !change_complete;
+        frame.past_no_return = frame.abandoning_change
+            && change_target.is_some_and(|target| {
+                let line_d = lanes.width_m * (ego_lane.max(target)) as f64;
+                let body_to_line_m = (ego.d_m - line_d).abs() - 0.5 * config.ego_width_m;
+                let toward_line_mps = if target > ego_lane { ego.d_dot_mps } else { -ego.d_dot_mps };
+                let toward_line_mps = if toward_line_mps.is_finite() { toward_line_mps.max(0.0) } else { 0.0 };
+                body_to_line_m <= toward_line_mps * NO_RETURN_LOOKAHEAD_S
+            });
         let frame = frame;
         let mut successors = successor_states(previous, ego_lane, lanes, change_complete);
         let mut forced_abort: Option<String> = None;
@@ -577,7 +595,9 @@ impl BehaviorPlanner {
             if best.is_none_or(|(_, total, _)| candidate.total < total) {
                 best = Some((index, candidate.total, follow));
             }
-            if frame.abandoning_change && state == previous && candidate.terms.is_safe_feasible_and_legal() {
+            let carries_on =
+                candidate.terms.is_safe_feasible_and_legal() || (frame.past_no_return && candidate.terms.is_safe());
+            if frame.abandoning_change && state == previous && carries_on {
                 committed = Some((index, follow));
             }
             self.explanation.candidates.push(candidate);

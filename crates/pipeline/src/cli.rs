@@ -54,10 +54,8 @@ pub fn run_once(loaded: &LoadedScenario, report_dir: Option<&Path>, record: Opti
         }
     }
     match outcome.ending {
-        // A parking run that did not park (no path, time limit) failed its task.
-        Ending::Completed if outcome.report.parking.as_ref().is_some_and(|parking| !parking.reached) => {
-            ExitCode::from(1)
-        }
+        // For example a parking run that did not park (no path, time limit).
+        Ending::Completed if outcome.report.task_failure().is_some() => ExitCode::from(1),
         Ending::Completed => ExitCode::SUCCESS,
         Ending::Interrupted => {
             eprintln!("interrupted: the report covers the run so far");
@@ -85,8 +83,13 @@ pub fn write_report(dir: &Path, report: &Report) -> std::io::Result<()> {
 fn print_summary(report: &Report) {
     println!("scenario {} (seed {})", report.scenario, report.seed);
     println!(
-        "  drove {:.0} m in {:.1} s simulated ({:.2} s wall, {:.0}x real time), mean speed {:.1} m/s",
-        report.distance_m, report.sim_time_s, report.wall_time_s, report.realtime_factor, report.mean_speed_mps
+        "  drove {:.0} m in {:.1} s simulated ({:.2} s wall, {:.0}x real time), mean speed {:.1} m/s (traffic allowed {:.1})",
+        report.distance_m,
+        report.sim_time_s,
+        report.wall_time_s,
+        report.realtime_factor,
+        report.mean_speed_mps,
+        report.traffic_allowed_speed_mps
     );
     println!(
         "  collisions {}, max accel {:.2} m/s^2 (at {:.2} s), max jerk {:.2} m/s^3 (at {:.2} s), above limit {:.2} s, lane changes {} (longest {:.2} s)",

@@ -42,6 +42,11 @@ pub struct Report {
     pub distance_m: f64,
     /// Mean speed, m/s.
     pub mean_speed_mps: f64,
+    /// Mean of the speed traffic allowed, m/s (`World::traffic_allowed_speed_mps`: the limit
+    /// unless every lane the ego could use has a slower vehicle close ahead); the highway
+    /// criterion "mean speed within 10% of the limit where traffic allows" compares
+    /// `mean_speed_mps` with it. 0 in runs without traffic lanes (parking).
+    pub traffic_allowed_speed_mps: f64,
     /// Collisions (entries into an overlap with another vehicle).
     pub collisions: u64,
     /// The first few collisions: (simulated time in seconds, the other vehicle's id).
@@ -91,6 +96,8 @@ pub struct Report {
     #[serde(skip)]
     localization_squared_sum: f64,
     #[serde(skip)]
+    traffic_allowed_sum: (f64, u64),
+    #[serde(skip)]
     localization_samples: u64,
     #[serde(skip)]
     settled_squared_sum: f64,
@@ -111,6 +118,14 @@ pub struct KidnapReport {
 pub const RECOVERED_M: f64 = 1.0;
 
 impl Report {
+    /// Why a run that completed still failed its task, if it did: a parking run that did not
+    /// park. The command line exits with 1 and a sweep counts the seed as failed.
+    #[must_use]
+    pub fn task_failure(&self) -> Option<String> {
+        let parking = self.parking.as_ref().filter(|parking| !parking.reached)?;
+        Some(format!("did not park: {}", parking.message.as_deref().unwrap_or("unknown reason")))
+    }
+
     /// An empty report for a scenario.
     #[must_use]
     pub fn new(scenario: &Scenario) -> Self {
@@ -123,6 +138,7 @@ impl Report {
             peak_rss_mb: None,
             distance_m: 0.0,
             mean_speed_mps: 0.0,
+            traffic_allowed_speed_mps: 0.0,
             collisions: 0,
             collision_events: Vec::new(),
             max_accel_mps2: 0.0,
@@ -146,6 +162,7 @@ impl Report {
             recorded_messages: 0,
             parking: None,
             localization_squared_sum: 0.0,
+            traffic_allowed_sum: (0.0, 0),
             localization_samples: 0,
             settled_squared_sum: 0.0,
             settled_samples: 0,
@@ -186,6 +203,14 @@ impl Report {
         }
     }
 
+    /// Adds one tick's speed allowed by traffic (see `traffic_allowed_speed_mps`).
+    pub fn record_traffic_allowed_speed(&mut self, speed_mps: f64) {
+        if speed_mps.is_finite() {
+            self.traffic_allowed_sum.0 += speed_mps;
+            self.traffic_allowed_sum.1 += 1;
+        }
+    }
+
     /// Fills in the totals at the end of the run.
     pub fn finish(&mut self, world: &World, motion: &MotionMetrics, stages: &[StageStats; 4], wall_time_s: f64) {
         self.sim_time_s = world.now.as_secs_f64();
@@ -194,6 +219,8 @@ impl Report {
         self.peak_rss_mb = peak_rss_mb();
         self.distance_m = world.distance_m;
         self.mean_speed_mps = motion.mean_speed_mps();
+        let (allowed_sum, allowed_samples) = self.traffic_allowed_sum;
+        self.traffic_allowed_speed_mps = if allowed_samples > 0 { allowed_sum / allowed_samples as f64 } else { 0.0 };
         self.max_accel_mps2 = motion.max_accel_mps2;
         self.max_jerk_mps3 = motion.max_jerk_mps3;
         self.max_accel_at_s = motion.max_accel_tick as f64 * crate::world::TICK_S;

@@ -412,6 +412,7 @@ where
             motion.restart();
         }
         motion.record(world.ego.pose.position(), TICK_S, world.speed_limit_mps, world.ego.d_m, world.road.lanes());
+        report.record_traffic_allowed_speed(world.traffic_allowed_speed_mps());
         let colliding_with = world.collisions();
         let colliding = !colliding_with.is_empty();
         if colliding && !in_collision {

@@ -77,7 +77,13 @@ const MAXIMISED: [Metric; 6] = [
     ("longest_lane_change_s", |r| r.longest_lane_change_s),
     ("localization_max_error_m", |r| r.localization_max_error_m),
 ];
-const MINIMISED: [Metric; 2] = [("mean_speed_mps", |r| r.mean_speed_mps), ("distance_m", |r| r.distance_m)];
+const MINIMISED: [Metric; 3] = [
+    ("mean_speed_mps", |r| r.mean_speed_mps),
+    ("speed_of_traffic_allowed", |r| {
+        if r.traffic_allowed_speed_mps > 0.0 { r.mean_speed_mps / r.traffic_allowed_speed_mps } else { 1.0 }
+    }),
+    ("distance_m", |r| r.distance_m),
+];
 
 /// Runs the sweep and writes `runs.jsonl` and `summary.json` into `dir`.
 pub fn run_sweep(loaded: &LoadedScenario, plan: &SweepPlan, dir: &Path) -> ExitCode {
@@ -138,7 +144,14 @@ pub fn run_sweep(loaded: &LoadedScenario, plan: &SweepPlan, dir: &Path) -> ExitC
                         let _ = writeln!(runs_file, "{line}");
                     }
                     update_worst(&mut worst, &report, seed);
-                    rows.push(crate::sweep_report::SweepRow::from_report(seed, &report));
+                    let mut row = crate::sweep_report::SweepRow::from_report(seed, &report);
+                    // A run that completed but failed its task (did not park) is a failure too;
+                    // its report line is kept.
+                    if let Some(reason) = report.task_failure() {
+                        failures += 1;
+                        row.error = Some(reason);
+                    }
+                    rows.push(row);
                 }
                 Err(reason) => {
                     failures += 1;
@@ -203,5 +216,22 @@ mod tests {
         assert!(SweepPlan::parse("1-5", None, 1).is_err());
         assert!(SweepPlan::parse("1..=5", Some("3/3"), 1).is_err());
         assert!(SweepPlan::parse("1..=5", None, 0).is_err());
+    }
+
+    #[test]
+    fn a_parking_run_that_does_not_park_counts_as_failed() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/parking.ron");
+        let mut loaded = crate::scenario::load(&path).expect("the shipped scenario is valid");
+        // Far too short to park: every run ends at its time limit with `reached: false`.
+        loaded.scenario.stop.max_duration_s = crate::units_de::Positive::new(1.0).expect("positive");
+        let dir = std::env::temp_dir().join(format!("sweep-unparked-{}", std::process::id()));
+        let plan = SweepPlan::parse("1..=2", None, 2).expect("a valid plan");
+        let _ = run_sweep(&loaded, &plan, &dir);
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).expect("written")).expect("JSON");
+        assert_eq!(summary["failures"], 2, "{summary}");
+        let runs = std::fs::read_to_string(dir.join("runs.jsonl")).expect("written");
+        assert_eq!(runs.lines().filter(|line| line.contains("\"parking\"")).count(), 2, "reports kept: {runs}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -67,6 +67,10 @@ pub struct Ego {
     pub width_m: f64,
 }
 
+/// How far ahead a vehicle limits the speed traffic allows, metres (about 2.7 s at 50 mph: the
+/// planner's follow gap of 1.5 s plus the time it takes to match a leader's speed).
+pub const TRAFFIC_LOOKAHEAD_M: f64 = 60.0;
+
 /// The simulated world.
 pub struct World {
     /// The road.
@@ -302,6 +306,33 @@ impl World {
                 Event::StoppedVehicle { .. } | Event::SlowTruck { .. } => {}
             }
         }
+    }
+
+    /// The speed traffic allows the ego right now, m/s: over the ego's lane and its neighbours,
+    /// the fastest of `min(limit, speed of the nearest vehicle in that lane from alongside to
+    /// [`TRAFFIC_LOOKAHEAD_M`] ahead)`. A vehicle changing lanes counts in both. Taking the best
+    /// lane is strict on the ego: a free neighbouring lane counts as allowing the limit even
+    /// when a lane change into it would have to wait.
+    #[must_use]
+    pub fn traffic_allowed_speed_mps(&self) -> f64 {
+        let lanes = self.road.lanes();
+        let ego_lane = (self.ego.d_m / lanes.width_m).floor().clamp(0.0, lanes.count.saturating_sub(1) as f64) as usize;
+        let first = ego_lane.saturating_sub(1);
+        let last = (ego_lane + 1).min(lanes.count.saturating_sub(1));
+        let mut best = 0.0f64;
+        for lane in first..=last {
+            let nearest = self
+                .traffic
+                .vehicles
+                .iter()
+                .filter(|v| v.lane == lane || lanes.lane_of(v.d_m) == Some(lane))
+                .map(|v| (self.road.s_delta(self.ego.s_m, v.s_m), v.speed_mps))
+                .filter(|(ahead_m, _)| *ahead_m >= -0.5 * self.ego.length_m && *ahead_m <= TRAFFIC_LOOKAHEAD_M)
+                .min_by(|a, b| a.0.total_cmp(&b.0));
+            let allowed = nearest.map_or(self.speed_limit_mps, |(_, speed)| speed.clamp(0.0, self.speed_limit_mps));
+            best = best.max(allowed);
+        }
+        best
     }
 
     /// The ego's footprint.
