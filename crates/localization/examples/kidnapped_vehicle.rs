@@ -66,6 +66,13 @@ struct Args {
     /// Fraction of particles moved by the outlier component of the motion model (default: the filter's).
     #[arg(long)]
     outlier_fraction: Option<f64>,
+    /// Steps the alternative motion hypothesis of an ambiguous step is kept (default: the filter's).
+    #[arg(long)]
+    hypothesis_lag_steps: Option<u32>,
+    /// Posterior probability above which a motion component is kept as the alternative
+    /// (default: the filter's).
+    #[arg(long)]
+    hypothesis_min_probability: Option<f64>,
     /// Warm-up noise factor (default: the filter's).
     #[arg(long)]
     warmup_factor: Option<f64>,
@@ -150,6 +157,12 @@ fn run(args: &Args) -> Result<Summary, String> {
     }
     if let Some(fraction) = args.outlier_fraction {
         config.motion_outlier_fraction = fraction;
+    }
+    if let Some(steps) = args.hypothesis_lag_steps {
+        config.motion_hypothesis_lag_steps = steps;
+    }
+    if let Some(probability) = args.hypothesis_min_probability {
+        config.motion_hypothesis_min_probability = probability;
     }
     if let Some(factor) = args.warmup_factor {
         config.warmup_noise_factor = factor;

@@ -247,6 +247,15 @@ pub struct ParticleFilterConfig {
     /// components). Each particle counts with its component's prior over its share of the set,
     /// so the test does not depend on how many particles sample it.
     pub motion_outlier_prior: f64,
+    /// Fixed-lag decision between motion components (see the module docs): when the step's test
+    /// leaves another component with a posterior probability above
+    /// `motion_hypothesis_min_probability`, that component's particle set is kept alongside for
+    /// this many further steps and replaces the main set as soon as its accumulated evidence is
+    /// larger. 0 decides on the step's observations alone.
+    pub motion_hypothesis_lag_steps: u32,
+    /// A motion component whose posterior probability after the step's test is above this is
+    /// tested exactly (on the whole set) and kept as the alternative hypothesis.
+    pub motion_hypothesis_min_probability: f64,
     /// Observation noise along the map x axis, metres.
     pub observation_sigma_x_m: f64,
     /// Observation noise along the map y axis, metres.
@@ -277,6 +286,8 @@ impl Default for ParticleFilterConfig {
             warmup_steps: 50,
             motion_outlier_fraction: 0.05,
             motion_outlier_prior: 0.001,
+            motion_hypothesis_lag_steps: 3,
+            motion_hypothesis_min_probability: 1e-3,
             observation_sigma_x_m: 0.3,
             observation_sigma_y_m: 0.3,
             sensor_range_m: 50.0,
@@ -326,6 +337,10 @@ pub struct StepDiagnostics {
     /// The motion component the step's posterior was collapsed onto: `Nominal` unless the
     /// observations contradicted the control.
     pub motion_component: MotionComponent,
+    /// True when the alternative motion hypothesis of an earlier step (see
+    /// [`ParticleFilterConfig::motion_hypothesis_lag_steps`]) overtook the main one in this step
+    /// and replaced it.
+    pub motion_hypothesis_revised: bool,
     /// Mean squared Mahalanobis residual per observation of the best particle (0 without
     /// observations).
     pub best_fit: f64,
@@ -375,6 +390,37 @@ impl Particles {
     }
 }
 
+/// The alternative motion hypothesis of the fixed-lag decision: the particle set that an earlier
+/// step's runner-up motion component produced, moved nominally since.
+#[derive(Debug, Clone)]
+struct Alternative {
+    particles: Particles,
+    /// `ln w_i`, normalised.
+    log_weights: Vec<f64>,
+    /// ln of its posterior mass over the main set's, accumulated since it branched off.
+    log_odds: f64,
+    /// Steps of evidence still to come before the alternative is dropped.
+    steps_left: u32,
+}
+
+/// One candidate of the exact motion-component test.
+struct Branch {
+    component: MotionComponent,
+    particles: Particles,
+    log_likelihoods: Vec<f64>,
+    log_mass: f64,
+}
+
+/// `ln sum_i exp(log_weights_i + log_likelihoods_i)`.
+fn log_sum_exp_sum(log_weights: &[f64], log_likelihoods: &[f64]) -> f64 {
+    let max = log_weights.iter().zip(log_likelihoods).map(|(w, l)| w + l).fold(f64::NEG_INFINITY, f64::max);
+    if !max.is_finite() {
+        return max;
+    }
+    let sum: f64 = log_weights.iter().zip(log_likelihoods).map(|(w, l)| exp_nonpositive(w + l - max)).sum();
+    max + sum.ln()
+}
+
 /// The particle filter (see the module docs).
 #[derive(Debug, Clone)]
 pub struct ParticleFilter {
@@ -410,6 +456,11 @@ pub struct ParticleFilter {
     w_slow: f64,
     w_fast: f64,
     diagnostics: StepDiagnostics,
+    /// The alternative motion hypothesis, while the fixed-lag decision is open.
+    alternative: Option<Alternative>,
+    /// Scratch buffers of the alternative.
+    alternative_spare: Particles,
+    alternative_log_likelihoods: Vec<f64>,
 }
 
 /// Where an observation made from `pose` (vehicle frame: x forward, y left) lies in the map
@@ -456,6 +507,21 @@ fn exp_nonpositive(x: f64) -> f64 {
 const FACTORIALS: [f64; 12] =
     [1.0, 1.0, 2.0, 6.0, 24.0, 120.0, 720.0, 5040.0, 40_320.0, 362_880.0, 3_628_800.0, 39_916_800.0];
 
+/// The motion components, in the order of their indices.
+const MOTION_COMPONENTS: [MotionComponent; 3] =
+    [MotionComponent::Nominal, MotionComponent::Hold, MotionComponent::Spread];
+
+/// The component with the largest of `log_masses`; a tie keeps the earlier (nominal first).
+fn heaviest_component(log_masses: &[f64; 3]) -> MotionComponent {
+    let mut winner = MotionComponent::Nominal;
+    for component in MOTION_COMPONENTS {
+        if log_masses[component as usize] > log_masses[winner as usize] {
+            winner = component;
+        }
+    }
+    winner
+}
+
 fn normal(rng: &mut ChaCha8Rng) -> f64 {
     StandardNormal.sample(rng)
 }
@@ -501,6 +567,12 @@ impl ParticleFilter {
             return Err(ConfigError(format!(
                 "motion_outlier_prior must be in (0, 1), got {}",
                 config.motion_outlier_prior
+            )));
+        }
+        if !(config.motion_hypothesis_min_probability > 0.0 && config.motion_hypothesis_min_probability < 1.0) {
+            return Err(ConfigError(format!(
+                "motion_hypothesis_min_probability must be in (0, 1), got {}",
+                config.motion_hypothesis_min_probability
             )));
         }
         if !config.motion_noise.is_valid() {
@@ -558,6 +630,9 @@ impl ParticleFilter {
             w_slow: 0.0,
             w_fast: 0.0,
             diagnostics: StepDiagnostics::default(),
+            alternative: None,
+            alternative_spare: Particles::default(),
+            alternative_log_likelihoods: Vec::new(),
         })
     }
 
@@ -638,6 +713,7 @@ impl ParticleFilter {
         self.set_estimates_unweighted();
         self.initialised = true;
         self.steps_since_init = 0;
+        self.alternative = None;
     }
 
     /// Initialises `config.particles` particles around a fix.
@@ -664,6 +740,7 @@ impl ParticleFilter {
         self.w_fast = 0.0;
         self.initialised = true;
         self.steps_since_init = 0;
+        self.alternative = None;
     }
 
     fn uniform_pose(&mut self) -> Pose2 {
@@ -754,25 +831,48 @@ impl ParticleFilter {
             motion_outliers,
             ..StepDiagnostics::default()
         };
+        let mut new_alternative = None;
+        let mut step_log_prior = 0.0;
+        let mut main_log_evidence = None;
         if !self.observations.is_empty() {
             let mut log_likelihoods = std::mem::take(&mut self.log_likelihoods);
             let mut best_log_likelihood = self.compute_log_likelihoods(&mut log_likelihoods);
             let n_obs = self.observations.len() as f64;
             if motion_outliers > 0 {
-                let component = self.collapse_motion_mixture(&log_likelihoods);
-                if component == MotionComponent::Nominal {
-                    // The restored outliers are nominal draws now: score them where they are.
+                let estimated = self.estimate_component_log_masses(&log_likelihoods);
+                let winner = heaviest_component(&estimated);
+                // The other components the subsample cannot rule out (posterior probability above
+                // the threshold) are tested exactly and the runner-up is kept (fixed-lag decision).
+                let keep_log_odds = self.config.motion_hypothesis_min_probability.ln();
+                let ambiguous = self.config.motion_hypothesis_lag_steps > 0
+                    && MOTION_COMPONENTS
+                        .iter()
+                        .any(|&c| c != winner && estimated[c as usize] - estimated[winner as usize] > keep_log_odds);
+                if winner == MotionComponent::Nominal || ambiguous {
+                    // The outliers moved back are nominal draws: score them where they are.
+                    self.restore_outliers();
                     for &(index, _, _) in &self.outlier_offsets {
                         log_likelihoods[index] = -0.5 * self.pose_fit(&self.particles.pose(index)) * n_obs;
                     }
-                } else {
-                    // The control was wrong: the few outliers detected it, now the whole previous
-                    // set (still in `spare`) is moved by the winning component.
-                    std::mem::swap(&mut self.particles, &mut self.spare);
-                    self.diagnostics.motion_outliers = self.predict(control, dt_s, noise, OutlierPlan::All(component));
-                    std::mem::swap(&mut self.particles, &mut self.spare);
-                    self.compute_log_likelihoods(&mut log_likelihoods);
                 }
+                let component = if ambiguous {
+                    let (component, alternative) =
+                        self.exact_motion_test(&estimated, keep_log_odds, control, dt_s, noise, &mut log_likelihoods);
+                    new_alternative = alternative;
+                    component
+                } else {
+                    if winner != MotionComponent::Nominal {
+                        // The control was wrong: the few outliers detected it, now the whole
+                        // previous set (still in `spare`) is moved by the winning component.
+                        std::mem::swap(&mut self.particles, &mut self.spare);
+                        self.diagnostics.motion_outliers = self.predict(control, dt_s, noise, OutlierPlan::All(winner));
+                        std::mem::swap(&mut self.particles, &mut self.spare);
+                        self.compute_log_likelihoods(&mut log_likelihoods);
+                    }
+                    winner
+                };
+                self.diagnostics.motion_component = component;
+                step_log_prior = self.component_log_prior(component);
                 best_log_likelihood = log_likelihoods.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             }
             self.log_likelihoods = log_likelihoods;
@@ -801,6 +901,18 @@ impl ParticleFilter {
                 Some(log_mean) => self.update_recovery_averages((log_mean / n_obs).exp()),
                 None => reasons.push("degenerate particle weights; reset to uniform".into()),
             }
+            main_log_evidence = log_mean_likelihood.map(|log_mean| log_mean + step_log_prior);
+        }
+        if predicted {
+            let alternative_log_prior =
+                if motion_outliers > 0 { self.component_log_prior(MotionComponent::Nominal) } else { 0.0 };
+            self.advance_alternative(control, dt_s, noise, main_log_evidence.map(|e| e - alternative_log_prior));
+        }
+        if let Some(new) = new_alternative
+            && !self.diagnostics.motion_hypothesis_revised
+            && self.alternative.as_ref().is_none_or(|old| old.log_odds < new.log_odds)
+        {
+            self.alternative = Some(new);
         }
         self.compute_estimates();
         let n = self.particles.len();
@@ -821,6 +933,24 @@ impl ParticleFilter {
     /// stratified over `[-distance, distance]` (`Spread`). Records each particle's component and
     /// each outlier's offset; returns the number of outliers.
     fn predict(&mut self, control: Control, dt_s: f64, noise: PoseSigma, plan: OutlierPlan) -> usize {
+        let source = std::mem::take(&mut self.particles);
+        let mut target = std::mem::take(&mut self.spare);
+        let outliers = self.predict_from(&source, &mut target, control, dt_s, noise, plan);
+        self.particles = source;
+        self.spare = target;
+        outliers
+    }
+
+    /// [`predict`](Self::predict) from `source` into `target`.
+    fn predict_from(
+        &mut self,
+        source: &Particles,
+        target: &mut Particles,
+        control: Control,
+        dt_s: f64,
+        noise: PoseSigma,
+        plan: OutlierPlan,
+    ) -> usize {
         // The log's yaw rate jumps by 2 pi / dt when its heading wraps: unwrap the heading change.
         let dtheta = wrap_angle(control.yaw_rate_radps * dt_s);
         let distance = control.speed_mps * dt_s;
@@ -835,8 +965,6 @@ impl ParticleFilter {
         };
         let slip = offset_slip + self.config.heading_lead_s * dtheta / dt_s.max(1e-9);
         let (sin_b, cos_b) = slip.sin_cos();
-        let mut target = std::mem::take(&mut self.spare);
-        let source = &self.particles;
         let n = source.len();
         // Without a translation the outlier components coincide with the nominal one.
         let outliers = match plan {
@@ -954,19 +1082,22 @@ impl ParticleFilter {
             self.outlier_flags[i] = component;
             self.outlier_offsets.push((i, dx, dy));
         }
-        self.spare = target;
         outliers
     }
 
     /// Fills `out` with the log-likelihood of every particle and returns the largest.
     fn compute_log_likelihoods(&self, out: &mut Vec<f64>) -> f64 {
+        self.log_likelihoods_of(&self.particles, out)
+    }
+
+    /// Fills `out` with the log-likelihood of every particle of `particles` and returns the largest.
+    fn log_likelihoods_of(&self, particles: &Particles, out: &mut Vec<f64>) -> f64 {
         let inv_sx2 = 1.0 / (self.config.observation_sigma_x_m * self.config.observation_sigma_x_m);
         let inv_sy2 = 1.0 / (self.config.observation_sigma_y_m * self.config.observation_sigma_y_m);
         let gate2 = self.config.gate_sigmas * self.config.gate_sigmas;
         let range2 = self.config.sensor_range_m * self.config.sensor_range_m;
         let positions = self.lookup.positions();
         let lookup = &self.lookup;
-        let particles = &self.particles;
         // A landmark within the gate of an observation closer than `range - gate` is always in
         // range, so only the far observations need the range test.
         let (near, far) = (&self.near_observations[..], &self.far_observations[..]);
@@ -1037,22 +1168,22 @@ impl ParticleFilter {
         Some(log_norm)
     }
 
-    /// Collapses the mixture posterior of the motion model onto its heaviest component, before
-    /// the weights are updated, and returns that component. The components' masses are the
-    /// Bayes comparison of "the control was right", "the translation did not happen" and "the
-    /// translation was anything" given all observations of the step: every particle counts with
+    /// ln of the prior of `component` in a step that tests the control.
+    fn component_log_prior(&self, component: MotionComponent) -> f64 {
+        let prior = self.config.motion_outlier_prior;
+        match component {
+            MotionComponent::Nominal => (1.0 - prior).ln(),
+            MotionComponent::Hold | MotionComponent::Spread => (0.5 * prior).ln(),
+        }
+    }
+
+    /// Estimates the log posterior masses (up to a common constant) of the motion components
+    /// from the particles that sampled them, before the weights are updated: the Bayes
+    /// comparison of "the control was right", "the translation did not happen" and "the
+    /// translation was anything" given all observations of the step. Every particle counts with
     /// its component's prior share over its share of the particles (`1 - prior` for the nominal
     /// one, `prior / 2` for each outlier one).
-    ///
-    /// - Nominal wins (nearly every step): the outlier particles are moved back by their offset,
-    ///   which makes them nominal draws (the caller scores them again). No particle is wasted,
-    ///   and no lone outlier that happens to fit this step's noise better lingers in the set.
-    /// - An outlier component wins (the observations contradict the control): the caller moves
-    ///   the whole previous set by that component.
-    fn collapse_motion_mixture(&mut self, log_likelihoods: &[f64]) -> MotionComponent {
-        const COMPONENTS: [MotionComponent; 3] =
-            [MotionComponent::Nominal, MotionComponent::Hold, MotionComponent::Spread];
-        let index_of = |component: MotionComponent| component as usize;
+    fn estimate_component_log_masses(&mut self, log_likelihoods: &[f64]) -> [f64; 3] {
         let n = log_likelihoods.len();
         let flags = &self.outlier_flags;
         // Every outlier, and the nominal particle after each (a systematic subsample of the
@@ -1068,41 +1199,146 @@ impl ParticleFilter {
         }
         let mut counts = [0usize; 3];
         for &index in &self.indices {
-            counts[index_of(flags[index])] += 1;
+            counts[flags[index] as usize] += 1;
         }
-        let prior = self.config.motion_outlier_prior;
-        let component_priors = [1.0 - prior, 0.5 * prior, 0.5 * prior];
         let mut log_factors = [f64::NEG_INFINITY; 3];
-        for k in 0..3 {
+        for component in MOTION_COMPONENTS {
+            let k = component as usize;
             if counts[k] > 0 {
-                log_factors[k] = (component_priors[k] / counts[k] as f64).ln();
+                log_factors[k] = self.component_log_prior(component) - (counts[k] as f64).ln();
             }
         }
-        let posterior = |i: usize| self.log_weights[i] + log_likelihoods[i] + log_factors[index_of(flags[i])];
+        let posterior = |i: usize| self.log_weights[i] + log_likelihoods[i] + log_factors[flags[i] as usize];
         let max = self.indices.iter().map(|&i| posterior(i)).fold(f64::NEG_INFINITY, f64::max);
         let mut masses = [0.0; 3];
         if max.is_finite() {
             for &i in &self.indices {
-                masses[index_of(flags[i])] += exp_nonpositive(posterior(i) - max);
+                masses[flags[i] as usize] += exp_nonpositive(posterior(i) - max);
             }
         }
-        let mut winner = MotionComponent::Nominal;
-        for component in COMPONENTS {
-            if masses[index_of(component)] > masses[index_of(winner)] {
-                winner = component;
-            }
+        masses.map(|mass| if mass > 0.0 { mass.ln() + max } else { f64::NEG_INFINITY })
+    }
+
+    /// Moves the outlier particles of the last prediction back by their offset, which makes them
+    /// nominal draws. No particle is wasted, and no lone outlier that happens to fit this step's
+    /// noise better lingers in the set.
+    fn restore_outliers(&mut self) {
+        for &(index, dx, dy) in &self.outlier_offsets {
+            self.particles.x[index] -= dx;
+            self.particles.y[index] -= dy;
+            self.outlier_flags[index] = MotionComponent::Nominal;
         }
-        if winner == MotionComponent::Nominal {
-            let offsets = std::mem::take(&mut self.outlier_offsets);
-            for &(index, dx, dy) in &offsets {
-                self.particles.x[index] -= dx;
-                self.particles.y[index] -= dy;
-                self.outlier_flags[index] = MotionComponent::Nominal;
+    }
+
+    /// The exact test of a step whose subsample test was ambiguous: every component that
+    /// `estimated` (the subsample's log masses) does not rule out moves the whole previous set
+    /// (in `spare`; the nominal branch is the current set, outliers restored, scored in
+    /// `log_likelihoods`), and its log mass is `ln prior + ln sum_i w_i L_i` over all particles.
+    /// The heaviest branch becomes the current set (`log_likelihoods` are its own); the runner-up
+    /// is returned as the alternative of the fixed-lag decision if it is not ruled out either.
+    fn exact_motion_test(
+        &mut self,
+        estimated: &[f64; 3],
+        keep_log_odds: f64,
+        control: Control,
+        dt_s: f64,
+        noise: PoseSigma,
+        log_likelihoods: &mut Vec<f64>,
+    ) -> (MotionComponent, Option<Alternative>) {
+        let winner_estimate = estimated.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let mut branches = Vec::with_capacity(3);
+        let nominal_mass =
+            self.component_log_prior(MotionComponent::Nominal) + log_sum_exp_sum(&self.log_weights, log_likelihoods);
+        branches.push(Branch {
+            component: MotionComponent::Nominal,
+            particles: std::mem::take(&mut self.particles),
+            log_likelihoods: std::mem::take(log_likelihoods),
+            log_mass: nominal_mass,
+        });
+        let previous = std::mem::take(&mut self.spare);
+        for component in [MotionComponent::Hold, MotionComponent::Spread] {
+            if estimated[component as usize] - winner_estimate <= keep_log_odds {
+                continue;
             }
-            self.outlier_offsets = offsets;
+            let mut particles = Particles::default();
+            self.predict_from(&previous, &mut particles, control, dt_s, noise, OutlierPlan::All(component));
+            let mut branch_log_likelihoods = Vec::new();
+            self.log_likelihoods_of(&particles, &mut branch_log_likelihoods);
+            let log_mass =
+                self.component_log_prior(component) + log_sum_exp_sum(&self.log_weights, &branch_log_likelihoods);
+            branches.push(Branch { component, particles, log_likelihoods: branch_log_likelihoods, log_mass });
         }
-        self.diagnostics.motion_component = winner;
-        winner
+        self.spare = previous;
+        // Heaviest first; a tie keeps the earlier (nominal first) component.
+        branches.sort_by(|a, b| b.log_mass.total_cmp(&a.log_mass));
+        let mut branches = branches.into_iter();
+        let winner = branches.next().expect("the nominal branch is always there");
+        let alternative = branches.next().filter(|b| b.log_mass - winner.log_mass > keep_log_odds).map(|b| {
+            let mut log_weights: Vec<f64> =
+                self.log_weights.iter().zip(&b.log_likelihoods).map(|(w, l)| w + l).collect();
+            let log_norm = log_sum_exp_sum(&log_weights, &vec![0.0; log_weights.len()]);
+            log_weights.iter_mut().for_each(|w| *w -= log_norm);
+            Alternative {
+                particles: b.particles,
+                log_weights,
+                log_odds: b.log_mass - winner.log_mass,
+                steps_left: self.config.motion_hypothesis_lag_steps,
+            }
+        });
+        self.particles = winner.particles;
+        *log_likelihoods = winner.log_likelihoods;
+        if winner.component != MotionComponent::Nominal {
+            self.diagnostics.motion_outliers = self.particles.len();
+        }
+        (winner.component, alternative)
+    }
+
+    /// Moves the alternative hypothesis by the nominal motion model and, with the step's
+    /// observations, adds its evidence minus the main set's (`main_log_evidence`, the log
+    /// weighted mean likelihood of the main set with its motion component's prior relative to
+    /// the nominal one) to its log odds. An alternative that has become the heavier replaces the
+    /// main set (which becomes the alternative); after its lag it is dropped.
+    fn advance_alternative(&mut self, control: Control, dt_s: f64, noise: PoseSigma, main_log_evidence: Option<f64>) {
+        let Some(mut alternative) = self.alternative.take() else { return };
+        let mut moved = std::mem::take(&mut self.alternative_spare);
+        self.predict_from(
+            &alternative.particles,
+            &mut moved,
+            control,
+            dt_s,
+            noise,
+            OutlierPlan::All(MotionComponent::Nominal),
+        );
+        std::mem::swap(&mut alternative.particles, &mut moved);
+        self.alternative_spare = moved;
+        let Some(main_log_evidence) = main_log_evidence else {
+            self.alternative = Some(alternative);
+            return;
+        };
+        let mut log_likelihoods = std::mem::take(&mut self.alternative_log_likelihoods);
+        self.log_likelihoods_of(&alternative.particles, &mut log_likelihoods);
+        let log_evidence = log_sum_exp_sum(&alternative.log_weights, &log_likelihoods);
+        if log_evidence.is_finite() {
+            for (w, l) in alternative.log_weights.iter_mut().zip(&log_likelihoods) {
+                *w += l - log_evidence;
+            }
+            alternative.log_odds += log_evidence - main_log_evidence;
+        } else {
+            alternative.log_odds = f64::NEG_INFINITY;
+        }
+        self.alternative_log_likelihoods = log_likelihoods;
+        alternative.steps_left = alternative.steps_left.saturating_sub(1);
+        if alternative.log_odds > 0.0 {
+            std::mem::swap(&mut self.particles, &mut alternative.particles);
+            std::mem::swap(&mut self.log_weights, &mut alternative.log_weights);
+            self.weights.clear();
+            self.weights.extend(self.log_weights.iter().map(|&w| exp_nonpositive(w)));
+            alternative.log_odds = -alternative.log_odds;
+            self.diagnostics.motion_hypothesis_revised = true;
+        }
+        if alternative.steps_left > 0 && alternative.log_odds.is_finite() {
+            self.alternative = Some(alternative);
+        }
     }
 
     fn update_recovery_averages(&mut self, mean_likelihood: f64) {
