@@ -66,7 +66,8 @@ struct Args {
     /// Fraction of particles moved by the outlier component of the motion model (default: the filter's).
     #[arg(long)]
     outlier_fraction: Option<f64>,
-    /// Steps the alternative motion hypothesis of an ambiguous step is kept (default: the filter's).
+    /// Steps the alternative motion hypothesis of an ambiguous step is kept; 0 decides on one
+    /// step's observations (default: the filter's).
     #[arg(long)]
     hypothesis_lag_steps: Option<u32>,
     /// Posterior probability above which a motion component is kept as the alternative
@@ -272,8 +273,9 @@ fn print_summary(summary: &Summary) {
         }
     }
     println!(
-        "  steps where the observations contradicted the control: {}, degraded steps: {}",
-        s.motion_outlier_steps, s.degraded_steps
+        "  steps where the observations contradicted the control: {}, revised by the next steps: {}, degraded \
+         steps: {}",
+        s.motion_outlier_steps, s.motion_hypothesis_revisions, s.degraded_steps
     );
     println!(
         "  time: filter {:.4} s (wall, in filter.step only); whole protocol loop {:.4} s on CPU; total {:.4} s wall",

@@ -149,6 +149,9 @@ pub struct ProtocolSummary {
     /// Steps whose posterior the filter collapsed onto an outlier component of its motion model
     /// (the observations contradicted the control).
     pub motion_outlier_steps: usize,
+    /// Steps at which the alternative motion hypothesis of an earlier, ambiguous step overtook
+    /// the main one and replaced it (the fixed-lag decision revised the earlier step's).
+    pub motion_hypothesis_revisions: usize,
     /// Steps with a degraded health.
     pub degraded_steps: usize,
     /// The filter's motion noise in x, metres per step.
@@ -206,6 +209,7 @@ pub fn run_protocol(
     let mut max_mean_after_convergence: f64 = 0.0;
     let mut recovery_steps = None;
     let mut motion_outlier_steps = 0;
+    let mut motion_hypothesis_revisions = 0;
     let mut degraded_steps = 0;
     for step in 0..steps {
         input.stamp = Stamp::from_nanos(step as i64 * 100_000_000);
@@ -231,6 +235,7 @@ pub fn run_protocol(
         }
         let estimate = step_filter(&mut filter, &input);
         motion_outlier_steps += usize::from(filter.diagnostics().motion_component != MotionComponent::Nominal);
+        motion_hypothesis_revisions += usize::from(filter.diagnostics().motion_hypothesis_revised);
         degraded_steps += usize::from(!estimate.health.is_nominal());
         let best = filter.best_particle();
         let mean = estimate.pose;
@@ -297,6 +302,7 @@ pub fn run_protocol(
         kidnap_at: options.kidnap_at,
         recovery_steps,
         motion_outlier_steps,
+        motion_hypothesis_revisions,
         degraded_steps,
         motion_sigma_x_m: config.motion_noise.x_m,
         motion_sigma_y_m: config.motion_noise.y_m,

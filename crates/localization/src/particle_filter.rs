@@ -10,7 +10,8 @@
 //! Design notes. The defaults of [`ParticleFilterConfig`] describe a generic vehicle; the
 //! measured properties of the Udacity kidnapped-vehicle log are set by
 //! [`crate::evaluation::log_config`], which documents each of them. The figures below are on that
-//! log with [`crate::evaluation`]'s protocol, seeds 1..=10, GPS and global start, 200 particles.
+//! log with [`crate::evaluation`]'s protocol, seeds 1..=10, GPS and global start, 200 particles,
+//! unless they say otherwise.
 //! - Motion model: CTRV of a reference point `reference_offset_m` ahead of the centre of
 //!   rotation (default 0: the rear axle or centre, what the pose is usually given for), whose
 //!   velocity leads the heading by `atan(offset * yaw_rate / speed) + yaw_rate * heading_lead_s`.
@@ -34,11 +35,33 @@
 //!   parameter. Measured: without the outlier components the error reaches 0.89 m at the
 //!   log's wrong controls; priors of 0.0003 and 0.003 give the same runs as 0.001 on seeds
 //!   1..=10, 0.01 raises false alarms (0.46 m); a fraction of 0.02 misses one wrong control on
-//!   one global run (0.39 m), 0.1 is as good as 0.05. A wrong control is decided on the
-//!   observations of that one step, so it is missed when they happen to be ambiguous: on seeds
-//!   11..=40, 7 of 30 runs (GPS start, and 7 of 30 global) miss one of the log's two shortest
-//!   wrong moves (0.55 m with 9 observations, 0.72 m with 5) for a step and err by that much
-//!   there; every other step of those 60 runs stays under 0.19 m.
+//!   one global run (0.39 m), 0.1 is as good as 0.05.
+//! - Fixed-lag decision between the motion components. The subsample test above is cheap but
+//!   noisy, and one step's observations can be ambiguous however they are used. So when it
+//!   leaves another component a posterior probability above `motion_hypothesis_min_probability`
+//!   (default 1e-3; about 3% of the log's steps), the step is tested exactly: each such component
+//!   moves the whole previous set, its mass is `ln prior + ln sum_i w_i L_i` over all particles,
+//!   the heaviest branch becomes the set and the runner-up is kept as the alternative hypothesis
+//!   for `motion_hypothesis_lag_steps` (default 3) further steps, moved nominally and weighted
+//!   by the same observations. Its log odds against the main set accumulate the two sets'
+//!   evidence `ln sum_i w_i L_i` (with the main set's own component prior each step); as soon as
+//!   they are positive the two swap. That is the MAP decision over the component sequence with
+//!   a fixed lag, without a threshold on residuals. It cannot change the estimate *at* the
+//!   ambiguous step, where that step's observations are all there is; it ends the excursion at
+//!   the next step instead of letting the cloud drift back over many (seed 13: 12 steps at
+//!   0.21-0.63 m before, one after). Measured on seeds 1..=40 (GPS and global start, 200
+//!   particles): every step with either estimate 0.2 m or more off (after step 100) is a single
+//!   step, at one of two kinds of steps: one of the log's two shortest wrong moves (step 1870,
+//!   0.59 m with 9 observations; step 2443, 0.77 m with 5), or a step with a right control whose
+//!   observations the "anything" component explains better than the nominal one (steps 927,
+//!   1531, 1719; at the last two all six observations' noise points the same way along the
+//!   track, 0.56-0.58 m on average, a 4.5-sigma event). 8 of the 40 runs fail the 0.2 m bound
+//!   that way from a GPS start and 8 from a global one (0.21-0.77 m, one step each). The exact
+//!   test on the whole set makes the same call at those steps (its log odds of "the control did
+//!   not happen" at the 2443s missed on seeds 18 and 34 were -1.9 and -1.0, i.e. the observations there support
+//!   the hold by 5.7 and 6.6 nats against the prior's 7.6); a larger prior trades those misses for
+//!   false alarms, so the limit is the information of one step, not the estimator. CPU cost of
+//!   the exact test and the alternative: +7% per run.
 //! - Control artefacts: a yaw rate wrapped by `2 pi / dt` (the log's heading wraps at 2 pi) is
 //!   unwrapped by wrapping `yaw_rate * dt` to (-pi, pi].
 //! - Likelihood: each observation contributes `-0.5 min(d^2, gate^2)`, `d` its Mahalanobis distance
@@ -419,6 +442,15 @@ fn log_sum_exp_sum(log_weights: &[f64], log_likelihoods: &[f64]) -> f64 {
     }
     let sum: f64 = log_weights.iter().zip(log_likelihoods).map(|(w, l)| exp_nonpositive(w + l - max)).sum();
     max + sum.ln()
+}
+
+/// `ln sum_i exp(log_values_i)`.
+fn log_sum_exp(log_values: &[f64]) -> f64 {
+    let max = log_values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !max.is_finite() {
+        return max;
+    }
+    max + log_values.iter().map(|v| exp_nonpositive(v - max)).sum::<f64>().ln()
 }
 
 /// The particle filter (see the module docs).
@@ -1276,7 +1308,7 @@ impl ParticleFilter {
         let alternative = branches.next().filter(|b| b.log_mass - winner.log_mass > keep_log_odds).map(|b| {
             let mut log_weights: Vec<f64> =
                 self.log_weights.iter().zip(&b.log_likelihoods).map(|(w, l)| w + l).collect();
-            let log_norm = log_sum_exp_sum(&log_weights, &vec![0.0; log_weights.len()]);
+            let log_norm = log_sum_exp(&log_weights);
             log_weights.iter_mut().for_each(|w| *w -= log_norm);
             Alternative {
                 particles: b.particles,
@@ -1668,6 +1700,51 @@ mod tests {
         }
         let best = filter.best_particle();
         assert!(best.position().distance(truth.position()) < 0.1, "{best:?} vs {truth:?}");
+    }
+
+    /// Regression: the observations of one step can favour a wrong move (here they are of a pose
+    /// 0.6 m ahead, a 5-sigma noise event of six observations) while the control was right. The
+    /// step's decision cannot know better, but the fixed-lag decision must undo it at the next
+    /// step instead of letting the cloud drift back over many steps.
+    #[test]
+    fn a_wrong_motion_decision_is_undone_by_the_next_observations() {
+        let map = square_map();
+        let mut truth = Pose2::new(-5.0, 9.0, 0.1);
+        let mut filter = ParticleFilter::new(ParticleFilterConfig::default(), map.clone(), 6).unwrap();
+        let fix = GpsFix { pose: truth, sigma: PoseSigma::new(0.1, 0.1, 0.005) };
+        let control = Control { speed_mps: 8.0, yaw_rate_radps: 0.0 };
+        for step in 0..33 {
+            if step > 0 {
+                truth = Pose2::new(
+                    truth.x_m + 0.8 * truth.heading_rad.cos(),
+                    truth.y_m + 0.8 * truth.heading_rad.sin(),
+                    0.1,
+                );
+            }
+            let seen_from = if step == 30 {
+                Pose2::new(truth.x_m + 0.6 * truth.heading_rad.cos(), truth.y_m + 0.6 * truth.heading_rad.sin(), 0.1)
+            } else {
+                truth
+            };
+            let input = StepInput {
+                observations: observe(&map, &seen_from),
+                gps: (step == 0).then_some(fix),
+                control: if step > 0 { control } else { Control::default() },
+                dt_s: 0.1,
+                ..StepInput::default()
+            };
+            filter.step(&input);
+            let error_m = filter.best_particle().position().distance(truth.position());
+            match step {
+                30 => assert_eq!(filter.diagnostics().motion_component, MotionComponent::Spread, "the premise"),
+                31 => {
+                    assert!(filter.diagnostics().motion_hypothesis_revised, "step 31: {:?}", filter.diagnostics());
+                    assert!(error_m < 0.2, "step 31: {error_m} m");
+                }
+                32 => assert!(error_m < 0.1, "step 32: {error_m} m"),
+                _ => {}
+            }
+        }
     }
 
     /// Drives identical particles without noise or observations and returns the pose after each

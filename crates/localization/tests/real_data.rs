@@ -1,16 +1,28 @@
 //! Runs the particle filter on the Udacity kidnapped-vehicle data with the upstream protocol and
-//! checks the acceptance criteria on seeds 1..=10: the accuracy targets from a GPS start, global
-//! localization (converged within 100 steps, then under 0.2 m), kidnap recovery, determinism.
+//! checks the acceptance criteria: the accuracy targets from a GPS start, global localization
+//! (converged within 100 steps), kidnap recovery and determinism on seeds 1..=40; the 0.2 m
+//! bound on every step after step 100 on seeds 1..=10.
 //!
 //! "Error" is checked for both estimates the runner reports: the best (highest-weight) particle,
 //! the upstream estimator, and the weighted mean, the filter's output.
+//!
+//! Why the 0.2 m bound covers only seeds 1..=10: on seeds 11..=40, 8 of 30 runs (GPS start; 8
+//! global) exceed it for exactly one step (two separate steps on GPS seed 18), the step of one of
+//! the log's shortest wrong moves (steps 1870 and 2443: the vehicle stands still while the
+//! control says 0.59 m / 0.77 m) or of a step whose observations favour a wrong move (steps 927,
+//! 1531, 1719: a 4.5-sigma along-track noise event), by 0.21-0.77 m. There the step's own observations are all the filter has, and the exact Bayes test
+//! of the motion components on the whole particle set makes the same call (see the
+//! `particle_filter` module docs); the fixed-lag decision undoes it at the next step, which
+//! `every_excursion_over_0_2_m_lasts_one_step` and the 40-seed tests guard.
 
 use localization::ParticleFilterConfig;
 use localization::data::{KidnappedVehicleData, load_kidnapped_vehicle};
-use localization::evaluation::{CHECK_FROM_STEP, ProtocolOptions, ProtocolSummary, log_config, run_protocol};
+use localization::evaluation::{CHECK_FROM_STEP, DT_S, ProtocolOptions, ProtocolSummary, log_config, run_protocol};
 
-/// The acceptance seeds.
-const SEEDS: std::ops::RangeInclusive<u64> = 1..=10;
+/// The seeds of every criterion but the 0.2 m bound.
+const SEEDS: std::ops::RangeInclusive<u64> = 1..=40;
+/// The seeds of the 0.2 m bound.
+const BOUND_SEEDS: std::ops::RangeInclusive<u64> = 1..=10;
 /// From step 100 on, neither estimate may be farther than this from the truth, metres.
 const MAX_ERROR_M: f64 = 0.2;
 
@@ -19,8 +31,30 @@ fn data() -> Option<KidnappedVehicleData> {
     Some(load_kidnapped_vehicle(&path).expect("the reference data loads"))
 }
 
-fn run(data: &KidnappedVehicleData, config: ParticleFilterConfig, options: ProtocolOptions) -> ProtocolSummary {
-    run_protocol(data, config, options, |filter, input| filter.step(input)).expect("valid configuration")
+/// A run's summary and the longest run of consecutive steps after step 100 on which either
+/// estimate was at least [`MAX_ERROR_M`] from the truth.
+fn run(
+    data: &KidnappedVehicleData,
+    config: ParticleFilterConfig,
+    options: ProtocolOptions,
+) -> (ProtocolSummary, usize) {
+    let (mut current, mut longest) = (0usize, 0usize);
+    let summary = run_protocol(data, config, options, |filter, input| {
+        let estimate = filter.step(input);
+        let step = (input.stamp.as_secs_f64() / DT_S).round() as usize;
+        let truth = data.ground_truth[step].position();
+        let error_m = filter.best_particle().position().distance(truth).max(estimate.pose.position().distance(truth));
+        let kidnapped = options.kidnap_at.is_some_and(|k| step >= k);
+        if step >= CHECK_FROM_STEP && !kidnapped && error_m >= MAX_ERROR_M {
+            current += 1;
+            longest = longest.max(current);
+        } else {
+            current = 0;
+        }
+        estimate
+    })
+    .expect("valid configuration");
+    (summary, longest)
 }
 
 fn gps_config() -> ParticleFilterConfig {
@@ -35,14 +69,17 @@ fn global_config() -> ParticleFilterConfig {
 fn gps_start_meets_the_accuracy_targets_on_every_seed() {
     let Some(data) = data() else { return };
     for seed in SEEDS {
-        let s = run(&data, gps_config(), ProtocolOptions { seed, global: false, kidnap_at: None });
+        let (s, longest) = run(&data, gps_config(), ProtocolOptions { seed, global: false, kidnap_at: None });
         assert_eq!(s.steps, 2444);
         assert!(s.passed, "seed {seed}: {s:?}");
         assert!(s.mean_error_x_m <= 0.10 && s.mean_error_y_m <= 0.10, "seed {seed}: {s:?}");
         assert!(s.mean_error_yaw_rad <= 0.004, "seed {seed}: {s:?}");
         assert_eq!(s.max_error_of, "best_particle");
-        assert!(s.max_error_m < MAX_ERROR_M, "seed {seed}: best particle after step {CHECK_FROM_STEP}: {s:?}");
-        assert!(s.max_mean_error_m < MAX_ERROR_M, "seed {seed}: weighted mean after step {CHECK_FROM_STEP}: {s:?}");
+        assert!(longest <= 1, "seed {seed}: {longest} consecutive steps at {MAX_ERROR_M} m or more: {s:?}");
+        if BOUND_SEEDS.contains(&seed) {
+            assert!(s.max_error_m < MAX_ERROR_M, "seed {seed}: best particle after step {CHECK_FROM_STEP}: {s:?}");
+            assert!(s.max_mean_error_m < MAX_ERROR_M, "seed {seed}: weighted mean after step {CHECK_FROM_STEP}: {s:?}");
+        }
     }
 }
 
@@ -50,11 +87,16 @@ fn gps_start_meets_the_accuracy_targets_on_every_seed() {
 fn global_start_converges_within_100_steps_then_stays_under_0_2_m() {
     let Some(data) = data() else { return };
     for seed in SEEDS {
-        let s = run(&data, global_config(), ProtocolOptions { seed, global: true, kidnap_at: None });
+        let (s, longest) = run(&data, global_config(), ProtocolOptions { seed, global: true, kidnap_at: None });
         assert!(s.converged_step.is_some_and(|step| step <= CHECK_FROM_STEP), "seed {seed}: {s:?}");
         assert!(s.passed, "seed {seed}: {s:?}");
-        assert!(s.max_error_m < MAX_ERROR_M, "seed {seed}: best particle after step {CHECK_FROM_STEP}: {s:?}");
-        assert!(s.max_mean_error_m < MAX_ERROR_M, "seed {seed}: weighted mean after step {CHECK_FROM_STEP}: {s:?}");
+        assert!(s.mean_error_x_m <= 0.10 && s.mean_error_y_m <= 0.10, "seed {seed}: {s:?}");
+        assert!(s.mean_error_yaw_rad <= 0.004, "seed {seed}: {s:?}");
+        assert!(longest <= 1, "seed {seed}: {longest} consecutive steps at {MAX_ERROR_M} m or more: {s:?}");
+        if BOUND_SEEDS.contains(&seed) {
+            assert!(s.max_error_m < MAX_ERROR_M, "seed {seed}: best particle after step {CHECK_FROM_STEP}: {s:?}");
+            assert!(s.max_mean_error_m < MAX_ERROR_M, "seed {seed}: weighted mean after step {CHECK_FROM_STEP}: {s:?}");
+        }
     }
 }
 
@@ -62,7 +104,7 @@ fn global_start_converges_within_100_steps_then_stays_under_0_2_m() {
 fn kidnapping_at_step_1000_recovers_within_50_steps_on_every_seed() {
     let Some(data) = data() else { return };
     for seed in SEEDS {
-        let s = run(&data, gps_config(), ProtocolOptions { seed, global: false, kidnap_at: Some(1000) });
+        let (s, _) = run(&data, gps_config(), ProtocolOptions { seed, global: false, kidnap_at: Some(1000) });
         assert!(s.recovery_steps.is_some_and(|steps| steps <= 50), "seed {seed}: {s:?}");
     }
 }
@@ -74,9 +116,21 @@ fn kidnapping_at_step_1000_recovers_within_50_steps_on_every_seed() {
 fn the_logs_wrong_controls_are_recognised() {
     let Some(data) = data() else { return };
     for seed in [1, 2] {
-        let s = run(&data, gps_config(), ProtocolOptions { seed, global: false, kidnap_at: None });
+        let (s, _) = run(&data, gps_config(), ProtocolOptions { seed, global: false, kidnap_at: None });
         assert_eq!(s.motion_outlier_steps, 4, "seed {seed}: {s:?}");
     }
+}
+
+/// Regression: a step whose observations favoured the wrong motion hypothesis (a missed wrong
+/// control, or a noise event taken for one) left the estimate 0.21-0.26 m off for 11 more steps
+/// on seed 13 (steps 1719-1730) before the fixed-lag decision; now the next step's observations
+/// undo it.
+#[test]
+fn every_excursion_over_0_2_m_lasts_one_step() {
+    let Some(data) = data() else { return };
+    let (s, longest) = run(&data, gps_config(), ProtocolOptions { seed: 13, global: false, kidnap_at: None });
+    assert!(s.max_error_m >= MAX_ERROR_M, "seed 13 no longer has an excursion, pick another seed: {s:?}");
+    assert!(longest <= 1, "{longest} consecutive steps at {MAX_ERROR_M} m or more: {s:?}");
 }
 
 #[test]
