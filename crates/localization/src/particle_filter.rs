@@ -42,7 +42,8 @@
 //!   (default 1e-3; about 3% of the log's steps), the step is tested exactly: each such component
 //!   moves the whole previous set, its mass is `ln prior + ln sum_i w_i L_i` over all particles,
 //!   the heaviest branch becomes the set and the runner-up is kept as the alternative hypothesis
-//!   for `motion_hypothesis_lag_steps` (default 3) further steps, moved nominally and weighted
+//!   for `motion_hypothesis_lag_steps` (default 3) further steps (or until its probability falls
+//!   below the threshold), moved nominally and weighted
 //!   by the same observations. Its log odds against the main set accumulate the two sets'
 //!   evidence `ln sum_i w_i L_i` (with the main set's own component prior each step); as soon as
 //!   they are positive the two swap. That is the MAP decision over the component sequence with
@@ -53,10 +54,10 @@
 //!   particles): every step with either estimate 0.2 m or more off (after step 100) is a single
 //!   step, at one of two kinds of steps: one of the log's two shortest wrong moves (step 1870,
 //!   0.59 m with 9 observations; step 2443, 0.77 m with 5), or a step with a right control whose
-//!   observations the "anything" component explains better than the nominal one (steps 927,
-//!   1531, 1719; at the last two all six observations' noise points the same way along the
-//!   track, 0.56-0.58 m on average, a 4.5-sigma event). 8 of the 40 runs fail the 0.2 m bound
-//!   that way from a GPS start and 8 from a global one (0.21-0.77 m, one step each). The exact
+//!   observations the "anything" component explains better than the nominal one (steps 1531 and
+//!   1719: all six observations' noise points the same way along the track, 0.56-0.58 m on
+//!   average, a 4.5-sigma event). 8 of the 40 runs fail the 0.2 m bound that way from a GPS
+//!   start and 8 from a global one (seeds 12, 13, 18, 20, 30, 32, 34, 36; 0.49-0.76 m). The exact
 //!   test on the whole set makes the same call at those steps (its log odds of "the control did
 //!   not happen" at the 2443s missed on seeds 18 and 34 were -1.9 and -1.0, i.e. the observations there support
 //!   the hold by 5.7 and 6.6 nats against the prior's 7.6); a larger prior trades those misses for
@@ -1329,7 +1330,8 @@ impl ParticleFilter {
     /// observations, adds its evidence minus the main set's (`main_log_evidence`, the log
     /// weighted mean likelihood of the main set with its motion component's prior relative to
     /// the nominal one) to its log odds. An alternative that has become the heavier replaces the
-    /// main set (which becomes the alternative); after its lag it is dropped.
+    /// main set (which becomes the alternative); after its lag, or once its posterior probability
+    /// is below `motion_hypothesis_min_probability`, it is dropped.
     fn advance_alternative(&mut self, control: Control, dt_s: f64, noise: PoseSigma, main_log_evidence: Option<f64>) {
         let Some(mut alternative) = self.alternative.take() else { return };
         let mut moved = std::mem::take(&mut self.alternative_spare);
@@ -1368,7 +1370,9 @@ impl ParticleFilter {
             alternative.log_odds = -alternative.log_odds;
             self.diagnostics.motion_hypothesis_revised = true;
         }
-        if alternative.steps_left > 0 && alternative.log_odds.is_finite() {
+        // Below the threshold it would not have been kept in the first place: drop it early.
+        let keep_log_odds = self.config.motion_hypothesis_min_probability.ln();
+        if alternative.steps_left > 0 && alternative.log_odds > keep_log_odds {
             self.alternative = Some(alternative);
         }
     }

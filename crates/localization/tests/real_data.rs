@@ -7,10 +7,11 @@
 //! the upstream estimator, and the weighted mean, the filter's output.
 //!
 //! Why the 0.2 m bound covers only seeds 1..=10: on seeds 11..=40, 8 of 30 runs (GPS start; 8
-//! global) exceed it for exactly one step (two separate steps on GPS seed 18), the step of one of
-//! the log's shortest wrong moves (steps 1870 and 2443: the vehicle stands still while the
-//! control says 0.59 m / 0.77 m) or of a step whose observations favour a wrong move (steps 927,
-//! 1531, 1719: a 4.5-sigma along-track noise event), by 0.21-0.77 m. There the step's own observations are all the filter has, and the exact Bayes test
+//! global; seeds 12, 13, 18, 20, 30, 32, 34, 36) exceed it for exactly one step (two separate
+//! steps on GPS seed 13), the step of one of the log's shortest wrong moves (steps 1870 and 2443:
+//! the vehicle stands still while the control says 0.59 m / 0.77 m) or of a step whose
+//! observations favour a wrong move (steps 1531, 1719: a 4.5-sigma along-track noise event), by
+//! 0.49-0.76 m. There the step's own observations are all the filter has, and the exact Bayes test
 //! of the motion components on the whole particle set makes the same call (see the
 //! `particle_filter` module docs); the fixed-lag decision undoes it at the next step, which
 //! `every_excursion_over_0_2_m_lasts_one_step` and the 40-seed tests guard.
