@@ -62,7 +62,7 @@
 //!   not happen" at the 2443s missed on seeds 18 and 34 were -1.9 and -1.0, i.e. the observations there support
 //!   the hold by 5.7 and 6.6 nats against the prior's 7.6); a larger prior trades those misses for
 //!   false alarms, so the limit is the information of one step, not the estimator. CPU cost of
-//!   the exact test and the alternative: +7% per run.
+//!   the exact test and the alternative: +5-6% per run (CPU time at 200 and 1000 particles).
 //! - Control artefacts: a yaw rate wrapped by `2 pi / dt` (the log's heading wraps at 2 pi) is
 //!   unwrapped by wrapping `yaw_rate * dt` to (-pi, pi].
 //! - Likelihood: each observation contributes `-0.5 min(d^2, gate^2)`, `d` its Mahalanobis distance
