@@ -6,6 +6,7 @@
 //!
 //! This is the only crate with threads, clocks, files and a command line.
 
+pub mod bicycle;
 pub mod cli;
 pub mod html_report;
 pub mod json_text;

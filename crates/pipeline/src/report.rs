@@ -88,6 +88,9 @@ pub struct Report {
     /// The parking outcome, in parking runs only (left out of highway reports).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub parking: Option<crate::parking::ParkingReport>,
+    /// The path-tracking errors, in runs with a bicycle ego only (left out of the others).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tracking: Option<crate::bicycle::TrackingReport>,
     #[serde(skip)]
     localization_squared_sum: f64,
     #[serde(skip)]
@@ -145,6 +148,7 @@ impl Report {
             stages: StagesReport::default(),
             recorded_messages: 0,
             parking: None,
+            tracking: None,
             localization_squared_sum: 0.0,
             localization_samples: 0,
             settled_squared_sum: 0.0,
@@ -205,6 +209,7 @@ impl Report {
         self.longest_lane_change_at_s = motion.longest_lane_change_tick as f64 * crate::world::TICK_S;
         self.lane_changes = motion.lane_changes;
         self.starved_ticks = world.starved_ticks;
+        self.tracking = world.tracking_report();
         if self.localization_samples > 0 {
             self.localization_rmse_m = (self.localization_squared_sum / self.localization_samples as f64).sqrt();
         }

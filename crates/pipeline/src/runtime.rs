@@ -396,6 +396,9 @@ where
             );
         }
         if planning && let Some(decision) = latest.decision.clone() {
+            if trajectory.is_tick(now) && !trajectory.is_busy() {
+                world.note_plan_request(latest.plan.as_deref());
+            }
             let decision_age = now.since(decision.stamp);
             submit!(
                 trajectory,

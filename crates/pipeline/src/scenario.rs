@@ -166,6 +166,9 @@ pub struct EgoSpec {
     pub width_m: Positive,
     /// Who drives the ego.
     pub driver: EgoDriver,
+    /// How the ego moves under the planner: on the plan's points, or as a kinematic bicycle
+    /// with a path-tracking controller (see `bicycle.rs`).
+    pub motion: crate::bicycle::EgoMotion,
 }
 
 /// Who drives the ego.
@@ -192,6 +195,7 @@ impl Default for EgoSpec {
             length_m: Positive::new(4.5).expect("positive"),
             width_m: Positive::new(2.0).expect("positive"),
             driver: EgoDriver::Planner,
+            motion: crate::bicycle::EgoMotion::FollowPoints,
         }
     }
 }
@@ -543,7 +547,7 @@ pub fn load(path: &Path) -> Result<LoadedScenario, Vec<ScenarioError>> {
 }
 
 /// The line and column of the first occurrence of `needle` in `text` (1-based), or (1, 1).
-fn position_of(text: &str, needle: &str) -> (usize, usize) {
+pub(crate) fn position_of(text: &str, needle: &str) -> (usize, usize) {
     let Some(offset) = text.find(needle) else { return (1, 1) };
     let before = &text[..offset];
     let line = before.matches('\n').count() + 1;
@@ -602,6 +606,7 @@ fn check(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioError> 
         error_at("gps_outage_s", "gps_outage_s starts after it ends".into());
     }
     errors.extend(crate::parking::check(loaded, text, file));
+    errors.extend(crate::bicycle::check(loaded, text, file));
     errors
 }
 

@@ -179,11 +179,16 @@ pub fn build_stack(
     let planner =
         behavior::planner::BehaviorPlanner::try_new(behavior_config).map_err(|e| config_error("behavior")(&e))?;
 
+    // A bicycle ego is off its plan by its tracking error: past `replan_error_m` the planner
+    // starts from the measured state instead of stitching (see `bicycle.rs`).
+    let default_planner = trajectory::frenet_planner::FrenetPlannerConfig::default();
+    let stitch_tolerance_m = scenario.ego.motion.replan_error_m().unwrap_or(default_planner.stitch_tolerance_m);
     let trajectory_config = trajectory::frenet_planner::FrenetPlannerConfig {
         speed_limit_mps,
+        stitch_tolerance_m,
         vehicle_length_m: scenario.ego.length_m.get(),
         vehicle_width_m: scenario.ego.width_m.get(),
-        ..trajectory::frenet_planner::FrenetPlannerConfig::default()
+        ..default_planner
     };
     let frenet_planner = trajectory::frenet_planner::FrenetPlanner::new(trajectory_config)
         .map_err(|e| config_error("trajectory")(&e))?;

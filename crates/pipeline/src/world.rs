@@ -1,10 +1,12 @@
 //! The simulated world: the road, the ego vehicle following the planned trajectory point by point
-//! (as the Udacity simulator does), IDM/MOBIL traffic, landmarks, and the sensors that produce the
+//! (as the Udacity simulator does; or, with `ego.motion: Bicycle(...)`, a kinematic bicycle
+//! driven by a path-tracking controller, see `bicycle.rs`), IDM/MOBIL traffic, landmarks, and the sensors that produce the
 //! stages' inputs (GPS fix, odometry, landmark observations, the object list).
 //!
 //! Everything random comes from one seeded ChaCha stream owned by the world, drawn in a fixed
 //! order each tick, so a run is reproducible.
 
+use crate::bicycle::BicycleDriver;
 use crate::scenario::{EgoDriver, Event, LandmarkSpec, LoadedScenario, Reference, SensorSpec};
 use crate::traffic::{Traffic, Vehicle};
 use common::frenet::{Closure, FrenetRoad, Lanes};
@@ -94,6 +96,8 @@ pub struct World {
     driver: EgoDriver,
     /// When the ego was kidnapped, seconds.
     pub kidnap_times_s: Vec<f64>,
+    /// The bicycle ego and its controller (`ego.motion: Bicycle`); `None` follows points.
+    bicycle: Option<BicycleDriver>,
 }
 
 impl World {
@@ -134,6 +138,10 @@ impl World {
             length_m: ego_spec.length_m.get(),
             width_m: ego_spec.width_m.get(),
         };
+        let bicycle = match ego_spec.driver {
+            EgoDriver::Planner => BicycleDriver::new(&ego_spec.motion, ego.pose, ego.speed_mps),
+            EgoDriver::LaneFollow { .. } => None,
+        };
         let vehicles = place_traffic(loaded, &road, lanes, s_m, &mut rng);
         let traffic = Traffic::new(vehicles, scenario.traffic.idm, scenario.traffic.mobil, lanes.count, lanes.width_m);
         Ok(Self {
@@ -151,6 +159,7 @@ impl World {
             pending_events: timed_events(&scenario.traffic.events),
             driver: scenario.ego.driver,
             kidnap_times_s: Vec::new(),
+            bicycle,
         })
     }
 
@@ -202,6 +211,13 @@ impl World {
         let previous = self.ego;
         if let EgoDriver::LaneFollow { speed_mps } = self.driver {
             self.follow_lane(speed_mps.get());
+        } else if let Some(bicycle) = self.bicycle.as_mut() {
+            if plan.and_then(|plan| point_at(plan, next)).is_none() {
+                self.starved_ticks += 1;
+            }
+            bicycle.drive(plan, self.now, TICK_S);
+            self.ego.pose = bicycle.centre_pose();
+            self.ego.speed_mps = bicycle.centre_speed_mps();
         } else {
             match plan.and_then(|plan| point_at(plan, next)) {
                 Some((pose, speed_mps)) => {
@@ -224,6 +240,20 @@ impl World {
             self.ego.d_m = frenet.d_m;
         }
         self.now = next;
+    }
+
+    /// The bicycle ego's tracking errors so far; `None` when the ego follows points.
+    #[must_use]
+    pub fn tracking_report(&self) -> Option<crate::bicycle::TrackingReport> {
+        self.bicycle.as_ref().map(BicycleDriver::report)
+    }
+
+    /// Notes that the trajectory stage is asked for a plan now, with `plan` the latest one (the
+    /// bicycle ego counts the requests made off its plan).
+    pub fn note_plan_request(&mut self, plan: Option<&Trajectory>) {
+        if let Some(bicycle) = self.bicycle.as_mut() {
+            bicycle.note_plan_request(plan, self.now);
+        }
     }
 
     /// The `LaneFollow` driver: on the lane centre, towards the cruise speed with bounded

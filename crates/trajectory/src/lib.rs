@@ -30,6 +30,11 @@
 //! assert_eq!(trajectory.points.len(), path.poses.len());
 //! ```
 //!
+//! Following a plan:
+//! - [`tracking`]: a kinematic bicycle with steering and acceleration limits, and the
+//!   path-tracking controller (Stanley steering, feed-forward + PI + P on speed and position)
+//!   that drives it along a timed [`common::messages::Trajectory`].
+//!
 //! Architecture invariant: no IO, no threads, no clocks, no unseeded randomness (the mazes of
 //! [`scenarios`] come from a seed); bad requests are typed errors, "no path" is an ordinary
 //! result; every planner output is finite.
@@ -44,3 +49,4 @@ pub mod jmt;
 pub mod ptg;
 pub mod reeds_shepp;
 pub mod scenarios;
+pub mod tracking;
