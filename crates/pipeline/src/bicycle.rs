@@ -273,11 +273,12 @@ impl BicycleDriver {
     pub fn new(motion: &EgoMotion, centre: Pose2, speed_mps: f64) -> Option<Self> {
         let (params, config) = motion.bicycle()?;
         let tracker = PathTracker::new(config, params).ok()?;
+        let vehicle = BicycleState::from_centre(centre, speed_mps, &params);
         Some(Self {
             params,
             tracker,
-            vehicle: BicycleState::from_centre(centre, speed_mps, &params),
-            tracking: TrackingState::default(),
+            vehicle,
+            tracking: TrackingState::for_vehicle(&vehicle),
             replan_error_m: motion.replan_error_m().unwrap_or(f64::INFINITY),
             cross_track_um: LogHistogram::default(),
             cross_track_max_at_s: 0.0,

@@ -10,7 +10,8 @@
 //!   front axle's nearest point minus the body heading, plus `atan(k e / (v_soft + v))` on the
 //!   front axle's cross-track error `e` (less the front axle's off-tracking on a turn, so the
 //!   centre, not the front axle, settles on the path), plus an optional yaw-rate damping term on the plan's
-//!   curvature. Longitudinal control: feed-forward of the plan's acceleration plus PI on the speed
+//!   curvature, smoothed by two first-order stages (see [`PathTracker::step`] for why).
+//!   Longitudinal control: feed-forward of the plan's acceleration plus PI on the speed
 //!   error and P on the position error along the path, both against the plan's point for the
 //!   current time. [`PathTracker::step`] is a pure function: its state ([`TrackingState`], the
 //!   speed-error integral) goes in and comes out explicitly.
@@ -226,6 +227,9 @@ pub struct StanleyConfig {
     pub position_gain_1ps2: f64,
     /// Deceleration when the plan does not cover the current time, m/s^2.
     pub starved_decel_mps2: f64,
+    /// Time constant of each of the two first-order stages that smooth the steering command,
+    /// seconds (0: unsmoothed). See [`PathTracker::step`].
+    pub steer_smoothing_s: f64,
 }
 
 impl Default for StanleyConfig {
@@ -239,6 +243,7 @@ impl Default for StanleyConfig {
             speed_integral_limit_m: 2.0,
             position_gain_1ps2: 1.0,
             starved_decel_mps2: 2.0,
+            steer_smoothing_s: 0.1,
         }
     }
 }
@@ -253,7 +258,8 @@ impl StanleyConfig {
         non_negative("speed_integral_gain_1ps2", self.speed_integral_gain_1ps2)?;
         non_negative("speed_integral_limit_m", self.speed_integral_limit_m)?;
         non_negative("position_gain_1ps2", self.position_gain_1ps2)?;
-        positive("starved_decel_mps2", self.starved_decel_mps2)
+        positive("starved_decel_mps2", self.starved_decel_mps2)?;
+        non_negative("steer_smoothing_s", self.steer_smoothing_s)
     }
 }
 
@@ -262,6 +268,19 @@ impl StanleyConfig {
 pub struct TrackingState {
     /// Integral of the speed error, metres (bounded by `speed_integral_limit_m`).
     pub speed_error_integral_m: f64,
+    /// Output of the steering smoother's first stage, radians.
+    pub steer_stage_rad: f64,
+    /// The smoothed steering command of the previous step, radians.
+    pub steer_command_rad: f64,
+}
+
+impl TrackingState {
+    /// The state for starting on a vehicle: no integral, the smoother at its wheel angle.
+    #[must_use]
+    pub fn for_vehicle(vehicle: &BicycleState) -> Self {
+        let steer = if vehicle.steer_rad.is_finite() { vehicle.steer_rad } else { 0.0 };
+        Self { speed_error_integral_m: 0.0, steer_stage_rad: steer, steer_command_rad: steer }
+    }
 }
 
 /// One controller step's input.
@@ -416,7 +435,14 @@ impl PathTracker {
     }
 
     /// One control step: the command for the vehicle over `[now, now + dt_s]` and the next
-    /// state. Pure: the same state and input give the same result. A plan that does not cover
+    /// state. Pure: the same state and input give the same result.
+    ///
+    /// The Stanley steering passes two first-order stages of `steer_smoothing_s` each before it
+    /// is commanded. The vehicle centre sits half a wheelbase ahead of the rear axle, so its
+    /// lateral acceleration holds `v / 2` times the steering rate and its jerk `v / 2` times the
+    /// steering acceleration: a step in the raw command (a new plan bends the path ahead of the
+    /// front axle differently) would be a jerk spike of tens of m/s^3 at town speeds. Smoothed
+    /// twice, the steering rate is continuous. A plan that does not cover
     /// `now` makes the command brake at `starved_decel_mps2` (still steering along the path when
     /// it has one); a non-finite vehicle state gives a braking, straight-wheel command.
     #[must_use]
@@ -430,6 +456,15 @@ impl PathTracker {
             let command = BicycleCommand { steer_rad: 0.0, accel_mps2: brake };
             return (TrackingOutput { command, ..TrackingOutput::default() }, TrackingState::default());
         }
+        let state = TrackingState {
+            steer_stage_rad: if state.steer_stage_rad.is_finite() { state.steer_stage_rad } else { vehicle.steer_rad },
+            steer_command_rad: if state.steer_command_rad.is_finite() {
+                state.steer_command_rad
+            } else {
+                vehicle.steer_rad
+            },
+            ..state
+        };
         let speed = vehicle.speed_mps.max(0.0);
         let heading = vehicle.rear_axle.heading_rad;
 
@@ -451,6 +486,14 @@ impl PathTracker {
             None => vehicle.steer_rad,
         };
         let steer_rad = steer_rad.clamp(-params.max_steer_rad, params.max_steer_rad);
+        let steer_rad = if steer_rad.is_finite() { steer_rad } else { vehicle.steer_rad };
+        let (steer_stage_rad, steer_rad) = if config.steer_smoothing_s > 0.0 {
+            let alpha = 1.0 - (-dt_s / config.steer_smoothing_s).exp();
+            let stage = state.steer_stage_rad + alpha * (steer_rad - state.steer_stage_rad);
+            (stage, state.steer_command_rad + alpha * (stage - state.steer_command_rad))
+        } else {
+            (steer_rad, steer_rad)
+        };
 
         // Longitudinal: the plan's point for now, its acceleration over the step.
         let centre = vehicle.centre(params);
@@ -494,7 +537,12 @@ impl PathTracker {
             speed_error_mps,
             on_plan: reference.is_some(),
         };
-        let next = TrackingState { speed_error_integral_m: if integral_m.is_finite() { integral_m } else { 0.0 } };
+        let finite_or = |value: f64, fallback: f64| if value.is_finite() { value } else { fallback };
+        let next = TrackingState {
+            speed_error_integral_m: finite_or(integral_m, 0.0),
+            steer_stage_rad: finite_or(steer_stage_rad, vehicle.steer_rad),
+            steer_command_rad: command.steer_rad,
+        };
         (output, next)
     }
 }
@@ -532,7 +580,7 @@ mod tests {
     fn drive(plan: &Trajectory, mut vehicle: BicycleState, seconds: f64, settle_s: f64) -> (BicycleState, f64) {
         let tracker = PathTracker::new(StanleyConfig::default(), BicycleParams::default()).unwrap();
         let params = *tracker.params();
-        let mut state = TrackingState::default();
+        let mut state = TrackingState::for_vehicle(&vehicle);
         let mut worst: f64 = 0.0;
         let steps = (seconds / DT_S).round() as i64;
         for k in 0..steps {
@@ -584,7 +632,8 @@ mod tests {
         for (radius_m, speed_mps) in [(250.0, 22.0), (60.0, 12.0), (1e9, 25.0)] {
             let plan = circle_plan(radius_m, speed_mps, Stamp::ZERO);
             let vehicle = BicycleState::from_centre(Pose2::new(0.0, 0.0, 0.0), speed_mps, &BicycleParams::default());
-            let (_, worst) = drive(&plan, vehicle, 4.0, 2.0);
+            // Started with straight wheels, the error of entering the turn decays in about 1 s.
+            let (_, worst) = drive(&plan, vehicle, 4.9, 3.5);
             assert!(worst < 0.01, "radius {radius_m} m at {speed_mps} m/s: {worst} m");
         }
     }
