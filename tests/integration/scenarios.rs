@@ -35,6 +35,31 @@ fn highway_default_scenario_drives_a_clean_lap() {
 }
 
 #[test]
+fn the_bicycle_ego_tracks_its_plans_through_clean_laps() {
+    // highway-bicycle.ron: the ego is a kinematic bicycle under the Stanley controller, and the
+    // motion metrics are measured on its own motion. Over seeds 1..=50 the worst figures were
+    // 0.030 m of cross-track error (seed 4), 0.0066 rad of heading error, 3.84 m/s^3 of jerk
+    // and 2.99 m/s^2 of acceleration, with no collision and no time off the carriageway or
+    // above the limit; the bounds below leave room above those.
+    for seed in 1..=3 {
+        let mut loaded =
+            pipeline::scenario::load(&scenario_path("highway-bicycle")).expect("the shipped scenario is valid");
+        loaded.scenario.seed = seed;
+        let outcome = pipeline::stages::run_with_stack(&loaded, &RunOptions::default()).expect("the stack builds");
+        assert_eq!(outcome.ending, Ending::Completed, "seed {seed}");
+        let report = outcome.report;
+        let name = format!("highway-bicycle seed {seed}");
+        assert_drives_within_limits(&name, &report, 4400.0);
+        assert!(report.mean_speed_mps > 0.85 * 22.35, "{name}: mean speed {}", report.mean_speed_mps);
+        let tracking = report.tracking.expect("a bicycle run reports its tracking");
+        assert!(tracking.cross_track_max_m <= 0.1, "{name}: {tracking:?}");
+        assert!(tracking.cross_track_p50_m <= 0.01, "{name}: {tracking:?}");
+        assert!(tracking.heading_error_max_rad <= 0.02, "{name}: {tracking:?}");
+        assert_eq!(tracking.ticks_without_plan, 0, "{name}");
+    }
+}
+
+#[test]
 fn udacity_highway_drives_a_clean_lap() {
     if common::testdata::data_path("highway/highway_map.csv").is_none() {
         return;

@@ -417,6 +417,52 @@ mod tests {
         assert!(errors.len() == 1 && errors[0].contains("needs ego driver Planner"), "{errors:?}");
     }
 
+    /// `highway-bicycle.ron` for a tenth of a lap with edits applied.
+    fn short_bicycle_run(edits: &[(&str, &str)]) -> crate::report::Report {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+        let mut text = std::fs::read_to_string(dir.join("highway-bicycle.ron")).unwrap();
+        for (from, to) in [("laps: Some(1.0)", "laps: Some(0.1)")].iter().chain(edits) {
+            assert!(text.contains(from), "{from}");
+            text = text.replace(from, to);
+        }
+        let loaded = crate::scenario::parse(&text, "bicycle.ron", &dir).unwrap();
+        let outcome = crate::stages::run_with_stack(&loaded, &crate::runtime::RunOptions::default()).unwrap();
+        assert_eq!(outcome.ending, crate::runtime::Ending::Completed);
+        outcome.report
+    }
+
+    #[test]
+    fn a_bicycle_that_cannot_keep_up_is_replanned_from_its_state() {
+        // At 1 m/s^2 the bicycle cannot follow the plan's start from standstill. Stitching onto
+        // plans it no longer sits on, it fell 5.8 m behind and then drove 3.4 s above the limit
+        // to catch up (seed 1); replanning from the measured state past 0.5 m keeps it within
+        // 0.52 m of its plans and under the limit.
+        let weak = ("max_accel_mps2: 3.0", "max_accel_mps2: 1.0");
+        let replanned = short_bicycle_run(&[weak]);
+        let tracking = replanned.tracking.unwrap();
+        assert!(tracking.replans_off_plan > 0, "{tracking:?}");
+        assert!(tracking.along_track_max_m < 0.7, "{tracking:?}");
+        assert_eq!(replanned.speed_limit_exceeded_s, 0.0);
+        assert_eq!(replanned.collisions, 0);
+        let stitched = short_bicycle_run(&[weak, ("replan_error_m: 0.5", "replan_error_m: 100.0")]);
+        let tracking = stitched.tracking.unwrap();
+        assert_eq!(tracking.replans_off_plan, 0);
+        assert!(tracking.along_track_max_m > 3.0, "{tracking:?}");
+        assert!(stitched.speed_limit_exceeded_s > 0.0);
+    }
+
+    #[test]
+    fn only_a_bicycle_run_reports_tracking() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
+        let highway = crate::world::World::new(&crate::scenario::load(&dir.join("highway.ron")).unwrap()).unwrap();
+        assert!(highway.tracking_report().is_none());
+        let report = short_bicycle_run(&[]);
+        let tracking = report.tracking.unwrap();
+        assert!(tracking.cross_track_max_m < 0.05 && tracking.ticks_without_plan == 0, "{tracking:?}");
+        let json = serde_json::to_value(&report).unwrap();
+        assert!(json["tracking"]["cross_track_p50_m"].is_number());
+    }
+
     #[test]
     fn the_driver_brakes_without_a_plan_and_counts_requests_off_the_plan() {
         let motion = parse("motion: Bicycle()").unwrap();

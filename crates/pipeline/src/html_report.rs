@@ -103,18 +103,34 @@ fn plots(dir: &Path, duration_s: f64) -> std::io::Result<Vec<Plot>> {
 fn summary_rows(report: &Report) -> String {
     let value = serde_json::to_value(report).unwrap_or_default();
     let mut rows = String::new();
+    let text_of = |field: &serde_json::Value| match field {
+        serde_json::Value::Number(number) => match number.as_f64() {
+            Some(x) if number.is_f64() => format!("{x:.3}"),
+            _ => number.to_string(),
+        },
+        serde_json::Value::String(text) => text.clone(),
+        other => other.to_string(),
+    };
     if let Some(object) = value.as_object() {
         for (key, field) in object {
-            let text = match field {
-                serde_json::Value::Number(number) => match number.as_f64() {
-                    Some(x) if number.is_f64() => format!("{x:.3}"),
-                    _ => number.to_string(),
-                },
-                serde_json::Value::String(text) => text.clone(),
-                serde_json::Value::Object(_) => continue,
-                other => other.to_string(),
-            };
-            rows.push_str(&format!("<tr><th>{}</th><td>{}</td></tr>", escape(key), escape(&text)));
+            match field {
+                // The bicycle's tracking errors: one row per field.
+                serde_json::Value::Object(fields) if key == "tracking" => {
+                    for (name, field) in fields {
+                        let text = text_of(field);
+                        rows.push_str(&format!(
+                            "<tr><th>tracking.{}</th><td>{}</td></tr>",
+                            escape(name),
+                            escape(&text)
+                        ));
+                    }
+                }
+                serde_json::Value::Object(_) => {}
+                field => {
+                    let text = text_of(field);
+                    rows.push_str(&format!("<tr><th>{}</th><td>{}</td></tr>", escape(key), escape(&text)));
+                }
+            }
         }
     }
     rows
