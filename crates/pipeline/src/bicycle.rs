@@ -6,7 +6,8 @@
 //! [`PathTracker`] on the latest plan and the true vehicle state, then integrates the bicycle
 //! over the tick. The world's ego pose is the vehicle centre with its direction of travel as
 //! heading (the convention of the planned points), so the planners, the sensors and the motion
-//! metrics see the bicycle's actual motion.
+//! metrics see the bicycle's actual motion; the footprint for collisions is turned to the body
+//! heading (`World::ego_box`).
 //!
 //! Replanning: the trajectory stage stitches each plan onto the previous one while the ego is
 //! within `replan_error_m` of it (the Frenet planner's `stitch_tolerance_m`), and plans from the

@@ -334,10 +334,12 @@ impl World {
         }
     }
 
-    /// The ego's footprint.
+    /// The ego's footprint (about the body heading: a bicycle's pose heading is its centre's
+    /// direction of travel, which turns `atan(tan(steer) / 2)` further).
     #[must_use]
     pub fn ego_box(&self) -> OrientedBox {
-        OrientedBox::new(self.ego.pose.position(), self.ego.pose.heading_rad, self.ego.length_m, self.ego.width_m)
+        let heading_rad = self.bicycle.as_ref().map_or(self.ego.pose.heading_rad, |b| b.state().rear_axle.heading_rad);
+        OrientedBox::new(self.ego.pose.position(), heading_rad, self.ego.length_m, self.ego.width_m)
     }
 
     /// A vehicle's footprint.
