@@ -89,6 +89,10 @@ pub enum ControllerSpec {
         /// P gain on the position error along the path, 1/s^2.
         #[serde(default = "default_position_gain")]
         position_gain_1ps2: NonNegative,
+        /// Time constant of each of the two first-order stages smoothing the steering command,
+        /// seconds (0: unsmoothed).
+        #[serde(default = "default_steer_smoothing")]
+        steer_smoothing_s: NonNegative,
     },
 }
 
@@ -101,6 +105,7 @@ impl Default for ControllerSpec {
             speed_gain_1ps: default_speed_gain(),
             speed_integral_gain_1ps2: default_speed_integral_gain(),
             position_gain_1ps2: default_position_gain(),
+            steer_smoothing_s: default_steer_smoothing(),
         }
     }
 }
@@ -149,6 +154,9 @@ fn default_speed_integral_gain() -> NonNegative {
 fn default_position_gain() -> NonNegative {
     non_negative(StanleyConfig::default().position_gain_1ps2)
 }
+fn default_steer_smoothing() -> NonNegative {
+    non_negative(StanleyConfig::default().steer_smoothing_s)
+}
 
 impl EgoMotion {
     /// The deviation from the plan beyond which the trajectory stage plans from the measured
@@ -190,6 +198,7 @@ impl EgoMotion {
             speed_gain_1ps,
             speed_integral_gain_1ps2,
             position_gain_1ps2,
+            steer_smoothing_s,
         } = controller;
         let config = StanleyConfig {
             cross_track_gain_1ps: cross_track_gain_1ps.get(),
@@ -198,6 +207,7 @@ impl EgoMotion {
             speed_gain_1ps: speed_gain_1ps.get(),
             speed_integral_gain_1ps2: speed_integral_gain_1ps2.get(),
             position_gain_1ps2: position_gain_1ps2.get(),
+            steer_smoothing_s: steer_smoothing_s.get(),
             ..StanleyConfig::default()
         };
         Some((params, config))
