@@ -69,13 +69,15 @@ pub struct Worst {
 type Metric = (&'static str, fn(&Report) -> f64);
 
 /// Metrics summarised by their maximum (worse is larger) or minimum (worse is smaller).
-const MAXIMISED: [Metric; 6] = [
+const MAXIMISED: [Metric; 7] = [
     ("collisions", |r| r.collisions as f64),
     ("max_accel_mps2", |r| r.max_accel_mps2),
     ("max_jerk_mps3", |r| r.max_jerk_mps3),
     ("speed_limit_exceeded_s", |r| r.speed_limit_exceeded_s),
     ("longest_lane_change_s", |r| r.longest_lane_change_s),
     ("localization_max_error_m", |r| r.localization_max_error_m),
+    // 0 in runs without a bicycle ego.
+    ("tracking_cross_track_max_m", |r| r.tracking.as_ref().map_or(0.0, |t| t.cross_track_max_m)),
 ];
 const MINIMISED: [Metric; 3] = [
     ("mean_speed_mps", |r| r.mean_speed_mps),
