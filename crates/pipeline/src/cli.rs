@@ -58,6 +58,10 @@ pub fn run_once(loaded: &LoadedScenario, report_dir: Option<&Path>, record: Opti
         Ending::Completed if outcome.report.parking.as_ref().is_some_and(|parking| !parking.reached) => {
             ExitCode::from(1)
         }
+        // An intersection run that did not complete its crossings failed its task.
+        Ending::Completed if outcome.report.intersection.as_ref().is_some_and(|section| !section.completed) => {
+            ExitCode::from(1)
+        }
         Ending::Completed => ExitCode::SUCCESS,
         Ending::Interrupted => {
             eprintln!("interrupted: the report covers the run so far");
@@ -115,6 +119,9 @@ fn print_summary(report: &Report) {
             report.localization_settled_rmse_m, report.localization_settled_max_error_m
         );
     }
+    if let Some(section) = &report.intersection {
+        print_intersection_summary(section);
+    }
     if let Some(parking) = &report.parking {
         match parking.time_to_park_s {
             Some(time_s) if parking.reached => println!(
@@ -133,4 +140,32 @@ fn print_summary(report: &Report) {
             ),
         }
     }
+}
+
+fn print_intersection_summary(section: &crate::intersection::IntersectionReport) {
+    let outcome = if section.completed { "CROSSED" } else { "NOT CROSSED" };
+    println!(
+        "  {outcome}: {} of {} crossings, waited {:.1} s, min gap {:.2} m, {} other vehicles ({} collisions among them)",
+        section.crossings_completed,
+        section.crossings_required,
+        section.time_waited_s,
+        section.min_gap_m,
+        section.traffic_vehicles,
+        section.traffic_collisions
+    );
+    if let Some(message) = &section.message {
+        println!("  {message}");
+    }
+    println!(
+        "  clustering: {} clusters from {} tracks (purity {:.3}); manoeuvre accuracy {:.3} over {} vehicles; ADE/FDE 1 s {:.2}/{:.2} m, 3 s {:.2}/{:.2} m",
+        section.clusters_learned,
+        section.training_tracks,
+        section.cluster_purity,
+        section.maneuver_accuracy,
+        section.vehicles_scored,
+        section.ade_1s_m,
+        section.fde_1s_m,
+        section.ade_3s_m,
+        section.fde_3s_m
+    );
 }

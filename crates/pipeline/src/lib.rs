@@ -8,6 +8,8 @@
 
 pub mod cli;
 pub mod html_report;
+pub mod intersection;
+pub mod intersection_world;
 pub mod json_text;
 pub mod metrics;
 pub mod parking;

@@ -330,7 +330,7 @@ fn has_top_level_field(text: &str, field: &str) -> bool {
 /// located at its field inside the `parking` section.
 pub fn check(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioError> {
     let Some(spec) = &loaded.scenario.parking else {
-        if has_top_level_field(text, "road") {
+        if has_top_level_field(text, "road") || loaded.scenario.intersection.is_some() {
             return Vec::new();
         }
         let message = "missing field `road` (only a parking scenario may leave it out)".to_owned();

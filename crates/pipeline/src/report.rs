@@ -88,6 +88,9 @@ pub struct Report {
     /// The parking outcome, in parking runs only (left out of highway reports).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub parking: Option<crate::parking::ParkingReport>,
+    /// The intersection outcome, in intersection runs only (left out of other reports).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub intersection: Option<crate::intersection::IntersectionReport>,
     #[serde(skip)]
     localization_squared_sum: f64,
     #[serde(skip)]
@@ -145,6 +148,7 @@ impl Report {
             stages: StagesReport::default(),
             recorded_messages: 0,
             parking: None,
+            intersection: None,
             localization_squared_sum: 0.0,
             localization_samples: 0,
             settled_squared_sum: 0.0,

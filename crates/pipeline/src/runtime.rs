@@ -739,3 +739,218 @@ where
     report.parking = Some(parking);
     Ok(RunOutcome { report, ending })
 }
+
+/// The wall clock, for timing work outside the loop (an intersection run's training).
+pub(crate) fn wall_clock_now() -> std::time::Instant {
+    wall_clock()
+}
+
+/// Runs an intersection scenario (see `intersection.rs`): the clustering prediction and the
+/// go/yield planner on their own threads at `rates.prediction_hz` and `rates.trajectory_hz` with
+/// their latencies, the world's traffic and the ego following the latest plan, on the simulated
+/// clock (or the wall clock). Localization does not run: the planner gets the ego's true state on
+/// its route. The run ends when the ego completed its crossings, at `max_duration_s`, on Ctrl-C
+/// or when a stage panics. `summary` carries the training figures into the report; `labels` name
+/// each cluster's path for the manoeuvre accuracy.
+pub fn run_intersection<P, T>(
+    loaded: &LoadedScenario,
+    mut world: crate::intersection_world::IntersectionWorld,
+    prediction: P,
+    planner: T,
+    summary: crate::intersection::IntersectionReport,
+    labels: Vec<crate::intersection::PathKind>,
+    options: &RunOptions,
+) -> Result<RunOutcome, WorldError>
+where
+    P: Stage<Input = common::messages::ObjectList, Output = Arc<Predictions>>,
+    T: Stage<
+            Input = crate::intersection_world::IntersectionPlanInput,
+            Output = Arc<crate::intersection_world::IntersectionPlan>,
+        >,
+{
+    use crate::intersection::CrossingDecision;
+    let scenario = &loaded.scenario;
+    let rates = scenario.rates;
+    let latencies = scenario.latency;
+    let spawn_error = |e: std::io::Error| WorldError::Road(format!("cannot start a stage thread: {e}"));
+    let mut prediction = StageThread::spawn(
+        "prediction",
+        prediction,
+        rate_period(rates.prediction_hz.get()),
+        latency(latencies.prediction_ms.get()),
+    )
+    .map_err(spawn_error)?;
+    let mut trajectory = StageThread::spawn(
+        "trajectory",
+        planner,
+        rate_period(rates.trajectory_hz.get()),
+        latency(latencies.trajectory_ms.get()),
+    )
+    .map_err(spawn_error)?;
+    if options.record.is_some() {
+        tracing::warn!("--record is not supported for intersection runs yet; no recording is written");
+    }
+    let mut stats = [StageStats::new(rates.prediction_hz.get()), StageStats::new(rates.trajectory_hz.get())];
+    let mut motion = MotionMetrics::default();
+    let mut report = Report::new(scenario);
+    let mut intersection = summary;
+    let mut scorer = crate::intersection_world::PredictionScorer::new(labels);
+    let no_lanes = common::frenet::Lanes { count: 1, width_m: 1e9 };
+    let speed_limit_mps = world.spec.speed_limit_mps.get() * 1.01;
+    let mut predictions =
+        Arc::new(Predictions { health: Health::degraded("no prediction yet"), ..Predictions::default() });
+    let mut plan: Option<Arc<crate::intersection_world::IntersectionPlan>> = None;
+    let mut in_collision = false;
+    let max_ticks = (scenario.stop.max_duration_s.get() / TICK_S).round() as u64;
+    let wall_start = wall_clock();
+    let wall_clock_mode = scenario.clock == crate::scenario::ClockMode::Wall;
+    let mut ending = Ending::Completed;
+
+    for _ in 0..max_ticks {
+        if options.stop.load(Ordering::Relaxed) {
+            ending = Ending::Interrupted;
+            break;
+        }
+        let now = world.now;
+        // 1. Outputs whose latency has passed become visible.
+        match collect_parking_stage(&mut prediction, &mut stats[0], now, wall_clock_mode, options.stall_timeout) {
+            Ok(Some(collected)) => {
+                scorer.on_predictions(&collected.output);
+                predictions = collected.output;
+            }
+            Ok(None) => {}
+            Err(fault) => {
+                ending = Ending::StageFailed(fault.to_string());
+                break;
+            }
+        }
+        match collect_parking_stage(&mut trajectory, &mut stats[1], now, wall_clock_mode, options.stall_timeout) {
+            Ok(Some(collected)) => {
+                match collected.output.decision {
+                    CrossingDecision::Go => intersection.go_decisions += 1,
+                    CrossingDecision::Yield { .. } => intersection.yield_decisions += 1,
+                }
+                plan = Some(collected.output);
+            }
+            Ok(None) => {}
+            Err(fault) => {
+                ending = Ending::StageFailed(fault.to_string());
+                break;
+            }
+        }
+
+        // 2. Stages whose tick it is start on the latest data.
+        if prediction.is_tick(now) {
+            if prediction.is_busy() {
+                stats[0].skipped_ticks += 1;
+            } else {
+                stats[0].input_age_ms.record(0.0);
+                if let Err(fault) = prediction.submit(now, world.object_list()) {
+                    ending = Ending::StageFailed(fault.to_string());
+                    break;
+                }
+            }
+        }
+        if trajectory.is_tick(now)
+            && let Some(ego) = world.ego.filter(|e| e.active)
+        {
+            if trajectory.is_busy() {
+                stats[1].skipped_ticks += 1;
+            } else {
+                stats[1].input_age_ms.record(now.since(predictions.stamp).as_secs_f64() * 1000.0);
+                let input = crate::intersection_world::IntersectionPlanInput {
+                    stamp: now,
+                    crossing: ego.crossing,
+                    route: ego.route,
+                    s_m: ego.s_m,
+                    speed_mps: ego.speed_mps,
+                    accel_mps2: ego.accel_mps2,
+                    predictions: Arc::clone(&predictions),
+                };
+                if let Err(fault) = trajectory.submit(now, input) {
+                    ending = Ending::StageFailed(fault.to_string());
+                    break;
+                }
+            }
+        }
+
+        // 3. The world moves.
+        world.step(plan.as_deref());
+        scorer.on_tick(&world);
+        if world.teleported {
+            motion.restart();
+        }
+        if let Some(ego) = world.ego.filter(|e| e.active) {
+            motion.record(ego.pose.position(), TICK_S, speed_limit_mps, 0.5e9, no_lanes);
+            let path = world.geometry.path(ego.route);
+            if ego.speed_mps < 0.2 && ego.s_m + 0.5 * ego.length_m < path.stop_line_s_m {
+                intersection.time_waited_s += TICK_S;
+            }
+        } else {
+            motion.restart();
+        }
+        intersection.min_gap_m = intersection.min_gap_m.min(world.ego_min_gap_m());
+        let colliding_with = world.ego_collisions();
+        let colliding = !colliding_with.is_empty();
+        if colliding && !in_collision {
+            report.collisions += 1;
+            if report.collision_events.len() < 10 {
+                report.collision_events.push((world.now.as_secs_f64(), colliding_with[0]));
+            }
+        }
+        in_collision = colliding;
+        if world.crossing_times_s.len() >= intersection.crossings_required {
+            intersection.completed = true;
+            break;
+        }
+        if wall_clock_mode {
+            let target = std::time::Duration::from_secs_f64(world.now.as_secs_f64());
+            let elapsed = wall_start.elapsed();
+            if target > elapsed {
+                std::thread::sleep(target - elapsed);
+            }
+        }
+    }
+    intersection.crossings_completed = world.crossing_times_s.len();
+    intersection.crossing_times_s = world.crossing_times_s.clone();
+    intersection.traffic_vehicles = world.spawned;
+    intersection.traffic_collisions = world.traffic_collisions;
+    if !intersection.min_gap_m.is_finite() {
+        intersection.min_gap_m = -1.0;
+    }
+    scorer.report_into(&mut intersection);
+    if !intersection.completed {
+        intersection.message = Some(match &ending {
+            Ending::StageFailed(reason) => format!("the run ended early: {reason}"),
+            Ending::Interrupted => "interrupted before the crossings were completed".into(),
+            Ending::Completed => format!(
+                "{} of {} crossings after {:.1} s (the time limit)",
+                intersection.crossings_completed,
+                intersection.crossings_required,
+                world.now.as_secs_f64()
+            ),
+        });
+    }
+    let wall_time_s = wall_seconds_since(wall_start);
+    report.sim_time_s = world.now.as_secs_f64();
+    report.wall_time_s = wall_time_s;
+    report.realtime_factor = if wall_time_s > 0.0 { report.sim_time_s / wall_time_s } else { 0.0 };
+    report.peak_rss_mb = crate::report::peak_rss_mb();
+    report.distance_m = world.distance_m;
+    report.mean_speed_mps = motion.mean_speed_mps();
+    report.max_accel_mps2 = motion.max_accel_mps2;
+    report.max_jerk_mps3 = motion.max_jerk_mps3;
+    report.max_accel_at_s = motion.max_accel_tick as f64 * TICK_S;
+    report.max_jerk_at_s = motion.max_jerk_tick as f64 * TICK_S;
+    report.max_speed_mps = motion.max_speed_mps;
+    report.speed_limit_exceeded_s = motion.speed_limit_exceeded_s;
+    report.starved_ticks = world.starved_ticks;
+    report.stages = crate::report::StagesReport {
+        localization: None,
+        prediction: Some(stats[0].report()),
+        behavior: None,
+        trajectory: Some(stats[1].report()),
+    };
+    report.intersection = Some(intersection);
+    Ok(RunOutcome { report, ending })
+}

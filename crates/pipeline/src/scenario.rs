@@ -21,7 +21,7 @@ pub struct Scenario {
     pub seed: u64,
     /// When the run ends.
     pub stop: Stop,
-    /// The road (a parking run does not drive on it and may leave it out).
+    /// The road (parking and intersection runs do not drive on it and may leave it out).
     #[serde(default = "crate::parking::unused_road")]
     pub road: RoadSpec,
     /// Landmarks for localization.
@@ -48,6 +48,9 @@ pub struct Scenario {
     /// A parking run instead of a highway run (see `parking.rs`); `None` for the highway.
     #[serde(default)]
     pub parking: Option<crate::parking::ParkingSpec>,
+    /// An intersection run instead of a highway run (see `intersection.rs`); `None` for the highway.
+    #[serde(default)]
+    pub intersection: Option<crate::intersection::IntersectionSpec>,
 }
 
 fn default_seed() -> u64 {
@@ -602,6 +605,7 @@ fn check(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioError> 
         error_at("gps_outage_s", "gps_outage_s starts after it ends".into());
     }
     errors.extend(crate::parking::check(loaded, text, file));
+    errors.extend(crate::intersection::check(loaded, text, file));
     errors
 }
 

@@ -205,6 +205,9 @@ pub fn run_with_stack(loaded: &LoadedScenario, options: &RunOptions) -> Result<R
     if loaded.scenario.parking.is_some() {
         return crate::parking_world::run_parking_with_stack(loaded, options);
     }
+    if loaded.scenario.intersection.is_some() {
+        return crate::intersection_world::run_intersection_with_stack(loaded, options);
+    }
     let stages = build_stack(loaded)?;
     Ok(run(loaded, stages, options)?)
 }

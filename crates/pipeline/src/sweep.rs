@@ -117,6 +117,13 @@ pub fn run_sweep(loaded: &LoadedScenario, plan: &SweepPlan, dir: &Path) -> ExitC
                     let result = crate::stages::run_with_stack(&scenario, &RunOptions::default())
                         .map_err(|e| e.to_string())
                         .and_then(|outcome| match outcome.ending {
+                            // An intersection run that did not complete its crossings failed.
+                            crate::runtime::Ending::Completed
+                                if outcome.report.intersection.as_ref().is_some_and(|s| !s.completed) =>
+                            {
+                                let section = outcome.report.intersection.as_ref();
+                                Err(section.and_then(|s| s.message.clone()).unwrap_or_default())
+                            }
                             crate::runtime::Ending::Completed => Ok(outcome.report),
                             other => Err(format!("{other:?}")),
                         });

@@ -1,0 +1,917 @@
+//! Intersection runs ("turning traffic, trajectory clustering"): the scenario's `intersection`
+//! section ([`IntersectionSpec`]), the junction's geometry (twelve lane paths, one per approach and
+//! manoeuvre, with the conflict table between them), the ego's go/yield rule ([`decide`], a pure
+//! function) and the report's intersection section.
+//!
+//! The world, the learned clustering prediction and the planner stage are in
+//! `intersection_world.rs`; the loop is `runtime::run_intersection`.
+//!
+//! Frame: the junction's centre is the map origin, one road runs east-west along x, the other
+//! north-south along y, one lane per direction, right-hand traffic. A path is built for a vehicle
+//! coming from the south (heading +y) and rotated for the other approaches. Before the stop line a
+//! vehicle that will turn drifts `0.15 lane_width_m` towards the side it turns to (left turners
+//! towards the centre line, right turners towards the kerb) over the last 25 m: the cue the
+//! prediction can see before the vehicle enters the junction. A turn is a curve whose heading
+//! follows a smoothstep in arc length (curvature zero at both ends, continuous in between, so no
+//! lateral-acceleration step), scaled so that it joins the entry and exit lane centre lines.
+
+use crate::scenario::{LoadedScenario, ScenarioError};
+use crate::units_de::{NonNegative, Positive, Probability};
+use common::geometry::{OrientedBox, Pose2, Vec2};
+use common::messages::Predictions;
+use serde::{Deserialize, Serialize};
+
+/// Where a vehicle comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum Approach {
+    /// From the north, heading south.
+    North,
+    /// From the east, heading west.
+    East,
+    /// From the south, heading north.
+    South,
+    /// From the west, heading east.
+    West,
+}
+
+impl Approach {
+    /// The four approaches in path-table order.
+    pub const ALL: [Approach; 4] = [Approach::North, Approach::East, Approach::South, Approach::West];
+
+    /// Rotation from the path frame (coming from the south) to this approach, radians.
+    #[must_use]
+    pub fn rotation_rad(self) -> f64 {
+        match self {
+            Approach::South => 0.0,
+            Approach::East => std::f64::consts::FRAC_PI_2,
+            Approach::North => std::f64::consts::PI,
+            Approach::West => -std::f64::consts::FRAC_PI_2,
+        }
+    }
+
+    fn index(self) -> usize {
+        Approach::ALL.iter().position(|a| *a == self).unwrap_or(0)
+    }
+}
+
+/// What a vehicle does at the junction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum Turn {
+    /// Turn left (crossing the oncoming lane).
+    Left,
+    /// Go straight through.
+    Straight,
+    /// Turn right.
+    Right,
+}
+
+impl Turn {
+    /// The three manoeuvres in path-table order.
+    pub const ALL: [Turn; 3] = [Turn::Left, Turn::Straight, Turn::Right];
+}
+
+/// One of the twelve lane paths: an approach and a manoeuvre.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub struct PathKind {
+    /// Where it comes from.
+    pub approach: Approach,
+    /// What it does.
+    pub turn: Turn,
+}
+
+impl PathKind {
+    /// Index into [`JunctionGeometry::paths`].
+    #[must_use]
+    pub fn index(self) -> usize {
+        self.approach.index() * 3 + Turn::ALL.iter().position(|t| *t == self.turn).unwrap_or(0)
+    }
+
+    /// The leg it leaves the junction on (named by where that leg lies).
+    #[must_use]
+    pub fn exit(self) -> Approach {
+        let order = [Approach::North, Approach::East, Approach::South, Approach::West];
+        let from = self.approach.index();
+        // Heading away from `from`: straight exits opposite, a left turn one leg clockwise further.
+        let steps = match self.turn {
+            Turn::Straight => 2,
+            Turn::Left => 1,
+            Turn::Right => 3,
+        };
+        order[(from + steps) % 4]
+    }
+}
+
+/// The ego's approach, route and start.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntersectionEgoSpec {
+    /// Where the ego comes from.
+    #[serde(default = "default_ego_approach")]
+    pub approach: Approach,
+    /// The manoeuvre of each crossing, cycled when there are more crossings than entries.
+    #[serde(default = "default_routes")]
+    pub routes: Vec<Turn>,
+    /// Speed at the start of the approach (each crossing), m/s.
+    #[serde(default = "default_ego_start_speed")]
+    pub start_speed_mps: NonNegative,
+}
+
+impl Default for IntersectionEgoSpec {
+    fn default() -> Self {
+        Self { approach: default_ego_approach(), routes: default_routes(), start_speed_mps: default_ego_start_speed() }
+    }
+}
+
+fn default_ego_approach() -> Approach {
+    Approach::South
+}
+fn default_routes() -> Vec<Turn> {
+    vec![Turn::Left, Turn::Straight, Turn::Right]
+}
+fn default_ego_start_speed() -> NonNegative {
+    NonNegative::new(8.0).expect("a non-negative default")
+}
+
+/// Arrivals per minute on each approach.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ApproachRates {
+    /// From the north, vehicles per minute.
+    pub north: NonNegative,
+    /// From the east, vehicles per minute.
+    pub east: NonNegative,
+    /// From the south (behind the ego), vehicles per minute.
+    pub south: NonNegative,
+    /// From the west, vehicles per minute.
+    pub west: NonNegative,
+}
+
+impl ApproachRates {
+    /// The rate of one approach, vehicles per minute.
+    #[must_use]
+    pub fn of(&self, approach: Approach) -> f64 {
+        match approach {
+            Approach::North => self.north.get(),
+            Approach::East => self.east.get(),
+            Approach::South => self.south.get(),
+            Approach::West => self.west.get(),
+        }
+    }
+}
+
+impl Default for ApproachRates {
+    fn default() -> Self {
+        let rate = |v| NonNegative::new(v).expect("a non-negative default");
+        Self { north: rate(6.0), east: rate(6.0), south: rate(3.0), west: rate(6.0) }
+    }
+}
+
+/// The mix of manoeuvres of the other vehicles (probabilities summing to 1).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TurnMix {
+    /// Probability of a left turn.
+    pub left: Probability,
+    /// Probability of going straight.
+    pub straight: Probability,
+    /// Probability of a right turn.
+    pub right: Probability,
+}
+
+impl Default for TurnMix {
+    fn default() -> Self {
+        let p = |v| Probability::new(v).expect("a probability");
+        Self { left: p(0.25), straight: p(0.5), right: p(0.25) }
+    }
+}
+
+/// An intersection run: the ego crosses a four-way junction `crossings` times among turning
+/// traffic, deciding go or yield from predictions made by learned trajectory clusters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntersectionSpec {
+    /// Length of each approach (and exit) leg from the junction's edge, metres.
+    #[serde(default = "default_approach_length")]
+    pub approach_length_m: Positive,
+    /// Lane width, metres.
+    #[serde(default = "default_lane_width")]
+    pub lane_width_m: Positive,
+    /// Kerb radius at the corners: the junction's half-size is `lane_width_m + corner_radius_m`, metres.
+    #[serde(default = "default_corner_radius")]
+    pub corner_radius_m: Positive,
+    /// Speed limit on both roads, m/s.
+    #[serde(default = "default_speed_limit")]
+    pub speed_limit_mps: Positive,
+    /// Lateral acceleration the speed profiles allow in the turns (ego and traffic), m/s^2.
+    #[serde(default = "default_lateral_accel")]
+    pub max_lateral_accel_mps2: Positive,
+    /// The ego.
+    #[serde(default)]
+    pub ego: IntersectionEgoSpec,
+    /// Crossings the ego must complete (the run ends after the last one).
+    #[serde(default = "default_crossings")]
+    pub crossings: usize,
+    /// Arrivals per minute on each approach (a Poisson process with a minimum headway).
+    #[serde(default)]
+    pub arrivals_per_min: ApproachRates,
+    /// Smallest time between two arrivals on one approach, seconds.
+    #[serde(default = "default_min_headway")]
+    pub min_headway_s: Positive,
+    /// The manoeuvre mix of the other vehicles.
+    #[serde(default)]
+    pub mix: TurnMix,
+    /// Lowest desired speed of the other vehicles, m/s.
+    #[serde(default = "default_traffic_speed_min")]
+    pub traffic_speed_min_mps: Positive,
+    /// Highest desired speed of the other vehicles, m/s (capped at the speed limit).
+    #[serde(default = "default_traffic_speed_max")]
+    pub traffic_speed_max_mps: Positive,
+    /// Simulated traffic (own seed stream, no ego) whose tracks train the clustering, seconds.
+    #[serde(default = "default_training")]
+    pub training_s: Positive,
+    /// Clusters closer than this (average linkage) are merged, metres.
+    #[serde(default = "default_merge_threshold")]
+    pub merge_threshold_m: Positive,
+    /// One-sigma point error of the online prototype matching, metres.
+    #[serde(default = "default_matcher_sigma")]
+    pub matcher_sigma_m: Positive,
+    /// Horizon of the predicted trajectories, seconds.
+    #[serde(default = "default_horizon")]
+    pub prediction_horizon_s: Positive,
+    /// A predicted object whose conflicting hypotheses have at least this total probability
+    /// makes the ego yield.
+    #[serde(default = "default_yield_probability")]
+    pub yield_probability: Probability,
+    /// Time added before and after the ego's crossing window, seconds.
+    #[serde(default = "default_margin")]
+    pub margin_s: NonNegative,
+}
+
+fn positive(value: f64) -> Positive {
+    Positive::new(value).expect("a positive default")
+}
+fn default_approach_length() -> Positive {
+    positive(60.0)
+}
+fn default_lane_width() -> Positive {
+    positive(3.5)
+}
+fn default_corner_radius() -> Positive {
+    positive(8.0)
+}
+fn default_speed_limit() -> Positive {
+    positive(11.0)
+}
+fn default_lateral_accel() -> Positive {
+    positive(2.0)
+}
+fn default_crossings() -> usize {
+    3
+}
+fn default_min_headway() -> Positive {
+    positive(2.5)
+}
+fn default_traffic_speed_min() -> Positive {
+    positive(8.0)
+}
+fn default_traffic_speed_max() -> Positive {
+    positive(11.0)
+}
+fn default_training() -> Positive {
+    positive(900.0)
+}
+fn default_merge_threshold() -> Positive {
+    positive(4.0)
+}
+fn default_matcher_sigma() -> Positive {
+    positive(0.35)
+}
+fn default_horizon() -> Positive {
+    positive(10.0)
+}
+fn default_yield_probability() -> Probability {
+    Probability::new(0.05).expect("a probability")
+}
+fn default_margin() -> NonNegative {
+    NonNegative::new(1.5).expect("a non-negative default")
+}
+
+/// The ego's route of crossing `index` (0-based), cycling through `routes`.
+#[must_use]
+pub fn route_of(spec: &IntersectionSpec, index: usize) -> PathKind {
+    let turn = if spec.ego.routes.is_empty() { Turn::Straight } else { spec.ego.routes[index % spec.ego.routes.len()] };
+    PathKind { approach: spec.ego.approach, turn }
+}
+
+/// The checks of an `intersection` section, each located at its field.
+pub fn check(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioError> {
+    let Some(spec) = &loaded.scenario.intersection else { return Vec::new() };
+    let section = text.find("IntersectionSpec").or_else(|| text.find("intersection:")).unwrap_or(0);
+    let mut errors = Vec::new();
+    let mut error_at = |needle: &str, message: String| {
+        let offset = text[section..].find(needle).map_or(section, |at| section + at);
+        let before = &text[..offset];
+        let line = before.matches('\n').count() + 1;
+        let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+        errors.push(ScenarioError { file: file.to_owned(), line, column, message });
+    };
+    if loaded.scenario.parking.is_some() {
+        error_at("intersection", "a scenario is either a parking run or an intersection run, not both".into());
+    }
+    let mix = spec.mix.left.get() + spec.mix.straight.get() + spec.mix.right.get();
+    if (mix - 1.0).abs() > 1e-6 {
+        error_at("mix", format!("the manoeuvre probabilities left + straight + right sum to {mix}, not 1"));
+    }
+    let rates = spec.arrivals_per_min;
+    if Approach::ALL.iter().all(|a| rates.of(*a) == 0.0) {
+        error_at(
+            "arrivals_per_min",
+            "every approach has zero arrivals: there is no traffic to learn the clusters from".into(),
+        );
+    }
+    for approach in Approach::ALL {
+        let per_s = rates.of(approach) / 60.0;
+        if per_s * spec.min_headway_s.get() >= 1.0 {
+            error_at(
+                "arrivals_per_min",
+                format!(
+                    "{approach:?}: {} vehicles per minute cannot arrive at least min_headway_s {} s apart",
+                    rates.of(approach),
+                    spec.min_headway_s.get()
+                ),
+            );
+        }
+    }
+    if spec.crossings == 0 {
+        error_at("crossings", "crossings must be at least 1".into());
+    }
+    if spec.ego.routes.is_empty() {
+        error_at("routes", "the ego needs at least one route".into());
+    }
+    if spec.approach_length_m.get() < 40.0 {
+        error_at("approach_length_m", format!("approach_length_m {} is below 40 m", spec.approach_length_m.get()));
+    }
+    if spec.traffic_speed_min_mps > spec.traffic_speed_max_mps {
+        error_at("traffic_speed_min_mps", "traffic_speed_min_mps exceeds traffic_speed_max_mps".into());
+    }
+    let ego = loaded.scenario.ego;
+    if spec.lane_width_m.get() < ego.width_m.get() + 0.5 {
+        error_at(
+            "lane_width_m",
+            format!("lane_width_m {} leaves less than 0.5 m beside the ego", spec.lane_width_m.get()),
+        );
+    }
+    if spec.training_s.get() > 36_000.0 {
+        error_at("training_s", "training_s above 10 hours".into());
+    }
+    errors
+}
+
+/// Path sample spacing, metres.
+const PATH_STEP_M: f64 = 0.2;
+/// Length of the pre-positioning drift before the stop line, metres.
+const PREPARE_M: f64 = 25.0;
+/// Deceleration the speed profiles plan with ahead of a turn, m/s^2.
+const PROFILE_DECEL_MPS2: f64 = 1.5;
+
+/// One lane path through the junction, sampled every 0.2 m.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LanePath {
+    /// Which path.
+    pub kind: PathKind,
+    /// Points, map frame.
+    pub points: Vec<Vec2>,
+    /// Arc length at each point, metres.
+    pub s_m: Vec<f64>,
+    /// Heading at each point, radians.
+    pub heading_rad: Vec<f64>,
+    /// Speed limit at each point (the road's limit, the turn's lateral-acceleration limit and the
+    /// deceleration ahead of the turn), m/s.
+    pub speed_limit_mps: Vec<f64>,
+    /// Arc length of the stop line (the junction's edge), metres.
+    pub stop_line_s_m: f64,
+    /// Arc length where the path leaves the junction, metres.
+    pub box_exit_s_m: f64,
+}
+
+impl LanePath {
+    /// Total length, metres.
+    #[must_use]
+    pub fn length_m(&self) -> f64 {
+        self.s_m.last().copied().unwrap_or(0.0)
+    }
+
+    fn locate(&self, s_m: f64) -> (usize, f64) {
+        let s = s_m.clamp(0.0, self.length_m());
+        let index = ((s / PATH_STEP_M) as usize).min(self.points.len().saturating_sub(2));
+        let span = self.s_m[index + 1] - self.s_m[index];
+        let fraction = if span > 0.0 { ((s - self.s_m[index]) / span).clamp(0.0, 1.0) } else { 0.0 };
+        (index, fraction)
+    }
+
+    /// The pose at arc length `s_m` (clamped to the path).
+    #[must_use]
+    pub fn pose_at(&self, s_m: f64) -> Pose2 {
+        let (i, f) = self.locate(s_m);
+        let p = self.points[i].lerp(self.points[i + 1], f);
+        let heading = self.heading_rad[i] + common::units::angle_diff(self.heading_rad[i + 1], self.heading_rad[i]) * f;
+        Pose2::new(p.x, p.y, heading)
+    }
+
+    /// The speed limit at `s_m`, m/s.
+    #[must_use]
+    pub fn speed_limit_at(&self, s_m: f64) -> f64 {
+        let (i, f) = self.locate(s_m);
+        self.speed_limit_mps[i] + (self.speed_limit_mps[i + 1] - self.speed_limit_mps[i]) * f
+    }
+
+    /// The arc length of the point of the path between `from_m` and `to_m` closest to `point`,
+    /// and the distance to it, metres.
+    #[must_use]
+    pub fn project(&self, point: Vec2, from_m: f64, to_m: f64) -> (f64, f64) {
+        let (start, _) = self.locate(from_m);
+        let (end, _) = self.locate(to_m);
+        let mut best = (from_m, f64::INFINITY);
+        for i in start..=(end + 1).min(self.points.len() - 1) {
+            let distance = self.points[i].distance(point);
+            if distance < best.1 {
+                best = (self.s_m[i], distance);
+            }
+        }
+        best
+    }
+}
+
+/// The junction: its size and the twelve lane paths with their conflicts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JunctionGeometry {
+    /// Half the side of the junction box (centre to stop line), metres.
+    pub half_size_m: f64,
+    /// Lane width, metres.
+    pub lane_width_m: f64,
+    /// The paths, indexed by [`PathKind::index`].
+    pub paths: Vec<LanePath>,
+    /// `conflicts[i][j]`: paths `i` and `j` come within 2.6 m of each other between their stop
+    /// lines and 10 m past the junction (paths of one approach never conflict: they queue).
+    pub conflicts: Vec<Vec<bool>>,
+}
+
+/// Heading fraction of a turn at arc fraction `u` (smoothstep).
+fn smoothstep(u: f64) -> f64 {
+    let u = u.clamp(0.0, 1.0);
+    u * u * (3.0 - 2.0 * u)
+}
+
+/// The unit turn (length 1, entry along +x from the origin) turning `angle_rad`: its points at
+/// `steps + 1` equally spaced arc fractions.
+fn unit_turn(angle_rad: f64, steps: usize) -> Vec<Vec2> {
+    let mut points = Vec::with_capacity(steps + 1);
+    let mut p = Vec2::ZERO;
+    points.push(p);
+    let du = 1.0 / steps as f64;
+    for k in 0..steps {
+        // Midpoint rule on the heading.
+        let heading = angle_rad * smoothstep((k as f64 + 0.5) * du);
+        p += Vec2::new(heading.cos(), heading.sin()) * du;
+        points.push(p);
+    }
+    points
+}
+
+impl JunctionGeometry {
+    /// The geometry of a scenario's junction.
+    #[must_use]
+    pub fn new(spec: &IntersectionSpec) -> Self {
+        let lane_width_m = spec.lane_width_m.get();
+        let half_size_m = lane_width_m + spec.corner_radius_m.get();
+        let mut paths = Vec::with_capacity(12);
+        for approach in Approach::ALL {
+            for turn in Turn::ALL {
+                paths.push(build_path(PathKind { approach, turn }, spec, half_size_m));
+            }
+        }
+        let mut conflicts = vec![vec![false; paths.len()]; paths.len()];
+        for i in 0..paths.len() {
+            for j in (i + 1)..paths.len() {
+                if paths[i].kind.approach == paths[j].kind.approach {
+                    continue;
+                }
+                let zone = |p: &LanePath| {
+                    p.points
+                        .iter()
+                        .zip(&p.s_m)
+                        .filter(|(_, s)| **s >= p.stop_line_s_m && **s <= p.box_exit_s_m + 10.0)
+                        .map(|(q, _)| *q)
+                        .collect::<Vec<_>>()
+                };
+                let (a, b) = (zone(&paths[i]), zone(&paths[j]));
+                let close = a.iter().any(|p| b.iter().any(|q| p.distance(*q) < 2.6));
+                conflicts[i][j] = close;
+                conflicts[j][i] = close;
+            }
+        }
+        Self { half_size_m, lane_width_m, paths, conflicts }
+    }
+
+    /// The path of a kind.
+    #[must_use]
+    pub fn path(&self, kind: PathKind) -> &LanePath {
+        &self.paths[kind.index()]
+    }
+}
+
+fn build_path(kind: PathKind, spec: &IntersectionSpec, half_size_m: f64) -> LanePath {
+    let w = spec.lane_width_m.get();
+    let length = spec.approach_length_m.get();
+    let drift_m = 0.15
+        * w
+        * match kind.turn {
+            Turn::Left => -1.0,
+            Turn::Straight => 0.0,
+            Turn::Right => 1.0,
+        };
+    let prepare_m = PREPARE_M.min(0.5 * length);
+    // In the frame of a vehicle coming from the south: x to the right, heading +y.
+    let mut local: Vec<Vec2> = Vec::new();
+    let entry_y = -half_size_m - length;
+    let approach_steps = (length / PATH_STEP_M).ceil() as usize;
+    for k in 0..approach_steps {
+        let y = entry_y + length * k as f64 / approach_steps as f64;
+        let u = (y - (-half_size_m - prepare_m)) / prepare_m;
+        local.push(Vec2::new(0.5 * w + drift_m * smoothstep(u), y));
+    }
+    let start = Vec2::new(0.5 * w + drift_m, -half_size_m);
+    let exit_end = half_size_m + length;
+    match kind.turn {
+        Turn::Straight => {
+            let steps = ((exit_end + half_size_m) / PATH_STEP_M).ceil() as usize;
+            for k in 0..=steps {
+                local.push(Vec2::new(start.x, -half_size_m + (exit_end + half_size_m) * k as f64 / steps as f64));
+            }
+        }
+        Turn::Left | Turn::Right => {
+            let left = kind.turn == Turn::Left;
+            // Distance from the curve's start to the corner of the entry and exit centre lines.
+            let corner_m = if left { half_size_m + 0.5 * w } else { half_size_m - 0.5 * w };
+            let angle = if left { std::f64::consts::FRAC_PI_2 } else { -std::f64::consts::FRAC_PI_2 };
+            let unit = unit_turn(angle, 4000);
+            let unit_end = unit.last().copied().unwrap_or(Vec2::X);
+            // Entry along +x: the corner lies at (corner distance, 0); for a quarter turn it is
+            // the end's x.
+            let scale = corner_m / unit_end.x.max(1e-9);
+            let curve_length_m = scale;
+            let steps = (curve_length_m / PATH_STEP_M).ceil() as usize;
+            // Rotate the unit curve (entry +x) into the local frame (entry +y): +90 degrees.
+            for k in 1..=steps {
+                let q = unit[(k * 4000) / steps] * scale;
+                local.push(start + Vec2::new(-q.y, q.x));
+            }
+            let end = *local.last().expect("the curve has points");
+            let direction = if left { Vec2::new(-1.0, 0.0) } else { Vec2::new(1.0, 0.0) };
+            let remaining_m = exit_end - end.x.abs();
+            let exit_steps = (remaining_m / PATH_STEP_M).ceil().max(1.0) as usize;
+            for k in 1..=exit_steps {
+                local.push(end + direction * (remaining_m * k as f64 / exit_steps as f64));
+            }
+        }
+    }
+    let rotation = common::geometry::Transform2::new(Vec2::ZERO, kind.approach.rotation_rad());
+    let points: Vec<Vec2> = local.iter().map(|p| rotation.rotate(*p)).collect();
+    finish_path(kind, points, spec, half_size_m)
+}
+
+fn finish_path(kind: PathKind, points: Vec<Vec2>, spec: &IntersectionSpec, half_size_m: f64) -> LanePath {
+    // Resample at exactly PATH_STEP_M so arc-length lookups are an index computation.
+    let raw_s: Vec<f64> = std::iter::once(0.0)
+        .chain(points.windows(2).scan(0.0, |acc, w| {
+            *acc += w[0].distance(w[1]);
+            Some(*acc)
+        }))
+        .collect();
+    let total = raw_s.last().copied().unwrap_or(0.0);
+    let count = (total / PATH_STEP_M).floor() as usize + 1;
+    let mut even = Vec::with_capacity(count + 1);
+    let mut segment = 0;
+    for k in 0..count {
+        let s = k as f64 * PATH_STEP_M;
+        while segment + 2 < raw_s.len() && raw_s[segment + 1] < s {
+            segment += 1;
+        }
+        let span = raw_s[segment + 1] - raw_s[segment];
+        let f = if span > 0.0 { ((s - raw_s[segment]) / span).clamp(0.0, 1.0) } else { 0.0 };
+        even.push(points[segment].lerp(points[segment + 1], f));
+    }
+    let s_m: Vec<f64> = (0..even.len()).map(|k| k as f64 * PATH_STEP_M).collect();
+    let n = even.len();
+    let heading_rad: Vec<f64> = (0..n)
+        .map(|i| {
+            let (a, b) = (even[i.saturating_sub(1)], even[(i + 1).min(n - 1)]);
+            (b.y - a.y).atan2(b.x - a.x)
+        })
+        .collect();
+    let curvature: Vec<f64> = (0..n)
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+            if b > a {
+                common::units::angle_diff(heading_rad[b], heading_rad[a]).abs() / (s_m[b] - s_m[a])
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let lateral = spec.max_lateral_accel_mps2.get();
+    let limit = spec.speed_limit_mps.get();
+    let mut speed_limit_mps: Vec<f64> =
+        curvature.iter().map(|k| if *k > 1e-6 { limit.min((lateral / k).sqrt()) } else { limit }).collect();
+    for i in (0..n.saturating_sub(1)).rev() {
+        let reachable = (speed_limit_mps[i + 1].powi(2) + 2.0 * PROFILE_DECEL_MPS2 * PATH_STEP_M).sqrt();
+        speed_limit_mps[i] = speed_limit_mps[i].min(reachable);
+    }
+    let inside = |p: Vec2| p.x.abs() <= half_size_m + 1e-9 && p.y.abs() <= half_size_m + 1e-9;
+    let stop_line_s_m = even.iter().position(|p| inside(*p)).map_or(0.0, |i| s_m[i]);
+    let box_exit_s_m = (0..n).rev().find(|i| inside(even[*i])).map_or(stop_line_s_m, |i| s_m[i]);
+    LanePath { kind, points: even, s_m, heading_rad, speed_limit_mps, stop_line_s_m, box_exit_s_m }
+}
+
+/// What the ego does at the junction.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum CrossingDecision {
+    /// Enter the junction.
+    Go,
+    /// Stop at the stop line and wait: an object's conflicting hypotheses are this likely.
+    Yield {
+        /// The object that makes the ego wait.
+        object_id: u32,
+        /// Total probability of its hypotheses that occupy the ego's swept path in its window.
+        probability: f64,
+    },
+}
+
+/// The question [`decide`] answers: may the ego, sweeping `swept` between `enter_s` and
+/// `exit_s` (absolute simulated seconds), enter?
+#[derive(Debug, Clone, Copy)]
+pub struct CrossingQuery<'a> {
+    /// The ego's footprints along its path through the conflict zone.
+    pub swept: &'a [OrientedBox],
+    /// When the ego's front reaches the zone, seconds of simulated time.
+    pub enter_s: f64,
+    /// When its rear leaves the zone, seconds of simulated time.
+    pub exit_s: f64,
+    /// Added before and after the window, seconds.
+    pub margin_s: f64,
+    /// Yield when an object's conflicting probability reaches this.
+    pub yield_probability: f64,
+    /// Added to every side of the other vehicles' boxes, metres.
+    pub inflate_m: f64,
+}
+
+/// Go or yield: for every predicted object, the total probability of its hypotheses with a point
+/// inside the window (plus margin) whose box, inflated and oriented along the trajectory,
+/// overlaps one of the ego's swept footprints. The ego yields to the object with the largest
+/// such probability if it reaches `yield_probability`; otherwise it goes. Hypotheses shorter than
+/// the window say nothing about its rest (the prediction's horizon must cover it).
+#[must_use]
+pub fn decide(query: &CrossingQuery<'_>, predictions: &Predictions) -> CrossingDecision {
+    let (from_s, to_s) = (query.enter_s - query.margin_s, query.exit_s + query.margin_s);
+    let mut worst: Option<(u32, f64)> = None;
+    for object in &predictions.objects {
+        let length_m = object.object.length_m + 2.0 * query.inflate_m;
+        let width_m = object.object.width_m + 2.0 * query.inflate_m;
+        let reach_m = 0.5 * length_m.hypot(width_m);
+        let mut probability = 0.0;
+        for hypothesis in &object.trajectories {
+            let points = &hypothesis.points;
+            let conflicting = points.iter().enumerate().any(|(k, point)| {
+                let t = point.stamp.as_secs_f64();
+                if t < from_s || t > to_s || !(point.x_m.is_finite() && point.y_m.is_finite()) {
+                    return false;
+                }
+                let here = Vec2::new(point.x_m, point.y_m);
+                let (a, b) = if k + 1 < points.len() {
+                    (here, Vec2::new(points[k + 1].x_m, points[k + 1].y_m))
+                } else if k > 0 {
+                    (Vec2::new(points[k - 1].x_m, points[k - 1].y_m), here)
+                } else {
+                    (here, here + Vec2::new(object.object.vx_mps, object.object.vy_mps))
+                };
+                let heading = if a.distance(b) > 1e-6 { (b.y - a.y).atan2(b.x - a.x) } else { 0.0 };
+                let other = OrientedBox::new(here, heading, length_m, width_m);
+                query.swept.iter().any(|ego| {
+                    let ego_reach = ego.half_length_m.hypot(ego.half_width_m);
+                    ego.center.distance(here) <= ego_reach + reach_m && ego.overlaps(&other)
+                })
+            });
+            if conflicting && hypothesis.probability.is_finite() {
+                probability += hypothesis.probability;
+            }
+        }
+        if probability >= query.yield_probability && worst.is_none_or(|(_, p)| probability > p) {
+            worst = Some((object.object.id, probability));
+        }
+    }
+    match worst {
+        Some((object_id, probability)) => CrossingDecision::Yield { object_id, probability },
+        None => CrossingDecision::Go,
+    }
+}
+
+/// The intersection part of the report.
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+pub struct IntersectionReport {
+    /// True when the ego completed all its crossings.
+    pub completed: bool,
+    /// Why not, when it did not.
+    pub message: Option<String>,
+    /// Crossings required.
+    pub crossings_required: usize,
+    /// Crossings completed (the ego reached the end of its exit leg).
+    pub crossings_completed: usize,
+    /// Simulated time at which each crossing was completed, seconds.
+    pub crossing_times_s: Vec<f64>,
+    /// Time the ego stood (below 0.2 m/s) before the stop line, seconds.
+    pub time_waited_s: f64,
+    /// Planner ticks that decided to yield, and to go.
+    pub yield_decisions: u64,
+    /// Planner ticks that decided to go.
+    pub go_decisions: u64,
+    /// Smallest distance between the ego's box and another vehicle's, metres (0 on contact).
+    pub min_gap_m: f64,
+    /// Other vehicles that entered during the run.
+    pub traffic_vehicles: u64,
+    /// Overlaps between two other vehicles (the traffic's own yield rule; should be 0).
+    pub traffic_collisions: u64,
+    /// Tracks the clustering was trained on.
+    pub training_tracks: usize,
+    /// Clusters learned.
+    pub clusters_learned: usize,
+    /// Fraction of training tracks whose cluster's label (its members' majority manoeuvre) is
+    /// their own.
+    pub cluster_purity: f64,
+    /// Vehicles scored for the manoeuvre accuracy (those that entered the junction).
+    pub vehicles_scored: u64,
+    /// Fraction of those whose most probable cluster, in the last prediction before their front
+    /// crossed the stop line, has their true approach and manoeuvre.
+    pub maneuver_accuracy: f64,
+    /// Mean displacement of the most probable hypothesis over its first second, metres.
+    pub ade_1s_m: f64,
+    /// Displacement of the most probable hypothesis after 1 s, metres.
+    pub fde_1s_m: f64,
+    /// Mean displacement over the first 3 s, metres.
+    pub ade_3s_m: f64,
+    /// Displacement after 3 s, metres.
+    pub fde_3s_m: f64,
+    /// Predictions scored at 1 s and at 3 s.
+    pub displacement_samples: (u64, u64),
+    /// Wall time of the training simulation and the clustering, seconds (not deterministic).
+    pub training_wall_s: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use common::messages::{Maneuver, ObjectPrediction, PredictedPoint, PredictedTrajectory, TrackedObject};
+    use common::time::Stamp;
+
+    fn spec() -> IntersectionSpec {
+        ron::from_str("IntersectionSpec()").unwrap()
+    }
+
+    #[test]
+    fn paths_join_the_lanes_and_conflicts_are_geometric() {
+        let geometry = JunctionGeometry::new(&spec());
+        let h = geometry.half_size_m;
+        assert_eq!(geometry.paths.len(), 12);
+        for path in &geometry.paths {
+            assert!((path.stop_line_s_m - 60.0).abs() < 0.5, "{:?} {}", path.kind, path.stop_line_s_m);
+            // Consecutive points 0.2 m apart, heading continuous.
+            for w in path.points.windows(2) {
+                assert!((w[0].distance(w[1]) - 0.2).abs() < 0.02, "{:?}", path.kind);
+            }
+            for w in path.heading_rad.windows(2) {
+                assert!(common::units::angle_diff(w[1], w[0]).abs() < 0.1, "{:?}", path.kind);
+            }
+            let end = *path.points.last().unwrap();
+            assert!((end.x.abs().max(end.y.abs()) - (h + 60.0)).abs() < 0.3, "{:?} ends at {end}", path.kind);
+        }
+        let south_left = geometry.path(PathKind { approach: Approach::South, turn: Turn::Left });
+        let end = *south_left.points.last().unwrap();
+        assert!(end.x < 0.0 && (end.y - 1.75).abs() < 0.05, "exits west on the north lane: {end}");
+        let south_right = geometry.path(PathKind { approach: Approach::South, turn: Turn::Right });
+        let end = *south_right.points.last().unwrap();
+        assert!(end.x > 0.0 && (end.y + 1.75).abs() < 0.05, "exits east on the south lane: {end}");
+        assert!(south_right.speed_limit_mps.iter().any(|v| *v < 6.0), "slows for the turn");
+        let index = |approach, turn| PathKind { approach, turn }.index();
+        let c = &geometry.conflicts;
+        assert!(c[index(Approach::South, Turn::Left)][index(Approach::North, Turn::Straight)]);
+        assert!(c[index(Approach::South, Turn::Straight)][index(Approach::West, Turn::Straight)]);
+        assert!(c[index(Approach::South, Turn::Right)][index(Approach::West, Turn::Straight)], "merge");
+        assert!(!c[index(Approach::South, Turn::Straight)][index(Approach::North, Turn::Straight)]);
+        assert!(!c[index(Approach::South, Turn::Right)][index(Approach::North, Turn::Right)]);
+        assert_eq!(PathKind { approach: Approach::South, turn: Turn::Left }.exit(), Approach::West);
+        assert_eq!(PathKind { approach: Approach::East, turn: Turn::Right }.exit(), Approach::North);
+    }
+
+    fn crossing_object(id: u32, probability_crossing: f64, at_s: f64) -> ObjectPrediction {
+        let object = TrackedObject {
+            id,
+            x_m: -30.0,
+            y_m: 0.0,
+            vx_mps: 10.0,
+            vy_mps: 0.0,
+            s_m: 0.0,
+            d_m: 0.0,
+            length_m: 4.5,
+            width_m: 2.0,
+        };
+        // Crossing the origin eastwards, at the origin at `at_s`; or turning away north at x = -20.
+        let crossing = (0..60)
+            .map(|k| {
+                let t = 0.1 * f64::from(k);
+                PredictedPoint {
+                    stamp: Stamp::from_secs_f64(t),
+                    x_m: -30.0 + 30.0 * t / at_s,
+                    y_m: 0.0,
+                    s_m: 0.0,
+                    d_m: 0.0,
+                    speed_mps: 10.0,
+                    sigma_m: 0.5,
+                }
+            })
+            .collect();
+        let away = (0..60)
+            .map(|k| PredictedPoint {
+                stamp: Stamp::from_secs_f64(0.1 * f64::from(k)),
+                x_m: -25.0,
+                y_m: -0.5 * f64::from(k),
+                s_m: 0.0,
+                d_m: 0.0,
+                speed_mps: 5.0,
+                sigma_m: 0.5,
+            })
+            .collect();
+        ObjectPrediction {
+            object,
+            trajectories: vec![
+                PredictedTrajectory {
+                    maneuver: Maneuver::Prototype(0),
+                    probability: probability_crossing,
+                    points: crossing,
+                },
+                PredictedTrajectory {
+                    maneuver: Maneuver::Prototype(1),
+                    probability: 1.0 - probability_crossing,
+                    points: away,
+                },
+            ],
+        }
+    }
+
+    fn check(probability_crossing: f64, at_s: f64, window: (f64, f64), expected_go: bool) {
+        // The ego crosses the x axis northwards at x = 0.
+        let swept: Vec<OrientedBox> =
+            (-5..=5).map(|k| OrientedBox::new(Vec2::new(0.0, f64::from(k)), 1.57, 4.5, 2.0)).collect();
+        let predictions = Predictions {
+            stamp: Stamp::ZERO,
+            objects: vec![crossing_object(7, probability_crossing, at_s)],
+            health: Default::default(),
+        };
+        let query = CrossingQuery {
+            swept: &swept,
+            enter_s: window.0,
+            exit_s: window.1,
+            margin_s: 0.5,
+            yield_probability: 0.1,
+            inflate_m: 0.3,
+        };
+        let decision = decide(&query, &predictions);
+        assert_eq!(
+            decision == CrossingDecision::Go,
+            expected_go,
+            "{probability_crossing} {at_s} {window:?}: {decision:?}"
+        );
+    }
+
+    #[test]
+    fn the_ego_yields_only_to_likely_conflicts_inside_its_window() {
+        // Likely to cross at 3 s, the ego there from 2 to 4 s: yield.
+        check(0.9, 3.0, (2.0, 4.0), false);
+        // The same crossing after the ego has left (window plus margin ends at 1.5 s): go.
+        check(0.9, 3.0, (0.0, 1.0), true);
+        // Crossing before the ego arrives (it has passed by 5 s): go.
+        check(0.9, 3.0, (5.0, 6.0), true);
+        // Unlikely to cross (5 % < 10 %): go; at 10 % exactly: yield.
+        check(0.05, 3.0, (2.0, 4.0), true);
+        check(0.1, 3.0, (2.0, 4.0), false);
+        // No predictions: go.
+        let swept = [OrientedBox::new(Vec2::ZERO, 0.0, 4.5, 2.0)];
+        let query = CrossingQuery {
+            swept: &swept,
+            enter_s: 0.0,
+            exit_s: 5.0,
+            margin_s: 1.0,
+            yield_probability: 0.1,
+            inflate_m: 0.3,
+        };
+        assert_eq!(decide(&query, &Predictions::default()), CrossingDecision::Go);
+    }
+}
