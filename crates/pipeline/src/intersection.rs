@@ -374,14 +374,14 @@ const PREPARE_M: f64 = 25.0;
 /// Deceleration the speed profiles plan with ahead of a turn, m/s^2.
 const PROFILE_DECEL_MPS2: f64 = 1.5;
 
-/// One lane path through the junction, sampled every 0.2 m.
+/// One lane path through the junction, sampled about every 0.2 m.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LanePath {
     /// Which path.
     pub kind: PathKind,
-    /// Points, map frame.
+    /// Points on the path (about 0.2 m apart), map frame.
     pub points: Vec<Vec2>,
-    /// Arc length at each point, metres.
+    /// Arc length at each point (along the chords), metres.
     pub s_m: Vec<f64>,
     /// Heading at each point, radians.
     pub heading_rad: Vec<f64>,
@@ -403,18 +403,29 @@ impl LanePath {
 
     fn locate(&self, s_m: f64) -> (usize, f64) {
         let s = s_m.clamp(0.0, self.length_m());
-        let index = ((s / PATH_STEP_M) as usize).min(self.points.len().saturating_sub(2));
+        let index = self.s_m.partition_point(|v| *v <= s).saturating_sub(1).min(self.points.len().saturating_sub(2));
         let span = self.s_m[index + 1] - self.s_m[index];
         let fraction = if span > 0.0 { ((s - self.s_m[index]) / span).clamp(0.0, 1.0) } else { 0.0 };
         (index, fraction)
     }
 
-    /// The pose at arc length `s_m` (clamped to the path).
+    /// The pose at arc length `s_m` (clamped to the path): a cubic Hermite segment between the
+    /// two samples around it, with their exact headings as tangents.
     #[must_use]
     pub fn pose_at(&self, s_m: f64) -> Pose2 {
-        let (i, f) = self.locate(s_m);
-        let p = self.points[i].lerp(self.points[i + 1], f);
-        let heading = self.heading_rad[i] + common::units::angle_diff(self.heading_rad[i + 1], self.heading_rad[i]) * f;
+        let (i, u) = self.locate(s_m);
+        let span = self.s_m[i + 1] - self.s_m[i];
+        let (p0, p1) = (self.points[i], self.points[i + 1]);
+        let direction = |h: f64| Vec2::new(h.cos(), h.sin());
+        let (t0, t1) = (direction(self.heading_rad[i]) * span, direction(self.heading_rad[i + 1]) * span);
+        let (u2, u3) = (u * u, u * u * u);
+        let p =
+            p0 * (2.0 * u3 - 3.0 * u2 + 1.0) + t0 * (u3 - 2.0 * u2 + u) + p1 * (-2.0 * u3 + 3.0 * u2) + t1 * (u3 - u2);
+        let d = p0 * (6.0 * u2 - 6.0 * u)
+            + t0 * (3.0 * u2 - 4.0 * u + 1.0)
+            + p1 * (-6.0 * u2 + 6.0 * u)
+            + t1 * (3.0 * u2 - 2.0 * u);
+        let heading = if d.length_squared() > 0.0 { d.y.atan2(d.x) } else { self.heading_rad[i] };
         Pose2::new(p.x, p.y, heading)
     }
 
@@ -531,14 +542,18 @@ fn build_path(kind: PathKind, spec: &IntersectionSpec, half_size_m: f64) -> Lane
             Turn::Right => 1.0,
         };
     let prepare_m = PREPARE_M.min(0.5 * length);
-    // In the frame of a vehicle coming from the south: x to the right, heading +y.
-    let mut local: Vec<Vec2> = Vec::new();
+    let north = std::f64::consts::FRAC_PI_2;
+    // In the frame of a vehicle coming from the south: x to the right, heading +y. Every point
+    // lies exactly on the smooth curve, with its exact heading (the path is interpolated between
+    // them by cubic Hermite segments, so positions are smooth to well below a millimetre).
+    let mut local: Vec<(Vec2, f64)> = Vec::new();
     let entry_y = -half_size_m - length;
     let approach_steps = (length / PATH_STEP_M).ceil() as usize;
     for k in 0..approach_steps {
         let y = entry_y + length * k as f64 / approach_steps as f64;
         let u = (y - (-half_size_m - prepare_m)) / prepare_m;
-        local.push(Vec2::new(0.5 * w + drift_m * smoothstep(u), y));
+        let slope = if (0.0..=1.0).contains(&u) { drift_m * 6.0 * u * (1.0 - u) / prepare_m } else { 0.0 };
+        local.push((Vec2::new(0.5 * w + drift_m * smoothstep(u), y), 1f64.atan2(slope)));
     }
     let start = Vec2::new(0.5 * w + drift_m, -half_size_m);
     let exit_end = half_size_m + length;
@@ -546,73 +561,64 @@ fn build_path(kind: PathKind, spec: &IntersectionSpec, half_size_m: f64) -> Lane
         Turn::Straight => {
             let steps = ((exit_end + half_size_m) / PATH_STEP_M).ceil() as usize;
             for k in 0..=steps {
-                local.push(Vec2::new(start.x, -half_size_m + (exit_end + half_size_m) * k as f64 / steps as f64));
+                let y = -half_size_m + (exit_end + half_size_m) * k as f64 / steps as f64;
+                local.push((Vec2::new(start.x, y), north));
             }
         }
         Turn::Left | Turn::Right => {
+            const SUBSTEPS: usize = 64;
             let left = kind.turn == Turn::Left;
             // Distance from the curve's start to the corner of the entry and exit centre lines.
             let corner_m = if left { half_size_m + 0.5 * w } else { half_size_m - 0.5 * w };
             let angle = if left { std::f64::consts::FRAC_PI_2 } else { -std::f64::consts::FRAC_PI_2 };
-            let unit = unit_turn(angle, 4000);
-            let unit_end = unit.last().copied().unwrap_or(Vec2::X);
-            // Entry along +x: the corner lies at (corner distance, 0); for a quarter turn it is
-            // the end's x.
-            let scale = corner_m / unit_end.x.max(1e-9);
-            let curve_length_m = scale;
+            // Entry along +x: the corner lies at (corner distance, 0), which for a quarter turn
+            // is the end's x; the unit curve's end fixes the scale.
+            let unit_end = unit_turn(angle, 8192).last().copied().unwrap_or(Vec2::X);
+            let curve_length_m = corner_m / unit_end.x.max(1e-9);
             let steps = (curve_length_m / PATH_STEP_M).ceil() as usize;
+            let fine = unit_turn(angle, steps * SUBSTEPS);
             // Rotate the unit curve (entry +x) into the local frame (entry +y): +90 degrees.
-            for k in 1..=steps {
-                let q = unit[(k * 4000) / steps] * scale;
-                local.push(start + Vec2::new(-q.y, q.x));
+            for k in 0..=steps {
+                let q = fine[k * SUBSTEPS] * curve_length_m;
+                let heading = north + angle * smoothstep(k as f64 / steps as f64);
+                local.push((start + Vec2::new(-q.y, q.x), heading));
             }
-            let end = *local.last().expect("the curve has points");
-            let direction = if left { Vec2::new(-1.0, 0.0) } else { Vec2::new(1.0, 0.0) };
+            let (end, _) = *local.last().expect("the curve has points");
+            let (direction, heading) = if left { (Vec2::new(-1.0, 0.0), std::f64::consts::PI) } else { (Vec2::X, 0.0) };
             let remaining_m = exit_end - end.x.abs();
             let exit_steps = (remaining_m / PATH_STEP_M).ceil().max(1.0) as usize;
             for k in 1..=exit_steps {
-                local.push(end + direction * (remaining_m * k as f64 / exit_steps as f64));
+                local.push((end + direction * (remaining_m * k as f64 / exit_steps as f64), heading));
             }
         }
     }
-    let rotation = common::geometry::Transform2::new(Vec2::ZERO, kind.approach.rotation_rad());
-    let points: Vec<Vec2> = local.iter().map(|p| rotation.rotate(*p)).collect();
-    finish_path(kind, points, spec, half_size_m)
+    let rotation_rad = kind.approach.rotation_rad();
+    let rotation = common::geometry::Transform2::new(Vec2::ZERO, rotation_rad);
+    let points: Vec<Vec2> = local.iter().map(|(p, _)| rotation.rotate(*p)).collect();
+    let headings: Vec<f64> = local.iter().map(|(_, h)| common::units::angle_diff(h + rotation_rad, 0.0)).collect();
+    finish_path(kind, points, headings, spec, half_size_m)
 }
 
-fn finish_path(kind: PathKind, points: Vec<Vec2>, spec: &IntersectionSpec, half_size_m: f64) -> LanePath {
-    // Resample at exactly PATH_STEP_M so arc-length lookups are an index computation.
-    let raw_s: Vec<f64> = std::iter::once(0.0)
-        .chain(points.windows(2).scan(0.0, |acc, w| {
-            *acc += w[0].distance(w[1]);
-            Some(*acc)
-        }))
-        .collect();
-    let total = raw_s.last().copied().unwrap_or(0.0);
-    let count = (total / PATH_STEP_M).floor() as usize + 1;
-    let mut even = Vec::with_capacity(count + 1);
-    let mut segment = 0;
-    for k in 0..count {
-        let s = k as f64 * PATH_STEP_M;
-        while segment + 2 < raw_s.len() && raw_s[segment + 1] < s {
-            segment += 1;
+fn finish_path(
+    kind: PathKind,
+    points: Vec<Vec2>,
+    heading_rad: Vec<f64>,
+    spec: &IntersectionSpec,
+    half_size_m: f64,
+) -> LanePath {
+    let mut s_m = Vec::with_capacity(points.len());
+    let mut total = 0.0;
+    for (i, p) in points.iter().enumerate() {
+        if i > 0 {
+            total += points[i - 1].distance(*p);
         }
-        let span = raw_s[segment + 1] - raw_s[segment];
-        let f = if span > 0.0 { ((s - raw_s[segment]) / span).clamp(0.0, 1.0) } else { 0.0 };
-        even.push(points[segment].lerp(points[segment + 1], f));
+        s_m.push(total);
     }
-    let s_m: Vec<f64> = (0..even.len()).map(|k| k as f64 * PATH_STEP_M).collect();
-    let n = even.len();
-    let heading_rad: Vec<f64> = (0..n)
-        .map(|i| {
-            let (a, b) = (even[i.saturating_sub(1)], even[(i + 1).min(n - 1)]);
-            (b.y - a.y).atan2(b.x - a.x)
-        })
-        .collect();
+    let n = points.len();
     let curvature: Vec<f64> = (0..n)
         .map(|i| {
             let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
-            if b > a {
+            if b > a && s_m[b] > s_m[a] {
                 common::units::angle_diff(heading_rad[b], heading_rad[a]).abs() / (s_m[b] - s_m[a])
             } else {
                 0.0
@@ -624,13 +630,13 @@ fn finish_path(kind: PathKind, points: Vec<Vec2>, spec: &IntersectionSpec, half_
     let mut speed_limit_mps: Vec<f64> =
         curvature.iter().map(|k| if *k > 1e-6 { limit.min((lateral / k).sqrt()) } else { limit }).collect();
     for i in (0..n.saturating_sub(1)).rev() {
-        let reachable = (speed_limit_mps[i + 1].powi(2) + 2.0 * PROFILE_DECEL_MPS2 * PATH_STEP_M).sqrt();
+        let reachable = (speed_limit_mps[i + 1].powi(2) + 2.0 * PROFILE_DECEL_MPS2 * (s_m[i + 1] - s_m[i])).sqrt();
         speed_limit_mps[i] = speed_limit_mps[i].min(reachable);
     }
     let inside = |p: Vec2| p.x.abs() <= half_size_m + 1e-9 && p.y.abs() <= half_size_m + 1e-9;
-    let stop_line_s_m = even.iter().position(|p| inside(*p)).map_or(0.0, |i| s_m[i]);
-    let box_exit_s_m = (0..n).rev().find(|i| inside(even[*i])).map_or(stop_line_s_m, |i| s_m[i]);
-    LanePath { kind, points: even, s_m, heading_rad, speed_limit_mps, stop_line_s_m, box_exit_s_m }
+    let stop_line_s_m = points.iter().position(|p| inside(*p)).map_or(0.0, |i| s_m[i]);
+    let box_exit_s_m = (0..n).rev().find(|i| inside(points[*i])).map_or(stop_line_s_m, |i| s_m[i]);
+    LanePath { kind, points, s_m, heading_rad, speed_limit_mps, stop_line_s_m, box_exit_s_m }
 }
 
 /// What the ego does at the junction.
@@ -647,16 +653,23 @@ pub enum CrossingDecision {
     },
 }
 
-/// The question [`decide`] answers: may the ego, sweeping `swept` between `enter_s` and
-/// `exit_s` (absolute simulated seconds), enter?
+/// One footprint of the ego's swept path and when the ego would occupy it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweptBox {
+    /// The footprint.
+    pub footprint: OrientedBox,
+    /// When the ego starts to overlap it, seconds of simulated time.
+    pub enter_s: f64,
+    /// When it stops overlapping it, seconds of simulated time.
+    pub exit_s: f64,
+}
+
+/// The question [`decide`] answers: may the ego, sweeping `swept` (each footprint during its own
+/// part of the crossing window), enter?
 #[derive(Debug, Clone, Copy)]
 pub struct CrossingQuery<'a> {
     /// The ego's footprints along its path through the conflict zone.
-    pub swept: &'a [OrientedBox],
-    /// When the ego's front reaches the zone, seconds of simulated time.
-    pub enter_s: f64,
-    /// When its rear leaves the zone, seconds of simulated time.
-    pub exit_s: f64,
+    pub swept: &'a [SweptBox],
     /// Added before and after the window, seconds.
     pub margin_s: f64,
     /// Yield when an object's conflicting probability reaches this.
@@ -666,13 +679,18 @@ pub struct CrossingQuery<'a> {
 }
 
 /// Go or yield: for every predicted object, the total probability of its hypotheses with a point
-/// inside the window (plus margin) whose box, inflated and oriented along the trajectory,
-/// overlaps one of the ego's swept footprints. The ego yields to the object with the largest
+/// whose box, inflated and oriented along the trajectory, overlaps one of the ego's swept
+/// footprints at a time when the ego occupies that footprint (plus and minus the margin). The ego yields to the object with the largest
 /// such probability if it reaches `yield_probability`; otherwise it goes. Hypotheses shorter than
 /// the window say nothing about its rest (the prediction's horizon must cover it).
 #[must_use]
 pub fn decide(query: &CrossingQuery<'_>, predictions: &Predictions) -> CrossingDecision {
-    let (from_s, to_s) = (query.enter_s - query.margin_s, query.exit_s + query.margin_s);
+    let margin_s = query.margin_s;
+    let (from_s, to_s) = query
+        .swept
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), swept| (a.min(swept.enter_s), b.max(swept.exit_s)));
+    let (from_s, to_s) = (from_s - margin_s, to_s + margin_s);
     let mut worst: Option<(u32, f64)> = None;
     for object in &predictions.objects {
         let length_m = object.object.length_m + 2.0 * query.inflate_m;
@@ -696,9 +714,13 @@ pub fn decide(query: &CrossingQuery<'_>, predictions: &Predictions) -> CrossingD
                 };
                 let heading = if a.distance(b) > 1e-6 { (b.y - a.y).atan2(b.x - a.x) } else { 0.0 };
                 let other = OrientedBox::new(here, heading, length_m, width_m);
-                query.swept.iter().any(|ego| {
+                query.swept.iter().any(|swept| {
+                    let ego = &swept.footprint;
                     let ego_reach = ego.half_length_m.hypot(ego.half_width_m);
-                    ego.center.distance(here) <= ego_reach + reach_m && ego.overlaps(&other)
+                    t >= swept.enter_s - margin_s
+                        && t <= swept.exit_s + margin_s
+                        && ego.center.distance(here) <= ego_reach + reach_m
+                        && ego.overlaps(&other)
                 })
             });
             if conflicting && hypothesis.probability.is_finite() {
@@ -868,21 +890,19 @@ mod tests {
 
     fn check(probability_crossing: f64, at_s: f64, window: (f64, f64), expected_go: bool) {
         // The ego crosses the x axis northwards at x = 0.
-        let swept: Vec<OrientedBox> =
-            (-5..=5).map(|k| OrientedBox::new(Vec2::new(0.0, f64::from(k)), 1.57, 4.5, 2.0)).collect();
+        let swept: Vec<SweptBox> = (-5..=5)
+            .map(|k| SweptBox {
+                footprint: OrientedBox::new(Vec2::new(0.0, f64::from(k)), 1.57, 4.5, 2.0),
+                enter_s: window.0,
+                exit_s: window.1,
+            })
+            .collect();
         let predictions = Predictions {
             stamp: Stamp::ZERO,
             objects: vec![crossing_object(7, probability_crossing, at_s)],
             health: Default::default(),
         };
-        let query = CrossingQuery {
-            swept: &swept,
-            enter_s: window.0,
-            exit_s: window.1,
-            margin_s: 0.5,
-            yield_probability: 0.1,
-            inflate_m: 0.3,
-        };
+        let query = CrossingQuery { swept: &swept, margin_s: 0.5, yield_probability: 0.1, inflate_m: 0.3 };
         let decision = decide(&query, &predictions);
         assert_eq!(
             decision == CrossingDecision::Go,
@@ -902,16 +922,25 @@ mod tests {
         // Unlikely to cross (5 % < 10 %): go; at 10 % exactly: yield.
         check(0.05, 3.0, (2.0, 4.0), true);
         check(0.1, 3.0, (2.0, 4.0), false);
+        // Only the footprints the ego occupies at the time count: the ego reaches the crossing
+        // point (y = 0) only after 6 s, the part of its path south of it from 2 s.
+        let timed: Vec<SweptBox> = (-5..=5)
+            .map(|k| {
+                let y = f64::from(k);
+                SweptBox {
+                    footprint: OrientedBox::new(Vec2::new(0.0, y), 1.57, 4.5, 2.0),
+                    enter_s: 6.0 + 0.5 * y - 0.5,
+                    exit_s: 6.0 + 0.5 * y + 0.5,
+                }
+            })
+            .collect();
+        let predictions =
+            Predictions { stamp: Stamp::ZERO, objects: vec![crossing_object(7, 0.9, 3.0)], health: Default::default() };
+        let query = CrossingQuery { swept: &timed, margin_s: 0.5, yield_probability: 0.1, inflate_m: 0.3 };
+        assert_eq!(decide(&query, &predictions), CrossingDecision::Go, "it has crossed by the time the ego arrives");
         // No predictions: go.
-        let swept = [OrientedBox::new(Vec2::ZERO, 0.0, 4.5, 2.0)];
-        let query = CrossingQuery {
-            swept: &swept,
-            enter_s: 0.0,
-            exit_s: 5.0,
-            margin_s: 1.0,
-            yield_probability: 0.1,
-            inflate_m: 0.3,
-        };
+        let swept = [SweptBox { footprint: OrientedBox::new(Vec2::ZERO, 0.0, 4.5, 2.0), enter_s: 0.0, exit_s: 5.0 }];
+        let query = CrossingQuery { swept: &swept, margin_s: 1.0, yield_probability: 0.1, inflate_m: 0.3 };
         assert_eq!(decide(&query, &Predictions::default()), CrossingDecision::Go);
     }
 }

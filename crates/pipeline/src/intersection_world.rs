@@ -20,7 +20,7 @@
 
 use crate::intersection::{
     Approach, CrossingDecision, CrossingQuery, IntersectionReport, IntersectionSpec, JunctionGeometry, LanePath,
-    PathKind, Turn, decide, route_of,
+    PathKind, SweptBox, Turn, decide, route_of,
 };
 use crate::runtime::{RunOptions, RunOutcome};
 use crate::scenario::{IdmSpec, LoadedScenario, SensorSpec};
@@ -274,16 +274,17 @@ impl IntersectionWorld {
         self.cars.iter().find(|c| c.id == id).map(|c| self.path(c.path).pose_at(c.s_m).position())
     }
 
-    /// True when the ego holds its path: moving within its braking distance of the stop line, or
-    /// inside the junction (until its rear is 8 m past it).
+    /// True when the ego holds its path: moving too fast to stop comfortably before the stop line
+    /// (as the planner judges it, [`can_stop_before`]), or inside the junction (until its rear is
+    /// 8 m past it).
     #[must_use]
     pub fn ego_holds(&self) -> bool {
         let Some(ego) = self.ego.filter(|e| e.active) else { return false };
         let path = self.geometry.path(ego.route);
         let front = ego.s_m + 0.5 * ego.length_m;
         let rear = ego.s_m - 0.5 * ego.length_m;
-        let braking_m = ego.speed_mps * ego.speed_mps / (2.0 * EGO_COMFORT_DECEL_MPS2) + 3.0;
-        let committed = (ego.speed_mps > 0.5 && front >= path.stop_line_s_m - braking_m) || front >= path.stop_line_s_m;
+        let committed = (ego.speed_mps > 0.5 && !can_stop_before(path, ego.s_m, ego.speed_mps, ego.length_m))
+            || front >= path.stop_line_s_m;
         committed && rear <= path.box_exit_s_m + RELEASE_AFTER_M
     }
 
@@ -385,6 +386,38 @@ impl IntersectionWorld {
         let ego_waiting = self.ego.filter(|e| {
             e.active && e.s_m + 0.5 * e.length_m < self.geometry.path(e.route).stop_line_s_m && !self.ego_holds()
         });
+        // A grant is given back while the vehicle is still before its stop line and something
+        // ungranted (a vehicle, or the ego waiting) is ahead of it on its approach: it would hold
+        // the junction while stuck.
+        let snapshot = self.cars.clone();
+        for car in self.cars.iter_mut().filter(|c| c.granted) {
+            let path = &self.geometry.paths[car.path];
+            if car.s_m + 0.5 * CAR_LENGTH_M >= path.stop_line_s_m {
+                continue;
+            }
+            let stuck_behind_car = snapshot.iter().any(|other| {
+                !other.granted
+                    && self.geometry.paths[other.path].kind.approach == path.kind.approach
+                    && other.s_m > car.s_m
+            });
+            let stuck_behind_ego =
+                ego_waiting.is_some_and(|e| e.route.approach == path.kind.approach && e.s_m > car.s_m);
+            if stuck_behind_car || stuck_behind_ego {
+                car.granted = false;
+            }
+        }
+        holders.clear();
+        holders.extend(
+            self.cars
+                .iter()
+                .filter(|c| c.granted && c.s_m - 0.5 * CAR_LENGTH_M <= self.path(c.path).box_exit_s_m + RELEASE_AFTER_M)
+                .map(|c| c.path),
+        );
+        if self.ego_holds()
+            && let Some(ego) = self.ego
+        {
+            holders.push(ego.route.index());
+        }
         let mut requests: Vec<(f64, u32, usize)> = Vec::new();
         for (index, car) in self.cars.iter_mut().enumerate() {
             let path = &self.geometry.paths[car.path];
@@ -637,6 +670,14 @@ impl IntersectionWorld {
         }
         ObjectList { stamp: self.now, objects }
     }
+}
+
+/// True when a vehicle of `length_m` with its centre at `s_m` on `path`, at `speed_mps`, can
+/// still stop (at 2.5 m/s^2, after 0.3 s of build-up) with its front 1 m before the stop line.
+#[must_use]
+pub fn can_stop_before(path: &LanePath, s_m: f64, speed_mps: f64, length_m: f64) -> bool {
+    let stopping_m = speed_mps * speed_mps / (2.0 * EGO_COMFORT_DECEL_MPS2) + 0.3 * speed_mps;
+    stopping_m <= path.stop_line_s_m - STOP_MARGIN_M - 0.5 * length_m - s_m + 1.0
 }
 
 /// The distance between two boxes (0 when they overlap), metres.
@@ -1040,6 +1081,17 @@ fn simulate_profile(
         let t = k as f64 * TICK_S;
         let v0 = path.speed_limit_at(s);
         let mut wanted = EGO_MAX_ACCEL_MPS2 * (1.0 - (v / v0.max(0.1)).powi(4));
+        // A lower limit ahead (a turn): the constant deceleration that meets it, aimed half a
+        // second of travel early since the jerk limit makes the braking build up gradually.
+        let mut ahead_m = 2.0;
+        while ahead_m <= 60.0 {
+            let limit = path.speed_limit_at(s + ahead_m);
+            if limit < v {
+                let distance_m = (ahead_m - 0.5 * v).max(0.5);
+                wanted = wanted.min((limit * limit - v * v) / (2.0 * distance_m));
+            }
+            ahead_m += 2.0;
+        }
         if let Some(target) = stop_at_m {
             wanted = wanted.min(idm(v, v0, target - s + 0.3, v, 0.3));
         }
@@ -1074,7 +1126,7 @@ pub struct IntersectionPlanner {
     crossing: usize,
     committed: bool,
     last_go: bool,
-    swept: BTreeMap<usize, Vec<OrientedBox>>,
+    swept: BTreeMap<usize, Vec<(f64, OrientedBox)>>,
 }
 
 impl IntersectionPlanner {
@@ -1092,6 +1144,29 @@ impl IntersectionPlanner {
             last_go: false,
             swept: BTreeMap::new(),
         }
+    }
+
+    /// The predictions without the objects on the ego's own approach lane moving along it (the
+    /// leader, which the profile follows, and the vehicles queued behind the ego, which wait for
+    /// it): they do not cross its path.
+    fn without_own_lane(&self, path: &LanePath, s_m: f64, predictions: &Predictions) -> Predictions {
+        let objects = predictions
+            .objects
+            .iter()
+            .filter(|prediction| {
+                let object = &prediction.object;
+                let position = Vec2::new(object.x_m, object.y_m);
+                let (along_m, distance_m) = path.project(position, 0.0, path.stop_line_s_m);
+                let velocity = Vec2::new(object.vx_mps, object.vy_mps);
+                let aligned = velocity.length() < 1.0
+                    || velocity.dot(path.pose_at(along_m).direction()) >= 0.7 * velocity.length();
+                let on_lane = distance_m <= 1.5 && along_m < path.stop_line_s_m - 0.5 && aligned;
+                let _ = s_m;
+                !on_lane
+            })
+            .cloned()
+            .collect();
+        Predictions { stamp: predictions.stamp, objects, health: predictions.health.clone() }
     }
 
     /// The nearest predicted object ahead on the route (within 1.5 m of it, moving along it or
@@ -1142,33 +1217,38 @@ impl Stage for IntersectionPlanner {
             CrossingDecision::Go
         } else {
             let go = simulate_profile(path, (s, v, a), None, leader, horizon_s);
-            let time_of =
-                |target: f64| go.s_m.iter().position(|x| *x >= target).map_or(horizon_s, |k| k as f64 * TICK_S);
             let now_s = input.stamp.as_secs_f64();
-            let enter_s = now_s + time_of(path.stop_line_s_m - half);
-            let exit_s = now_s + time_of(path.box_exit_s_m + ZONE_AFTER_M + half);
+            let time_of = |target: f64| go.s_m.iter().position(|x| *x >= target).map(|k| now_s + k as f64 * TICK_S);
             let (length_m, width_m) = (self.ego_length_m, self.ego_width_m);
-            let swept = self.swept.entry(input.route.index()).or_insert_with(|| {
+            let footprints = self.swept.entry(input.route.index()).or_insert_with(|| {
                 let mut boxes = Vec::new();
                 let mut at = path.stop_line_s_m - half;
                 while at <= path.box_exit_s_m + ZONE_AFTER_M + half {
                     let pose = path.pose_at(at);
-                    boxes.push(OrientedBox::new(pose.position(), pose.heading_rad, length_m, width_m));
+                    boxes.push((at, OrientedBox::new(pose.position(), pose.heading_rad, length_m, width_m)));
                     at += 1.0;
                 }
                 boxes
             });
+            // Each footprint is occupied while the ego's centre is within a length of it; one the
+            // ego does not reach within the horizon is not part of this crossing window.
+            let swept: Vec<SweptBox> = footprints
+                .iter()
+                .filter_map(|(at, footprint)| {
+                    let enter_s = time_of(at - length_m)?;
+                    let exit_s = time_of(at + length_m).unwrap_or(now_s + horizon_s);
+                    Some(SweptBox { footprint: *footprint, enter_s, exit_s })
+                })
+                .collect();
+            let others = self.without_own_lane(path, s, &input.predictions);
             let query = CrossingQuery {
-                swept,
-                enter_s,
-                exit_s,
+                swept: &swept,
                 margin_s: self.margin_s,
                 yield_probability: self.yield_probability,
                 inflate_m: 0.3,
             };
-            let decision = decide(&query, &input.predictions);
-            let stopping_m = v * v / (2.0 * EGO_COMFORT_DECEL_MPS2) + 0.3 * v;
-            let can_stop = stopping_m <= stop_target_m - s + 1.0;
+            let decision = decide(&query, &others);
+            let can_stop = can_stop_before(path, s, v, self.ego_length_m);
             let decision = if !can_stop && self.last_go { CrossingDecision::Go } else { decision };
             if decision == CrossingDecision::Go && (!can_stop || s >= stop_target_m - 0.5) {
                 self.committed = true;
@@ -1416,5 +1496,69 @@ mod tests {
         // Going: through the turn below the lateral limit.
         let go = simulate_profile(path, (2.25, 11.0, 0.0), None, None, 20.0);
         assert!(*go.s_m.last().unwrap() > path.box_exit_s_m);
+    }
+}
+
+#[cfg(test)]
+mod probe {
+    use super::*;
+
+    #[test]
+    fn probe_runs() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/intersection.ron");
+        let seeds: Vec<u64> =
+            std::env::var("PROBE_SEEDS").unwrap_or("1".into()).split(',').map(|s| s.parse().unwrap()).collect();
+        for seed in seeds {
+            let mut loaded = crate::scenario::load(&path).unwrap();
+            loaded.scenario.seed = seed;
+            let outcome = run_intersection_with_stack(&loaded, &RunOptions::default()).unwrap();
+            let r = &outcome.report;
+            let i = r.intersection.as_ref().unwrap();
+            eprintln!(
+                "seed {seed}: {:?} sim {:.1} wall {:.2} rtf {:.0} coll {} {:?} acc {:.2}@{:.2} jerk {:.2}@{:.2} starved {}",
+                outcome.ending,
+                r.sim_time_s,
+                r.wall_time_s,
+                r.realtime_factor,
+                r.collisions,
+                r.collision_events,
+                r.max_accel_mps2,
+                r.max_accel_at_s,
+                r.max_jerk_mps3,
+                r.max_jerk_at_s,
+                r.starved_ticks
+            );
+            eprintln!("   {}", serde_json::to_string(i).unwrap());
+        }
+    }
+}
+
+#[cfg(test)]
+mod probe2 {
+    use super::*;
+    #[test]
+    fn probe_path_jerk() {
+        let spec: IntersectionSpec = ron::from_str("IntersectionSpec()").unwrap();
+        let geometry = JunctionGeometry::new(&spec);
+        for path in &geometry.paths {
+            for v in [4.0, 11.0] {
+                let mut m = crate::metrics::MotionMetrics::default();
+                let mut s = 0.0;
+                while s < path.length_m() {
+                    m.record(
+                        path.pose_at(s).position(),
+                        TICK_S,
+                        100.0,
+                        0.0,
+                        common::frenet::Lanes { count: 1, width_m: 1e9 },
+                    );
+                    s += v * TICK_S;
+                }
+                eprintln!(
+                    "{:?} v {v}: acc {:.3} at {} jerk {:.3} at {}",
+                    path.kind, m.max_accel_mps2, m.max_accel_tick, m.max_jerk_mps3, m.max_jerk_tick
+                );
+            }
+        }
     }
 }
