@@ -61,6 +61,8 @@ const STOP_MARGIN_M: f64 = 1.0;
 const RELEASE_AFTER_M: f64 = 8.0;
 /// Prediction and scoring time step, seconds.
 const PREDICTION_STEP_S: f64 = 0.1;
+/// The prediction matches the last this many metres of a track against the prototypes.
+const MATCH_WINDOW_M: f64 = 30.0;
 /// Tracks keep a point only after moving this far from the last one kept, metres.
 const TRACK_SPACING_M: f64 = 0.5;
 
@@ -274,16 +276,25 @@ impl IntersectionWorld {
         self.cars.iter().find(|c| c.id == id).map(|c| self.path(c.path).pose_at(c.s_m).position())
     }
 
-    /// True when the ego holds its path: moving too fast to stop comfortably before the stop line
-    /// (as the planner judges it, [`can_stop_before`]), or inside the junction (until its rear is
-    /// 8 m past it).
+    /// True when the ego holds its path, as the traffic sees it: pulling away from its stop line,
+    /// approaching without braking (deceleration below 0.3 m/s^2) within its stopping distance
+    /// plus 10 m, too fast to stop comfortably before the stop line (as the planner judges it,
+    /// [`can_stop_before`]), or inside the junction (until its rear is 8 m past it).
     #[must_use]
     pub fn ego_holds(&self) -> bool {
         let Some(ego) = self.ego.filter(|e| e.active) else { return false };
         let path = self.geometry.path(ego.route);
         let front = ego.s_m + 0.5 * ego.length_m;
         let rear = ego.s_m - 0.5 * ego.length_m;
-        let committed = (ego.speed_mps > 0.5 && !can_stop_before(path, ego.s_m, ego.speed_mps, ego.length_m))
+        let to_line_m = path.stop_line_s_m - front;
+        // Pulling away from the stop line, approaching without braking within its stopping
+        // distance plus 10 m, too fast to stop, or inside: what the traffic sees as entering.
+        let pulling_away = to_line_m <= STOP_MARGIN_M + 1.0 && ego.accel_mps2 > 0.05;
+        let stopping_m = ego.speed_mps * ego.speed_mps / (2.0 * EGO_COMFORT_DECEL_MPS2) + 0.3 * ego.speed_mps;
+        let not_braking = ego.speed_mps > 0.5 && ego.accel_mps2 > -0.3 && to_line_m <= stopping_m + 10.0;
+        let committed = pulling_away
+            || not_braking
+            || (ego.speed_mps > 0.5 && !can_stop_before(path, ego.s_m, ego.speed_mps, ego.length_m))
             || front >= path.stop_line_s_m;
         committed && rear <= path.box_exit_s_m + RELEASE_AFTER_M
     }
@@ -943,7 +954,10 @@ impl Stage for ClusterPrediction {
             if track.points.last().is_none_or(|last| last.distance(position) >= TRACK_SPACING_M) {
                 track.points.push(position);
             }
-            let mut partial = track.points.clone();
+            // The recent part of the track: the manoeuvre shows there, and the matching does not
+            // depend on where the track began.
+            let recent = track.points.len().saturating_sub((MATCH_WINDOW_M / TRACK_SPACING_M) as usize);
+            let mut partial = track.points[recent..].to_vec();
             if partial.last().is_some_and(|last| *last != position) {
                 partial.push(position);
             }
@@ -1496,69 +1510,5 @@ mod tests {
         // Going: through the turn below the lateral limit.
         let go = simulate_profile(path, (2.25, 11.0, 0.0), None, None, 20.0);
         assert!(*go.s_m.last().unwrap() > path.box_exit_s_m);
-    }
-}
-
-#[cfg(test)]
-mod probe {
-    use super::*;
-
-    #[test]
-    fn probe_runs() {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/intersection.ron");
-        let seeds: Vec<u64> =
-            std::env::var("PROBE_SEEDS").unwrap_or("1".into()).split(',').map(|s| s.parse().unwrap()).collect();
-        for seed in seeds {
-            let mut loaded = crate::scenario::load(&path).unwrap();
-            loaded.scenario.seed = seed;
-            let outcome = run_intersection_with_stack(&loaded, &RunOptions::default()).unwrap();
-            let r = &outcome.report;
-            let i = r.intersection.as_ref().unwrap();
-            eprintln!(
-                "seed {seed}: {:?} sim {:.1} wall {:.2} rtf {:.0} coll {} {:?} acc {:.2}@{:.2} jerk {:.2}@{:.2} starved {}",
-                outcome.ending,
-                r.sim_time_s,
-                r.wall_time_s,
-                r.realtime_factor,
-                r.collisions,
-                r.collision_events,
-                r.max_accel_mps2,
-                r.max_accel_at_s,
-                r.max_jerk_mps3,
-                r.max_jerk_at_s,
-                r.starved_ticks
-            );
-            eprintln!("   {}", serde_json::to_string(i).unwrap());
-        }
-    }
-}
-
-#[cfg(test)]
-mod probe2 {
-    use super::*;
-    #[test]
-    fn probe_path_jerk() {
-        let spec: IntersectionSpec = ron::from_str("IntersectionSpec()").unwrap();
-        let geometry = JunctionGeometry::new(&spec);
-        for path in &geometry.paths {
-            for v in [4.0, 11.0] {
-                let mut m = crate::metrics::MotionMetrics::default();
-                let mut s = 0.0;
-                while s < path.length_m() {
-                    m.record(
-                        path.pose_at(s).position(),
-                        TICK_S,
-                        100.0,
-                        0.0,
-                        common::frenet::Lanes { count: 1, width_m: 1e9 },
-                    );
-                    s += v * TICK_S;
-                }
-                eprintln!(
-                    "{:?} v {v}: acc {:.3} at {} jerk {:.3} at {}",
-                    path.kind, m.max_accel_mps2, m.max_accel_tick, m.max_jerk_mps3, m.max_jerk_tick
-                );
-            }
-        }
     }
 }

@@ -882,18 +882,6 @@ where
         }
         if let Some(ego) = world.ego.filter(|e| e.active) {
             motion.record(ego.pose.position(), TICK_S, speed_limit_mps, 0.5e9, no_lanes);
-                let t = world.now.as_secs_f64();
-                if (5.5..7.5).contains(&t) {
-                    eprintln!(
-                        "TRACE {t:.2} s {:.4} v {:.4} a {:.4} dec {:?} jerk {:.2}",
-                        ego.s_m,
-                        ego.speed_mps,
-                        ego.accel_mps2,
-                        plan.as_ref().map(|p| (p.decision, p.committed, p.stamp.as_secs_f64())),
-                        motion.max_jerk_mps3
-                    );
-                }
-            }
             let path = world.geometry.path(ego.route);
             if ego.speed_mps < 0.2 && ego.s_m + 0.5 * ego.length_m < path.stop_line_s_m {
                 intersection.time_waited_s += TICK_S;

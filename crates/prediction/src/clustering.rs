@@ -8,9 +8,10 @@
 //! while their average distance is below [`ClusteringConfig::merge_threshold_m`]. Each cluster's
 //! prototype is the pointwise mean of its members' resampled trajectories.
 //!
-//! Online ([`PrototypeMatcher`]): a partial trajectory is compared with the matching prefix of each
-//! prototype, the prototype up to the projection of the partial trajectory's last point, both
-//! resampled at `m` points by arc length; with residuals `e_km` the belief
+//! Online ([`PrototypeMatcher`]): a partial trajectory is compared with the matching part of each
+//! prototype, from the projection of the partial trajectory's first point to that of its last
+//! point (the prefix when the partial starts at the prototype's start; a later part when only the
+//! recent part of a track is given), both resampled at `m` points by arc length; with residuals `e_km` the belief
 //! is `b_k ∝ n_k exp(-sum_m e_km^2 / (2 sigma^2))` (`n_k` the cluster's size as prior). This is
 //! the exact posterior under independent Gaussian point errors, recomputed from the whole prefix
 //! at each new observation (a recursive product of per-step likelihoods would count the shared
@@ -55,6 +56,32 @@ pub fn resample_prefix(points: &[Vec2], length_m: f64, count: usize, out: &mut V
         let b = points[(segment + 1).min(points.len() - 1)];
         let span = a.distance(b);
         let fraction = if span > 0.0 { ((target - segment_start_m) / span).clamp(0.0, 1.0) } else { 0.0 };
+        out.push(a.lerp(b, fraction));
+    }
+}
+
+/// Resamples the part of a polyline between arc lengths `from_m` and `to_m` (clamped to it) at
+/// `count` points equally spaced in arc length, into `out` (cleared first).
+pub fn resample_between(points: &[Vec2], from_m: f64, to_m: f64, count: usize, out: &mut Vec<Vec2>) {
+    out.clear();
+    let total = path_length(points);
+    let from = if from_m.is_finite() { from_m.clamp(0.0, total) } else { 0.0 };
+    let to = if to_m.is_finite() { to_m.clamp(from, total) } else { total };
+    if points.is_empty() || count == 0 {
+        return;
+    }
+    let mut travelled = 0.0;
+    let mut segment = 0;
+    for k in 0..count {
+        let target = if count == 1 { from } else { from + (to - from) * k as f64 / (count - 1) as f64 };
+        while segment + 2 < points.len() && travelled + points[segment].distance(points[segment + 1]) < target {
+            travelled += points[segment].distance(points[segment + 1]);
+            segment += 1;
+        }
+        let a = points[segment];
+        let b = points[(segment + 1).min(points.len() - 1)];
+        let span = a.distance(b);
+        let fraction = if span > 0.0 { ((target - travelled) / span).clamp(0.0, 1.0) } else { 0.0 };
         out.push(a.lerp(b, fraction));
     }
 }
@@ -288,8 +315,9 @@ impl PrototypeMatcher {
         self.prototypes.is_empty()
     }
 
-    /// The belief over clusters given a partial trajectory, written to `belief` (one entry per
-    /// cluster, summing to 1; the priors for fewer than two points).
+    /// The belief over clusters given a partial trajectory (which may start anywhere along a
+    /// prototype), written to `belief` (one entry per cluster, summing to 1; the priors for fewer
+    /// than two points).
     pub fn belief_into(&mut self, partial: &[Vec2], belief: &mut Vec<f64>) {
         belief.clear();
         let usable = partial.len() >= 2 && partial.iter().all(|p| p.is_finite());
@@ -302,11 +330,13 @@ impl PrototypeMatcher {
             resample_prefix(partial, length, m, &mut self.scratch_partial);
         }
         let last = partial.last().copied().unwrap_or(Vec2::ZERO);
+        let first = partial.first().copied().unwrap_or(Vec2::ZERO);
         for (prototype, log_prior) in self.prototypes.iter().zip(&self.log_priors) {
             let mut log_weight = *log_prior;
             if usable {
-                let prefix_m = projected_arc_length(prototype, last);
-                resample_prefix(prototype, prefix_m, m, &mut self.scratch_prototype);
+                let end_m = projected_arc_length(prototype, last);
+                let start_m = projected_arc_length(prototype, first).min(end_m);
+                resample_between(prototype, start_m, end_m, m, &mut self.scratch_prototype);
                 let squared: f64 =
                     self.scratch_partial.iter().zip(&self.scratch_prototype).map(|(a, b)| a.distance_squared(*b)).sum();
                 log_weight -= squared * inv_two_sigma2;
@@ -411,6 +441,13 @@ mod tests {
         let continuation = matcher.continuation(best, &partial);
         assert!((continuation[0] - Vec2::new(15.0, 20.0)).length() < 1e-9);
         assert!((*continuation.last().unwrap() - Vec2::new(30.0, 40.2)).length() < 0.5, "{continuation:?}");
+        // A partial seen only from half-way along the diagonal still matches it.
+        let late = line(Vec2::new(15.0, 20.0), Vec2::new(24.0, 32.0), 6);
+        let best = matcher.predict(&late, 1)[0].0;
+        assert!(clustering.clusters[best].members.contains(&1), "the diagonal group, seen late");
+        let mut between = Vec::new();
+        resample_between(&[Vec2::ZERO, Vec2::new(10.0, 0.0)], 2.0, 4.0, 3, &mut between);
+        assert!((between[1] - Vec2::new(3.0, 0.0)).length() < 1e-12);
         assert!(cluster_trajectories(&[], &ClusteringConfig::default()).is_err());
         assert!(cluster_trajectories(&[vec![Vec2::ZERO]], &ClusteringConfig::default()).is_err());
     }
