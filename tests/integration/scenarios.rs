@@ -176,3 +176,66 @@ fn a_parking_run_is_reproducible_apart_from_wall_clock_fields() {
     };
     assert_eq!(strip(&run("parking")), strip(&run("parking")));
 }
+
+fn run_seed(name: &str, seed: u64) -> pipeline::report::Report {
+    let mut loaded = pipeline::scenario::load(&scenario_path(name)).expect("the shipped scenario is valid");
+    loaded.scenario.seed = seed;
+    let outcome = pipeline::stages::run_with_stack(&loaded, &RunOptions::default()).expect("the stack builds");
+    assert_eq!(outcome.ending, Ending::Completed, "{name} seed {seed}");
+    outcome.report
+}
+
+#[test]
+fn the_ego_crosses_the_junction_among_turning_traffic() {
+    for seed in 1..=3 {
+        let report = run_seed("intersection", seed);
+        let section = report.intersection.as_ref().expect("an intersection run reports its section");
+        // intersection.ron's own pass criteria: every crossing completed, no collision, total
+        // acceleration and jerk within 10 m/s^2 and 10 m/s^3 over 0.02 s.
+        assert!(section.completed, "seed {seed}: {section:?}");
+        assert_eq!(section.crossings_completed, 3, "seed {seed}");
+        assert_eq!(report.collisions, 0, "seed {seed}: {:?}", report.collision_events);
+        assert!(
+            report.max_accel_mps2 <= 10.0,
+            "seed {seed}: accel {} at {} s",
+            report.max_accel_mps2,
+            report.max_accel_at_s
+        );
+        assert!(
+            report.max_jerk_mps3 <= 10.0,
+            "seed {seed}: jerk {} at {} s",
+            report.max_jerk_mps3,
+            report.max_jerk_at_s
+        );
+        assert_eq!(report.speed_limit_exceeded_s, 0.0, "seed {seed}: above the limit");
+        // The learned clustering: one cluster per approach and manoeuvre, and the manoeuvre read
+        // correctly from the track before the vehicle enters (1.0 on every seed of 1..=20 when
+        // this was written; the bound leaves room for one miss in twenty).
+        assert_eq!(section.clusters_learned, 12, "seed {seed}");
+        assert!(section.maneuver_accuracy >= 0.95, "seed {seed}: accuracy {}", section.maneuver_accuracy);
+        assert!(section.vehicles_scored >= 5, "seed {seed}: {} vehicles", section.vehicles_scored);
+        assert!(section.fde_1s_m < 1.0 && section.fde_3s_m < 6.0, "seed {seed}: {section:?}");
+        assert_eq!(section.traffic_collisions, 0, "seed {seed}: the traffic's own yield rule");
+        assert!(section.min_gap_m > 0.0, "seed {seed}");
+    }
+}
+
+#[test]
+fn an_intersection_run_is_reproducible_apart_from_wall_clock_fields() {
+    let strip = |report: &pipeline::report::Report| {
+        let mut value = serde_json::to_value(report).expect("reports serialise");
+        let object = value.as_object_mut().expect("an object");
+        for field in ["wall_time_s", "peak_rss_mb", "realtime_factor"] {
+            object.remove(field);
+        }
+        for stage in object["stages"].as_object_mut().expect("stages").values_mut() {
+            if let Some(stage) = stage.as_object_mut() {
+                stage.remove("step_p50_us");
+                stage.remove("step_p99_us");
+            }
+        }
+        object["intersection"].as_object_mut().expect("an intersection section").remove("training_wall_s");
+        value.to_string()
+    };
+    assert_eq!(strip(&run_seed("intersection", 2)), strip(&run_seed("intersection", 2)));
+}

@@ -12,11 +12,13 @@
 //! asks for the junction; requests are served first come, first served, and one is granted when
 //! no vehicle holding a conflicting path (see [`JunctionGeometry::conflicts`]) is still within
 //! 8 m past the junction, when it is the first ungranted vehicle of its approach, and when the
-//! ego neither holds a conflicting path nor waits ahead of it on the same approach. A vehicle
-//! without a grant brakes (IDM) for a standing obstacle 1 m before its stop line. The ego holds
-//! its path while it is moving within its braking distance (at 2.5 m/s^2, plus 3 m) of its stop
-//! line or is inside the junction: the traffic sees a car that can no longer stop. The ego's own
-//! decision is the stack's.
+//! ego neither holds a conflicting path nor waits ahead of it on the same approach; a grant is
+//! given back while its vehicle, still before the stop line, is stuck behind an ungranted one (or
+//! the waiting ego). A vehicle without a grant brakes (IDM) for a standing obstacle 1 m before
+//! its stop line. The ego holds its path, as the traffic sees it, while it pulls away from its
+//! stop line, approaches without braking within its stopping distance plus 10 m, is too fast to
+//! stop, or is inside the junction ([`IntersectionWorld::ego_holds`]). The ego's own decision is
+//! the stack's.
 
 use crate::intersection::{
     Approach, CrossingDecision, CrossingQuery, IntersectionReport, IntersectionSpec, JunctionGeometry, LanePath,
@@ -858,7 +860,7 @@ struct Track {
 }
 
 /// The prediction stage: per object, its track so far (a point per 0.5 m of travel), the belief
-/// over the learned clusters ([`PrototypeMatcher`]), and for each cluster with at least 2 %
+/// over the learned clusters from the track's last 30 m ([`PrototypeMatcher`]), and for each cluster with at least 2 %
 /// (at most four, renormalised to sum to 1) the prototype's continuation from the object,
 /// timed by the cluster's learned speed profile blended from the object's measured speed
 /// (the difference decays with a 1.5 s time constant).
