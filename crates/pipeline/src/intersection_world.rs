@@ -1165,7 +1165,7 @@ impl IntersectionPlanner {
     /// The predictions without the objects on the ego's own approach lane moving along it (the
     /// leader, which the profile follows, and the vehicles queued behind the ego, which wait for
     /// it): they do not cross its path.
-    fn without_own_lane(&self, path: &LanePath, s_m: f64, predictions: &Predictions) -> Predictions {
+    fn without_own_lane(path: &LanePath, predictions: &Predictions) -> Predictions {
         let objects = predictions
             .objects
             .iter()
@@ -1177,7 +1177,6 @@ impl IntersectionPlanner {
                 let aligned = velocity.length() < 1.0
                     || velocity.dot(path.pose_at(along_m).direction()) >= 0.7 * velocity.length();
                 let on_lane = distance_m <= 1.5 && along_m < path.stop_line_s_m - 0.5 && aligned;
-                let _ = s_m;
                 !on_lane
             })
             .cloned()
@@ -1256,7 +1255,7 @@ impl Stage for IntersectionPlanner {
                     Some(SweptBox { footprint: *footprint, enter_s, exit_s })
                 })
                 .collect();
-            let others = self.without_own_lane(path, s, &input.predictions);
+            let others = Self::without_own_lane(path, &input.predictions);
             let query = CrossingQuery {
                 swept: &swept,
                 margin_s: self.margin_s,
