@@ -469,11 +469,11 @@ impl IntersectionWorld {
             let other = self.path(other_path);
             let gap = if other.kind.approach == path.kind.approach {
                 (other_s > s_m && other_s - 0.5 * other_length < other.box_exit_s_m + 2.0)
-                    .then(|| other_s - s_m - 0.5 * (CAR_LENGTH_M + other_length))
+                    .then_some(other_s - s_m - 0.5 * (CAR_LENGTH_M + other_length))
             } else if other.kind.exit() == path.kind.exit() {
                 let (mine, theirs) = (s_m - path.box_exit_s_m, other_s - other.box_exit_s_m);
                 (theirs > mine && theirs > -5.0 && mine > -30.0)
-                    .then(|| theirs - mine - 0.5 * (CAR_LENGTH_M + other_length))
+                    .then_some(theirs - mine - 0.5 * (CAR_LENGTH_M + other_length))
             } else {
                 None
             };
