@@ -162,7 +162,7 @@ impl ApproachRates {
 impl Default for ApproachRates {
     fn default() -> Self {
         let rate = |v| NonNegative::new(v).expect("a non-negative default");
-        Self { north: rate(6.0), east: rate(6.0), south: rate(3.0), west: rate(6.0) }
+        Self { north: rate(4.0), east: rate(4.0), south: rate(2.0), west: rate(4.0) }
     }
 }
 
@@ -293,7 +293,7 @@ fn default_yield_probability() -> Probability {
     Probability::new(0.05).expect("a probability")
 }
 fn default_margin() -> NonNegative {
-    NonNegative::new(1.5).expect("a non-negative default")
+    NonNegative::new(1.0).expect("a non-negative default")
 }
 
 /// The ego's route of crossing `index` (0-based), cycling through `routes`.
