@@ -1494,6 +1494,36 @@ mod tests {
         assert!(checked > 100, "{checked}");
     }
 
+    // Regression: a vehicle granted while the ego approached, then stuck behind the ego waiting at
+    // its stop line, held the junction for ever; the ego waited for the traffic it blocked.
+    #[test]
+    fn a_grant_is_given_back_behind_the_waiting_ego() {
+        let loaded = shipped();
+        let mut world = IntersectionWorld::for_scenario(&loaded).unwrap();
+        let route = world.ego.unwrap().route;
+        let stop_line_s_m = world.geometry.path(route).stop_line_s_m;
+        if let Some(ego) = &mut world.ego {
+            ego.s_m = stop_line_s_m - STOP_MARGIN_M - 0.5 * ego.length_m;
+            ego.speed_mps = 0.0;
+            ego.pose = world.geometry.path(route).pose_at(ego.s_m);
+        }
+        let behind = PathKind { approach: route.approach, turn: Turn::Straight };
+        world.cars.push(Car {
+            id: 500,
+            path: behind.index(),
+            s_m: stop_line_s_m - 15.0,
+            speed_mps: 0.0,
+            accel_mps2: 0.0,
+            desired_mps: 10.0,
+            granted: true,
+            requested_at_s: Some(0.0),
+        });
+        assert!(!world.ego_holds());
+        world.step(None);
+        let car = world.cars.iter().find(|c| c.id == 500).unwrap();
+        assert!(!car.granted, "the grant is given back while the ego waits ahead");
+    }
+
     #[test]
     fn a_yielding_profile_stops_before_the_line_within_the_comfort_limits() {
         let spec: IntersectionSpec = ron::from_str("IntersectionSpec()").unwrap();

@@ -886,7 +886,10 @@ where
             if ego.speed_mps < 0.2 && ego.s_m + 0.5 * ego.length_m < path.stop_line_s_m {
                 intersection.time_waited_s += TICK_S;
             }
-        } else {
+        } else if let Some(ego) = world.ego {
+            // Off the map between crossings: the tick still counts (so `max_*_at_s` stay
+            // simulated times), the jump to the next start does not.
+            motion.record(ego.pose.position(), TICK_S, speed_limit_mps, 0.5e9, no_lanes);
             motion.restart();
         }
         intersection.min_gap_m = intersection.min_gap_m.min(world.ego_min_gap_m());
