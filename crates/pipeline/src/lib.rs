@@ -9,6 +9,8 @@
 pub mod bicycle;
 pub mod cli;
 pub mod html_report;
+pub mod intersection;
+pub mod intersection_world;
 pub mod json_text;
 pub mod metrics;
 pub mod parking;

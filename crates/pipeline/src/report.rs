@@ -96,6 +96,9 @@ pub struct Report {
     /// The path-tracking errors, in runs with a bicycle ego only (left out of the others).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tracking: Option<crate::bicycle::TrackingReport>,
+    /// The intersection outcome, in intersection runs only (left out of other reports).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub intersection: Option<crate::intersection::IntersectionReport>,
     #[serde(skip)]
     localization_squared_sum: f64,
     #[serde(skip)]
@@ -122,11 +125,17 @@ pub const RECOVERED_M: f64 = 1.0;
 
 impl Report {
     /// Why a run that completed still failed its task, if it did: a parking run that did not
-    /// park. The command line exits with 1 and a sweep counts the seed as failed.
+    /// park, an intersection run that did not complete its crossings. The command line exits
+    /// with 1 and a sweep counts the seed as failed (keeping its report line).
     #[must_use]
     pub fn task_failure(&self) -> Option<String> {
-        let parking = self.parking.as_ref().filter(|parking| !parking.reached)?;
-        Some(format!("did not park: {}", parking.message.as_deref().unwrap_or("unknown reason")))
+        if let Some(parking) = self.parking.as_ref().filter(|parking| !parking.reached) {
+            return Some(format!("did not park: {}", parking.message.as_deref().unwrap_or("unknown reason")));
+        }
+        let section = self.intersection.as_ref().filter(|section| !section.completed)?;
+        Some(section.message.clone().unwrap_or_else(|| {
+            format!("completed {} of {} crossings", section.crossings_completed, section.crossings_required)
+        }))
     }
 
     /// An empty report for a scenario.
@@ -165,6 +174,7 @@ impl Report {
             recorded_messages: 0,
             parking: None,
             tracking: None,
+            intersection: None,
             localization_squared_sum: 0.0,
             traffic_allowed_sum: (0.0, 0),
             localization_samples: 0,

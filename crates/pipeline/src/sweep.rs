@@ -147,8 +147,8 @@ pub fn run_sweep(loaded: &LoadedScenario, plan: &SweepPlan, dir: &Path) -> ExitC
                     }
                     update_worst(&mut worst, &report, seed);
                     let mut row = crate::sweep_report::SweepRow::from_report(seed, &report);
-                    // A run that completed but failed its task (did not park) is a failure too;
-                    // its report line is kept.
+                    // A run that completed but failed its task (did not park, did not complete
+                    // its crossings) is a failure too; its report line is kept.
                     if let Some(reason) = report.task_failure() {
                         failures += 1;
                         row.error = Some(reason);
