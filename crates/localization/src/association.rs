@@ -33,6 +33,8 @@ pub struct NearestLandmarkLookup {
 
 /// Marks a cell code as an offset into the candidate lists.
 const LIST_FLAG: u32 = 1 << 31;
+/// Most cells [`NearestLandmarkLookup::nearest_in_box`] reads.
+pub const MAX_BOX_CELLS: usize = 16;
 /// "No landmark" from [`NearestLandmarkLookup::nearest_index`].
 pub const NO_LANDMARK: u32 = u32::MAX;
 
@@ -165,6 +167,37 @@ impl NearestLandmarkLookup {
         self.grid_lookup(x, y).unwrap_or(NO_LANDMARK)
     }
 
+    /// The landmark that is the unique nearest one to every point of the axis-aligned box
+    /// `[lo, hi]`, when the grid shows it cheaply: the box lies inside the grid, covers at most
+    /// [`MAX_BOX_CELLS`] cells and each of them has that landmark as its only candidate. `None`
+    /// otherwise (the caller then asks point by point). A particle cloud is usually much smaller
+    /// than the spacing of the landmarks, so one answer serves the whole cloud.
+    #[must_use]
+    pub fn nearest_in_box(&self, lo: Vec2, hi: Vec2) -> Option<u32> {
+        let (fx0, fy0) = ((lo.x - self.origin.x) * self.inv_cell_m, (lo.y - self.origin.y) * self.inv_cell_m);
+        let (fx1, fy1) = ((hi.x - self.origin.x) * self.inv_cell_m, (hi.y - self.origin.y) * self.inv_cell_m);
+        // NaN fails the comparisons.
+        if !(fx0 >= 0.0 && fy0 >= 0.0 && fx1 < self.columns_f && fy1 < self.rows_f && fx0 <= fx1 && fy0 <= fy1) {
+            return None;
+        }
+        let (c0, c1) = (fx0.floor() as usize, fx1.floor() as usize);
+        let (r0, r1) = (fy0.floor() as usize, fy1.floor() as usize);
+        if (c1 - c0 + 1) * (r1 - r0 + 1) > MAX_BOX_CELLS {
+            return None;
+        }
+        let first = *self.cells.get(r0 * self.columns + c0)?;
+        if first >= LIST_FLAG {
+            return None;
+        }
+        for row in r0..=r1 {
+            let cells = self.cells.get(row * self.columns + c0..=row * self.columns + c1)?;
+            if cells.iter().any(|&code| code != first) {
+                return None;
+            }
+        }
+        Some(first)
+    }
+
     /// The margin the grid was built with, metres.
     #[must_use]
     pub fn margin_m(&self) -> f64 {
@@ -214,6 +247,30 @@ mod tests {
             }
         }
         assert!(lookup.nearest(Vec2::new(f64::NAN, 0.0)).is_none());
+    }
+
+    #[test]
+    fn a_box_answer_is_the_nearest_landmark_of_every_point_in_the_box() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let landmarks =
+            (0..40).map(|id| Landmark { id, x_m: rng.random_range(-50.0..80.0), y_m: rng.random_range(-20.0..30.0) });
+        let lookup = NearestLandmarkLookup::new(LandmarkMap::new(landmarks.collect()), 1.0, 5.0);
+        let mut answered = 0;
+        for _ in 0..5_000 {
+            let lo = Vec2::new(rng.random_range(-60.0..90.0), rng.random_range(-30.0..40.0));
+            let hi = lo + Vec2::new(rng.random_range(0.0..2.5), rng.random_range(0.0..2.5));
+            let Some(index) = lookup.nearest_in_box(lo, hi) else { continue };
+            answered += 1;
+            for _ in 0..20 {
+                let point = Vec2::new(rng.random_range(lo.x..=hi.x), rng.random_range(lo.y..=hi.y));
+                assert_eq!(lookup.nearest_index_within_margin(point.x, point.y), index);
+            }
+        }
+        assert!(answered > 1_000, "only {answered} boxes answered");
+        let inside = Vec2::new(0.0, 0.0);
+        assert!(lookup.nearest_in_box(inside, inside - Vec2::splat(0.1)).is_none(), "an inverted box");
+        assert!(lookup.nearest_in_box(Vec2::new(f64::NAN, 0.0), inside).is_none());
+        assert!(lookup.nearest_in_box(Vec2::splat(-1e6), inside).is_none(), "outside the grid");
     }
 
     #[test]

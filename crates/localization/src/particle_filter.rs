@@ -1148,22 +1148,62 @@ impl ParticleFilter {
         };
         let n = particles.len();
         let (xs, ys, coss, sins) = (&particles.x[..n], &particles.y[..n], &particles.cos[..n], &particles.sin[..n]);
-        for i in 0..n {
-            let (x, y, c, s) = (xs[i], ys[i], coss[i], sins[i]);
-            let mut sum = 0.0;
-            for o in near {
-                let point = transform_observation(x, y, c, s, *o);
-                sum += gated(point.x, point.y).0;
+        // Observation by observation, each particle's sum in the same order (near ones, then far
+        // ones) as a particle-by-particle loop would add it. When the whole cloud's transformed
+        // points of an observation fall where one landmark is nearest everywhere (the common
+        // case: the cloud is much smaller than the spacing of the landmarks), that landmark
+        // serves all particles without a lookup each; the results are the same bits either way.
+        out.resize(n, 0.0);
+        for (k, o) in near.iter().chain(far).enumerate() {
+            let in_range_test = k >= near.len();
+            // Plain comparisons (a NaN point is skipped here and gated below, as a lookup would).
+            let (mut lo_x, mut lo_y, mut hi_x, mut hi_y) =
+                (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+            for i in 0..n {
+                let point = transform_observation(xs[i], ys[i], coss[i], sins[i], *o);
+                lo_x = if point.x < lo_x { point.x } else { lo_x };
+                lo_y = if point.y < lo_y { point.y } else { lo_y };
+                hi_x = if point.x > hi_x { point.x } else { hi_x };
+                hi_y = if point.y > hi_y { point.y } else { hi_y };
             }
-            for o in far {
-                let point = transform_observation(x, y, c, s, *o);
-                let (d2, landmark) = gated(point.x, point.y);
-                let in_range = landmark.is_some_and(|l| (l.x - x) * (l.x - x) + (l.y - y) * (l.y - y) <= range2);
-                sum += if in_range { d2 } else { gate2 };
+            let (lo, hi) = (Vec2::new(lo_x, lo_y), Vec2::new(hi_x, hi_y));
+            let sums = &mut out[..n];
+            match lookup.nearest_in_box(lo, hi).and_then(|index| positions.get(index as usize)) {
+                Some(&landmark) => {
+                    for i in 0..n {
+                        let (x, y) = (xs[i], ys[i]);
+                        let point = transform_observation(x, y, coss[i], sins[i], *o);
+                        let (dx, dy) = (point.x - landmark.x, point.y - landmark.y);
+                        let d2 = dx * dx * inv_sx2 + dy * dy * inv_sy2;
+                        let mut term = if d2 < gate2 { d2 } else { gate2 };
+                        if in_range_test {
+                            let in_range =
+                                (landmark.x - x) * (landmark.x - x) + (landmark.y - y) * (landmark.y - y) <= range2;
+                            term = if in_range { term } else { gate2 };
+                        }
+                        sums[i] += term;
+                    }
+                }
+                None => {
+                    for i in 0..n {
+                        let (x, y) = (xs[i], ys[i]);
+                        let point = transform_observation(x, y, coss[i], sins[i], *o);
+                        let (d2, landmark) = gated(point.x, point.y);
+                        let term = if in_range_test {
+                            let in_range =
+                                landmark.is_some_and(|l| (l.x - x) * (l.x - x) + (l.y - y) * (l.y - y) <= range2);
+                            if in_range { d2 } else { gate2 }
+                        } else {
+                            d2
+                        };
+                        sums[i] += term;
+                    }
+                }
             }
-            let log_likelihood = -0.5 * sum;
-            best = best.max(log_likelihood);
-            out.push(log_likelihood);
+        }
+        for value in out.iter_mut() {
+            *value *= -0.5;
+            best = best.max(*value);
         }
         best
     }
