@@ -112,6 +112,13 @@ impl ProcessModel {
             }
             ProcessModel::LaneKeeping => (longitudinal_cv, keep_lateral(lanes.center_d(lane?))),
             ProcessModel::LaneChangeLeft | ProcessModel::LaneChangeRight => {
+                // A lane change needs forward motion: a car's lateral speed is bounded by its
+                // speed times the tangent of its heading, so a standing car cannot follow a
+                // timed lateral template (a stopped car "changing lanes" on the spot would block
+                // both neighbouring lanes for whoever wants to pass it).
+                if !(start.s_dot_mps.abs() >= parameters.min_lane_change_speed_mps) {
+                    return None;
+                }
                 let current = lane?;
                 let target = if self == ProcessModel::LaneChangeLeft {
                     lanes.left_of(current)?
@@ -254,6 +261,9 @@ pub struct ModelParameters {
     pub stop_decel_mps2: f64,
     /// Bound on the acceleration the constant-acceleration model extrapolates, m/s^2.
     pub max_acceleration_mps2: f64,
+    /// Below this speed along the lane the lane-change models do not apply (a standing car
+    /// cannot move sideways on a timed template), m/s.
+    pub min_lane_change_speed_mps: f64,
 }
 
 impl Default for ModelParameters {
@@ -265,6 +275,7 @@ impl Default for ModelParameters {
             lane_change_speed_margin_mps: 0.15,
             stop_decel_mps2: 2.5,
             max_acceleration_mps2: 4.0,
+            min_lane_change_speed_mps: 2.0,
         }
     }
 }
@@ -414,6 +425,18 @@ mod tests {
         assert!(plan(ProcessModel::LaneChangeRight, &state(11.0, 20.0, 0.0)).is_none(), "no lane right of lane 2");
         assert!(plan(ProcessModel::LaneKeeping, &state(-9.0, 20.0, 0.0)).is_none(), "off the carriageway");
         assert!(plan(ProcessModel::ConstantVelocity, &state(-9.0, 20.0, 0.0)).is_some());
+    }
+
+    #[test]
+    fn a_standing_car_has_no_lane_change_model() {
+        let lanes = Lanes::default();
+        let standing = state(lanes.center_d(1), 0.0, 0.0);
+        assert!(plan(ProcessModel::LaneChangeLeft, &standing).is_none());
+        assert!(plan(ProcessModel::LaneChangeRight, &standing).is_none());
+        assert!(plan(ProcessModel::LaneKeeping, &standing).is_some());
+        let rolling = state(lanes.center_d(1), 2.5, 0.0);
+        assert!(plan(ProcessModel::LaneChangeLeft, &rolling).is_some());
+        assert!(plan(ProcessModel::LaneChangeLeft, &state(lanes.center_d(1), f64::NAN, 0.0)).is_none());
     }
 
     #[test]

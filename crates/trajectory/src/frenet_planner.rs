@@ -115,7 +115,8 @@ pub struct FrenetPlannerConfig {
     pub speed_offsets_mps: Vec<f64>,
     /// End offsets from the follow position, metres.
     pub follow_offsets_m: Vec<f64>,
-    /// Below this speed the planner does not move laterally between lanes, m/s.
+    /// Below this speed the planner does not move laterally between lanes, m/s (except to pull out
+    /// into a lane change it was asked for, with a delayed lateral move).
     pub low_speed_mps: f64,
     /// Ego length, metres.
     pub vehicle_length_m: f64,
@@ -129,6 +130,9 @@ pub struct FrenetPlannerConfig {
     pub min_gap_m: f64,
     /// See `min_gap_m`, seconds.
     pub min_time_gap_s: f64,
+    /// Hard gap to a vehicle ahead that stands still (below 0.5 m/s), metres: room to pull out
+    /// around it (a pull-out from standstill needs about 15 m: measured on stopped-vehicle.ron, 10 m left seed 7 stuck).
+    pub min_stationary_gap_m: f64,
     /// Gap kept to a leader the planner picks itself: `min_gap_m + follow_time_gap_s * v_leader`.
     pub follow_time_gap_s: f64,
     /// Predicted hypotheses below this probability are ignored (an object's most probable one never is).
@@ -168,6 +172,7 @@ impl Default for FrenetPlannerConfig {
             collision_margin_lat_m: 0.2,
             min_gap_m: 2.0,
             min_time_gap_s: 0.5,
+            min_stationary_gap_m: 15.0,
             follow_time_gap_s: 1.5,
             min_hypothesis_probability: 0.05,
             max_checked: 64,
@@ -250,6 +255,7 @@ impl FrenetPlannerConfig {
         non_negative("collision_margin_lat_m", self.collision_margin_lat_m)?;
         non_negative("min_gap_m", self.min_gap_m)?;
         non_negative("min_time_gap_s", self.min_time_gap_s)?;
+        non_negative("min_stationary_gap_m", self.min_stationary_gap_m)?;
         non_negative("follow_time_gap_s", self.follow_time_gap_s)?;
         non_negative("min_hypothesis_probability", self.min_hypothesis_probability)?;
         positive("stitch_tolerance_m", self.stitch_tolerance_m)?;
@@ -629,6 +635,10 @@ pub struct FrenetPlanner {
 const MAX_EMERGENCY_CHECKS: usize = 32;
 /// A limit excess up to this fraction ranks before a headway violation in the fallback.
 const SMALL_EXCESS: f64 = 0.1;
+/// How long a pull-out from below the low speed waits before it moves sideways, seconds.
+const PULL_OUT_DELAYS_S: [f64; 2] = [1.0, 2.0];
+/// A pull-out rolls to the low speed plus this, m/s.
+const PULL_OUT_EXTRA_MPS: f64 = 2.0;
 /// Fractions of the checked limits the emergency braking profiles use.
 const EMERGENCY_STRENGTHS: [f64; 2] = [0.95, 0.75];
 /// Added to an emergency profile's cost: dearer than any lattice candidate.
@@ -762,7 +772,7 @@ impl FrenetPlanner {
         self.lateral_commitment = match (stitched, self.previous) {
             (Some(_), Some(previous)) => {
                 let left_s = previous.d.duration_s() - (input.now - previous.start).as_secs_f64();
-                let end_d = previous.d.polynomial.position(previous.d.duration_s());
+                let end_d = previous.d.end_position();
                 (left_s > 0.0).then(|| (left_s, nearest_lane(lanes, end_d)))
             }
             _ => None,
@@ -1111,7 +1121,17 @@ impl FrenetPlanner {
         let s0 = start.s.position;
         let d0 = start.d.position;
         for lane in 0..lanes.count {
-            if low_speed && lane != start_lane {
+            // Below the low speed only the start lane is planned, except a lane change that was
+            // asked for: it may pull out once the car rolls (a delayed lateral move, priced
+            // against rolling to the pull-out speed, not following the vehicle it leaves behind).
+            // Without it a car that stopped behind a stopped vehicle, boxed in, could never
+            // leave: lateral moves need speed, and the stopped vehicle allows none in lane.
+            let pull_out = low_speed
+                && lane == target_lane
+                && lane != start_lane
+                && start.d.velocity.abs() < 0.2
+                && start.d.acceleration.abs() < 0.5;
+            if low_speed && lane != start_lane && !pull_out {
                 continue;
             }
             let centre = lanes.center_d(lane);
@@ -1122,7 +1142,7 @@ impl FrenetPlanner {
             } else {
                 vec![centre]
             };
-            if low_speed {
+            if low_speed && !pull_out {
                 ends.push(d0);
             }
             // The previous manoeuvre to this lane: its remaining time is one more horizon, and
@@ -1130,7 +1150,27 @@ impl FrenetPlanner {
             let committed_left_s =
                 self.lateral_commitment.filter(|(_, end_lane)| *end_lane == lane).map(|(left, _)| left);
             let continuation = committed_left_s.filter(|left| *left >= 0.3);
-            for &d_end in &ends {
+            if pull_out {
+                let at_rest = AxisState::new(d0, 0.0, 0.0);
+                for delay_s in PULL_OUT_DELAYS_S {
+                    for &duration in &config.lateral_horizons_s {
+                        let Ok(polynomial) = Polynomial::quintic(at_rest, AxisState::new(centre, 0.0, 0.0), duration)
+                        else {
+                            continue;
+                        };
+                        let cost = weights.jerk * jerk_squared_integral(&polynomial)
+                            + weights.time * (delay_s + duration)
+                            + weights.lane * lane_gap;
+                        self.lateral.push(LateralCandidate {
+                            path: ExtendedPolynomial::delayed(polynomial, delay_s),
+                            cost,
+                            lane,
+                            plausible: within_frenet_limits(&polynomial, config, false, f64::INFINITY),
+                        });
+                    }
+                }
+            }
+            for &d_end in ends.iter().filter(|_| !pull_out) {
                 for duration in config.lateral_horizons_s.iter().copied().chain(continuation) {
                     let Ok(polynomial) = Polynomial::quintic(start.d, AxisState::new(d_end, 0.0, 0.0), duration) else {
                         continue;
@@ -1176,6 +1216,7 @@ impl FrenetPlanner {
             let mut leaders: Vec<Leader> = Vec::with_capacity(2);
             if lane == target_lane
                 && let Some(leader) = follow
+                && (!pull_out || lanes.lane_of(self.sample(leader.track, 0).d_m) == Some(lane))
             {
                 leaders.push(leader);
             }
@@ -1195,7 +1236,8 @@ impl FrenetPlanner {
             // The reference speed: the desired one, or a close leader's if slower.
             // The reference speed: the desired one, or a close leader's if slower; that leader's
             // follow position then also prices the speed-keeping candidates' end positions.
-            let mut reference_mps = desired_mps;
+            let mut reference_mps =
+                if pull_out { desired_mps.max(config.low_speed_mps + PULL_OUT_EXTRA_MPS) } else { desired_mps };
             let mut constraining: Option<Leader> = None;
             for leader in &leaders {
                 let (s_now, rate) = self.track_s_at(leader.track, 0.0);
@@ -1218,7 +1260,8 @@ impl FrenetPlanner {
                 .collect();
             let first_longitudinal = self.longitudinal.len();
             let speeds = config.speed_offsets_mps.iter().map(|offset| ((desired_mps + offset).max(0.0), false));
-            for (speed_mps, stop) in speeds.chain(std::iter::once((0.0, true))) {
+            let pull_out_speed = pull_out.then_some((config.low_speed_mps + PULL_OUT_EXTRA_MPS, false));
+            for (speed_mps, stop) in speeds.chain(pull_out_speed).chain(std::iter::once((0.0, true))) {
                 for (&duration, follow_s) in config.longitudinal_horizons_s.iter().zip(&follow_s_by_horizon) {
                     let end_s_dot = (speed_mps / factor).min(max_s_dot);
                     let Ok(polynomial) = Polynomial::quartic(start.s, end_s_dot, 0.0, duration) else {
@@ -1354,7 +1397,7 @@ impl FrenetPlanner {
         ];
         let excess = ratios.iter().fold(if reverse { 1.0_f64 } else { 0.0 }, |worst, r| worst.max(r - 1.0));
         let excess = nan_to_inf(excess).max(0.0);
-        match self.collision(context) {
+        match self.collision(context, self.lateral[pair.lateral as usize].lane) {
             Some(Failure::Headway { step, object_id, deficit_m_s, closest_m, .. }) => {
                 Some(Failure::Headway { step, object_id, deficit_m_s, closest_m, excess })
             }
@@ -1367,7 +1410,7 @@ impl FrenetPlanner {
     /// The first collision (box overlap) or else the headway violation of the sampled candidate.
     /// After a headway violation the scan goes on, so that failures can be ranked (the first
     /// overlap, the integrated headway shortfall).
-    fn collision(&self, context: &Context<'_>) -> Option<Failure> {
+    fn collision(&self, context: &Context<'_>, candidate_lane: usize) -> Option<Failure> {
         if self.tracks.is_empty() {
             return None;
         }
@@ -1411,7 +1454,14 @@ impl FrenetPlanner {
                     (0.0, f64::INFINITY)
                 } else if ahead > 0.0 {
                     let gap_m = ahead - half_lengths;
-                    (config.min_gap_m + config.min_time_gap_s * speed.max(0.0) - gap_m, gap_m)
+                    let later = self.sample(index, (k + 1).min(self.steps));
+                    let stationary = k < self.steps && (later.s_m - sample.s_m).abs() < 0.5 * config.dt_s;
+                    let mut wanted_m = config.min_gap_m + config.min_time_gap_s * speed.max(0.0);
+                    // (Only for a candidate that stays behind it: one that pulls out passes it.)
+                    if stationary && lanes.lane_of(sample.d_m) == Some(candidate_lane) {
+                        wanted_m = wanted_m.max(config.min_stationary_gap_m);
+                    }
+                    (wanted_m - gap_m, gap_m)
                 } else if !ego_in_start_lane {
                     let later = self.sample(index, k + 1);
                     let object_speed = if k < self.steps { (later.s_m - sample.s_m) / config.dt_s } else { speed };

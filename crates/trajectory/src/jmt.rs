@@ -37,29 +37,48 @@ pub fn jerk_squared_integral(polynomial: &Polynomial) -> f64 {
 
 /// A polynomial on `[0, duration_s]`, continued at its end velocity with zero acceleration after
 /// (the planners' targets all end with zero acceleration, so this is C2 there). Before 0 the
-/// polynomial itself is used.
+/// polynomial itself is used. A delayed one holds its start position for `delay_s` first (a
+/// lateral move that waits until the car rolls: from standstill no time-parameterised lateral
+/// move is drivable, its curvature grows without bound as the speed goes to zero).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct ExtendedPolynomial {
     /// The polynomial; its `duration_s` is where the extension starts.
     pub polynomial: Polynomial,
+    /// Time the start position is held before the polynomial begins, seconds.
+    #[serde(default)]
+    pub delay_s: f64,
 }
 
 impl ExtendedPolynomial {
     /// Wraps a polynomial.
     #[must_use]
     pub const fn new(polynomial: Polynomial) -> Self {
-        Self { polynomial }
+        Self { polynomial, delay_s: 0.0 }
     }
 
-    /// The duration of the polynomial part, seconds.
+    /// Holds the polynomial's start position for `delay_s` (negative or NaN: 0), then follows
+    /// it; meant for polynomials that start at rest (zero velocity and acceleration).
+    #[must_use]
+    pub fn delayed(polynomial: Polynomial, delay_s: f64) -> Self {
+        Self { polynomial, delay_s: if delay_s > 0.0 { delay_s } else { 0.0 } }
+    }
+
+    /// The delay plus the duration of the polynomial part (where the extension starts), seconds.
     #[must_use]
     pub fn duration_s(&self) -> f64 {
-        self.polynomial.duration_s
+        self.delay_s + self.polynomial.duration_s
+    }
+
+    /// Position where the polynomial part ends.
+    #[must_use]
+    pub fn end_position(&self) -> f64 {
+        self.polynomial.position(self.polynomial.duration_s)
     }
 
     /// Position at `t_s`.
     #[must_use]
     pub fn position(&self, t_s: f64) -> f64 {
+        let Some(t_s) = self.local(t_s) else { return self.polynomial.position(0.0) };
         let end = self.polynomial.duration_s;
         if t_s <= end {
             self.polynomial.position(t_s)
@@ -71,18 +90,25 @@ impl ExtendedPolynomial {
     /// Velocity at `t_s`.
     #[must_use]
     pub fn velocity(&self, t_s: f64) -> f64 {
+        let Some(t_s) = self.local(t_s) else { return 0.0 };
         self.polynomial.velocity(t_s.min(self.polynomial.duration_s))
     }
 
     /// Position, velocity and acceleration at `t_s`.
     #[must_use]
     pub fn state(&self, t_s: f64) -> AxisState {
+        let Some(t_s) = self.local(t_s) else { return AxisState::new(self.polynomial.position(0.0), 0.0, 0.0) };
         let end = self.polynomial.duration_s;
         if t_s <= end {
             self.polynomial.state(t_s)
         } else {
             AxisState::new(self.position(t_s), self.polynomial.velocity(end), 0.0)
         }
+    }
+
+    /// The polynomial's own time for `t_s`, `None` while a delay holds.
+    fn local(&self, t_s: f64) -> Option<f64> {
+        if self.delay_s > 0.0 && t_s < self.delay_s { None } else { Some(t_s - self.delay_s) }
     }
 
     /// The same motion shifted by `offset_m` in position.
@@ -128,5 +154,19 @@ mod tests {
         assert!((e.velocity(7.0) - 10.0).abs() < 1e-9);
         assert_eq!(e.state(5.0).acceleration, 0.0);
         assert!((e.shifted(-3.0).position(1.0) - (p.position(1.0) - 3.0)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_delayed_polynomial_holds_then_follows() {
+        let p = Polynomial::quintic(AxisState::new(6.0, 0.0, 0.0), AxisState::new(2.0, 0.0, 0.0), 4.0).unwrap();
+        let e = ExtendedPolynomial::delayed(p, 1.5);
+        assert_eq!(e.duration_s(), 5.5);
+        assert_eq!(e.position(-0.02), 6.0);
+        assert_eq!(e.state(1.0), AxisState::new(6.0, 0.0, 0.0));
+        assert!((e.position(3.5) - p.position(2.0)).abs() < 1e-12);
+        assert!((e.velocity(3.5) - p.velocity(2.0)).abs() < 1e-12);
+        assert_eq!(e.end_position(), p.position(4.0));
+        assert!((e.position(9.0) - 2.0).abs() < 1e-9);
+        assert_eq!(ExtendedPolynomial::delayed(p, f64::NAN).delay_s, 0.0);
     }
 }

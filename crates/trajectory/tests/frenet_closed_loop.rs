@@ -371,7 +371,28 @@ fn starts_from_standstill_and_stops_for_a_standing_car() {
     });
     assert_hard_limits(&report);
     assert!(report.final_speed_mps < 0.1, "{report:?}");
-    assert!(report.min_gap_m > 2.0 && report.min_gap_m < 10.0, "{report:?}");
+    // It stops about `min_stationary_gap_m` (15 m, less the collision margins) short of a
+    // standing car: room to pull out around it later, but not much more.
+    let stationary_gap_m = FrenetPlannerConfig::default().min_stationary_gap_m;
+    assert!(report.min_gap_m > stationary_gap_m - 1.5 && report.min_gap_m < stationary_gap_m + 3.0, "{report:?}");
+}
+
+#[test]
+fn pulls_out_from_standstill_around_a_standing_car() {
+    let road = stadium();
+    // Stopped where the planner stops for a standing car (about 15 m bumper gap), then asked
+    // to change lanes: below the low speed, only a delayed lateral move is drivable (from
+    // standstill any timed lateral move has unbounded curvature). Without it the car waits
+    // behind the standing one for ever.
+    let standing = [Car { id: 9, s_m: 160.0, d_m: 6.0, speed_mps: 0.0 }];
+    let start_s = 160.0 - 4.5 - 14.5;
+    for target_lane in [0, 2] {
+        let report = run(&road, &standing, start_s, 6.0, 0.0, 20.0, |_, _, _| decision(target_lane, 10.0, None));
+        assert_hard_limits(&report);
+        let target_d = 2.0 + 4.0 * target_lane as f64;
+        assert!((report.final_d_m - target_d).abs() < 0.3, "lane {target_lane}: {report:?}");
+        assert!(report.distance_m > 60.0, "lane {target_lane}: it passed the standing car: {report:?}");
+    }
 }
 
 #[test]
