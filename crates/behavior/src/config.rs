@@ -105,20 +105,13 @@ impl Weights {
     /// Near the goal: the goal-distance cost counts more than lane speed.
     #[must_use]
     pub fn approaching_goal() -> Self {
-        Self { goal_distance: 40.0, ..Self::cruise() }
+        WeightSets::from_cruise(Self::cruise()).approaching_goal
     }
 
     /// On stale or partly invalid input: safety and the lane-change penalty count more.
     #[must_use]
     pub fn degraded_input() -> Self {
-        let cruise = Self::cruise();
-        Self {
-            buffer: 3.0 * cruise.buffer,
-            time_to_collision: 3.0 * cruise.time_to_collision,
-            target_gap: 3.0 * cruise.target_gap,
-            lane_change: 3.0 * cruise.lane_change,
-            ..cruise
-        }
+        WeightSets::from_cruise(Self::cruise()).degraded_input
     }
 
     /// `(name, value)` for every weight, in field order.
@@ -168,15 +161,29 @@ pub struct WeightSets {
 
 impl Default for WeightSets {
     fn default() -> Self {
-        Self {
-            cruise: Weights::cruise(),
-            approaching_goal: Weights::approaching_goal(),
-            degraded_input: Weights::degraded_input(),
-        }
+        Self::from_cruise(Weights::cruise())
     }
 }
 
 impl WeightSets {
+    /// The three sets from a cruise set: near the goal the goal-distance cost counts 4 times as
+    /// much; on degraded input the buffer, time-to-collision, target-gap and lane-change costs
+    /// count 3 times as much (the defaults are `from_cruise(Weights::cruise())`).
+    #[must_use]
+    pub fn from_cruise(cruise: Weights) -> Self {
+        Self {
+            cruise,
+            approaching_goal: Weights { goal_distance: 4.0 * cruise.goal_distance, ..cruise },
+            degraded_input: Weights {
+                buffer: 3.0 * cruise.buffer,
+                time_to_collision: 3.0 * cruise.time_to_collision,
+                target_gap: 3.0 * cruise.target_gap,
+                lane_change: 3.0 * cruise.lane_change,
+                ..cruise
+            },
+        }
+    }
+
     /// The weights for a situation.
     #[must_use]
     pub fn for_situation(&self, situation: Situation) -> &Weights {

@@ -292,6 +292,8 @@ struct Rough {
     accels: Vec<f64>,
     brake_excess_mps2: f64,
     follow: Option<FollowTarget>,
+    /// The speed the first step aims at before the acceleration bound, m/s.
+    first_target_mps: f64,
 }
 
 /// How far ahead a lane change's point of no return is judged, seconds (one behavior period at
@@ -1154,6 +1156,7 @@ fn evaluate(
             accel = -speed / config.step_s;
         }
         if step == 0 {
+            rough.first_target_mps = target;
             let end_speed = speed + accel * config.step_s;
             rough.follow = binding.map(|(_, id)| FollowTarget {
                 object_id: id,
@@ -1303,7 +1306,14 @@ fn evaluate(
         state,
         intended_lane,
         final_lane,
-        target_speed_mps: ego_first.speed_mps,
+        // Speeding up, the decision names the speed aimed at (the trajectory planner ramps to it
+        // within its own limits; the rough trajectory's first-step speed would hold it to the
+        // rough model's acceleration, 0 to 22 m/s in 25 s); slowing down, the first step's speed.
+        target_speed_mps: if rough.first_target_mps > ego_first.speed_mps && rough.first_target_mps.is_finite() {
+            rough.first_target_mps
+        } else {
+            ego_first.speed_mps
+        },
         terms,
         total,
         target_gap_m: min_target_gap.map(|(gap, _)| gap),

@@ -331,3 +331,26 @@ fn a_slower_vehicle_behind_in_the_target_lane_does_not_stop_a_lane_change() {
     let changed = steps.iter().position(|s| s.decision.state == BehaviorState::LaneChangeRight);
     assert!(changed.is_some_and(|t| t < 5), "changed at {changed:?}");
 }
+
+#[test]
+fn from_standstill_the_decision_names_the_speed_aimed_at() {
+    // The rough trajectory's first step only reaches 2 m/s (its acceleration bound); the decision
+    // passes on the speed it aims at and leaves the ramp to the trajectory planner. Before, a
+    // standing start took 25 s to reach the limit on highway.ron.
+    let world = highway(1, 0.0, &[]);
+    let predictions = world.predictions(6.0);
+    let mut planner = BehaviorPlanner::new(PlannerConfig::default());
+    let decision = planner.step(&input(&world, &predictions, None));
+    let desired_mps = PlannerConfig::default().desired_speed_mps.min(world.speed_limit_mps);
+    assert!((decision.target_speed_mps - desired_mps).abs() < 1e-9, "{decision:?}");
+    // A slow leader ahead still bounds it, and slowing down is still by the first step's speed.
+    let world = highway(1, 0.0, &[(0, 25.0, 5.0), (1, 25.0, 5.0), (2, 25.0, 5.0)]);
+    let predictions = world.predictions(6.0);
+    let decision = BehaviorPlanner::new(PlannerConfig::default()).step(&input(&world, &predictions, None));
+    assert!(decision.target_speed_mps < 0.6 * desired_mps, "{decision:?}");
+    assert_eq!(decision.follow.map(|f| f.object_id), Some(2), "{decision:?}");
+    let world = highway(1, 20.0, &[(0, 30.0, 5.0), (1, 30.0, 5.0), (2, 30.0, 5.0)]);
+    let predictions = world.predictions(6.0);
+    let decision = BehaviorPlanner::new(PlannerConfig::default()).step(&input(&world, &predictions, None));
+    assert!(decision.target_speed_mps < 20.0 && decision.target_speed_mps >= 16.0 - 1e-9, "{decision:?}");
+}

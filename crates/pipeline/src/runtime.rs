@@ -239,8 +239,8 @@ where
         scenario: &scenario.name,
         seed: scenario.seed,
         speed_limit_mps: world.speed_limit_mps,
-        max_accel_mps2: trajectory::frenet_planner::FrenetPlannerConfig::default().max_accel_mps2,
-        max_jerk_mps3: trajectory::frenet_planner::FrenetPlannerConfig::default().max_jerk_mps3,
+        max_accel_mps2: scenario.planner.max_accel_mps2.get(),
+        max_jerk_mps3: scenario.planner.max_jerk_mps3.get(),
     };
     let sink = RunLogSink::create(
         options.record.as_deref(),

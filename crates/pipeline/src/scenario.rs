@@ -4,7 +4,7 @@
 //! Numbers with constraints use the validated types of [`crate::units_de`], so the RON parser
 //! reports a negative rate or a NaN at its position. Paths are relative to the scenario file.
 
-use crate::units_de::{Finite, NonNegative, Positive, Probability};
+use crate::units_de::{Finite, NonNegative, Positive, PositiveFraction, Probability};
 use common::maps::Landmark;
 use common::road_geometry::RoadGeometry;
 use serde::{Deserialize, Serialize};
@@ -45,6 +45,12 @@ pub struct Scenario {
     /// Simulated or wall clock.
     #[serde(default)]
     pub clock: ClockMode,
+    /// Behavior's cost weights.
+    #[serde(default)]
+    pub behavior: BehaviorSpec,
+    /// The trajectory planner's hard limits and gaps.
+    #[serde(default)]
+    pub planner: PlannerSpec,
     /// A parking run instead of a highway run (see `parking.rs`); `None` for the highway.
     #[serde(default)]
     pub parking: Option<crate::parking::ParkingSpec>,
@@ -393,6 +399,123 @@ impl Default for SensorSpec {
     }
 }
 
+/// The behavior layer's settings a scenario may change.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BehaviorSpec {
+    /// The cruise weights of the cost functions; the approaching-goal and degraded-input sets
+    /// are derived from them as `behavior::config::WeightSets::from_cruise` does.
+    pub weights: WeightsSpec,
+}
+
+/// One weight per behavior cost function (see `behavior::config::Weights`); missing fields keep
+/// their defaults.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+#[allow(missing_docs)] // the fields are `behavior::config::Weights`'s, documented there
+pub struct WeightsSpec {
+    pub collision: NonNegative,
+    pub acceleration: NonNegative,
+    pub buffer: NonNegative,
+    pub time_to_collision: NonNegative,
+    pub traffic_speed: NonNegative,
+    pub target_gap: NonNegative,
+    pub speed_limit: NonNegative,
+    pub off_road: NonNegative,
+    pub jerk: NonNegative,
+    pub lane_change: NonNegative,
+    pub reversal: NonNegative,
+    pub lane_speed: NonNegative,
+    pub goal_distance: NonNegative,
+}
+
+impl Default for WeightsSpec {
+    fn default() -> Self {
+        let w = behavior::config::Weights::cruise();
+        let n = |value: f64| NonNegative::new(value).expect("the default weights are non-negative");
+        Self {
+            collision: n(w.collision),
+            acceleration: n(w.acceleration),
+            buffer: n(w.buffer),
+            time_to_collision: n(w.time_to_collision),
+            traffic_speed: n(w.traffic_speed),
+            target_gap: n(w.target_gap),
+            speed_limit: n(w.speed_limit),
+            off_road: n(w.off_road),
+            jerk: n(w.jerk),
+            lane_change: n(w.lane_change),
+            reversal: n(w.reversal),
+            lane_speed: n(w.lane_speed),
+            goal_distance: n(w.goal_distance),
+        }
+    }
+}
+
+impl WeightsSpec {
+    /// The weights.
+    #[must_use]
+    pub fn weights(&self) -> behavior::config::Weights {
+        behavior::config::Weights {
+            collision: self.collision.get(),
+            acceleration: self.acceleration.get(),
+            buffer: self.buffer.get(),
+            time_to_collision: self.time_to_collision.get(),
+            traffic_speed: self.traffic_speed.get(),
+            target_gap: self.target_gap.get(),
+            speed_limit: self.speed_limit.get(),
+            off_road: self.off_road.get(),
+            jerk: self.jerk.get(),
+            lane_change: self.lane_change.get(),
+            reversal: self.reversal.get(),
+            lane_speed: self.lane_speed.get(),
+            goal_distance: self.goal_distance.get(),
+        }
+    }
+}
+
+/// The trajectory planner's limits and hard gaps (see
+/// `trajectory::frenet_planner::FrenetPlannerConfig`); the speed limit is the road's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerSpec {
+    /// Largest total acceleration, m/s^2.
+    pub max_accel_mps2: Positive,
+    /// Largest jerk, m/s^3.
+    pub max_jerk_mps3: Positive,
+    /// Largest path curvature, 1/m.
+    pub max_curvature_1pm: Positive,
+    /// The planner aims at this fraction of the acceleration and jerk limits (margin for
+    /// replanning seams), in (0, 1].
+    pub limit_safety_factor: PositiveFraction,
+    /// Hard bumper gap to a vehicle ahead in the same lane: this plus `min_time_gap_s` times the
+    /// ego's speed, metres.
+    pub min_gap_m: NonNegative,
+    /// See `min_gap_m`, seconds.
+    pub min_time_gap_s: NonNegative,
+    /// Hard bumper gap to a standing vehicle ahead (room to pull out around it), metres.
+    pub min_stationary_gap_m: NonNegative,
+    /// Gap kept to a followed leader: `min_gap_m` plus this times the leader's speed, seconds.
+    pub follow_time_gap_s: NonNegative,
+}
+
+impl Default for PlannerSpec {
+    fn default() -> Self {
+        let c = trajectory::frenet_planner::FrenetPlannerConfig::default();
+        let p = |value: f64| Positive::new(value).expect("the default limits are positive");
+        let n = |value: f64| NonNegative::new(value).expect("the default gaps are non-negative");
+        Self {
+            max_accel_mps2: p(c.max_accel_mps2),
+            max_jerk_mps3: p(c.max_jerk_mps3),
+            max_curvature_1pm: p(c.max_curvature_1pm),
+            limit_safety_factor: PositiveFraction::new(c.limit_safety_factor).expect("the default factor is in (0, 1]"),
+            min_gap_m: n(c.min_gap_m),
+            min_time_gap_s: n(c.min_time_gap_s),
+            min_stationary_gap_m: n(c.min_stationary_gap_m),
+            follow_time_gap_s: n(c.follow_time_gap_s),
+        }
+    }
+}
+
 /// Stage rates, Hz.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -676,6 +799,32 @@ mod tests {
         let found = errors(&bad_event);
         assert_eq!(found.len(), 1, "{found:?}");
         assert!(found[0].starts_with("s.ron:4:") && found[0].contains("SlowTruck lane 5 does not exist"), "{found:?}");
+    }
+
+    #[test]
+    fn behavior_weights_and_planner_limits_are_scenario_fields() {
+        let defaults = parse(MINIMAL, "s.ron", Path::new(".")).unwrap().scenario;
+        assert_eq!(defaults.behavior.weights.weights(), behavior::config::Weights::cruise());
+        assert_eq!(defaults.planner, PlannerSpec::default());
+        let text = MINIMAL.replace(
+            "name: \"test\",",
+            "name: \"test\",\n    behavior: BehaviorSpec(weights: WeightsSpec(lane_change: 300.0)),\n    planner: PlannerSpec(max_jerk_mps3: 6.0, min_stationary_gap_m: 12.0),",
+        );
+        let scenario = parse(&text, "s.ron", Path::new(".")).unwrap().scenario;
+        assert_eq!(scenario.behavior.weights.lane_change.get(), 300.0);
+        assert_eq!(scenario.behavior.weights.collision, WeightsSpec::default().collision);
+        assert_eq!(scenario.planner.max_jerk_mps3.get(), 6.0);
+        assert_eq!(scenario.planner.min_stationary_gap_m.get(), 12.0);
+        assert_eq!(scenario.planner.max_accel_mps2, PlannerSpec::default().max_accel_mps2);
+        let bad = MINIMAL.replace(
+            "name: \"test\",",
+            "name: \"test\",\n    behavior: BehaviorSpec(weights: WeightsSpec(jerk: -1.0)),\n    planner: PlannerSpec(limit_safety_factor: 0.0, max_accel_mps2: inf, colour: 1),",
+        );
+        let found = errors(&bad);
+        assert!(found.len() >= 3, "{found:?}");
+        assert!(found[0].starts_with("s.ron:3:") && found[0].contains("expected a finite number >= 0, found -1"), "{found:?}");
+        assert!(found[1].starts_with("s.ron:4:") && found[1].contains("expected a number in (0, 1], found 0"), "{found:?}");
+        assert!(found[2].starts_with("s.ron:4:") && found[2].contains("found inf"), "{found:?}");
     }
 
     #[test]

@@ -174,6 +174,7 @@ pub fn build_stack(
         max_prediction_age_s: expected_prediction_age_s.max(1.0),
         ego_length_m: scenario.ego.length_m.get(),
         ego_width_m: scenario.ego.width_m.get(),
+        weights: behavior::config::WeightSets::from_cruise(scenario.behavior.weights.weights()),
         ..behavior::config::PlannerConfig::default()
     };
     let planner =
@@ -183,11 +184,20 @@ pub fn build_stack(
     // starts from the measured state instead of stitching (see `bicycle.rs`).
     let default_planner = trajectory::frenet_planner::FrenetPlannerConfig::default();
     let stitch_tolerance_m = scenario.ego.motion.replan_error_m().unwrap_or(default_planner.stitch_tolerance_m);
+    let limits = &scenario.planner;
     let trajectory_config = trajectory::frenet_planner::FrenetPlannerConfig {
         speed_limit_mps,
         stitch_tolerance_m,
         vehicle_length_m: scenario.ego.length_m.get(),
         vehicle_width_m: scenario.ego.width_m.get(),
+        max_accel_mps2: limits.max_accel_mps2.get(),
+        max_jerk_mps3: limits.max_jerk_mps3.get(),
+        max_curvature_1pm: limits.max_curvature_1pm.get(),
+        limit_safety_factor: limits.limit_safety_factor.get(),
+        min_gap_m: limits.min_gap_m.get(),
+        min_time_gap_s: limits.min_time_gap_s.get(),
+        min_stationary_gap_m: limits.min_stationary_gap_m.get(),
+        follow_time_gap_s: limits.follow_time_gap_s.get(),
         ..default_planner
     };
     let frenet_planner = trajectory::frenet_planner::FrenetPlanner::new(trajectory_config)

@@ -108,15 +108,16 @@ impl SweepRow {
     }
 }
 
-fn limits() -> (f64, f64) {
-    let config = trajectory::frenet_planner::FrenetPlannerConfig::default();
-    (config.max_accel_mps2, config.max_jerk_mps3)
+/// The scenario's acceleration and jerk limits, m/s^2 and m/s^3.
+fn limits(loaded: &LoadedScenario) -> (f64, f64) {
+    let planner = &loaded.scenario.planner;
+    (planner.max_accel_mps2.get(), planner.max_jerk_mps3.get())
 }
 
 /// Sorts `rows` worst first, re-runs the worst [`REPORTED_SEEDS`] with a full report in
 /// `dir/seed-N`, and writes `dir/index.html`.
 pub fn write_index(loaded: &LoadedScenario, dir: &Path, rows: &mut [SweepRow]) -> std::io::Result<()> {
-    let limits = limits();
+    let limits = limits(loaded);
     rows.sort_by(|a, b| a.worse_first(b, limits));
     let mut linked = Vec::new();
     for row in rows.iter().take(REPORTED_SEEDS) {

@@ -54,6 +54,12 @@ checked_number!(
     |v| v.is_finite() && v >= 0.0,
     "a finite number >= 0"
 );
+checked_number!(
+    PositiveFraction,
+    "A number in (0, 1].",
+    |v| v.is_finite() && v > 0.0 && v <= 1.0,
+    "a number in (0, 1]"
+);
 checked_number!(Finite, "Any finite number.", f64::is_finite, "a finite number");
 checked_number!(
     Probability,
