@@ -43,7 +43,8 @@ pub struct Report {
     /// Mean speed, m/s.
     pub mean_speed_mps: f64,
     /// Mean of the speed traffic allowed, m/s (`World::traffic_allowed_speed_mps`: the limit
-    /// unless every lane the ego could use has a slower vehicle close ahead); the highway
+    /// unless every lane the ego could use has a slower vehicle close ahead, or, for a
+    /// neighbouring lane, beside or close behind the ego); the highway
     /// criterion "mean speed within 10% of the limit where traffic allows" compares
     /// `mean_speed_mps` with it. 0 in runs without traffic lanes (parking).
     pub traffic_allowed_speed_mps: f64,

@@ -72,6 +72,12 @@ pub struct Ego {
 /// How far ahead a vehicle limits the speed traffic allows, metres (about 2.7 s at 50 mph: the
 /// planner's follow gap of 1.5 s plus the time it takes to match a leader's speed).
 pub const TRAFFIC_LOOKAHEAD_M: f64 = 60.0;
+/// A vehicle behind in a neighbouring lane blocks a merge in front of it closer than this plus
+/// [`MERGE_HEADWAY_S`] times its speed (bumper to bumper), metres: behavior's default standstill
+/// gap.
+pub const MERGE_GAP_M: f64 = 4.0;
+/// See [`MERGE_GAP_M`], seconds: behavior's default time headway.
+pub const MERGE_HEADWAY_S: f64 = 1.0;
 
 /// The simulated world.
 pub struct World {
@@ -339,27 +345,42 @@ impl World {
     }
 
     /// The speed traffic allows the ego right now, m/s: over the ego's lane and its neighbours,
-    /// the fastest of `min(limit, speed of the nearest vehicle in that lane from alongside to
-    /// [`TRAFFIC_LOOKAHEAD_M`] ahead)`. A vehicle changing lanes counts in both. Taking the best
-    /// lane is strict on the ego: a free neighbouring lane counts as allowing the limit even
-    /// when a lane change into it would have to wait.
+    /// the fastest of what each lane allows. The ego's lane allows `min(limit, speed of the
+    /// nearest vehicle from alongside to [`TRAFFIC_LOOKAHEAD_M`] ahead)`. A neighbouring lane
+    /// allows the same, and no more than the speed of a vehicle that blocks a merge into it now:
+    /// one alongside or behind closer than the merge gap ([`MERGE_GAP_M`] plus
+    /// [`MERGE_HEADWAY_S`] times its speed, bumper to bumper). A vehicle changing lanes counts in
+    /// both. Taking the best lane is strict on the ego: a neighbouring lane free of both counts
+    /// as allowing the limit even when behavior waits for a better moment.
     #[must_use]
     pub fn traffic_allowed_speed_mps(&self) -> f64 {
         let lanes = self.road.lanes();
         let ego_lane = (self.ego.d_m / lanes.width_m).floor().clamp(0.0, lanes.count.saturating_sub(1) as f64) as usize;
         let first = ego_lane.saturating_sub(1);
         let last = (ego_lane + 1).min(lanes.count.saturating_sub(1));
+        let half_ego_m = 0.5 * self.ego.length_m;
         let mut best = 0.0f64;
         for lane in first..=last {
-            let nearest = self
+            let in_lane = |v: &&crate::traffic::Vehicle| v.lane == lane || lanes.lane_of(v.d_m) == Some(lane);
+            let mut allowed = self
                 .traffic
                 .vehicles
                 .iter()
-                .filter(|v| v.lane == lane || lanes.lane_of(v.d_m) == Some(lane))
+                .filter(in_lane)
                 .map(|v| (self.road.s_delta(self.ego.s_m, v.s_m), v.speed_mps))
-                .filter(|(ahead_m, _)| *ahead_m >= -0.5 * self.ego.length_m && *ahead_m <= TRAFFIC_LOOKAHEAD_M)
-                .min_by(|a, b| a.0.total_cmp(&b.0));
-            let allowed = nearest.map_or(self.speed_limit_mps, |(_, speed)| speed.clamp(0.0, self.speed_limit_mps));
+                .filter(|(ahead_m, _)| *ahead_m >= -half_ego_m && *ahead_m <= TRAFFIC_LOOKAHEAD_M)
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .map_or(self.speed_limit_mps, |(_, speed)| speed.clamp(0.0, self.speed_limit_mps));
+            if lane != ego_lane {
+                for v in self.traffic.vehicles.iter().filter(in_lane) {
+                    let ahead_m = self.road.s_delta(self.ego.s_m, v.s_m);
+                    let merge_gap_m = MERGE_GAP_M + MERGE_HEADWAY_S * v.speed_mps.max(0.0);
+                    let behind_gap_m = -ahead_m - half_ego_m - 0.5 * v.length_m;
+                    if ahead_m < -half_ego_m && behind_gap_m < merge_gap_m {
+                        allowed = allowed.min(v.speed_mps.clamp(0.0, self.speed_limit_mps));
+                    }
+                }
+            }
             best = best.max(allowed);
         }
         best
@@ -621,6 +642,27 @@ mod tests {
         }
         assert!((world.ego.d_m - 6.0).abs() < 1e-6);
         assert_eq!(world.starved_ticks, 50);
+    }
+
+    #[test]
+    fn the_speed_traffic_allows_counts_a_blocked_neighbouring_lane() {
+        let mut world = highway();
+        let lanes = world.road.lanes();
+        let limit_mps = world.speed_limit_mps;
+        let s_m = world.ego.s_m;
+        // The ego in lane 1 behind a 15 m/s leader 25 m ahead; lane 0 free, lane 2 has a 14 m/s
+        // car 3 m behind the ego's centre (beside it: a merge there is blocked).
+        world.traffic.vehicles = vec![vehicle(1, s_m + 25.0, 1, lanes, 15.0), vehicle(2, s_m - 3.0, 2, lanes, 14.0)];
+        assert_eq!(world.traffic_allowed_speed_mps(), limit_mps, "lane 0 is free");
+        world.traffic.vehicles.push(vehicle(3, s_m + 40.0, 0, lanes, 16.0));
+        assert_eq!(world.traffic_allowed_speed_mps(), 16.0, "lane 0 allows its leader's speed");
+        // Lane 0's leader gone, a car close behind in lane 0 blocks a merge there; the car in
+        // lane 2 does too, so the ego's own lane allows the most.
+        world.traffic.vehicles[2] = vehicle(3, s_m - 8.0, 0, lanes, 13.0);
+        assert_eq!(world.traffic_allowed_speed_mps(), 15.0);
+        // Far enough behind (more than 4 m + 1 s x 13 m/s bumper to bumper) it does not.
+        world.traffic.vehicles[2] = vehicle(3, s_m - 30.0, 0, lanes, 13.0);
+        assert_eq!(world.traffic_allowed_speed_mps(), limit_mps);
     }
 
     #[test]

@@ -118,6 +118,10 @@ pub struct FrenetPlannerConfig {
     /// Below this speed the planner does not move laterally between lanes, m/s (except to pull out
     /// into a lane change it was asked for, with a delayed lateral move).
     pub low_speed_mps: f64,
+    /// Speed-keeping candidates that speed up end no faster than the current speed plus this
+    /// times their duration, m/s^2: the ramp to a higher target is gentle (a quartic's peak is
+    /// 1.5 times its mean acceleration) however far the target is.
+    pub comfort_accel_mps2: f64,
     /// Ego length, metres.
     pub vehicle_length_m: f64,
     /// Ego width, metres.
@@ -166,6 +170,7 @@ impl Default for FrenetPlannerConfig {
             speed_offsets_mps: vec![0.0, -1.0, -2.0, -3.0, -5.0, -8.0],
             follow_offsets_m: vec![-4.0, -2.0, 0.0, 2.0],
             low_speed_mps: 3.0,
+            comfort_accel_mps2: 2.0,
             vehicle_length_m: 4.8,
             vehicle_width_m: 2.0,
             collision_margin_long_m: 0.5,
@@ -256,6 +261,7 @@ impl FrenetPlannerConfig {
         non_negative("min_gap_m", self.min_gap_m)?;
         non_negative("min_time_gap_s", self.min_time_gap_s)?;
         non_negative("min_stationary_gap_m", self.min_stationary_gap_m)?;
+        positive("comfort_accel_mps2", self.comfort_accel_mps2)?;
         non_negative("follow_time_gap_s", self.follow_time_gap_s)?;
         non_negative("min_hypothesis_probability", self.min_hypothesis_probability)?;
         positive("stitch_tolerance_m", self.stitch_tolerance_m)?;
@@ -1259,10 +1265,17 @@ impl FrenetPlanner {
                 })
                 .collect();
             let first_longitudinal = self.longitudinal.len();
-            let speeds = config.speed_offsets_mps.iter().map(|offset| ((desired_mps + offset).max(0.0), false));
-            let pull_out_speed = pull_out.then_some((config.low_speed_mps + PULL_OUT_EXTRA_MPS, false));
-            for (speed_mps, stop) in speeds.chain(pull_out_speed).chain(std::iter::once((0.0, true))) {
+            let start_speed_mps = start.s.velocity * factor;
+            // (speed, a stopping candidate, ramped at the comfortable acceleration): a pull-out
+            // is not ramped, it needs its speed by the time it moves sideways.
+            let speeds =
+                config.speed_offsets_mps.iter().map(|offset| ((desired_mps + offset).max(0.0), false, !pull_out));
+            let pull_out_speed = pull_out.then_some((config.low_speed_mps + PULL_OUT_EXTRA_MPS, false, false));
+            for (speed_mps, stop, ramped) in speeds.chain(pull_out_speed).chain(std::iter::once((0.0, true, false))) {
                 for (&duration, follow_s) in config.longitudinal_horizons_s.iter().zip(&follow_s_by_horizon) {
+                    let ramp_mps = start_speed_mps + config.comfort_accel_mps2 * duration;
+                    let speed_mps =
+                        if ramped && speed_mps > start_speed_mps { speed_mps.min(ramp_mps) } else { speed_mps };
                     let end_s_dot = (speed_mps / factor).min(max_s_dot);
                     let Ok(polynomial) = Polynomial::quartic(start.s, end_s_dot, 0.0, duration) else {
                         continue;

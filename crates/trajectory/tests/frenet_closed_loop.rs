@@ -364,6 +364,10 @@ fn starts_from_standstill_and_stops_for_a_standing_car() {
     assert_hard_limits(&report);
     assert_eq!(report.degraded, 0);
     assert!((report.final_speed_mps - 15.0).abs() < 0.3, "{report:?}");
+    // Gently: the speed-keeping candidates ramp at the comfortable acceleration (a quartic peaks
+    // at 1.5 times its mean), not at whatever the 10 m/s^2 limit allows.
+    let comfort_mps2 = FrenetPlannerConfig::default().comfort_accel_mps2;
+    assert!(report.limits.max_accel_mps2 <= 1.6 * comfort_mps2, "{report:?}");
     // A standing car 150 m ahead in the ego's lane, the behavior layer says keep the lane.
     let standing = [Car { id: 9, s_m: 160.0, d_m: 6.0, speed_mps: 0.0 }];
     let report = run(&road, &standing, 10.0, 6.0, 15.0, 30.0, |_, _, _| {
