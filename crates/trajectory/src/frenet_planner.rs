@@ -118,9 +118,10 @@ pub struct FrenetPlannerConfig {
     /// Below this speed the planner does not move laterally between lanes, m/s (except to pull out
     /// into a lane change it was asked for, with a delayed lateral move).
     pub low_speed_mps: f64,
-    /// Speed-keeping candidates that speed up end no faster than the current speed plus this
-    /// times their duration, m/s^2: the ramp to a higher target is gentle (a quartic's peak is
-    /// 1.5 times its mean acceleration) however far the target is.
+    /// Speed-keeping candidates in the start lane that speed up end no faster than the current
+    /// speed plus this times their duration, m/s^2: the ramp to a higher target is gentle (a
+    /// quartic's peak is 1.5 times its mean acceleration) however far the target is. Lane
+    /// changes are not ramped (they may need to speed up into their gap).
     pub comfort_accel_mps2: f64,
     /// Ego length, metres.
     pub vehicle_length_m: f64,
@@ -170,7 +171,7 @@ impl Default for FrenetPlannerConfig {
             speed_offsets_mps: vec![0.0, -1.0, -2.0, -3.0, -5.0, -8.0],
             follow_offsets_m: vec![-4.0, -2.0, 0.0, 2.0],
             low_speed_mps: 3.0,
-            comfort_accel_mps2: 2.0,
+            comfort_accel_mps2: 2.5,
             vehicle_length_m: 4.8,
             vehicle_width_m: 2.0,
             collision_margin_long_m: 0.5,
@@ -1266,10 +1267,12 @@ impl FrenetPlanner {
                 .collect();
             let first_longitudinal = self.longitudinal.len();
             let start_speed_mps = start.s.velocity * factor;
-            // (speed, a stopping candidate, ramped at the comfortable acceleration): a pull-out
-            // is not ramped, it needs its speed by the time it moves sideways.
+            // (speed, a stopping candidate, ramped at the comfortable acceleration): only
+            // candidates that stay in the start lane are ramped; a lane change may need to speed
+            // up into its gap, and a pull-out needs its speed by the time it moves sideways.
+            let ramped = lane == start_lane;
             let speeds =
-                config.speed_offsets_mps.iter().map(|offset| ((desired_mps + offset).max(0.0), false, !pull_out));
+                config.speed_offsets_mps.iter().map(|offset| ((desired_mps + offset).max(0.0), false, ramped));
             let pull_out_speed = pull_out.then_some((config.low_speed_mps + PULL_OUT_EXTRA_MPS, false, false));
             for (speed_mps, stop, ramped) in speeds.chain(pull_out_speed).chain(std::iter::once((0.0, true, false))) {
                 for (&duration, follow_s) in config.longitudinal_horizons_s.iter().zip(&follow_s_by_horizon) {
