@@ -260,3 +260,106 @@ fn an_intersection_run_is_reproducible_apart_from_wall_clock_fields() {
     };
     assert_eq!(strip(&run_seed("intersection", 2)), strip(&run_seed("intersection", 2)));
 }
+
+/// The report fields that depend on the wall clock (and, with `recorded_messages`, on whether
+/// the run was recorded), removed for comparing runs.
+fn strip_wall_clock(report: &pipeline::report::Report) -> String {
+    let mut value = serde_json::to_value(report).expect("reports serialise");
+    let object = value.as_object_mut().expect("an object");
+    for field in ["wall_time_s", "peak_rss_mb", "realtime_factor", "recorded_messages"] {
+        object.remove(field);
+    }
+    for stage in object["stages"].as_object_mut().expect("stages").values_mut() {
+        if let Some(stage) = stage.as_object_mut() {
+            stage.remove("step_p50_us");
+            stage.remove("step_p99_us");
+        }
+    }
+    if let Some(parking) = object.get_mut("parking").and_then(|p| p.as_object_mut()) {
+        parking.remove("planning_ms");
+    }
+    if let Some(intersection) = object.get_mut("intersection").and_then(|i| i.as_object_mut()) {
+        intersection.remove("training_wall_s");
+    }
+    value.to_string()
+}
+
+/// Runs a shipped scenario with `--record` and `--report` into a fresh folder under the test
+/// target's temporary folder, writes the report files and checks what every such run must have:
+/// a non-empty MCAP recording with messages, `report.json`, and `report.html` naming the
+/// scenario with its speed, acceleration, jerk and stage plots. Returns the report and the folder.
+fn recorded_run(name: &str) -> (pipeline::report::Report, std::path::PathBuf) {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("recorded-{name}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    let record = dir.join(format!("{name}.mcap"));
+    let report_dir = dir.join("report");
+    std::fs::create_dir_all(&dir).expect("a fresh folder");
+    let loaded = pipeline::scenario::load(&scenario_path(name)).expect("the shipped scenario is valid");
+    let options =
+        RunOptions { record: Some(record.clone()), report_dir: Some(report_dir.clone()), ..RunOptions::default() };
+    let outcome = pipeline::stages::run_with_stack(&loaded, &options).expect("the stack builds");
+    assert_eq!(outcome.ending, Ending::Completed, "{name}");
+    let html_written = pipeline::cli::write_report(&report_dir, &outcome.report).expect("the report is written");
+    assert!(html_written, "{name}: the run streamed its replay, so report.html is written");
+
+    let report = outcome.report;
+    assert!(report.recorded_messages > 0, "{name}: {} messages recorded", report.recorded_messages);
+    let bytes = std::fs::read(&record).expect("the recording exists");
+    assert!(bytes.len() > 1000, "{name}: the recording has {} bytes", bytes.len());
+    assert!(bytes.starts_with(b"\x89MCAP0\r\n"), "{name}: the recording is an MCAP file");
+    assert!(bytes.ends_with(b"\x89MCAP0\r\n"), "{name}: the recording was finished");
+
+    assert!(report_dir.join("report.json").is_file(), "{name}: report.json");
+    let html = std::fs::read_to_string(report_dir.join("report.html")).expect("report.html exists");
+    assert!(html.contains(&format!("Run report: {name} (seed {})", report.seed)), "{name}: the page names its run");
+    for plot in ["speed", "acceleration", "jerk", "step-times", "input-ages"] {
+        let svg = std::fs::read_to_string(report_dir.join(format!("{plot}.svg"))).expect("the plot exists");
+        assert!(svg.starts_with("<svg") && svg.ends_with("</svg>"), "{name}: {plot}.svg");
+        assert!(html.contains(&format!("id=\"plot-{plot}\"")), "{name}: {plot} is on the page");
+    }
+    // The replay: a map to draw (no lanes here, the map's own lines) and frames of the run.
+    let replay = std::fs::read_to_string(report_dir.join("replay.jsonl")).expect("the replay stream exists");
+    let mut lines = replay.lines();
+    let header: serde_json::Value = serde_json::from_str(lines.next().expect("a header")).expect("a JSON header");
+    assert_eq!(header["scenario"], name);
+    let map_lines = header["lanes"].as_array().expect("map lines");
+    assert!(map_lines.len() >= 3, "{name}: {} map lines", map_lines.len());
+    assert!(
+        map_lines.iter().all(|line| line.as_array().is_some_and(|points| points.len() >= 4)),
+        "{name}: every map line has at least two points"
+    );
+    let frames = lines.count() as f64;
+    // A frame every 0.2 s.
+    assert!((frames - report.sim_time_s / 0.2).abs() <= 2.0, "{name}: {frames} frames in {} s", report.sim_time_s);
+    (report, dir)
+}
+
+#[test]
+fn a_recorded_parking_run_writes_its_recording_and_html_report() {
+    let (report, dir) = recorded_run("parking");
+    let report_dir = dir.join("report");
+    // Localization runs (its error is plotted), behavior does not (no state plot).
+    assert!(report_dir.join("localization.svg").is_file());
+    assert!(!report_dir.join("behavior.svg").exists(), "a parking run has no behavior state to plot");
+    let html = std::fs::read_to_string(report_dir.join("report.html")).expect("report.html exists");
+    assert!(html.contains("localization RMSE"));
+    // Recording and reporting do not change the run.
+    assert_eq!(strip_wall_clock(&report), strip_wall_clock(&run("parking")));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn a_recorded_intersection_run_writes_its_recording_and_html_report() {
+    let (report, dir) = recorded_run("intersection");
+    let report_dir = dir.join("report");
+    // Neither localization nor behavior runs at the junction: neither is plotted.
+    assert!(!report_dir.join("localization.svg").exists(), "no localization error to plot");
+    assert!(!report_dir.join("behavior.svg").exists(), "no behavior state to plot");
+    let html = std::fs::read_to_string(report_dir.join("report.html")).expect("report.html exists");
+    assert!(!html.contains("localization RMSE"), "no localization figure for a run without localization");
+    // The traffic is in the replay.
+    let replay = std::fs::read_to_string(report_dir.join("replay.jsonl")).expect("the replay stream exists");
+    assert!(replay.lines().skip(1).any(|line| !line.contains(r#""v":[]"#)), "the other vehicles are drawn");
+    assert_eq!(strip_wall_clock(&report), strip_wall_clock(&run_seed("intersection", report.seed)));
+    std::fs::remove_dir_all(&dir).ok();
+}

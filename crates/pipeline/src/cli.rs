@@ -28,24 +28,30 @@ pub fn run_once(loaded: &LoadedScenario, report_dir: Option<&Path>, record: Opti
     };
     print_summary(&outcome.report);
     if let Some(dir) = report_dir {
-        if let Err(error) = write_report(dir, &outcome.report) {
-            eprintln!("error: cannot write the report into {}: {error}", dir.display());
-            return ExitCode::from(2);
+        match write_report(dir, &outcome.report) {
+            Ok(true) => println!(
+                "report: {} and {}",
+                dir.join("report.json").display(),
+                dir.join(crate::html_report::REPORT_FILE).display()
+            ),
+            Ok(false) => println!("report: {} (no replay streams: no report.html)", dir.join("report.json").display()),
+            Err(error) => {
+                eprintln!("error: cannot write the report into {}: {error}", dir.display());
+                return ExitCode::from(2);
+            }
         }
-        println!(
-            "report: {} and {}",
-            dir.join("report.json").display(),
-            dir.join(crate::html_report::REPORT_FILE).display()
-        );
     }
     if let Some(path) = record {
-        let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
-        println!(
-            "recording: {} ({} messages, {:.1} MB)",
-            path.display(),
-            outcome.report.recorded_messages,
-            size as f64 / 1e6
-        );
+        // A recording holds at least its map message; without one nothing was written.
+        match std::fs::metadata(path) {
+            Ok(metadata) if outcome.report.recorded_messages > 0 => println!(
+                "recording: {} ({} messages, {:.1} MB)",
+                path.display(),
+                outcome.report.recorded_messages,
+                metadata.len() as f64 / 1e6
+            ),
+            _ => eprintln!("warning: no recording was written to {}", path.display()),
+        }
     }
     if json {
         match serde_json::to_string(&outcome.report) {
@@ -69,15 +75,17 @@ pub fn run_once(loaded: &LoadedScenario, report_dir: Option<&Path>, record: Opti
 }
 
 /// Writes `report.json` into `dir` (created if needed), and `report.html` with its SVG plots when
-/// the run streamed its replay there (`RunOptions::report_dir`).
-pub fn write_report(dir: &Path, report: &Report) -> std::io::Result<()> {
+/// the run streamed its replay there (`RunOptions::report_dir`); returns whether `report.html`
+/// was written.
+pub fn write_report(dir: &Path, report: &Report) -> std::io::Result<bool> {
     std::fs::create_dir_all(dir)?;
     let text = serde_json::to_string_pretty(report).map_err(std::io::Error::other)?;
     std::fs::write(dir.join("report.json"), text + "\n")?;
     if dir.join(crate::replay::REPLAY_FILE).exists() {
         crate::html_report::write(dir, report)?;
+        return Ok(true);
     }
-    Ok(())
+    Ok(false)
 }
 
 fn print_summary(report: &Report) {

@@ -48,8 +48,18 @@ fn invalid(message: String) -> std::io::Error {
     std::io::Error::new(std::io::ErrorKind::InvalidData, message)
 }
 
-/// Builds the plots from the streams in `dir`.
-fn plots(dir: &Path, duration_s: f64) -> std::io::Result<Vec<Plot>> {
+/// Which stages ran, in [`STAGE_NAMES`] order (a parking run has no prediction or behavior, an
+/// intersection run no localization or behavior).
+fn stages_run(report: &Report) -> [bool; 4] {
+    let stages = &report.stages;
+    [stages.localization.is_some(), stages.prediction.is_some(), stages.behavior.is_some(), stages.trajectory.is_some()]
+}
+
+/// Builds the plots from the streams in `dir`: only those that apply to the run (no localization
+/// error without localization, no behavior state without behavior, only the stages that ran).
+fn plots(dir: &Path, report: &Report) -> std::io::Result<Vec<Plot>> {
+    let duration_s = report.sim_time_s;
+    let ran = stages_run(report);
     let mut replay = BufReader::new(File::open(dir.join(REPLAY_FILE))?);
     let mut first = String::new();
     replay.read_line(&mut first)?;
@@ -72,9 +82,14 @@ fn plots(dir: &Path, duration_s: f64) -> std::io::Result<Vec<Plot>> {
         .with_categories(BEHAVIOR_STATES.iter().map(|s| format!("{s:?}")));
     let mut steps = Plot::new("step-times", "Stage step times (wall clock)", "µs", duration_s, Combine::Max);
     let mut ages = Plot::new("input-ages", "Stage input ages", "ms", duration_s, Combine::Max);
-    for (name, color) in STAGE_NAMES.iter().zip(STAGE_COLORS) {
-        steps = steps.with_series(name, color);
-        ages = ages.with_series(name, color);
+    // The series index of each stage that ran.
+    let mut series_of = [None; 4];
+    for (stage, (name, color)) in STAGE_NAMES.iter().zip(STAGE_COLORS).enumerate() {
+        if ran[stage] {
+            series_of[stage] = Some(steps.series.len());
+            steps = steps.with_series(name, color);
+            ages = ages.with_series(name, color);
+        }
     }
     let series = BufReader::new(File::open(dir.join(SERIES_FILE))?);
     for (number, line) in series.lines().enumerate() {
@@ -88,16 +103,25 @@ fn plots(dir: &Path, duration_s: f64) -> std::io::Result<Vec<Plot>> {
             localization.add(0, sample.t, error_m);
         }
         behavior.add(0, sample.t, sample.b as f64);
-        for stage in 0..4 {
+        for (stage, series) in series_of.iter().enumerate() {
+            let Some(series) = *series else { continue };
             if let Some(step_us) = sample.s[stage] {
-                steps.add(stage, sample.t, step_us);
+                steps.add(series, sample.t, step_us);
             }
             if let Some(age_ms) = sample.g[stage] {
-                ages.add(stage, sample.t, age_ms);
+                ages.add(series, sample.t, age_ms);
             }
         }
     }
-    Ok(vec![speed, accel, jerk, localization, behavior, steps, ages])
+    let mut plots = vec![speed, accel, jerk];
+    if ran[0] {
+        plots.push(localization);
+    }
+    if ran[2] {
+        plots.push(behavior);
+    }
+    plots.extend([steps, ages]);
+    Ok(plots)
 }
 
 fn summary_rows(report: &Report) -> String {
@@ -158,7 +182,7 @@ fn stage_rows(report: &Report) -> String {
 /// Writes `report.html` and the SVG plots into `dir`, from the streams the run wrote there and
 /// the finished report. Returns the files written.
 pub fn write(dir: &Path, report: &Report) -> std::io::Result<Vec<PathBuf>> {
-    let plots = plots(dir, report.sim_time_s)?;
+    let plots = plots(dir, report)?;
     let mut written = Vec::new();
     let mut svgs = Vec::with_capacity(plots.len());
     for plot in &plots {
@@ -180,7 +204,7 @@ pub fn write(dir: &Path, report: &Report) -> std::io::Result<Vec<PathBuf>> {
 <body data-js-errors="0" data-replay-drawn="false">
 <script>(function () {{ var errors = 0; function count() {{ errors += 1; document.body.setAttribute('data-js-errors', String(errors)); }} window.addEventListener('error', count); window.addEventListener('unhandledrejection', count); }})();</script>
 <header><h1>Run report: {title}</h1>
-<p>{distance:.0} m in {sim:.1} s simulated, {collisions} collisions, max accel {accel:.2} m/s², max jerk {jerk:.2} m/s³, localization RMSE {rmse:.3} m. Plots: <a href="speed.svg">SVG files</a> next to this page.</p></header>
+<p>{distance:.0} m in {sim:.1} s simulated, {collisions} collisions, max accel {accel:.2} m/s², max jerk {jerk:.2} m/s³{rmse}. Plots: <a href="speed.svg">SVG files</a> next to this page.</p></header>
 <section id="replay-section"><h2>Replay</h2>
 <div id="controls"><button id="play" type="button">Play</button>
 <input id="scrub" type="range" min="0" max="0" value="0" step="1" aria-label="time">
@@ -198,7 +222,11 @@ pub fn write(dir: &Path, report: &Report) -> std::io::Result<Vec<PathBuf>> {
         collisions = report.collisions,
         accel = report.max_accel_mps2,
         jerk = report.max_jerk_mps3,
-        rmse = report.localization_rmse_m,
+        rmse = if stages_run(report)[0] {
+            format!(", localization RMSE {:.3} m", report.localization_rmse_m)
+        } else {
+            String::new()
+        },
     )?;
     for svg in &svgs {
         writeln!(out, "<figure>{svg}</figure>")?;

@@ -15,6 +15,7 @@
 //! follows a smoothstep in arc length (curvature zero at both ends, continuous in between, so no
 //! lateral-acceleration step), scaled so that it joins the entry and exit lane centre lines.
 
+use crate::recording::MapLine;
 use crate::scenario::{LoadedScenario, ScenarioError};
 use crate::units_de::{NonNegative, Positive, Probability};
 use common::geometry::{OrientedBox, Pose2, Vec2};
@@ -528,6 +529,46 @@ impl JunctionGeometry {
     #[must_use]
     pub fn path(&self, kind: PathKind) -> &LanePath {
         &self.paths[kind.index()]
+    }
+
+    /// The junction as map lines for the recording and the report, for approaches
+    /// `approach_length_m` long: the kerbs as one closed outline (the kerb of each approach, its
+    /// corner arc and the kerb of the road it turns into, the four joined across the roads' far
+    /// ends), split in two halves that are the first and the last line (drawn as boundaries),
+    /// and between them the centre line of each road up to its stop line.
+    #[must_use]
+    pub fn outline(&self, approach_length_m: f64) -> Vec<MapLine> {
+        const ARC_STEPS: usize = 16;
+        let w = self.lane_width_m;
+        let half = self.half_size_m;
+        let radius_m = (half - w).max(0.0);
+        let far = half + approach_length_m;
+        // In the frame of the approach from the south (see `build_path`): its right kerb up to
+        // the junction, the corner arc around (half, -half), the lower kerb of the eastern road.
+        let mut kerb = vec![Vec2::new(w, -far), Vec2::new(w, -half)];
+        for k in 1..ARC_STEPS {
+            let angle = std::f64::consts::PI - std::f64::consts::FRAC_PI_2 * k as f64 / ARC_STEPS as f64;
+            kerb.push(Vec2::new(half, -half) + Vec2::new(angle.cos(), angle.sin()) * radius_m);
+        }
+        kerb.push(Vec2::new(half, -w));
+        kerb.push(Vec2::new(far, -w));
+        let divider = [Vec2::new(0.0, -far), Vec2::new(0.0, -half)];
+        // A quarter turn counter-clockwise maps one approach's corner onto the next one's.
+        let turn = |p: Vec2, quarters: usize| (0..quarters).fold(p, |q, _| Vec2::new(-q.y, q.x));
+        let corner = |quarters: usize| kerb.iter().map(|p| turn(*p, quarters)).collect::<Vec<_>>();
+        let mut first = corner(0);
+        first.extend(corner(1));
+        let mut last = corner(2);
+        last.extend(corner(3));
+        if let Some(start) = first.first() {
+            last.push(*start);
+        }
+        let mut lines = vec![MapLine { points: first, edge: true }];
+        for quarters in 0..4 {
+            lines.push(MapLine { points: divider.iter().map(|p| turn(*p, quarters)).collect(), edge: false });
+        }
+        lines.push(MapLine { points: last, edge: true });
+        lines
     }
 }
 

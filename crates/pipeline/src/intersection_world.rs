@@ -1058,6 +1058,30 @@ impl IntersectionPlan {
         let lerp = |v: &[f64]| v[index] + (v[index + 1] - v[index]) * f;
         Some((lerp(&self.s_m), lerp(&self.speed_mps), lerp(&self.accel_mps2)))
     }
+
+    /// The plan as a trajectory on the map along `path` (its route), every 0.1 s and its last
+    /// sample: what the recording and the report draw.
+    #[must_use]
+    pub fn on_map(&self, path: &LanePath) -> common::messages::Trajectory {
+        const EVERY_SAMPLES: usize = 5;
+        let last = self.s_m.len().saturating_sub(1);
+        let points = (0..self.s_m.len())
+            .filter(|k| k % EVERY_SAMPLES == 0 || *k == last)
+            .map(|k| {
+                let pose = path.pose_at(self.s_m[k]);
+                common::messages::TrajectoryPoint {
+                    stamp: self.stamp + Duration::from_secs_f64(k as f64 * TICK_S),
+                    x_m: pose.x_m,
+                    y_m: pose.y_m,
+                    heading_rad: pose.heading_rad,
+                    speed_mps: self.speed_mps.get(k).copied().unwrap_or(0.0),
+                    accel_mps2: self.accel_mps2.get(k).copied().unwrap_or(0.0),
+                    curvature_1pm: 0.0,
+                }
+            })
+            .collect();
+        common::messages::Trajectory { stamp: self.stamp, points, health: Health::Nominal }
+    }
 }
 
 /// One simulated speed profile along a path.
@@ -1461,6 +1485,67 @@ mod tests {
         }
         assert!(world.spawned > 50, "{} vehicles", world.spawned);
         assert_eq!(world.traffic_collisions, 0);
+    }
+
+    #[test]
+    fn a_recorded_run_writes_every_message_it_counts_and_the_report_streams() {
+        let dir = std::env::temp_dir().join(format!("intersection-record-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let options = RunOptions {
+            record: Some(dir.join("run.mcap")),
+            report_dir: Some(dir.join("report")),
+            ..RunOptions::default()
+        };
+        let outcome = run_intersection_with_stack(&shipped(), &options).unwrap();
+        assert!(outcome.report.intersection.as_ref().unwrap().completed);
+        let (messages, topics) = crate::run_log::recorded_topics(&dir.join("run.mcap"));
+        assert!(messages > 0);
+        assert_eq!(messages, outcome.report.recorded_messages, "the count printed is the count written");
+        for topic in ["/map", "/scene", "/ego/pose", "/prediction/status", "/trajectory/status"] {
+            assert!(topics.contains(topic), "{topic} in {topics:?}");
+        }
+        // No localization and no behavior stage at the junction.
+        assert!(!topics.contains("/localization/status") && !topics.contains("/behavior/decision"), "{topics:?}");
+        // The series: no speed spike where the ego starts its next crossing far from the last.
+        let series = std::fs::read_to_string(dir.join("report").join(crate::replay::SERIES_FILE)).unwrap();
+        for line in series.lines() {
+            let value: serde_json::Value = serde_json::from_str(line).unwrap();
+            let speed_mps = value["v"].as_f64().unwrap();
+            assert!(speed_mps <= 1.05 * outcome.report.max_speed_mps + 0.1, "{line}");
+        }
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn the_outline_is_closed_and_its_kerbs_keep_off_the_lanes() {
+        let loaded = shipped();
+        let spec = loaded.scenario.intersection.clone().unwrap();
+        let geometry = JunctionGeometry::new(&spec);
+        let lines = geometry.outline(spec.approach_length_m.get());
+        // The outline's two halves first and last, four centre lines between them.
+        assert_eq!(lines.len(), 6);
+        assert!(lines[0].edge && lines[5].edge && lines[1..5].iter().all(|line| !line.edge));
+        let (first, last) = (&lines[0].points, &lines[5].points);
+        assert!(first.last().unwrap().distance(last[0]) < 3.0 * geometry.lane_width_m, "the halves join");
+        assert!(last.last().unwrap().distance(first[0]) < 1e-9, "the outline is closed");
+        // Every path's centre stays inside the kerbs (its turns drift 0.15 lanes towards them),
+        // apart from the roads' far ends, where the outline closes across the roads.
+        let far_m = geometry.half_size_m + spec.approach_length_m.get();
+        let kerb_points: Vec<Vec2> = first.iter().chain(last.iter()).copied().collect();
+        for path in &geometry.paths {
+            for point in path.points.iter().filter(|p| p.x.abs().max(p.y.abs()) < far_m - 1.0) {
+                let nearest_m = kerb_points
+                    .windows(2)
+                    .map(|w| {
+                        let (a, b) = (w[0], w[1]);
+                        let t = ((*point - a).dot(b - a) / (b - a).dot(b - a).max(1e-12)).clamp(0.0, 1.0);
+                        point.distance(a + (b - a) * t)
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                assert!(nearest_m > 0.3 * geometry.lane_width_m, "{:?} at {point:?}: {nearest_m} m", path.kind);
+            }
+        }
     }
 
     #[test]

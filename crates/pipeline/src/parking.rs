@@ -7,6 +7,7 @@
 //! point): the ego's pose, the plan, the odometry and the localization estimate all describe the
 //! middle of the rear axle.
 
+use crate::recording::MapLine;
 use crate::scenario::{LoadedScenario, ScenarioError};
 use crate::units_de::{Finite, NonNegative, Positive};
 use common::geometry::{OrientedBox, Pose2, Vec2};
@@ -268,6 +269,54 @@ fn fill(grid: &mut OccupancyGrid, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) {
             }
         }
     }
+}
+
+/// The lot as map lines for the recording and the report: its outline (split in two halves,
+/// the first and the last line, drawn as boundaries) and, between them, the outlines of the
+/// occupied cells (the parked cars), merged into straight runs along the grid's rows and
+/// columns.
+#[must_use]
+pub fn lot_lines(grid: &OccupancyGrid) -> Vec<MapLine> {
+    let origin = grid.origin();
+    let size = grid.size_m();
+    let cell_m = grid.cell_size_m();
+    let (columns, rows) = (grid.columns(), grid.rows());
+    let occupied = |column: usize, row: usize| column < columns && row < rows && grid.is_occupied(column, row);
+    let corner = |column: usize, row: usize| origin + Vec2::new(column as f64, row as f64) * cell_m;
+    let mut lines = vec![MapLine { points: vec![origin, origin + Vec2::new(size.x, 0.0), origin + size], edge: true }];
+    // Horizontal boundaries: between row r - 1 and row r, over the runs of columns where exactly
+    // one side is occupied (outside the grid counts as free).
+    for row in 0..=rows {
+        let mut run_start: Option<usize> = None;
+        for column in 0..=columns {
+            let boundary = column < columns && (row > 0 && occupied(column, row - 1)) != occupied(column, row);
+            match (boundary, run_start) {
+                (true, None) => run_start = Some(column),
+                (false, Some(start)) => {
+                    lines.push(MapLine { points: vec![corner(start, row), corner(column, row)], edge: false });
+                    run_start = None;
+                }
+                _ => {}
+            }
+        }
+    }
+    // Vertical boundaries: between column c - 1 and column c.
+    for column in 0..=columns {
+        let mut run_start: Option<usize> = None;
+        for row in 0..=rows {
+            let boundary = row < rows && (column > 0 && occupied(column - 1, row)) != occupied(column, row);
+            match (boundary, run_start) {
+                (true, None) => run_start = Some(row),
+                (false, Some(start)) => {
+                    lines.push(MapLine { points: vec![corner(column, start), corner(column, row)], edge: false });
+                    run_start = None;
+                }
+                _ => {}
+            }
+        }
+    }
+    lines.push(MapLine { points: vec![origin + size, origin + Vec2::new(0.0, size.y), origin], edge: true });
+    lines
 }
 
 /// True when the footprint overlaps an occupied cell or leaves the grid (the exact box test on
@@ -538,5 +587,31 @@ mod tests {
         let text = PARKING.replace("lot: Generated()", "lot: Generated(free_slot: 9)");
         let found = errors(&text);
         assert!(found[0].starts_with("p.ron:15:") && found[0].contains("free_slot 9 does not exist"), "{found:?}");
+    }
+
+    #[test]
+    fn lot_lines_outline_the_lot_and_each_occupied_block() {
+        let mut grid = OccupancyGrid::new_free(8, 6, 0.5, Vec2::new(10.0, 20.0)).unwrap();
+        // One block of 2 x 3 cells: columns 2..4, rows 1..4.
+        for column in 2..4 {
+            for row in 1..4 {
+                grid.set_occupied(column, row, true);
+            }
+        }
+        let lines = lot_lines(&grid);
+        assert!(lines[0].edge && lines[lines.len() - 1].edge);
+        let mut outline: Vec<Vec2> = lines[0].points.clone();
+        outline.extend(&lines[lines.len() - 1].points);
+        for corner in [Vec2::new(10.0, 20.0), Vec2::new(14.0, 20.0), Vec2::new(14.0, 23.0), Vec2::new(10.0, 23.0)] {
+            assert!(outline.iter().any(|p| p.distance(corner) < 1e-9), "{corner:?} on the outline");
+        }
+        // The block's four sides, each one straight segment.
+        let block: Vec<&MapLine> = lines[1..lines.len() - 1].iter().collect();
+        assert_eq!(block.len(), 4, "{block:?}");
+        assert!(block.iter().all(|line| !line.edge && line.points.len() == 2));
+        let length_m: f64 = block.iter().map(|line| line.points[0].distance(line.points[1])).sum();
+        assert!((length_m - 2.0 * (1.0 + 1.5)).abs() < 1e-9, "{length_m}");
+        let bottom = [Vec2::new(11.0, 20.5), Vec2::new(12.0, 20.5)];
+        assert!(block.iter().any(|line| line.points == bottom), "{block:?}");
     }
 }

@@ -10,14 +10,14 @@
 //! steps between arcs, so the lateral jerk does (13.7 m/s^3 at 1.5 m/s on the shipped lot).
 
 use crate::parking::{ParkingSpec, build_lot, footprint_collides};
-use crate::runtime::{RunOptions, RunOutcome, run_parking};
+use crate::runtime::{LocalizationOutput, RunOptions, RunOutcome, run_parking};
 use crate::scenario::{LoadedScenario, SensorSpec};
 use crate::stage_thread::Stage;
 use crate::stages::{LocalizationStage, StackError};
 use crate::world::{LocalizationInput, TICK_S, WorldError, point_at, simulate_localization_input};
 use common::geometry::{OrientedBox, Pose2};
 use common::maps::{Landmark, LandmarkMap, OccupancyGrid};
-use common::messages::{Health, PoseEstimate, Trajectory, TrajectoryPoint};
+use common::messages::{Health, Trajectory, TrajectoryPoint};
 use common::motion::arc;
 use common::time::{Duration, Stamp};
 use common::units::angle_diff;
@@ -427,15 +427,15 @@ impl Stage for ParkingPlanner {
     }
 }
 
-/// The particle filter as the parking run's localization stage (the highway's stage, with the
-/// estimate as its output).
+/// The particle filter as the parking run's localization stage (the highway's stage: the
+/// estimate and a sample of its particles, for the recording and the report).
 pub struct ParkingLocalization(LocalizationStage);
 
 impl Stage for ParkingLocalization {
     type Input = LocalizationInput;
-    type Output = PoseEstimate;
-    fn step(&mut self, input: LocalizationInput) -> PoseEstimate {
-        self.0.estimate(input)
+    type Output = LocalizationOutput;
+    fn step(&mut self, input: LocalizationInput) -> LocalizationOutput {
+        self.0.step(input)
     }
 }
 
@@ -579,6 +579,39 @@ mod tests {
         let parking = outcome.report.parking.as_ref().unwrap();
         assert!(!parking.reached);
         assert!(parking.message.as_deref().unwrap().contains("after 3 expansions"), "{parking:?}");
+    }
+
+    #[test]
+    fn a_recorded_run_writes_every_message_it_counts_and_the_report_streams() {
+        let dir = std::env::temp_dir().join(format!("parking-record-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let options = RunOptions {
+            record: Some(dir.join("run.mcap")),
+            report_dir: Some(dir.join("report")),
+            ..RunOptions::default()
+        };
+        let outcome = run_parking_with_stack(&load(&shipped_text(), Path::new(".")), &options).unwrap();
+        assert!(outcome.report.parking.as_ref().unwrap().reached);
+        let (messages, topics) = crate::run_log::recorded_topics(&dir.join("run.mcap"));
+        assert!(messages > 0);
+        assert_eq!(messages, outcome.report.recorded_messages, "the count printed is the count written");
+        for topic in [
+            "/map",
+            "/scene",
+            "/ego/pose",
+            "/localization/estimate",
+            "/localization/particles",
+            "/localization/status",
+            "/trajectory/status",
+        ] {
+            assert!(topics.contains(topic), "{topic} in {topics:?}");
+        }
+        // Stages that do not run in a lot have no topic.
+        assert!(!topics.contains("/prediction/status") && !topics.contains("/behavior/decision"), "{topics:?}");
+        assert!(dir.join("report").join(crate::replay::REPLAY_FILE).is_file());
+        assert!(dir.join("report").join(crate::replay::SERIES_FILE).is_file());
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     /// A planner that panics: the run ends with an error naming the stage, and a report.

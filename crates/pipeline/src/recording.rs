@@ -13,7 +13,7 @@
 use crate::json_text::{push_fixed, push_str};
 use behavior::planner::Explanation;
 use common::frenet::FrenetRoad;
-use common::geometry::{OrientedBox, Pose2};
+use common::geometry::{OrientedBox, Pose2, Vec2};
 use common::maps::LandmarkMap;
 use common::messages::{BehaviorDecision, Health, PoseEstimate, Predictions, Trajectory};
 use common::time::Stamp;
@@ -302,6 +302,25 @@ fn push_health(out: &mut String, health: &Health) {
     }
 }
 
+/// A polyline of a map that is not a Frenet road (a lot's outline, a junction's kerbs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapLine {
+    /// The points, in the map frame.
+    pub points: Vec<Vec2>,
+    /// True for a boundary (drawn solid and thicker), false for a marking or an obstacle.
+    pub edge: bool,
+}
+
+/// The static map a run draws under its scene: a highway's lane lines sampled along its Frenet
+/// road, or the polylines of a map without one.
+#[derive(Debug, Clone, Copy)]
+pub enum StaticMap<'a> {
+    /// The road's lane lines (a highway run).
+    Road(&'a FrenetRoad),
+    /// Polylines as they are (a parking or an intersection run).
+    Lines(&'a [MapLine]),
+}
+
 /// One frame of the run, as the recorder and the report see it.
 pub struct Frame<'a> {
     /// Simulated time.
@@ -386,15 +405,14 @@ impl Recorder {
         Ok(())
     }
 
-    /// Writes the static map: lane lines and landmarks (once, at the start).
+    /// Writes the static map: lane lines (or the map's own lines) and landmarks (once, at the
+    /// start).
     pub fn record_map(
         &mut self,
         stamp: Stamp,
-        road: &FrenetRoad,
+        map: StaticMap<'_>,
         landmarks: &LandmarkMap,
     ) -> Result<(), mcap::McapError> {
-        let lanes = road.lanes();
-        let samples = (road.length_m() / 2.0).ceil().max(1.0) as usize;
         let out = &mut self.buffer;
         out.clear();
         out.push_str(r#"{"deletions":[],"entities":["#);
@@ -411,18 +429,34 @@ impl Recorder {
             out.push('}');
         }
         entity_lines(out);
-        for line in 0..=lanes.count {
-            if line > 0 {
-                out.push(',');
+        let edge_color = |edge: bool| Rgba(1.0, 1.0, if edge { 0.2 } else { 1.0 }, 0.9);
+        let thickness_m = |edge: bool| if edge { 0.2 } else { 0.1 };
+        match map {
+            StaticMap::Road(road) => {
+                let lanes = road.lanes();
+                let samples = (road.length_m() / 2.0).ceil().max(1.0) as usize;
+                for line in 0..=lanes.count {
+                    if line > 0 {
+                        out.push(',');
+                    }
+                    let d = line as f64 * lanes.width_m;
+                    let points = (0..=samples).map(|k| {
+                        let p = road.to_cartesian(road.length_m() * k as f64 / samples as f64, d);
+                        (p.x, p.y)
+                    });
+                    let edge = line == 0 || line == lanes.count;
+                    push_line_strip(out, points, thickness_m(edge), edge_color(edge));
+                }
             }
-            let d = line as f64 * lanes.width_m;
-            let points = (0..=samples).map(|k| {
-                let p = road.to_cartesian(road.length_m() * k as f64 / samples as f64, d);
-                (p.x, p.y)
-            });
-            let edge = line == 0 || line == lanes.count;
-            let color = Rgba(1.0, 1.0, if edge { 0.2 } else { 1.0 }, 0.9);
-            push_line_strip(out, points, if edge { 0.2 } else { 0.1 }, color);
+            StaticMap::Lines(lines) => {
+                for (k, line) in lines.iter().enumerate() {
+                    if k > 0 {
+                        out.push(',');
+                    }
+                    let points = line.points.iter().map(|p| (p.x, p.y));
+                    push_line_strip(out, points, thickness_m(line.edge), edge_color(line.edge));
+                }
+            }
         }
         entity_end(out);
         out.push_str("]}");
@@ -730,7 +764,7 @@ mod tests {
         let road = RoadGeometry::stadium(200.0, 50.0).build(Lanes::default()).unwrap();
         let landmarks = LandmarkMap::new(vec![common::maps::Landmark { id: 1, x_m: 5.0, y_m: 5.0 }]);
         let mut recorder = Recorder::create(&path).unwrap();
-        recorder.record_map(Stamp::ZERO, &road, &landmarks).unwrap();
+        recorder.record_map(Stamp::ZERO, StaticMap::Road(&road), &landmarks).unwrap();
         let vehicles = [(3, OrientedBox::new(Vec2::new(10.0, 0.0), 0.0, 4.5, 2.0))];
         let particles: Vec<Pose2> = (0..50).map(|k| Pose2::new(0.01 * f64::from(k), 0.0, 0.0)).collect();
         for k in 0..10 {

@@ -14,8 +14,7 @@
 //! - series: `{"t":s,"v":mps,"a":mps2,"j":mps3,"le":m|null,"b":state,"s":[us|null;4],"g":[ms|null;4]}`.
 
 use crate::json_text::{push_fixed, push_str};
-use crate::recording::{Frame, MIN_DRAWN_PROBABILITY, StepTiming, decimated};
-use common::frenet::FrenetRoad;
+use crate::recording::{Frame, MIN_DRAWN_PROBABILITY, StaticMap, StepTiming, decimated};
 use common::geometry::Vec2;
 use common::maps::LandmarkMap;
 use common::messages::BehaviorState;
@@ -132,7 +131,7 @@ impl ReplayWriter {
     pub fn create(
         dir: &Path,
         header: &ReplayHeader<'_>,
-        road: &FrenetRoad,
+        map: StaticMap<'_>,
         landmarks: &LandmarkMap,
     ) -> std::io::Result<Self> {
         std::fs::create_dir_all(dir)?;
@@ -173,22 +172,43 @@ impl ReplayWriter {
             push_str(out, stage);
         }
         out.push_str(r#"],"lanes":["#);
-        let lanes = road.lanes();
-        let samples = (road.length_m() / LANE_SAMPLE_M).ceil().max(1.0) as usize;
-        for line in 0..=lanes.count {
-            if line > 0 {
-                out.push(',');
-            }
-            out.push('[');
-            let d = line as f64 * lanes.width_m;
-            for k in 0..=samples {
-                if k > 0 {
-                    out.push(',');
+        match map {
+            StaticMap::Road(road) => {
+                let lanes = road.lanes();
+                let samples = (road.length_m() / LANE_SAMPLE_M).ceil().max(1.0) as usize;
+                for line in 0..=lanes.count {
+                    if line > 0 {
+                        out.push(',');
+                    }
+                    out.push('[');
+                    let d = line as f64 * lanes.width_m;
+                    for k in 0..=samples {
+                        if k > 0 {
+                            out.push(',');
+                        }
+                        let p = road.to_cartesian(road.length_m() * k as f64 / samples as f64, d);
+                        push_xy(out, p.x, p.y);
+                    }
+                    out.push(']');
                 }
-                let p = road.to_cartesian(road.length_m() * k as f64 / samples as f64, d);
-                push_xy(out, p.x, p.y);
             }
-            out.push(']');
+            // The page draws the first and the last line as boundaries, the others dashed (see
+            // `MapLine`: a map's lines come in that order).
+            StaticMap::Lines(lines) => {
+                for (line, map_line) in lines.iter().enumerate() {
+                    if line > 0 {
+                        out.push(',');
+                    }
+                    out.push('[');
+                    for (k, p) in map_line.points.iter().enumerate() {
+                        if k > 0 {
+                            out.push(',');
+                        }
+                        push_xy(out, p.x, p.y);
+                    }
+                    out.push(']');
+                }
+            }
         }
         out.push_str(r#"],"landmarks":["#);
         for (k, landmark) in landmarks.landmarks().iter().enumerate() {
@@ -251,6 +271,13 @@ impl ReplayWriter {
         self.window_step_us = [None; 4];
         self.window_input_age_ms = [None; 4];
         Ok(())
+    }
+
+    /// Forgets the previous positions, so a jump of the ego (a new start) is not a speed.
+    pub fn restart_motion(&mut self) {
+        self.motion.last_position = None;
+        self.motion.last_velocity = None;
+        self.motion.last_accel = None;
     }
 
     /// Records one localization error (the window keeps the largest).

@@ -10,10 +10,9 @@
 //! Each writer stops (with one error in the log) on its first IO error, so a full disk never
 //! ends a run.
 
-use crate::recording::{Frame, Recorder, StepTiming};
+use crate::recording::{Frame, Recorder, StaticMap, StepTiming};
 use crate::replay::{REPLAY_EVERY_TICKS, ReplayHeader, ReplayWriter};
 use crate::runtime::{BehaviorOutput, LocalizationOutput};
-use common::frenet::FrenetRoad;
 use common::geometry::{OrientedBox, Pose2, Vec2};
 use common::maps::LandmarkMap;
 use common::messages::{PoseEstimate, Predictions, Trajectory};
@@ -83,6 +82,7 @@ enum Event {
     Decision { now: Stamp, output: BehaviorOutput },
     Plan { now: Stamp, plan: Arc<Trajectory> },
     Tick { tick: u64, now: Stamp, position: Vec2, dt_s: f64, frame: Option<Box<OwnedFrame>> },
+    MotionRestart,
 }
 
 /// Events sent together (the channel's message type; `runtime.rs` creates the channel).
@@ -160,6 +160,12 @@ impl RunLog {
         self.push(Event::Plan { now, plan: Arc::clone(plan) });
     }
 
+    /// The ego jumped (it starts again elsewhere): the report's speed, acceleration and jerk
+    /// start afresh from the next tick instead of counting the jump.
+    pub fn restart_motion(&mut self) {
+        self.push(Event::MotionRestart);
+    }
+
     /// The world ticked to `now` with the ego at `position`; `frame` is given when
     /// [`RunLog::wants_frame`] said so.
     pub fn tick(&mut self, tick: u64, now: Stamp, position: Vec2, dt_s: f64, frame: Option<OwnedFrame>) {
@@ -223,7 +229,7 @@ impl RunLogSink {
         record: Option<&Path>,
         report_dir: Option<&Path>,
         header: &ReplayHeader<'_>,
-        road: &FrenetRoad,
+        map: StaticMap<'_>,
         landmarks: &LandmarkMap,
     ) -> Result<Option<Self>, RunLogError> {
         if record.is_none() && report_dir.is_none() {
@@ -234,10 +240,10 @@ impl RunLogSink {
             let recorder = Recorder::create(path)
                 .map_err(|error| RunLogError::Recording { path: path.display().to_string(), error })?;
             sink.recorder = Some(recorder);
-            sink.record(|recorder| recorder.record_map(Stamp::ZERO, road, landmarks));
+            sink.record(|recorder| recorder.record_map(Stamp::ZERO, map, landmarks));
         }
         if let Some(dir) = report_dir {
-            let replay = ReplayWriter::create(dir, header, road, landmarks)
+            let replay = ReplayWriter::create(dir, header, map, landmarks)
                 .map_err(|error| RunLogError::Report { path: dir.display().to_string(), error })?;
             sink.replay = Some(replay);
         }
@@ -309,6 +315,11 @@ impl RunLogSink {
                 }
                 self.stream(|replay| replay.tick(tick, now, position, dt_s));
             }
+            Event::MotionRestart => {
+                if let Some(replay) = self.replay.as_mut() {
+                    replay.restart_motion();
+                }
+            }
         }
     }
 
@@ -334,4 +345,20 @@ impl RunLogSink {
             None => BTreeMap::new(),
         }
     }
+}
+
+/// What tests read back from a recording: the message count in its statistics and the topics
+/// that have messages.
+#[cfg(test)]
+pub(crate) fn recorded_topics(path: &Path) -> (u64, std::collections::BTreeSet<String>) {
+    let bytes = std::fs::read(path).expect("the recording exists");
+    let summary = mcap::Summary::read(&bytes).expect("a readable recording").expect("a summary");
+    let stats = summary.stats.expect("statistics");
+    let topics = summary
+        .channels
+        .values()
+        .filter(|channel| stats.channel_message_counts.get(&channel.id).is_some_and(|count| *count > 0))
+        .map(|channel| channel.topic.clone())
+        .collect();
+    (stats.message_count, topics)
 }

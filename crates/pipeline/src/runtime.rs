@@ -12,14 +12,14 @@
 //! the run is not reproducible.
 
 use crate::metrics::{MotionMetrics, StageStats};
-use crate::recording::StepTiming;
+use crate::recording::{StaticMap, StepTiming};
 use crate::report::Report;
 use crate::run_log::{Batch, OwnedFrame, QUEUE_BATCHES, RunLog, RunLogSink};
 use crate::scenario::LoadedScenario;
 use crate::stage_thread::{Stage, StageFault, StageThread};
 use crate::world::{LocalizationInput, TICK_S, World, WorldError};
 use behavior::planner::Explanation;
-use common::geometry::Pose2;
+use common::geometry::{OrientedBox, Pose2};
 use common::messages::{BehaviorDecision, EgoState, Health, PoseEstimate, Predictions, Trajectory};
 use common::time::{Duration, Stamp};
 use common::units::angle_diff;
@@ -242,27 +242,7 @@ where
         max_accel_mps2: scenario.planner.max_accel_mps2.get(),
         max_jerk_mps3: scenario.planner.max_jerk_mps3.get(),
     };
-    let sink = RunLogSink::create(
-        options.record.as_deref(),
-        options.report_dir.as_deref(),
-        &header,
-        &world.road,
-        &world.landmarks,
-    )
-    .map_err(|error| WorldError::Road(error.to_string()))?;
-    // The recording and the report streams are written on their own thread (see run_log.rs).
-    let (mut log, log_thread) = match sink {
-        Some(sink) => {
-            let (sender, receiver) = crossbeam_channel::bounded::<Batch>(QUEUE_BATCHES);
-            let log = RunLog::new(sender, &sink);
-            let thread = std::thread::Builder::new()
-                .name("run-log".to_owned())
-                .spawn(move || sink.run(&receiver))
-                .map_err(spawn_error)?;
-            (log, Some(thread))
-        }
-        None => (RunLog::disabled(), None),
-    };
+    let (mut log, log_thread) = start_run_log(options, &header, StaticMap::Road(&world.road), &world.landmarks)?;
     let planning = scenario.ego.driver == crate::scenario::EgoDriver::Planner;
     let wall_start = wall_clock();
     let wall_clock_mode = scenario.clock == crate::scenario::ClockMode::Wall;
@@ -463,14 +443,49 @@ where
         }
     }
     report.finish(&world, &motion, &stats, wall_seconds_since(wall_start));
+    finish_run_log(log, log_thread, &mut report);
+    Ok(RunOutcome { report, ending })
+}
+
+/// The thread writing the recording and the report streams; it returns the recording's message
+/// counts per topic.
+type RunLogThread = std::thread::JoinHandle<std::collections::BTreeMap<&'static str, u64>>;
+
+/// Starts the recording and the report streams that `options` ask for, with `map` and
+/// `landmarks` as the static map, on their own thread (see run_log.rs); a disabled log when
+/// neither is asked for.
+fn start_run_log(
+    options: &RunOptions,
+    header: &crate::replay::ReplayHeader<'_>,
+    map: StaticMap<'_>,
+    landmarks: &common::maps::LandmarkMap,
+) -> Result<(RunLog, Option<RunLogThread>), WorldError> {
+    let sink = RunLogSink::create(options.record.as_deref(), options.report_dir.as_deref(), header, map, landmarks)
+        .map_err(|error| WorldError::Road(error.to_string()))?;
+    match sink {
+        Some(sink) => {
+            let (sender, receiver) = crossbeam_channel::bounded::<Batch>(QUEUE_BATCHES);
+            let log = RunLog::new(sender, &sink);
+            let thread = std::thread::Builder::new()
+                .name("run-log".to_owned())
+                .spawn(move || sink.run(&receiver))
+                .map_err(|e| WorldError::Road(format!("cannot start the run-log thread: {e}")))?;
+            Ok((log, Some(thread)))
+        }
+        None => Ok((RunLog::disabled(), None)),
+    }
+}
+
+/// Closes the log, waits for its thread to write everything and notes the recording's message
+/// count in the report.
+fn finish_run_log(log: RunLog, thread: Option<RunLogThread>, report: &mut Report) {
     log.close();
-    if let Some(thread) = log_thread {
+    if let Some(thread) = thread {
         match thread.join() {
             Ok(counts) => report.recorded_messages = counts.values().sum(),
             Err(_) => tracing::error!("the recording thread panicked; the recording is incomplete"),
         }
     }
-    Ok(RunOutcome { report, ending })
 }
 
 /// `now` as seen from `estimate`: the motion from `then` to `now` (what odometry measures over
@@ -547,7 +562,8 @@ pub fn run_parking<L, T>(
     options: &RunOptions,
 ) -> Result<RunOutcome, WorldError>
 where
-    L: Stage<Input = LocalizationInput, Output = PoseEstimate>,
+    L: Stage<Input = LocalizationInput>,
+    L::Output: Into<LocalizationOutput>,
     T: Stage<Input = crate::parking_world::ParkingPlanInput, Output = Arc<crate::parking_world::ParkingPlan>>,
 {
     let scenario = &loaded.scenario;
@@ -570,9 +586,6 @@ where
         latency(latencies.trajectory_ms.get()),
     )
     .map_err(spawn_error)?;
-    if options.record.is_some() {
-        tracing::warn!("--record is not supported for parking runs yet; no recording is written");
-    }
     let mut stats = [StageStats::new(rates.localization_hz.get()), StageStats::new(rates.trajectory_hz.get())];
     let mut motion = MotionMetrics::default();
     let mut report = Report::new(scenario);
@@ -597,11 +610,28 @@ where
     let (mut squared_error_sum, mut error_samples) = (0.0f64, 0u64);
     let mut in_collision = false;
     let max_ticks = (scenario.stop.max_duration_s.get() / TICK_S).round() as u64;
+    // The recording and the report streams: the lot's outline and parked cars as the map, the
+    // estimate and its particles, the plan (see run_log.rs).
+    let header = crate::replay::ReplayHeader {
+        scenario: &scenario.name,
+        seed: scenario.seed,
+        speed_limit_mps: spec.speed_mps.get(),
+        max_accel_mps2: scenario.planner.max_accel_mps2.get(),
+        max_jerk_mps3: scenario.planner.max_jerk_mps3.get(),
+    };
+    let map_lines = crate::parking::lot_lines(&world.lot);
+    let (mut log, log_thread) = start_run_log(options, &header, StaticMap::Lines(&map_lines), &world.landmarks)?;
+    let no_predictions =
+        Arc::new(Predictions { health: Health::degraded("no prediction in a parking run"), ..Predictions::default() });
+    let mut latest_estimate: Option<PoseEstimate> = None;
+    let mut latest_particles: Arc<[Pose2]> = Arc::from([]);
+    // The plan's trajectory as the log shares it (one copy per new plan).
+    let mut plan_trajectory: Option<Arc<Trajectory>> = None;
     let wall_start = wall_clock();
     let wall_clock_mode = scenario.clock == crate::scenario::ClockMode::Wall;
     let mut ending = Ending::Completed;
 
-    for _ in 0..max_ticks {
+    for tick in 0..max_ticks {
         if options.stop.load(Ordering::Relaxed) {
             ending = Ending::Interrupted;
             parking.message = Some("interrupted before the car parked".into());
@@ -611,16 +641,22 @@ where
         // 1. Outputs whose latency has passed become visible.
         match collect_parking_stage(&mut localization, &mut stats[0], now, wall_clock_mode, options.stall_timeout) {
             Ok(Some(collected)) => {
-                let estimate = collected.output;
-                if let Some(truth) = truth_at_localization {
+                let output: LocalizationOutput = collected.output.into();
+                let estimate = &output.estimate;
+                let error = truth_at_localization.map(|truth| {
                     let error_m = (estimate.pose.x_m - truth.x_m).hypot(estimate.pose.y_m - truth.y_m);
+                    (error_m, angle_diff(estimate.pose.heading_rad, truth.heading_rad).abs())
+                });
+                if let Some((error_m, heading_error_rad)) = error {
                     squared_error_sum += error_m * error_m;
                     error_samples += 1;
-                    report.record_localization(
-                        estimate.stamp.as_secs_f64(),
-                        error_m,
-                        angle_diff(estimate.pose.heading_rad, truth.heading_rad).abs(),
-                    );
+                    report.record_localization(estimate.stamp.as_secs_f64(), error_m, heading_error_rad);
+                }
+                if log.is_active() {
+                    log.stage_step(0, StepTiming { step_us: collected.step_us, input_age_ms: 0.0 });
+                    log.localization(now, &output, error);
+                    latest_estimate = Some(output.estimate);
+                    latest_particles = output.particles;
                 }
             }
             Ok(None) => {}
@@ -637,6 +673,15 @@ where
                     parking.planning_expansions += new_plan.expansions;
                     parking.planning_ms += collected.step_us / 1000.0;
                     parking.path_length_m = new_plan.length_m;
+                    if log.is_active() {
+                        plan_trajectory = Some(Arc::new(new_plan.trajectory.clone()));
+                    }
+                }
+                if log.is_active() {
+                    log.stage_step(3, StepTiming { step_us: collected.step_us, input_age_ms: 0.0 });
+                    if let Some(trajectory) = &plan_trajectory {
+                        log.plan(now, trajectory);
+                    }
                 }
                 if let Some(reason) = &new_plan.failure {
                     parking.message = Some(reason.clone());
@@ -690,6 +735,21 @@ where
             }
         }
         in_collision = colliding;
+        if log.is_active() {
+            let frame = log.wants_frame(tick).then(|| {
+                OwnedFrame::new(
+                    world.now,
+                    world.footprint(),
+                    world.speed_mps,
+                    Vec::new(),
+                    plan_trajectory.clone(),
+                    Arc::clone(&no_predictions),
+                    latest_estimate.clone(),
+                    Arc::clone(&latest_particles),
+                )
+            });
+            log.tick(tick, world.now, world.pose.position(), TICK_S, frame);
+        }
         let plan_done =
             plan.as_ref().and_then(|p| p.trajectory.points.last()).is_some_and(|last| world.now >= last.stamp);
         let position_error_m = world.pose.position().distance(slot.position());
@@ -741,6 +801,7 @@ where
         trajectory: Some(stats[1].report()),
     };
     report.parking = Some(parking);
+    finish_run_log(log, log_thread, &mut report);
     Ok(RunOutcome { report, ending })
 }
 
@@ -791,9 +852,6 @@ where
         latency(latencies.trajectory_ms.get()),
     )
     .map_err(spawn_error)?;
-    if options.record.is_some() {
-        tracing::warn!("--record is not supported for intersection runs yet; no recording is written");
-    }
     let mut stats = [StageStats::new(rates.prediction_hz.get()), StageStats::new(rates.trajectory_hz.get())];
     let mut motion = MotionMetrics::default();
     let mut report = Report::new(scenario);
@@ -806,11 +864,27 @@ where
     let mut plan: Option<Arc<crate::intersection_world::IntersectionPlan>> = None;
     let mut in_collision = false;
     let max_ticks = (scenario.stop.max_duration_s.get() / TICK_S).round() as u64;
+    // The recording and the report streams: the junction's kerbs and centre lines as the map,
+    // the traffic, the predictions and the ego's plan along its route (see run_log.rs).
+    let header = crate::replay::ReplayHeader {
+        scenario: &scenario.name,
+        seed: scenario.seed,
+        speed_limit_mps: world.spec.speed_limit_mps.get(),
+        max_accel_mps2: scenario.planner.max_accel_mps2.get(),
+        max_jerk_mps3: scenario.planner.max_jerk_mps3.get(),
+    };
+    let map_lines = world.geometry.outline(world.spec.approach_length_m.get());
+    let no_landmarks = common::maps::LandmarkMap::new(Vec::new());
+    let (mut log, log_thread) = start_run_log(options, &header, StaticMap::Lines(&map_lines), &no_landmarks)?;
+    // The latest plan as a trajectory on the map (for the log), and the age of the predictions
+    // the planner's current step uses.
+    let mut plan_trajectory: Option<Arc<Trajectory>> = None;
+    let mut plan_input_age_ms = 0.0;
     let wall_start = wall_clock();
     let wall_clock_mode = scenario.clock == crate::scenario::ClockMode::Wall;
     let mut ending = Ending::Completed;
 
-    for _ in 0..max_ticks {
+    for tick in 0..max_ticks {
         if options.stop.load(Ordering::Relaxed) {
             ending = Ending::Interrupted;
             break;
@@ -820,6 +894,10 @@ where
         match collect_parking_stage(&mut prediction, &mut stats[0], now, wall_clock_mode, options.stall_timeout) {
             Ok(Some(collected)) => {
                 scorer.on_predictions(&collected.output);
+                if log.is_active() {
+                    log.stage_step(1, StepTiming { step_us: collected.step_us, input_age_ms: 0.0 });
+                    log.prediction(now, &collected.output);
+                }
                 predictions = collected.output;
             }
             Ok(None) => {}
@@ -833,6 +911,13 @@ where
                 match collected.output.decision {
                     CrossingDecision::Go => intersection.go_decisions += 1,
                     CrossingDecision::Yield { .. } => intersection.yield_decisions += 1,
+                }
+                if log.is_active() {
+                    log.stage_step(3, StepTiming { step_us: collected.step_us, input_age_ms: plan_input_age_ms });
+                    let route = crate::intersection::route_of(&world.spec, collected.output.crossing);
+                    let trajectory = Arc::new(collected.output.on_map(world.geometry.path(route)));
+                    log.plan(now, &trajectory);
+                    plan_trajectory = Some(trajectory);
                 }
                 plan = Some(collected.output);
             }
@@ -861,7 +946,8 @@ where
             if trajectory.is_busy() {
                 stats[1].skipped_ticks += 1;
             } else {
-                stats[1].input_age_ms.record(now.since(predictions.stamp).as_secs_f64() * 1000.0);
+                plan_input_age_ms = now.since(predictions.stamp).as_secs_f64() * 1000.0;
+                stats[1].input_age_ms.record(plan_input_age_ms);
                 let input = crate::intersection_world::IntersectionPlanInput {
                     stamp: now,
                     crossing: ego.crossing,
@@ -906,6 +992,28 @@ where
             }
         }
         in_collision = colliding;
+        if log.is_active()
+            && let Some(ego) = world.ego
+        {
+            if world.teleported {
+                log.restart_motion();
+            }
+            let frame = log.wants_frame(tick).then(|| {
+                // The plan only while the ego drives the crossing it is for.
+                let current = plan.as_ref().is_some_and(|p| ego.active && p.crossing == ego.crossing);
+                OwnedFrame::new(
+                    world.now,
+                    OrientedBox::new(ego.pose.position(), ego.pose.heading_rad, ego.length_m, ego.width_m),
+                    ego.speed_mps,
+                    world.cars.iter().map(|car| (car.id, world.car_box(car))).collect(),
+                    plan_trajectory.clone().filter(|_| current),
+                    Arc::clone(&predictions),
+                    None,
+                    Arc::from([]),
+                )
+            });
+            log.tick(tick, world.now, ego.pose.position(), TICK_S, frame);
+        }
         if world.crossing_times_s.len() >= intersection.crossings_required {
             intersection.completed = true;
             break;
@@ -959,5 +1067,6 @@ where
         trajectory: Some(stats[1].report()),
     };
     report.intersection = Some(intersection);
+    finish_run_log(log, log_thread, &mut report);
     Ok(RunOutcome { report, ending })
 }

@@ -822,8 +822,14 @@ mod tests {
         );
         let found = errors(&bad);
         assert!(found.len() >= 3, "{found:?}");
-        assert!(found[0].starts_with("s.ron:3:") && found[0].contains("expected a finite number >= 0, found -1"), "{found:?}");
-        assert!(found[1].starts_with("s.ron:4:") && found[1].contains("expected a number in (0, 1], found 0"), "{found:?}");
+        assert!(
+            found[0].starts_with("s.ron:3:") && found[0].contains("expected a finite number >= 0, found -1"),
+            "{found:?}"
+        );
+        assert!(
+            found[1].starts_with("s.ron:4:") && found[1].contains("expected a number in (0, 1], found 0"),
+            "{found:?}"
+        );
         assert!(found[2].starts_with("s.ron:4:") && found[2].contains("found inf"), "{found:?}");
     }
 
