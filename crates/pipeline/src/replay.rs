@@ -7,7 +7,8 @@
 //!
 //! Line formats (all JSON, keys short because there are many lines):
 //! - header: `{"scenario","seed","speed_limit_mps","max_accel_mps2","max_jerk_mps3","states":[..],
-//!   "stages":[..],"lanes":[[x,y,x,y..]..],"landmarks":[x,y,..]}`;
+//!   "stages":[..],"lanes":[[x,y,x,y..]..],"landmarks":[x,y,..]}` (`states` empty without a
+//!   behavior stage; `lanes` the map's own lines without a road, see `recording::StaticMap`);
 //! - frame: `{"t":s,"b":state,"e":[x,y,heading,speed],"v":[[id,x,y,heading,length,width]..],"p":[x,y..],
 //!   "q":[[probability,x,y,x,y..]..],"m":[x,y,heading],"k":[dx_cm,dy_cm,..]}` (`p` plan, `q`
 //!   predictions, `m` estimate, `k` particles relative to the estimate, in centimetres);
@@ -62,6 +63,9 @@ pub struct ReplayHeader<'a> {
     pub max_accel_mps2: f64,
     /// Jerk limit, m/s^3.
     pub max_jerk_mps3: f64,
+    /// Whether the run has a behavior stage (without one the header lists no states, so the
+    /// page names none).
+    pub behavior: bool,
 }
 
 /// Index of a behavior state in [`BEHAVIOR_STATES`].
@@ -158,7 +162,8 @@ impl ReplayWriter {
         out.push_str(r#","max_jerk_mps3":"#);
         push_fixed(out, header.max_jerk_mps3, 3);
         out.push_str(r#","states":["#);
-        for (k, state) in BEHAVIOR_STATES.iter().enumerate() {
+        let states: &[BehaviorState] = if header.behavior { &BEHAVIOR_STATES } else { &[] };
+        for (k, state) in states.iter().enumerate() {
             if k > 0 {
                 out.push(',');
             }

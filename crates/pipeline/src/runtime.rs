@@ -241,6 +241,7 @@ where
         speed_limit_mps: world.speed_limit_mps,
         max_accel_mps2: scenario.planner.max_accel_mps2.get(),
         max_jerk_mps3: scenario.planner.max_jerk_mps3.get(),
+        behavior: true,
     };
     let (mut log, log_thread) = start_run_log(options, &header, StaticMap::Road(&world.road), &world.landmarks)?;
     let planning = scenario.ego.driver == crate::scenario::EgoDriver::Planner;
@@ -618,6 +619,7 @@ where
         speed_limit_mps: spec.speed_mps.get(),
         max_accel_mps2: scenario.planner.max_accel_mps2.get(),
         max_jerk_mps3: scenario.planner.max_jerk_mps3.get(),
+        behavior: false,
     };
     let map_lines = crate::parking::lot_lines(&world.lot);
     let (mut log, log_thread) = start_run_log(options, &header, StaticMap::Lines(&map_lines), &world.landmarks)?;
@@ -872,6 +874,7 @@ where
         speed_limit_mps: world.spec.speed_limit_mps.get(),
         max_accel_mps2: scenario.planner.max_accel_mps2.get(),
         max_jerk_mps3: scenario.planner.max_jerk_mps3.get(),
+        behavior: false,
     };
     let map_lines = world.geometry.outline(world.spec.approach_length_m.get());
     let no_landmarks = common::maps::LandmarkMap::new(Vec::new());
