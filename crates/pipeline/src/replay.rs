@@ -7,15 +7,15 @@
 //!
 //! Line formats (all JSON, keys short because there are many lines):
 //! - header: `{"scenario","seed","speed_limit_mps","max_accel_mps2","max_jerk_mps3","states":[..],
-//!   "stages":[..],"lanes":[[x,y,x,y..]..],"landmarks":[x,y,..]}`;
+//!   "stages":[..],"lanes":[[x,y,x,y..]..],"landmarks":[x,y,..]}` (`states` empty without a
+//!   behavior stage; `lanes` the map's own lines without a road, see `recording::StaticMap`);
 //! - frame: `{"t":s,"b":state,"e":[x,y,heading,speed],"v":[[id,x,y,heading,length,width]..],"p":[x,y..],
 //!   "q":[[probability,x,y,x,y..]..],"m":[x,y,heading],"k":[dx_cm,dy_cm,..]}` (`p` plan, `q`
 //!   predictions, `m` estimate, `k` particles relative to the estimate, in centimetres);
 //! - series: `{"t":s,"v":mps,"a":mps2,"j":mps3,"le":m|null,"b":state,"s":[us|null;4],"g":[ms|null;4]}`.
 
 use crate::json_text::{push_fixed, push_str};
-use crate::recording::{Frame, MIN_DRAWN_PROBABILITY, StepTiming, decimated};
-use common::frenet::FrenetRoad;
+use crate::recording::{Frame, MIN_DRAWN_PROBABILITY, StaticMap, StepTiming, decimated};
 use common::geometry::Vec2;
 use common::maps::LandmarkMap;
 use common::messages::BehaviorState;
@@ -63,6 +63,9 @@ pub struct ReplayHeader<'a> {
     pub max_accel_mps2: f64,
     /// Jerk limit, m/s^3.
     pub max_jerk_mps3: f64,
+    /// Whether the run has a behavior stage (without one the header lists no states, so the
+    /// page names none).
+    pub behavior: bool,
 }
 
 /// Index of a behavior state in [`BEHAVIOR_STATES`].
@@ -132,7 +135,7 @@ impl ReplayWriter {
     pub fn create(
         dir: &Path,
         header: &ReplayHeader<'_>,
-        road: &FrenetRoad,
+        map: StaticMap<'_>,
         landmarks: &LandmarkMap,
     ) -> std::io::Result<Self> {
         std::fs::create_dir_all(dir)?;
@@ -159,7 +162,8 @@ impl ReplayWriter {
         out.push_str(r#","max_jerk_mps3":"#);
         push_fixed(out, header.max_jerk_mps3, 3);
         out.push_str(r#","states":["#);
-        for (k, state) in BEHAVIOR_STATES.iter().enumerate() {
+        let states: &[BehaviorState] = if header.behavior { &BEHAVIOR_STATES } else { &[] };
+        for (k, state) in states.iter().enumerate() {
             if k > 0 {
                 out.push(',');
             }
@@ -173,22 +177,43 @@ impl ReplayWriter {
             push_str(out, stage);
         }
         out.push_str(r#"],"lanes":["#);
-        let lanes = road.lanes();
-        let samples = (road.length_m() / LANE_SAMPLE_M).ceil().max(1.0) as usize;
-        for line in 0..=lanes.count {
-            if line > 0 {
-                out.push(',');
-            }
-            out.push('[');
-            let d = line as f64 * lanes.width_m;
-            for k in 0..=samples {
-                if k > 0 {
-                    out.push(',');
+        match map {
+            StaticMap::Road(road) => {
+                let lanes = road.lanes();
+                let samples = (road.length_m() / LANE_SAMPLE_M).ceil().max(1.0) as usize;
+                for line in 0..=lanes.count {
+                    if line > 0 {
+                        out.push(',');
+                    }
+                    out.push('[');
+                    let d = line as f64 * lanes.width_m;
+                    for k in 0..=samples {
+                        if k > 0 {
+                            out.push(',');
+                        }
+                        let p = road.to_cartesian(road.length_m() * k as f64 / samples as f64, d);
+                        push_xy(out, p.x, p.y);
+                    }
+                    out.push(']');
                 }
-                let p = road.to_cartesian(road.length_m() * k as f64 / samples as f64, d);
-                push_xy(out, p.x, p.y);
             }
-            out.push(']');
+            // The page draws the first and the last line as boundaries, the others dashed (see
+            // `MapLine`: a map's lines come in that order).
+            StaticMap::Lines(lines) => {
+                for (line, map_line) in lines.iter().enumerate() {
+                    if line > 0 {
+                        out.push(',');
+                    }
+                    out.push('[');
+                    for (k, p) in map_line.points.iter().enumerate() {
+                        if k > 0 {
+                            out.push(',');
+                        }
+                        push_xy(out, p.x, p.y);
+                    }
+                    out.push(']');
+                }
+            }
         }
         out.push_str(r#"],"landmarks":["#);
         for (k, landmark) in landmarks.landmarks().iter().enumerate() {
@@ -251,6 +276,13 @@ impl ReplayWriter {
         self.window_step_us = [None; 4];
         self.window_input_age_ms = [None; 4];
         Ok(())
+    }
+
+    /// Forgets the previous positions, so a jump of the ego (a new start) is not a speed.
+    pub fn restart_motion(&mut self) {
+        self.motion.last_position = None;
+        self.motion.last_velocity = None;
+        self.motion.last_accel = None;
     }
 
     /// Records one localization error (the window keeps the largest).
