@@ -444,10 +444,10 @@ mod tests {
 
     #[test]
     fn a_bicycle_that_cannot_keep_up_is_replanned_from_its_state() {
-        // At 1 m/s^2 the bicycle cannot follow the plan's start from standstill. Stitching onto
-        // plans it no longer sits on, it fell 5.8 m behind and then drove 3.4 s above the limit
-        // to catch up (seed 1); replanning from the measured state past 0.5 m keeps it within
-        // 0.52 m of its plans and under the limit.
+        // At 1 m/s^2 the bicycle cannot follow the plan's start from standstill (the planner
+        // ramps at 2.5 m/s^2). Stitching onto plans it no longer sits on, it fell 133 m behind
+        // and then drove 7.5 s above the limit to catch up (seed 1); replanning from the
+        // measured state past 0.5 m keeps it within 0.61 m of its plans and under the limit.
         let weak = ("max_accel_mps2: 3.0", "max_accel_mps2: 1.0");
         let replanned = short_bicycle_run(&[weak]);
         let tracking = replanned.tracking.unwrap();
@@ -455,7 +455,7 @@ mod tests {
         assert!(tracking.along_track_max_m < 0.7, "{tracking:?}");
         assert_eq!(replanned.speed_limit_exceeded_s, 0.0);
         assert_eq!(replanned.collisions, 0);
-        let stitched = short_bicycle_run(&[weak, ("replan_error_m: 0.5", "replan_error_m: 100.0")]);
+        let stitched = short_bicycle_run(&[weak, ("replan_error_m: 0.5", "replan_error_m: 10000.0")]);
         let tracking = stitched.tracking.unwrap();
         assert_eq!(tracking.replans_off_plan, 0);
         assert!(tracking.along_track_max_m > 3.0, "{tracking:?}");

@@ -1271,8 +1271,7 @@ impl FrenetPlanner {
             // candidates that stay in the start lane are ramped; a lane change may need to speed
             // up into its gap, and a pull-out needs its speed by the time it moves sideways.
             let ramped = lane == start_lane;
-            let speeds =
-                config.speed_offsets_mps.iter().map(|offset| ((desired_mps + offset).max(0.0), false, ramped));
+            let speeds = config.speed_offsets_mps.iter().map(|offset| ((desired_mps + offset).max(0.0), false, ramped));
             let pull_out_speed = pull_out.then_some((config.low_speed_mps + PULL_OUT_EXTRA_MPS, false, false));
             for (speed_mps, stop, ramped) in speeds.chain(pull_out_speed).chain(std::iter::once((0.0, true, false))) {
                 for (&duration, follow_s) in config.longitudinal_horizons_s.iter().zip(&follow_s_by_horizon) {
