@@ -175,6 +175,9 @@ fn the_car_backs_into_the_parking_slot() {
     assert!(report.localization_rmse_m < 0.1, "localization RMSE {}", report.localization_rmse_m);
     assert!(report.max_speed_mps <= 1.5 + 1e-6 && report.speed_limit_exceeded_s == 0.0, "{}", report.max_speed_mps);
     assert!(report.max_accel_mps2 <= 2.0, "accel {} at {} s", report.max_accel_mps2, report.max_accel_at_s);
+    // Over 0.02 s windows, as on the highway: the steps in curvature between Hybrid A*'s arcs
+    // cap the speed (13.7 m/s^3 before the cap).
+    assert!(report.max_jerk_mps3 <= 10.0, "jerk {} at {} s", report.max_jerk_mps3, report.max_jerk_at_s);
     assert!((report.distance_m - parking.path_length_m).abs() < 0.1, "drove the plan: {} m", report.distance_m);
 }
 

@@ -217,6 +217,9 @@ fn pieces_of(path: &HybridPath) -> Vec<(Direction, Piece)> {
 
 /// Jerk bound of the parking speed profile, m/s^3 (a comfortable, slow manoeuvre).
 const PARKING_MAX_JERK_MPS3: f64 = 1.0;
+/// Bound on the jerk of a curvature step between arcs, m/s^3 (over one tick, as the report
+/// measures it; half the highway limit).
+const PARKING_STEP_JERK_MPS3: f64 = 5.0;
 
 /// Distance, speed and acceleration after `t_s` on a smooth speed profile over `length_m`, from
 /// and to rest (also returns the total duration). Each ramp is a smoothstep in speed,
@@ -294,7 +297,17 @@ pub fn retime(path: &HybridPath, start: Stamp, profile: SpeedProfile) -> Traject
             starts_m.push(length_m);
             length_m += piece.length_m.abs();
         }
-        let (total_s, at) = speed_profile(length_m, profile);
+        // A step in curvature between two arcs steps the lateral acceleration by v^2 times it
+        // within one tick: the segment's speed is capped so that the worst step stays within
+        // PARKING_STEP_JERK_MPS3 (Hybrid A*'s arcs have piecewise-constant curvature).
+        let largest_step_1pm =
+            segment.windows(2).map(|w| (w[1].1.curvature_1pm - w[0].1.curvature_1pm).abs()).fold(0.0, f64::max);
+        let mut segment_profile = profile;
+        if largest_step_1pm > 1e-9 {
+            let cap_mps = (PARKING_STEP_JERK_MPS3 * TICK_S / largest_step_1pm).sqrt();
+            segment_profile.speed_mps = segment_profile.speed_mps.min(cap_mps);
+        }
+        let (total_s, at) = speed_profile(length_m, segment_profile);
         let sign = direction.sign();
         let end_pose = segment.last().map_or(first.pose, |(_, piece)| piece.to);
         let steps = (total_s / TICK_S).ceil().max(1.0) as usize;
@@ -521,7 +534,14 @@ mod tests {
         assert!(last.pose().position().distance(Vec2::new(14.7, 2.0)) < 1e-6 && last.speed_mps == 0.0);
         assert!(points.windows(2).all(|w| w[0].stamp <= w[1].stamp));
         assert!(points.iter().all(|p| p.speed_mps.abs() <= 1.5 + 1e-9 && p.accel_mps2.abs() <= 0.5 + 1e-9));
-        assert!(points.iter().any(|p| p.speed_mps < -1.0), "it backs into the slot");
+        assert!(points.iter().any(|p| p.speed_mps < -0.3), "it backs into the slot");
+        // A step in curvature between arcs steps the lateral acceleration within one tick: the
+        // speed there keeps that jerk within the bound (13.7 m/s^3 in the report before).
+        for w in points.windows(2) {
+            let speed_mps = w[0].speed_mps.abs().max(w[1].speed_mps.abs());
+            let step_jerk_mps3 = speed_mps * speed_mps * (w[1].curvature_1pm - w[0].curvature_1pm).abs() / TICK_S;
+            assert!(step_jerk_mps3 <= PARKING_STEP_JERK_MPS3 + 1e-6, "{step_jerk_mps3} m/s^3 at {:?}", w[1].stamp);
+        }
         // Consecutive points are at most one tick of cruise apart along the path.
         for w in points.windows(2) {
             let dt_s = w[1].stamp.since(w[0].stamp).as_secs_f64();
