@@ -61,6 +61,10 @@ pub struct CostWeights {
     /// same lane. Without it the horizon is chosen afresh at every replan from the remaining
     /// offset (the cheapest horizon shrinks only as offset^(1/3)), and a manoeuvre creeps.
     pub lateral_delay: f64,
+    /// Per second the ego's body would spend across a lane line during a lateral manoeuvre:
+    /// without it the cheapest change is always the longest (the jerk integral falls as the
+    /// fifth power of the duration), and a change reversed on the line lingers there.
+    pub straddle: f64,
     /// Scale of the lateral cost.
     pub lateral: f64,
     /// Scale of the longitudinal cost.
@@ -77,6 +81,7 @@ impl Default for CostWeights {
             speed: 1.0,
             follow_distance: 0.05,
             lateral_delay: 1.0,
+            straddle: 3.0,
             lateral: 1.0,
             longitudinal: 1.0,
         }
@@ -1187,7 +1192,8 @@ impl FrenetPlanner {
                         + weights.time * duration
                         + weights.lateral_offset * (d_end - centre).powi(2)
                         + weights.lane * lane_gap
-                        + weights.lateral_delay * delay_s;
+                        + weights.lateral_delay * delay_s
+                        + weights.straddle * straddle_s(&polynomial, lanes, config.vehicle_width_m);
                     let plausible = within_frenet_limits(&polynomial, config, false, f64::INFINITY);
                     self.lateral.push(LateralCandidate {
                         path: ExtendedPolynomial::new(polynomial),
@@ -1603,6 +1609,23 @@ impl FrenetPlanner {
 /// Cartesian coordinates (the road's speed factor is within a few per cent of 1), nor can a
 /// longitudinal one that reverses or whose `s_dot` exceeds `max_velocity` (the speed limit over the
 /// smallest speed factor of the stretch).
+/// Time the body (of width `vehicle_width_m`) spends across a lane line while following
+/// `polynomial`, seconds, sampled every 0.1 s: where its centre is more than half a lane minus
+/// half the width off the nearest lane centre.
+fn straddle_s(polynomial: &Polynomial, lanes: Lanes, vehicle_width_m: f64) -> f64 {
+    const STEP_S: f64 = 0.1;
+    let allowed_m = 0.5 * lanes.width_m - 0.5 * vehicle_width_m;
+    let samples = (polynomial.duration_s / STEP_S).ceil().max(0.0) as usize;
+    let across = (0..samples)
+        .filter(|&i| {
+            let d_m = polynomial.position((i as f64 + 0.5) * STEP_S);
+            let lane = (d_m / lanes.width_m).floor().clamp(0.0, lanes.count.saturating_sub(1) as f64) as usize;
+            (d_m - lanes.center_d(lane)).abs() > allowed_m
+        })
+        .count();
+    across as f64 * STEP_S
+}
+
 fn within_frenet_limits(
     polynomial: &Polynomial,
     config: &FrenetPlannerConfig,
@@ -1857,6 +1880,21 @@ mod tests {
 
     fn road() -> FrenetRoad {
         RoadGeometry::stadium(400.0, 150.0).build(Lanes::default()).unwrap()
+    }
+
+    #[test]
+    fn straddle_time_is_the_time_the_body_is_across_a_line() {
+        let lanes = Lanes::default();
+        let change = |duration_s: f64| {
+            let p = Polynomial::quintic(AxisState::new(6.0, 0.0, 0.0), AxisState::new(2.0, 0.0, 0.0), duration_s);
+            straddle_s(&p.unwrap(), lanes, 2.0)
+        };
+        // The body is across the line while d is between 5 and 3 m: the middle quarter to three
+        // quarters of the move, 28.1% of a quintic change's duration.
+        assert!((change(3.0) - 0.281 * 3.0).abs() < 0.11, "{}", change(3.0));
+        assert!((change(5.0) - 0.281 * 5.0).abs() < 0.11, "{}", change(5.0));
+        let keep = Polynomial::quintic(AxisState::new(6.3, 0.0, 0.0), AxisState::new(6.0, 0.0, 0.0), 3.0).unwrap();
+        assert_eq!(straddle_s(&keep, lanes, 2.0), 0.0);
     }
 
     fn decision(lane: usize, speed: f64) -> BehaviorDecision {
