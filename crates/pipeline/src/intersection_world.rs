@@ -1489,14 +1489,7 @@ mod tests {
 
     #[test]
     fn a_recorded_run_writes_every_message_it_counts_and_the_report_streams() {
-        let dir = std::env::temp_dir().join(format!("intersection-record-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        let options = RunOptions {
-            record: Some(dir.join("run.mcap")),
-            report_dir: Some(dir.join("report")),
-            ..RunOptions::default()
-        };
+        let (dir, options) = crate::run_log::recording_options("intersection-record");
         let outcome = run_intersection_with_stack(&shipped(), &options).unwrap();
         assert!(outcome.report.intersection.as_ref().unwrap().completed);
         let (messages, topics) = crate::run_log::recorded_topics(&dir.join("run.mcap"));

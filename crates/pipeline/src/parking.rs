@@ -284,35 +284,35 @@ pub fn lot_lines(grid: &OccupancyGrid) -> Vec<MapLine> {
     let occupied = |column: usize, row: usize| column < columns && row < rows && grid.is_occupied(column, row);
     let corner = |column: usize, row: usize| origin + Vec2::new(column as f64, row as f64) * cell_m;
     let mut lines = vec![MapLine { points: vec![origin, origin + Vec2::new(size.x, 0.0), origin + size], edge: true }];
-    // Horizontal boundaries: between row r - 1 and row r, over the runs of columns where exactly
-    // one side is occupied (outside the grid counts as free).
-    for row in 0..=rows {
+    // The runs of `0..len` where `boundary` holds, as (start, end) with `end` exclusive.
+    let runs = |len: usize, boundary: &dyn Fn(usize) -> bool| {
+        let mut found = Vec::new();
         let mut run_start: Option<usize> = None;
-        for column in 0..=columns {
-            let boundary = column < columns && (row > 0 && occupied(column, row - 1)) != occupied(column, row);
-            match (boundary, run_start) {
-                (true, None) => run_start = Some(column),
+        for i in 0..=len {
+            match (i < len && boundary(i), run_start) {
+                (true, None) => run_start = Some(i),
                 (false, Some(start)) => {
-                    lines.push(MapLine { points: vec![corner(start, row), corner(column, row)], edge: false });
+                    found.push((start, i));
                     run_start = None;
                 }
                 _ => {}
             }
         }
+        found
+    };
+    // Horizontal boundaries: between row r - 1 and row r, over the runs of columns where exactly
+    // one side is occupied (outside the grid counts as free).
+    for row in 0..=rows {
+        let boundary = |column: usize| (row > 0 && occupied(column, row - 1)) != occupied(column, row);
+        for (start, end) in runs(columns, &boundary) {
+            lines.push(MapLine { points: vec![corner(start, row), corner(end, row)], edge: false });
+        }
     }
     // Vertical boundaries: between column c - 1 and column c.
     for column in 0..=columns {
-        let mut run_start: Option<usize> = None;
-        for row in 0..=rows {
-            let boundary = row < rows && (column > 0 && occupied(column - 1, row)) != occupied(column, row);
-            match (boundary, run_start) {
-                (true, None) => run_start = Some(row),
-                (false, Some(start)) => {
-                    lines.push(MapLine { points: vec![corner(column, start), corner(column, row)], edge: false });
-                    run_start = None;
-                }
-                _ => {}
-            }
+        let boundary = |row: usize| (column > 0 && occupied(column - 1, row)) != occupied(column, row);
+        for (start, end) in runs(rows, &boundary) {
+            lines.push(MapLine { points: vec![corner(column, start), corner(column, end)], edge: false });
         }
     }
     lines.push(MapLine { points: vec![origin + size, origin + Vec2::new(0.0, size.y), origin], edge: true });

@@ -603,14 +603,7 @@ mod tests {
 
     #[test]
     fn a_recorded_run_writes_every_message_it_counts_and_the_report_streams() {
-        let dir = std::env::temp_dir().join(format!("parking-record-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        let options = RunOptions {
-            record: Some(dir.join("run.mcap")),
-            report_dir: Some(dir.join("report")),
-            ..RunOptions::default()
-        };
+        let (dir, options) = crate::run_log::recording_options("parking-record");
         let outcome = run_parking_with_stack(&load(&shipped_text(), Path::new(".")), &options).unwrap();
         assert!(outcome.report.parking.as_ref().unwrap().reached);
         let (messages, topics) = crate::run_log::recorded_topics(&dir.join("run.mcap"));

@@ -347,6 +347,21 @@ impl RunLogSink {
     }
 }
 
+/// Run options for tests that record and report into a fresh temp folder named after `name`;
+/// returns the folder and the options (recording `run.mcap`, report folder `report`).
+#[cfg(test)]
+pub(crate) fn recording_options(name: &str) -> (std::path::PathBuf, crate::runtime::RunOptions) {
+    let dir = std::env::temp_dir().join(format!("{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("a temp folder");
+    let options = crate::runtime::RunOptions {
+        record: Some(dir.join("run.mcap")),
+        report_dir: Some(dir.join("report")),
+        ..crate::runtime::RunOptions::default()
+    };
+    (dir, options)
+}
+
 /// What tests read back from a recording: the message count in its statistics and the topics
 /// that have messages.
 #[cfg(test)]

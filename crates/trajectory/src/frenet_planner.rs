@@ -1619,8 +1619,7 @@ fn straddle_s(polynomial: &Polynomial, lanes: Lanes, vehicle_width_m: f64) -> f6
     let across = (0..samples)
         .filter(|&i| {
             let d_m = polynomial.position((i as f64 + 0.5) * STEP_S);
-            let lane = (d_m / lanes.width_m).floor().clamp(0.0, lanes.count.saturating_sub(1) as f64) as usize;
-            (d_m - lanes.center_d(lane)).abs() > allowed_m
+            (d_m - lanes.center_d(nearest_lane(lanes, d_m))).abs() > allowed_m
         })
         .count();
     across as f64 * STEP_S
