@@ -9,14 +9,14 @@ fn scenario_path(name: &str) -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios").join(format!("{name}.ron"))
 }
 
-fn run(name: &str) -> pipeline::report::Report {
+fn run(name: &str) -> pipeline::output::report::Report {
     let loaded = pipeline::scenario::load(&scenario_path(name)).expect("the shipped scenario is valid");
-    let outcome = pipeline::stages::run_with_stack(&loaded, &RunOptions::default()).expect("the stack builds");
+    let outcome = pipeline::runtime::stages::run_with_stack(&loaded, &RunOptions::default()).expect("the stack builds");
     assert_eq!(outcome.ending, Ending::Completed, "{name}");
     outcome.report
 }
 
-fn assert_drives_within_limits(name: &str, report: &pipeline::report::Report, lap_m: f64) {
+fn assert_drives_within_limits(name: &str, report: &pipeline::output::report::Report, lap_m: f64) {
     assert_eq!(report.collisions, 0, "{name}: collisions");
     assert!(report.max_accel_mps2 <= 10.0, "{name}: accel {} at {} s", report.max_accel_mps2, report.max_accel_at_s);
     assert!(report.max_jerk_mps3 <= 10.0, "{name}: jerk {} at {} s", report.max_jerk_mps3, report.max_jerk_at_s);
@@ -45,7 +45,8 @@ fn the_bicycle_ego_tracks_its_plans_through_clean_laps() {
         let mut loaded =
             pipeline::scenario::load(&scenario_path("highway-bicycle")).expect("the shipped scenario is valid");
         loaded.scenario.seed = seed;
-        let outcome = pipeline::stages::run_with_stack(&loaded, &RunOptions::default()).expect("the stack builds");
+        let outcome =
+            pipeline::runtime::stages::run_with_stack(&loaded, &RunOptions::default()).expect("the stack builds");
         assert_eq!(outcome.ending, Ending::Completed, "seed {seed}");
         let report = outcome.report;
         let name = format!("highway-bicycle seed {seed}");
@@ -110,7 +111,8 @@ fn a_cut_in_is_met_within_the_limits() {
     for seed in 1..=3 {
         let mut loaded = pipeline::scenario::load(&scenario_path("cut-in")).expect("the shipped scenario is valid");
         loaded.scenario.seed = seed;
-        let outcome = pipeline::stages::run_with_stack(&loaded, &RunOptions::default()).expect("the stack builds");
+        let outcome =
+            pipeline::runtime::stages::run_with_stack(&loaded, &RunOptions::default()).expect("the stack builds");
         assert_eq!(outcome.ending, Ending::Completed);
         assert_drives_within_limits(&format!("cut-in seed {seed}"), &outcome.report, 4400.0);
     }
@@ -141,7 +143,7 @@ fn a_kidnapped_car_is_found_again_without_gps() {
 
 #[test]
 fn a_run_is_reproducible_apart_from_wall_clock_fields() {
-    let strip = |report: &pipeline::report::Report| {
+    let strip = |report: &pipeline::output::report::Report| {
         let mut value = serde_json::to_value(report).expect("reports serialise");
         let object = value.as_object_mut().expect("an object");
         object.remove("wall_time_s");
@@ -183,7 +185,7 @@ fn the_car_backs_into_the_parking_slot() {
 
 #[test]
 fn a_parking_run_is_reproducible_apart_from_wall_clock_fields() {
-    let strip = |report: &pipeline::report::Report| {
+    let strip = |report: &pipeline::output::report::Report| {
         let mut value = serde_json::to_value(report).expect("reports serialise");
         let object = value.as_object_mut().expect("an object");
         object.remove("wall_time_s");
@@ -201,10 +203,10 @@ fn a_parking_run_is_reproducible_apart_from_wall_clock_fields() {
     assert_eq!(strip(&run("parking")), strip(&run("parking")));
 }
 
-fn run_seed(name: &str, seed: u64) -> pipeline::report::Report {
+fn run_seed(name: &str, seed: u64) -> pipeline::output::report::Report {
     let mut loaded = pipeline::scenario::load(&scenario_path(name)).expect("the shipped scenario is valid");
     loaded.scenario.seed = seed;
-    let outcome = pipeline::stages::run_with_stack(&loaded, &RunOptions::default()).expect("the stack builds");
+    let outcome = pipeline::runtime::stages::run_with_stack(&loaded, &RunOptions::default()).expect("the stack builds");
     assert_eq!(outcome.ending, Ending::Completed, "{name} seed {seed}");
     outcome.report
 }
@@ -246,7 +248,7 @@ fn the_ego_crosses_the_junction_among_turning_traffic() {
 
 #[test]
 fn an_intersection_run_is_reproducible_apart_from_wall_clock_fields() {
-    let strip = |report: &pipeline::report::Report| {
+    let strip = |report: &pipeline::output::report::Report| {
         let mut value = serde_json::to_value(report).expect("reports serialise");
         let object = value.as_object_mut().expect("an object");
         for field in ["wall_time_s", "peak_rss_mb", "realtime_factor"] {
@@ -266,7 +268,7 @@ fn an_intersection_run_is_reproducible_apart_from_wall_clock_fields() {
 
 /// The report fields that depend on the wall clock (and, with `recorded_messages`, on whether
 /// the run was recorded), removed for comparing runs.
-fn strip_wall_clock(report: &pipeline::report::Report) -> String {
+fn strip_wall_clock(report: &pipeline::output::report::Report) -> String {
     let mut value = serde_json::to_value(report).expect("reports serialise");
     let object = value.as_object_mut().expect("an object");
     for field in ["wall_time_s", "peak_rss_mb", "realtime_factor", "recorded_messages"] {
@@ -291,7 +293,7 @@ fn strip_wall_clock(report: &pipeline::report::Report) -> String {
 /// target's temporary folder, writes the report files and checks what every such run must have:
 /// a non-empty MCAP recording with messages, `report.json`, and `report.html` naming the
 /// scenario with its speed, acceleration, jerk and stage plots. Returns the report and the folder.
-fn recorded_run(name: &str) -> (pipeline::report::Report, std::path::PathBuf) {
+fn recorded_run(name: &str) -> (pipeline::output::report::Report, std::path::PathBuf) {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("recorded-{name}"));
     let _ = std::fs::remove_dir_all(&dir);
     let record = dir.join(format!("{name}.mcap"));
@@ -300,9 +302,9 @@ fn recorded_run(name: &str) -> (pipeline::report::Report, std::path::PathBuf) {
     let loaded = pipeline::scenario::load(&scenario_path(name)).expect("the shipped scenario is valid");
     let options =
         RunOptions { record: Some(record.clone()), report_dir: Some(report_dir.clone()), ..RunOptions::default() };
-    let outcome = pipeline::stages::run_with_stack(&loaded, &options).expect("the stack builds");
+    let outcome = pipeline::runtime::stages::run_with_stack(&loaded, &options).expect("the stack builds");
     assert_eq!(outcome.ending, Ending::Completed, "{name}");
-    let html_written = pipeline::cli::write_report(&report_dir, &outcome.report).expect("the report is written");
+    let html_written = pipeline::output::write_report(&report_dir, &outcome.report).expect("the report is written");
     assert!(html_written, "{name}: the run streamed its replay, so report.html is written");
 
     let report = outcome.report;

@@ -16,9 +16,9 @@
 //!
 //! The tracking errors go into `report.json` as [`TrackingReport`] (bicycle runs only).
 
-use crate::metrics::LogHistogram;
+use crate::output::metrics::LogHistogram;
+use crate::scenario::units::{NonNegative, Positive};
 use crate::scenario::{EgoDriver, LoadedScenario, ScenarioError};
-use crate::units_de::{NonNegative, Positive};
 use crate::world::point_at;
 use common::geometry::Pose2;
 use common::messages::Trajectory;
@@ -429,7 +429,7 @@ mod tests {
     }
 
     /// `highway-bicycle.ron` for a tenth of a lap with edits applied.
-    fn short_bicycle_run(edits: &[(&str, &str)]) -> crate::report::Report {
+    fn short_bicycle_run(edits: &[(&str, &str)]) -> crate::output::report::Report {
         let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
         let mut text = std::fs::read_to_string(dir.join("highway-bicycle.ron")).unwrap();
         for (from, to) in [("laps: Some(1.0)", "laps: Some(0.1)")].iter().chain(edits) {
@@ -437,7 +437,7 @@ mod tests {
             text = text.replace(from, to);
         }
         let loaded = crate::scenario::parse(&text, "bicycle.ron", &dir).unwrap();
-        let outcome = crate::stages::run_with_stack(&loaded, &crate::runtime::RunOptions::default()).unwrap();
+        let outcome = crate::runtime::stages::run_with_stack(&loaded, &crate::runtime::RunOptions::default()).unwrap();
         assert_eq!(outcome.ending, crate::runtime::Ending::Completed);
         outcome.report
     }

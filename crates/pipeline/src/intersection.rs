@@ -15,9 +15,9 @@
 //! follows a smoothstep in arc length (curvature zero at both ends, continuous in between, so no
 //! lateral-acceleration step), scaled so that it joins the entry and exit lane centre lines.
 
-use crate::recording::MapLine;
+use crate::output::recording::MapLine;
+use crate::scenario::units::{NonNegative, Positive, Probability};
 use crate::scenario::{LoadedScenario, ScenarioError};
-use crate::units_de::{NonNegative, Positive, Probability};
 use common::geometry::{OrientedBox, Pose2, Vec2};
 use common::messages::Predictions;
 use serde::{Deserialize, Serialize};

@@ -24,10 +24,10 @@ use crate::intersection::{
     Approach, CrossingDecision, CrossingQuery, IntersectionReport, IntersectionSpec, JunctionGeometry, LanePath,
     PathKind, SweptBox, Turn, decide, route_of,
 };
+use crate::runtime::stage_thread::Stage;
+use crate::runtime::stages::StackError;
 use crate::runtime::{RunOptions, RunOutcome};
 use crate::scenario::{IdmSpec, LoadedScenario, SensorSpec};
-use crate::stage_thread::Stage;
-use crate::stages::StackError;
 use crate::world::{TICK_S, WorldError};
 use common::geometry::{OrientedBox, Pose2, Vec2};
 use common::messages::{
@@ -1455,7 +1455,9 @@ pub fn run_intersection_with_stack(loaded: &LoadedScenario, options: &RunOptions
         scenario.ego.length_m.get(),
         scenario.ego.width_m.get(),
     );
-    Ok(crate::runtime::run_intersection(loaded, world, prediction, planner, summary, labels, options)?)
+    let intersection = crate::runtime::intersection::Intersection::new(world, summary, labels);
+    let stages = crate::runtime::Stages::none().prediction(prediction).trajectory(planner);
+    Ok(crate::runtime::run(loaded, intersection, stages, options)?)
 }
 
 #[cfg(test)]
@@ -1489,10 +1491,10 @@ mod tests {
 
     #[test]
     fn a_recorded_run_writes_every_message_it_counts_and_the_report_streams() {
-        let (dir, options) = crate::run_log::recording_options("intersection-record");
+        let (dir, options) = crate::runtime::recording_options("intersection-record");
         let outcome = run_intersection_with_stack(&shipped(), &options).unwrap();
         assert!(outcome.report.intersection.as_ref().unwrap().completed);
-        let (messages, topics) = crate::run_log::recorded_topics(&dir.join("run.mcap"));
+        let (messages, topics) = crate::output::run_log::recorded_topics(&dir.join("run.mcap"));
         assert!(messages > 0);
         assert_eq!(messages, outcome.report.recorded_messages, "the count printed is the count written");
         for topic in ["/map", "/scene", "/ego/pose", "/prediction/status", "/trajectory/status"] {
@@ -1501,7 +1503,7 @@ mod tests {
         // No localization and no behavior stage at the junction.
         assert!(!topics.contains("/localization/status") && !topics.contains("/behavior/decision"), "{topics:?}");
         // The series: no speed spike where the ego starts its next crossing far from the last.
-        let series = std::fs::read_to_string(dir.join("report").join(crate::replay::SERIES_FILE)).unwrap();
+        let series = std::fs::read_to_string(dir.join("report").join(crate::output::replay::SERIES_FILE)).unwrap();
         for line in series.lines() {
             let value: serde_json::Value = serde_json::from_str(line).unwrap();
             let speed_mps = value["v"].as_f64().unwrap();

@@ -105,8 +105,8 @@ fn main() -> ExitCode {
                 Ok(loaded) => loaded,
                 Err(code) => return code,
             };
-            match pipeline::sweep::SweepPlan::parse(&seeds, shard.as_deref(), jobs) {
-                Ok(plan) => pipeline::sweep::run_sweep(&loaded, &plan, &report),
+            match pipeline::cli::sweep::SweepPlan::parse(&seeds, shard.as_deref(), jobs) {
+                Ok(plan) => pipeline::cli::sweep::run_sweep(&loaded, &plan, &report),
                 Err(message) => {
                     eprintln!("error: {message}");
                     ExitCode::from(2)

@@ -7,9 +7,9 @@
 //! point): the ego's pose, the plan, the odometry and the localization estimate all describe the
 //! middle of the rear axle.
 
-use crate::recording::MapLine;
+use crate::output::recording::MapLine;
+use crate::scenario::units::{Finite, NonNegative, Positive};
 use crate::scenario::{LoadedScenario, ScenarioError};
-use crate::units_de::{Finite, NonNegative, Positive};
 use common::geometry::{OrientedBox, Pose2, Vec2};
 use common::maps::OccupancyGrid;
 use serde::{Deserialize, Serialize};

@@ -10,10 +10,11 @@
 //! steps between arcs, so the lateral jerk does (13.7 m/s^3 at 1.5 m/s on the shipped lot).
 
 use crate::parking::{ParkingSpec, build_lot, footprint_collides};
-use crate::runtime::{LocalizationOutput, RunOptions, RunOutcome, run_parking};
+use crate::ports::LocalizationOutput;
+use crate::runtime::stage_thread::Stage;
+use crate::runtime::stages::{LocalizationStage, StackError};
+use crate::runtime::{RunOptions, RunOutcome, Stages, run};
 use crate::scenario::{LoadedScenario, SensorSpec};
-use crate::stage_thread::Stage;
-use crate::stages::{LocalizationStage, StackError};
 use crate::world::{LocalizationInput, TICK_S, WorldError, point_at, simulate_localization_input};
 use common::geometry::{OrientedBox, Pose2};
 use common::maps::{Landmark, LandmarkMap, OccupancyGrid};
@@ -494,7 +495,8 @@ pub fn build_parking_stack(
 pub fn run_parking_with_stack(loaded: &LoadedScenario, options: &RunOptions) -> Result<RunOutcome, StackError> {
     let world = ParkingWorld::new(loaded)?;
     let (localization, planner) = build_parking_stack(loaded, &world)?;
-    Ok(run_parking(loaded, world, localization, planner, options)?)
+    let parking = crate::runtime::parking::Parking::new(loaded, world)?;
+    Ok(run(loaded, parking, Stages::none().localization(localization).trajectory(planner), options)?)
 }
 
 #[cfg(test)]
@@ -603,10 +605,10 @@ mod tests {
 
     #[test]
     fn a_recorded_run_writes_every_message_it_counts_and_the_report_streams() {
-        let (dir, options) = crate::run_log::recording_options("parking-record");
+        let (dir, options) = crate::runtime::recording_options("parking-record");
         let outcome = run_parking_with_stack(&load(&shipped_text(), Path::new(".")), &options).unwrap();
         assert!(outcome.report.parking.as_ref().unwrap().reached);
-        let (messages, topics) = crate::run_log::recorded_topics(&dir.join("run.mcap"));
+        let (messages, topics) = crate::output::run_log::recorded_topics(&dir.join("run.mcap"));
         assert!(messages > 0);
         assert_eq!(messages, outcome.report.recorded_messages, "the count printed is the count written");
         for topic in [
@@ -622,8 +624,8 @@ mod tests {
         }
         // Stages that do not run in a lot have no topic.
         assert!(!topics.contains("/prediction/status") && !topics.contains("/behavior/decision"), "{topics:?}");
-        assert!(dir.join("report").join(crate::replay::REPLAY_FILE).is_file());
-        assert!(dir.join("report").join(crate::replay::SERIES_FILE).is_file());
+        assert!(dir.join("report").join(crate::output::replay::REPLAY_FILE).is_file());
+        assert!(dir.join("report").join(crate::output::replay::SERIES_FILE).is_file());
         std::fs::remove_dir_all(&dir).ok();
     }
 
@@ -642,7 +644,9 @@ mod tests {
         let loaded = load(&shipped_text(), Path::new("."));
         let world = ParkingWorld::new(&loaded).unwrap();
         let (localization, _) = build_parking_stack(&loaded, &world).unwrap();
-        let outcome = run_parking(&loaded, world, localization, PanickingPlanner, &RunOptions::default()).unwrap();
+        let parking = crate::runtime::parking::Parking::new(&loaded, world).unwrap();
+        let stages = Stages::none().localization(localization).trajectory(PanickingPlanner);
+        let outcome = run(&loaded, parking, stages, &RunOptions::default()).unwrap();
         assert_eq!(outcome.ending, Ending::StageFailed("stage 'trajectory' panicked".into()));
         let parking = outcome.report.parking.unwrap();
         assert!(!parking.reached && parking.message.unwrap().contains("panicked"));

@@ -7,7 +7,7 @@
 
 use pipeline::runtime::RunOptions;
 use pipeline::scenario::LoadedScenario;
-use pipeline::units_de::Positive;
+use pipeline::scenario::units::Positive;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
@@ -67,8 +67,8 @@ fn the_html_report_draws_its_replay_in_a_browser_without_errors() {
     let dir = tmp.join("browser-report");
     let _ = std::fs::remove_dir_all(&dir);
     let options = RunOptions { report_dir: Some(dir.clone()), ..RunOptions::default() };
-    let outcome = pipeline::stages::run_with_stack(&short_highway(), &options).expect("the run starts");
-    pipeline::cli::write_report(&dir, &outcome.report).expect("the report is written");
+    let outcome = pipeline::runtime::stages::run_with_stack(&short_highway(), &options).expect("the run starts");
+    pipeline::output::write_report(&dir, &outcome.report).expect("the report is written");
 
     let page = dir.join("report.html");
     let html = std::fs::read_to_string(&page).unwrap();

@@ -1,14 +1,16 @@
 //! Scenario files (RON): the documented format (see `scenarios/README.md`), loading with errors
 //! that name the file, line and column, and the checks that need more than one field.
 //!
-//! Numbers with constraints use the validated types of [`crate::units_de`], so the RON parser
+//! Numbers with constraints use the validated types of [`crate::scenario::units`], so the RON parser
 //! reports a negative rate or a NaN at its position. Paths are relative to the scenario file.
 
-use crate::units_de::{Finite, NonNegative, Positive, PositiveFraction, Probability};
+use crate::scenario::units::{Finite, NonNegative, Positive, PositiveFraction, Probability};
 use common::maps::Landmark;
 use common::road_geometry::RoadGeometry;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
+
+pub mod units;
 
 /// A complete scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -3,9 +3,8 @@
 //! Wall-clock fields (`wall_time_s`, `realtime_factor`, step times) differ between runs; every
 //! other field is a deterministic function of the scenario and seed.
 
-use crate::metrics::{MotionMetrics, StageReport, StageStats};
+use crate::output::metrics::{MotionMetrics, StageReport};
 use crate::scenario::Scenario;
-use crate::world::World;
 use common::messages::{BehaviorDecision, BehaviorState};
 use serde::Serialize;
 
@@ -226,13 +225,11 @@ impl Report {
         }
     }
 
-    /// Fills in the totals at the end of the run.
-    pub fn finish(&mut self, world: &World, motion: &MotionMetrics, stages: &[StageStats; 4], wall_time_s: f64) {
-        self.sim_time_s = world.now.as_secs_f64();
-        self.wall_time_s = wall_time_s;
-        self.realtime_factor = if wall_time_s > 0.0 { self.sim_time_s / wall_time_s } else { 0.0 };
-        self.peak_rss_mb = peak_rss_mb();
-        self.distance_m = world.distance_m;
+    /// Fills in the motion totals at the end of the run: `motion` as measured, the distance
+    /// driven, the ticks without a planned point and the localization and traffic averages
+    /// recorded along the way. The loop fills in the times and the stage statistics.
+    pub fn finish_motion(&mut self, motion: &MotionMetrics, distance_m: f64, starved_ticks: u64) {
+        self.distance_m = distance_m;
         self.mean_speed_mps = motion.mean_speed_mps();
         let (allowed_sum, allowed_samples) = self.traffic_allowed_sum;
         self.traffic_allowed_speed_mps = if allowed_samples > 0 { allowed_sum / allowed_samples as f64 } else { 0.0 };
@@ -246,20 +243,13 @@ impl Report {
         self.longest_lane_change_s = motion.longest_lane_change_s;
         self.longest_lane_change_at_s = motion.longest_lane_change_tick as f64 * crate::world::TICK_S;
         self.lane_changes = motion.lane_changes;
-        self.starved_ticks = world.starved_ticks;
-        self.tracking = world.tracking_report();
+        self.starved_ticks = starved_ticks;
         if self.localization_samples > 0 {
             self.localization_rmse_m = (self.localization_squared_sum / self.localization_samples as f64).sqrt();
         }
         if self.settled_samples > 0 {
             self.localization_settled_rmse_m = (self.settled_squared_sum / self.settled_samples as f64).sqrt();
         }
-        self.stages = StagesReport {
-            localization: Some(stages[0].report()),
-            prediction: Some(stages[1].report()),
-            behavior: Some(stages[2].report()),
-            trajectory: Some(stages[3].report()),
-        };
     }
 }
 

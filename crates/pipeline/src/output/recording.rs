@@ -6,11 +6,11 @@
 //!
 //! The JSON Schemas below are written from Foxglove's published message definitions and cover the
 //! fields this recorder writes. Messages are written as JSON text straight into one reused buffer
-//! ([`crate::json_text`]), positions rounded to centimetres, and streamed to disk in
+//! ([`crate::output::json_text`]), positions rounded to centimetres, and streamed to disk in
 //! zstd-compressed chunks, so memory does not grow with the drive. The static map (lane lines,
 //! landmarks) is written once on `/map`; the scene at 10 Hz (see `runtime.rs`).
 
-use crate::json_text::{push_fixed, push_str};
+use crate::output::json_text::{push_fixed, push_str};
 use behavior::planner::Explanation;
 use common::frenet::FrenetRoad;
 use common::geometry::{OrientedBox, Pose2, Vec2};

@@ -5,7 +5,8 @@
 //! soon as it finishes and only the per-metric worst values are kept (and one small row per seed
 //! for `index.html`, see `sweep_report.rs`, which re-runs the worst seeds with full reports).
 
-use crate::report::Report;
+use crate::output::report::Report;
+use crate::output::sweep_report::{self, REPORTED_SEEDS, SweepRow};
 use crate::runtime::RunOptions;
 use crate::scenario::LoadedScenario;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -13,7 +14,6 @@ use serde::Serialize;
 use std::io::Write;
 use std::path::Path;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Which seeds to run and how many at once.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -106,60 +106,31 @@ pub fn run_sweep(loaded: &LoadedScenario, plan: &SweepPlan, dir: &Path) -> ExitC
         ProgressStyle::with_template("{bar:40} {pos}/{len} seeds, {elapsed} elapsed, eta {eta}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let next = AtomicUsize::new(0);
-    let (sender, receiver) = crossbeam_channel::bounded::<(u64, Result<Report, String>)>(plan.jobs);
     let mut worst: Vec<Worst> = Vec::new();
     // One small row per seed for index.html (the reports themselves are not kept).
-    let mut rows: Vec<crate::sweep_report::SweepRow> = Vec::with_capacity(plan.seeds.len());
+    let mut rows: Vec<SweepRow> = Vec::with_capacity(plan.seeds.len());
     let mut failures = 0;
-    std::thread::scope(|scope| {
-        for worker in 0..plan.jobs.min(plan.seeds.len()) {
-            let sender = sender.clone();
-            let next = &next;
-            let spawned = std::thread::Builder::new().name(format!("sweep-{worker}")).spawn_scoped(scope, move || {
-                loop {
-                    let index = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&seed) = plan.seeds.get(index) else { break };
-                    let mut scenario = loaded.clone();
-                    scenario.scenario.seed = seed;
-                    let result = crate::stages::run_with_stack(&scenario, &RunOptions::default())
-                        .map_err(|e| e.to_string())
-                        .and_then(|outcome| match outcome.ending {
-                            crate::runtime::Ending::Completed => Ok(outcome.report),
-                            other => Err(format!("{other:?}")),
-                        });
-                    if sender.send((seed, result)).is_err() {
-                        break;
-                    }
+    crate::runtime::sweep_pool::run_seeds(loaded, &plan.seeds, plan.jobs, |seed, result| {
+        progress.inc(1);
+        match result {
+            Ok(report) => {
+                if let Ok(line) = serde_json::to_string(&report) {
+                    let _ = writeln!(runs_file, "{line}");
                 }
-            });
-            if let Err(error) = spawned {
-                eprintln!("error: cannot start a sweep worker: {error}");
-            }
-        }
-        drop(sender);
-        for (seed, result) in receiver {
-            progress.inc(1);
-            match result {
-                Ok(report) => {
-                    if let Ok(line) = serde_json::to_string(&report) {
-                        let _ = writeln!(runs_file, "{line}");
-                    }
-                    update_worst(&mut worst, &report, seed);
-                    let mut row = crate::sweep_report::SweepRow::from_report(seed, &report);
-                    // A run that completed but failed its task (did not park, did not complete
-                    // its crossings) is a failure too; its report line is kept.
-                    if let Some(reason) = report.task_failure() {
-                        failures += 1;
-                        row.error = Some(reason);
-                    }
-                    rows.push(row);
-                }
-                Err(reason) => {
+                update_worst(&mut worst, &report, seed);
+                let mut row = SweepRow::from_report(seed, &report);
+                // A run that completed but failed its task (did not park, did not complete
+                // its crossings) is a failure too; its report line is kept.
+                if let Some(reason) = report.task_failure() {
                     failures += 1;
-                    rows.push(crate::sweep_report::SweepRow::failed(seed, reason.clone()));
-                    let _ = writeln!(runs_file, "{}", serde_json::json!({ "seed": seed, "error": reason }));
+                    row.error = Some(reason);
                 }
+                rows.push(row);
+            }
+            Err(reason) => {
+                failures += 1;
+                rows.push(SweepRow::failed(seed, reason.clone()));
+                let _ = writeln!(runs_file, "{}", serde_json::json!({ "seed": seed, "error": reason }));
             }
         }
     });
@@ -174,7 +145,7 @@ pub fn run_sweep(loaded: &LoadedScenario, plan: &SweepPlan, dir: &Path) -> ExitC
         eprintln!("error: cannot write summary.json: {error}");
         return ExitCode::from(2);
     }
-    match crate::sweep_report::write_index(loaded, dir, &mut rows) {
+    match write_index(loaded, dir, &mut rows) {
         Ok(()) => println!("index: {}", dir.join("index.html").display()),
         Err(error) => {
             eprintln!("error: cannot write index.html: {error}");
@@ -182,6 +153,28 @@ pub fn run_sweep(loaded: &LoadedScenario, plan: &SweepPlan, dir: &Path) -> ExitC
         }
     }
     if failures > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS }
+}
+
+/// Sorts `rows` worst first, re-runs the worst [`REPORTED_SEEDS`] with a full report in
+/// `dir/seed-N`, and writes `dir/index.html`.
+fn write_index(loaded: &LoadedScenario, dir: &Path, rows: &mut [SweepRow]) -> std::io::Result<()> {
+    let limits = sweep_report::limits(loaded);
+    sweep_report::sort_worst_first(rows, limits);
+    let mut linked = Vec::new();
+    for row in rows.iter().take(REPORTED_SEEDS) {
+        let mut scenario = loaded.clone();
+        scenario.scenario.seed = row.seed;
+        let report_dir = dir.join(format!("seed-{}", row.seed));
+        let options = RunOptions { report_dir: Some(report_dir.clone()), ..RunOptions::default() };
+        match crate::runtime::stages::run_with_stack(&scenario, &options) {
+            Ok(outcome) => {
+                crate::output::write_report(&report_dir, &outcome.report)?;
+                linked.push(row.seed);
+            }
+            Err(error) => tracing::error!("seed {}: cannot re-run for its report: {error}", row.seed),
+        }
+    }
+    sweep_report::write_index(dir, &loaded.scenario.name, rows, &linked, limits)
 }
 
 fn update_worst(worst: &mut Vec<Worst>, report: &Report, seed: u64) {
@@ -225,7 +218,7 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/parking.ron");
         let mut loaded = crate::scenario::load(&path).expect("the shipped scenario is valid");
         // Far too short to park: every run ends at its time limit with `reached: false`.
-        loaded.scenario.stop.max_duration_s = crate::units_de::Positive::new(1.0).expect("positive");
+        loaded.scenario.stop.max_duration_s = crate::scenario::units::Positive::new(1.0).expect("positive");
         let dir = std::env::temp_dir().join(format!("sweep-unparked-{}", std::process::id()));
         let plan = SweepPlan::parse("1..=2", None, 2).expect("a valid plan");
         let _ = run_sweep(&loaded, &plan, &dir);

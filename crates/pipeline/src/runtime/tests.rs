@@ -1,7 +1,12 @@
 //! Tests of the runtime with test-double stages: latency and staleness, determinism, and faults.
 
 use super::*;
-use common::messages::{BehaviorState, ObjectList, TrajectoryPoint, TurnSignal};
+use crate::ports::{BehaviorStageInput, TrajectoryStageInput};
+use crate::world::{LocalizationInput, World};
+use common::geometry::Pose2;
+use common::messages::{
+    BehaviorDecision, BehaviorState, Health, PoseEstimate, Trajectory, TrajectoryPoint, TurnSignal,
+};
 use std::path::Path;
 
 const SCENARIO: &str = r#"Scenario(
@@ -104,17 +109,22 @@ fn loaded() -> LoadedScenario {
     crate::scenario::parse(SCENARIO, "runtime-test.ron", Path::new(".")).unwrap()
 }
 
-fn stages(
-    loaded: &LoadedScenario,
-    panic_after: Option<u32>,
-) -> Stages<GpsEcho, EmptyPredictor, KeepLane, LaneFollower> {
+fn stages(loaded: &LoadedScenario, panic_after: Option<u32>) -> Stages<TrajectoryStageInput, Arc<Trajectory>> {
     let world = World::new(loaded).unwrap();
-    Stages {
-        localization: GpsEcho(world.ego.pose),
-        prediction: EmptyPredictor { panic_after, steps: 0 },
-        behavior: KeepLane,
-        trajectory: LaneFollower(Arc::new(world.road.clone())),
-    }
+    Stages::none()
+        .localization(GpsEcho(world.ego.pose))
+        .prediction(EmptyPredictor { panic_after, steps: 0 })
+        .behavior(KeepLane)
+        .trajectory(LaneFollower(Arc::new(world.road.clone())))
+}
+
+/// Runs the highway kind of `loaded` with `stages`.
+fn run(
+    loaded: &LoadedScenario,
+    stages: Stages<TrajectoryStageInput, Arc<Trajectory>>,
+    options: &RunOptions,
+) -> Result<RunOutcome, WorldError> {
+    super::run(loaded, super::highway::Highway::new(loaded)?, stages, options)
 }
 
 fn deterministic_json(report: &Report) -> String {
@@ -201,7 +211,7 @@ fn a_recorded_run_has_every_channel_with_a_schema_and_simulated_log_times() {
     let outcome = run(&loaded, stages(&loaded, None), &options).unwrap();
     let bytes = std::fs::read(&path).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
-    assert_eq!(summary.channels.len(), crate::recording::TOPICS.len());
+    assert_eq!(summary.channels.len(), crate::output::recording::TOPICS.len());
     assert!(summary.channels.values().all(|c| c.schema.is_some()));
     let stats = summary.stats.expect("statistics");
     assert_eq!(stats.message_count, outcome.report.recorded_messages);

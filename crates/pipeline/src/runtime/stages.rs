@@ -4,11 +4,11 @@
 //! Each adapter only translates types (the world's sensor frames into the stage's inputs, the
 //! road handed over once at construction); the algorithms live in the stage crates.
 
-use crate::runtime::{
-    BehaviorOutput, BehaviorStageInput, LocalizationOutput, RunOptions, RunOutcome, Stages, TrajectoryStageInput, run,
-};
+use super::highway::Highway;
+use super::stage_thread::Stage;
+use super::{RunOptions, RunOutcome, Stages, run};
+use crate::ports::{BehaviorOutput, BehaviorStageInput, LocalizationOutput, TrajectoryStageInput};
 use crate::scenario::{LoadedScenario, Scenario};
-use crate::stage_thread::Stage;
 use crate::world::{LocalizationInput, World, WorldError};
 use common::frenet::FrenetRoad;
 use common::maps::LandmarkMap;
@@ -149,11 +149,11 @@ pub enum StackError {
     },
 }
 
-/// Builds the four stages for a scenario.
+/// Builds the four highway stages for a scenario on `world`'s road and landmarks.
 pub fn build_stack(
     loaded: &LoadedScenario,
-) -> Result<Stages<LocalizationStage, PredictionStage, BehaviorStage, TrajectoryStage>, StackError> {
-    let world = World::new(loaded)?;
+    world: &World,
+) -> Result<Stages<TrajectoryStageInput, Arc<Trajectory>>, StackError> {
     let scenario = &loaded.scenario;
     let road = Arc::new(world.road.clone());
     let speed_limit_mps = scenario.road.speed_limit_mps.get();
@@ -203,16 +203,15 @@ pub fn build_stack(
     let frenet_planner = trajectory::frenet_planner::FrenetPlanner::new(trajectory_config)
         .map_err(|e| config_error("trajectory")(&e))?;
 
-    Ok(Stages {
-        localization,
-        prediction: PredictionStage { predictor, road: Arc::clone(&road) },
-        behavior: BehaviorStage { planner, road: Arc::clone(&road), speed_limit_mps },
-        trajectory: TrajectoryStage {
+    Ok(Stages::none()
+        .localization(localization)
+        .prediction(PredictionStage { predictor, road: Arc::clone(&road) })
+        .behavior(BehaviorStage { planner, road: Arc::clone(&road), speed_limit_mps })
+        .trajectory(TrajectoryStage {
             planner: frenet_planner,
             road,
             handover: common::time::Duration::from_secs_f64(scenario.latency.trajectory_ms.get() / 1000.0),
-        },
-    })
+        }))
 }
 
 /// Runs a scenario with the real stack.
@@ -223,6 +222,7 @@ pub fn run_with_stack(loaded: &LoadedScenario, options: &RunOptions) -> Result<R
     if loaded.scenario.intersection.is_some() {
         return crate::intersection_world::run_intersection_with_stack(loaded, options);
     }
-    let stages = build_stack(loaded)?;
-    Ok(run(loaded, stages, options)?)
+    let highway = Highway::new(loaded)?;
+    let stages = build_stack(loaded, highway.world())?;
+    Ok(run(loaded, highway, stages, options)?)
 }

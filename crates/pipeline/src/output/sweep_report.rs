@@ -3,14 +3,13 @@
 //!
 //! Runs are bit-for-bit deterministic per seed, so the sweep itself runs without reports (memory
 //! and disk stay proportional to `--jobs`) and only the [`REPORTED_SEEDS`] worst seeds are run
-//! again afterwards with `--report DIR/seed-N`. "Worst" orders by: failed runs, collisions, time
+//! again afterwards with `--report DIR/seed-N` (by `cli::sweep`). "Worst" orders by: failed runs, collisions, time
 //! outside the carriageway or above the speed limit, the larger of acceleration and jerk against
 //! their limits, then the largest localization error.
 
-use crate::report::Report;
-use crate::runtime::RunOptions;
+use crate::output::report::Report;
+use crate::output::svg::escape;
 use crate::scenario::LoadedScenario;
-use crate::svg::escape;
 use std::cmp::Ordering;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -109,32 +108,27 @@ impl SweepRow {
 }
 
 /// The scenario's acceleration and jerk limits, m/s^2 and m/s^3.
-fn limits(loaded: &LoadedScenario) -> (f64, f64) {
+#[must_use]
+pub fn limits(loaded: &LoadedScenario) -> (f64, f64) {
     let planner = &loaded.scenario.planner;
     (planner.max_accel_mps2.get(), planner.max_jerk_mps3.get())
 }
 
-/// Sorts `rows` worst first, re-runs the worst [`REPORTED_SEEDS`] with a full report in
-/// `dir/seed-N`, and writes `dir/index.html`.
-pub fn write_index(loaded: &LoadedScenario, dir: &Path, rows: &mut [SweepRow]) -> std::io::Result<()> {
-    let limits = limits(loaded);
+/// Sorts `rows` worst first under the acceleration and jerk `limits`.
+pub fn sort_worst_first(rows: &mut [SweepRow], limits: (f64, f64)) {
     rows.sort_by(|a, b| a.worse_first(b, limits));
-    let mut linked = Vec::new();
-    for row in rows.iter().take(REPORTED_SEEDS) {
-        let mut scenario = loaded.clone();
-        scenario.scenario.seed = row.seed;
-        let folder = format!("seed-{}", row.seed);
-        let report_dir = dir.join(&folder);
-        let options = RunOptions { report_dir: Some(report_dir.clone()), ..RunOptions::default() };
-        match crate::stages::run_with_stack(&scenario, &options) {
-            Ok(outcome) => {
-                crate::cli::write_report(&report_dir, &outcome.report)?;
-                linked.push(row.seed);
-            }
-            Err(error) => tracing::error!("seed {}: cannot re-run for its report: {error}", row.seed),
-        }
-    }
-    std::fs::write(dir.join("index.html"), index_html(&loaded.scenario.name, rows, &linked, limits))
+}
+
+/// Writes `dir/index.html` for `rows` (sorted worst first), linking the seeds in `linked` to
+/// their full reports in `dir/seed-N`.
+pub fn write_index(
+    dir: &Path,
+    scenario: &str,
+    rows: &[SweepRow],
+    linked: &[u64],
+    limits: (f64, f64),
+) -> std::io::Result<()> {
+    std::fs::write(dir.join("index.html"), index_html(scenario, rows, linked, limits))
 }
 
 fn index_html(scenario: &str, rows: &[SweepRow], linked: &[u64], limits: (f64, f64)) -> String {

@@ -1,7 +1,7 @@
 //! Running one scenario from the command line: Ctrl-C handling, the summary on stdout and the
 //! report files.
 
-use crate::report::Report;
+use crate::output::report::Report;
 use crate::runtime::{Ending, RunOptions};
 use crate::scenario::LoadedScenario;
 use std::path::Path;
@@ -19,7 +19,7 @@ pub fn run_once(loaded: &LoadedScenario, report_dir: Option<&Path>, record: Opti
     if let Err(error) = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed)) {
         tracing::warn!("cannot install the Ctrl-C handler: {error}");
     }
-    let outcome = match crate::stages::run_with_stack(loaded, &options) {
+    let outcome = match crate::runtime::stages::run_with_stack(loaded, &options) {
         Ok(outcome) => outcome,
         Err(error) => {
             eprintln!("error: {error}");
@@ -28,11 +28,11 @@ pub fn run_once(loaded: &LoadedScenario, report_dir: Option<&Path>, record: Opti
     };
     print_summary(&outcome.report);
     if let Some(dir) = report_dir {
-        match write_report(dir, &outcome.report) {
+        match crate::output::write_report(dir, &outcome.report) {
             Ok(true) => println!(
                 "report: {} and {}",
                 dir.join("report.json").display(),
-                dir.join(crate::html_report::REPORT_FILE).display()
+                dir.join(crate::output::html_report::REPORT_FILE).display()
             ),
             Ok(false) => println!("report: {} (no replay streams: no report.html)", dir.join("report.json").display()),
             Err(error) => {
@@ -72,20 +72,6 @@ pub fn run_once(loaded: &LoadedScenario, report_dir: Option<&Path>, record: Opti
             ExitCode::from(1)
         }
     }
-}
-
-/// Writes `report.json` into `dir` (created if needed), and `report.html` with its SVG plots when
-/// the run streamed its replay there (`RunOptions::report_dir`); returns whether `report.html`
-/// was written.
-pub fn write_report(dir: &Path, report: &Report) -> std::io::Result<bool> {
-    std::fs::create_dir_all(dir)?;
-    let text = serde_json::to_string_pretty(report).map_err(std::io::Error::other)?;
-    std::fs::write(dir.join("report.json"), text + "\n")?;
-    if dir.join(crate::replay::REPLAY_FILE).exists() {
-        crate::html_report::write(dir, report)?;
-        return Ok(true);
-    }
-    Ok(false)
 }
 
 fn print_summary(report: &Report) {

@@ -238,3 +238,11 @@ mod tests {
         assert!(!stage.is_busy());
     }
 }
+
+impl<S: Stage + ?Sized> Stage for Box<S> {
+    type Input = S::Input;
+    type Output = S::Output;
+    fn step(&mut self, input: S::Input) -> S::Output {
+        (**self).step(input)
+    }
+}

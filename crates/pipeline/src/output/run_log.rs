@@ -1,5 +1,5 @@
 //! What the runtime tells the outside world while it runs: the MCAP recording
-//! ([`crate::recording`]) and the report streams ([`crate::replay`]).
+//! ([`crate::output::recording`]) and the report streams ([`crate::output::replay`]).
 //!
 //! The simulation thread only collects events ([`RunLog`]: stage steps, stage outputs as `Arc`s,
 //! ticks, frames as owned snapshots) into batches and sends each batch over a bounded channel;
@@ -10,9 +10,9 @@
 //! Each writer stops (with one error in the log) on its first IO error, so a full disk never
 //! ends a run.
 
-use crate::recording::{Frame, Recorder, StaticMap, StepTiming};
-use crate::replay::{REPLAY_EVERY_TICKS, ReplayHeader, ReplayWriter};
-use crate::runtime::{BehaviorOutput, LocalizationOutput};
+use crate::output::recording::{Frame, Recorder, StaticMap, StepTiming};
+use crate::output::replay::{REPLAY_EVERY_TICKS, ReplayHeader, ReplayWriter};
+use crate::ports::{BehaviorOutput, LocalizationOutput};
 use common::geometry::{OrientedBox, Pose2, Vec2};
 use common::maps::LandmarkMap;
 use common::messages::{PoseEstimate, Predictions, Trajectory};
@@ -134,7 +134,7 @@ impl RunLog {
         }
     }
 
-    /// A step of stage `index` (in [`crate::replay::STAGE_NAMES`] order) was collected.
+    /// A step of stage `index` (in [`crate::output::replay::STAGE_NAMES`] order) was collected.
     pub fn stage_step(&mut self, index: usize, timing: StepTiming) {
         self.push(Event::StageStep { index, timing });
     }
@@ -345,21 +345,6 @@ impl RunLogSink {
             None => BTreeMap::new(),
         }
     }
-}
-
-/// Run options for tests that record and report into a fresh temp folder named after `name`;
-/// returns the folder and the options (recording `run.mcap`, report folder `report`).
-#[cfg(test)]
-pub(crate) fn recording_options(name: &str) -> (std::path::PathBuf, crate::runtime::RunOptions) {
-    let dir = std::env::temp_dir().join(format!("{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("a temp folder");
-    let options = crate::runtime::RunOptions {
-        record: Some(dir.join("run.mcap")),
-        report_dir: Some(dir.join("report")),
-        ..crate::runtime::RunOptions::default()
-    };
-    (dir, options)
 }
 
 /// What tests read back from a recording: the message count in its statistics and the topics

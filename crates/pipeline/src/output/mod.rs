@@ -1,0 +1,33 @@
+//! What a run leaves behind: the report (`report.json`) and the metrics behind it, the run log
+//! that streams a run's events to the MCAP recording and the report's replay files on their own
+//! thread, `report.html` with its SVG plots, and a sweep's `index.html`.
+//!
+//! Output reads the stage ports and the report's inputs; it never imports the runtime or the
+//! command line.
+
+pub mod html_report;
+pub mod json_text;
+pub mod metrics;
+pub mod recording;
+pub mod replay;
+pub mod report;
+pub mod run_log;
+pub mod svg;
+pub mod sweep_report;
+
+use report::Report;
+use std::path::Path;
+
+/// Writes `report.json` into `dir` (created if needed), and `report.html` with its SVG plots when
+/// the run streamed its replay there (`RunOptions::report_dir`); returns whether `report.html`
+/// was written.
+pub fn write_report(dir: &Path, report: &Report) -> std::io::Result<bool> {
+    std::fs::create_dir_all(dir)?;
+    let text = serde_json::to_string_pretty(report).map_err(std::io::Error::other)?;
+    std::fs::write(dir.join("report.json"), text + "\n")?;
+    if dir.join(replay::REPLAY_FILE).exists() {
+        html_report::write(dir, report)?;
+        return Ok(true);
+    }
+    Ok(false)
+}
