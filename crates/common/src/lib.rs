@@ -8,10 +8,12 @@
 //! threads, no clocks, no randomness. Public geometry is `glam::DVec2` (see ARCHITECTURE.md,
 //! "Geometry vocabulary").
 
+pub mod checked;
 pub mod error;
 pub mod frenet;
 pub mod gaussian;
 pub mod geometry;
+pub mod histogram;
 pub mod maps;
 pub mod messages;
 pub mod motion;

@@ -7,6 +7,7 @@
 
 use crate::geometry::Pose2;
 use crate::time::Stamp;
+use crate::units::angle_diff;
 use serde::{Deserialize, Serialize};
 
 /// Whether a stage's output can be trusted.
@@ -283,6 +284,29 @@ pub struct Trajectory {
     pub points: Vec<TrajectoryPoint>,
     /// Whether the plan meets every hard limit (degraded: the best of infeasible candidates).
     pub health: Health,
+}
+
+impl Trajectory {
+    /// The pose and speed the trajectory prescribes at `time`, linearly interpolated between
+    /// points (the heading along the shorter way round); `None` when the time is outside it.
+    #[must_use]
+    pub fn sample_at(&self, time: Stamp) -> Option<(Pose2, f64)> {
+        let points = &self.points;
+        let after = points.partition_point(|p| p.stamp < time);
+        let upper = points.get(after)?;
+        if upper.stamp == time || after == 0 {
+            return (upper.stamp == time).then(|| (upper.pose(), upper.speed_mps));
+        }
+        let lower = &points[after - 1];
+        let span = upper.stamp.since(lower.stamp).as_secs_f64();
+        let fraction = if span > 0.0 { time.since(lower.stamp).as_secs_f64() / span } else { 1.0 };
+        let lerp = |a: f64, b: f64| a + (b - a) * fraction;
+        let heading = lower.heading_rad + angle_diff(upper.heading_rad, lower.heading_rad) * fraction;
+        Some((
+            Pose2::new(lerp(lower.x_m, upper.x_m), lerp(lower.y_m, upper.y_m), heading),
+            lerp(lower.speed_mps, upper.speed_mps),
+        ))
+    }
 }
 
 #[cfg(test)]

@@ -16,8 +16,8 @@
 //! lateral-acceleration step), scaled so that it joins the entry and exit lane centre lines.
 
 use crate::output::recording::MapLine;
-use crate::scenario::units::{NonNegative, Positive, Probability};
 use crate::scenario::{LoadedScenario, ScenarioError};
+use common::checked::{NonNegative, Positive, Probability};
 use common::geometry::{OrientedBox, Pose2, Vec2};
 use common::messages::Predictions;
 use serde::{Deserialize, Serialize};

@@ -28,7 +28,6 @@ use crate::runtime::stage_thread::Stage;
 use crate::runtime::stages::StackError;
 use crate::runtime::{RunOptions, RunOutcome};
 use crate::scenario::{IdmSpec, LoadedScenario, SensorSpec};
-use crate::world::{TICK_S, WorldError};
 use common::geometry::{OrientedBox, Pose2, Vec2};
 use common::messages::{
     Health, Maneuver, ObjectList, ObjectPrediction, PredictedPoint, PredictedTrajectory, Predictions, TrackedObject,
@@ -40,6 +39,7 @@ use prediction::clustering::{
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
+use sim::{TICK_S, WorldError};
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
 

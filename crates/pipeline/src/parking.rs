@@ -8,8 +8,8 @@
 //! middle of the rear axle.
 
 use crate::output::recording::MapLine;
-use crate::scenario::units::{Finite, NonNegative, Positive};
 use crate::scenario::{LoadedScenario, ScenarioError};
+use common::checked::{Finite, NonNegative, Positive};
 use common::geometry::{OrientedBox, Pose2, Vec2};
 use common::maps::OccupancyGrid;
 use serde::{Deserialize, Serialize};

@@ -15,7 +15,6 @@ use crate::runtime::stage_thread::Stage;
 use crate::runtime::stages::{LocalizationStage, StackError};
 use crate::runtime::{RunOptions, RunOutcome, Stages, run};
 use crate::scenario::{LoadedScenario, SensorSpec};
-use crate::world::{LocalizationInput, TICK_S, WorldError, point_at, simulate_localization_input};
 use common::geometry::{OrientedBox, Pose2};
 use common::maps::{Landmark, LandmarkMap, OccupancyGrid};
 use common::messages::{Health, Trajectory, TrajectoryPoint};
@@ -24,6 +23,8 @@ use common::time::{Duration, Stamp};
 use common::units::angle_diff;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use sim::sensors::{LocalizationInput, simulate_localization_input};
+use sim::{TICK_S, WorldError};
 use std::sync::Arc;
 use trajectory::hybrid_astar::{
     Direction, Goal, HybridAStar, HybridAStarConfig, HybridPath, HybridPlan, VehicleConfig,
@@ -84,7 +85,7 @@ impl ParkingWorld {
     pub fn step(&mut self, plan: Option<&Trajectory>) {
         let next = self.now + Duration::from_secs_f64(TICK_S);
         let previous = self.pose;
-        match plan.and_then(|plan| point_at(plan, next)) {
+        match plan.and_then(|plan| Trajectory::sample_at(plan, next)) {
             Some((pose, speed_mps)) => {
                 self.pose = pose;
                 self.speed_mps = speed_mps;
@@ -390,7 +391,7 @@ impl ParkingPlanner {
     fn on_plan(&self, plan: &ParkingPlan, input: &ParkingPlanInput) -> bool {
         let points = &plan.trajectory.points;
         let (Some(first), Some(last)) = (points.first(), points.last()) else { return false };
-        let expected = match point_at(&plan.trajectory, input.stamp) {
+        let expected = match Trajectory::sample_at(&plan.trajectory, input.stamp) {
             Some((pose, _)) => pose,
             None if input.stamp < first.stamp => first.pose(),
             None => last.pose(),
@@ -553,7 +554,7 @@ mod tests {
         // On the plan the stage keeps it instead of planning again.
         let again = planner.step(ParkingPlanInput {
             stamp: Stamp::from_secs_f64(1.0),
-            ego: point_at(&plan.trajectory, Stamp::from_secs_f64(1.0)).unwrap().0,
+            ego: Trajectory::sample_at(&plan.trajectory, Stamp::from_secs_f64(1.0)).unwrap().0,
             current: Some(Arc::clone(&plan)),
         });
         assert!(Arc::ptr_eq(&plan, &again));

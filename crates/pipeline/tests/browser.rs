@@ -5,9 +5,9 @@
 //! Without `/usr/bin/chromium` the browser part is skipped (the test says so and passes) unless
 //! `STACK_REQUIRE_BROWSER=1`, which `.ci/run` sets after installing Debian's `chromium`.
 
+use common::checked::Positive;
 use pipeline::runtime::RunOptions;
 use pipeline::scenario::LoadedScenario;
-use pipeline::scenario::units::Positive;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 

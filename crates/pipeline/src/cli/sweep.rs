@@ -218,7 +218,7 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/parking.ron");
         let mut loaded = crate::scenario::load(&path).expect("the shipped scenario is valid");
         // Far too short to park: every run ends at its time limit with `reached: false`.
-        loaded.scenario.stop.max_duration_s = crate::scenario::units::Positive::new(1.0).expect("positive");
+        loaded.scenario.stop.max_duration_s = common::checked::Positive::new(1.0).expect("positive");
         let dir = std::env::temp_dir().join(format!("sweep-unparked-{}", std::process::id()));
         let plan = SweepPlan::parse("1..=2", None, 2).expect("a valid plan");
         let _ = run_sweep(&loaded, &plan, &dir);

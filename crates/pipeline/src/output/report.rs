@@ -95,7 +95,7 @@ pub struct Report {
     pub parking: Option<crate::parking::ParkingReport>,
     /// The path-tracking errors, in runs with a bicycle ego only (left out of the others).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub tracking: Option<crate::bicycle::TrackingReport>,
+    pub tracking: Option<sim::bicycle::TrackingReport>,
     /// The intersection outcome, in intersection runs only (left out of other reports).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub intersection: Option<crate::intersection::IntersectionReport>,
@@ -235,13 +235,13 @@ impl Report {
         self.traffic_allowed_speed_mps = if allowed_samples > 0 { allowed_sum / allowed_samples as f64 } else { 0.0 };
         self.max_accel_mps2 = motion.max_accel_mps2;
         self.max_jerk_mps3 = motion.max_jerk_mps3;
-        self.max_accel_at_s = motion.max_accel_tick as f64 * crate::world::TICK_S;
-        self.max_jerk_at_s = motion.max_jerk_tick as f64 * crate::world::TICK_S;
+        self.max_accel_at_s = motion.max_accel_tick as f64 * sim::TICK_S;
+        self.max_jerk_at_s = motion.max_jerk_tick as f64 * sim::TICK_S;
         self.max_speed_mps = motion.max_speed_mps;
         self.speed_limit_exceeded_s = motion.speed_limit_exceeded_s;
         self.outside_lane_s = motion.outside_lane_s;
         self.longest_lane_change_s = motion.longest_lane_change_s;
-        self.longest_lane_change_at_s = motion.longest_lane_change_tick as f64 * crate::world::TICK_S;
+        self.longest_lane_change_at_s = motion.longest_lane_change_tick as f64 * sim::TICK_S;
         self.lane_changes = motion.lane_changes;
         self.starved_ticks = starved_ticks;
         if self.localization_samples > 0 {

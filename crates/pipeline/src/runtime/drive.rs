@@ -9,10 +9,10 @@ use crate::output::recording::StaticMap;
 use crate::output::report::Report;
 use crate::output::run_log::RunLog;
 use crate::ports::{BehaviorOutput, BehaviorStageInput, LocalizationOutput};
-use crate::world::LocalizationInput;
 use common::maps::LandmarkMap;
 use common::messages::{ObjectList, Predictions};
 use common::time::{Duration, Stamp};
+use sim::sensors::LocalizationInput;
 use std::sync::Arc;
 
 /// A stage behind a box, so one loop drives stages of any type.

@@ -13,12 +13,15 @@ use crate::output::report::Report;
 use crate::output::run_log::OwnedFrame;
 use crate::ports::{BehaviorOutput, BehaviorStageInput, LocalizationOutput, TrajectoryStageInput};
 use crate::scenario::LoadedScenario;
-use crate::world::{TICK_S, World, WorldError};
+use crate::scenario::{LandmarkSpec, Reference};
+use common::frenet::{Closure, FrenetRoad, Lanes};
 use common::geometry::Pose2;
 use common::maps::LandmarkMap;
 use common::messages::{BehaviorDecision, Health, PoseEstimate, Predictions, Trajectory};
 use common::time::{Duration, Stamp};
 use common::units::angle_diff;
+use sim::highway::{HighwaySetup, Landmarks, World};
+use sim::{TICK_S, WorldError};
 use std::sync::Arc;
 
 /// A highway run: the world, the latest stage outputs and the motion metrics.
@@ -43,7 +46,7 @@ pub struct Highway {
 impl Highway {
     /// The highway world of a scenario.
     pub fn new(loaded: &LoadedScenario) -> Result<Self, WorldError> {
-        let world = World::new(loaded)?;
+        let world = world_of(loaded)?;
         let scenario = &loaded.scenario;
         Ok(Self {
             stop_distance_m: scenario.stop.laps.map(|laps| laps.get() * world.road.length_m()),
@@ -216,6 +219,41 @@ impl Drive for Highway {
         report.finish_motion(&self.motion, self.world.distance_m, self.world.starved_ticks);
         report.tracking = self.world.tracking_report();
     }
+}
+
+/// The highway world of a scenario: the road built from its segments or loaded from its waypoint
+/// file, the landmarks listed, loaded or generated.
+pub fn world_of(loaded: &LoadedScenario) -> Result<World, WorldError> {
+    let scenario = &loaded.scenario;
+    let lanes = Lanes { count: scenario.road.lanes.get(), width_m: scenario.road.lane_width_m.get() };
+    let road = match &scenario.road.reference {
+        Reference::Segments(geometry) => geometry.build(lanes).map_err(|e| WorldError::Road(e.to_string()))?,
+        Reference::Waypoints { file, loop_length_m } => {
+            let closure = match loop_length_m {
+                Some(length) => Closure::Closed { length_m: Some(length.get()) },
+                None => Closure::Open,
+            };
+            FrenetRoad::load_waypoints(&loaded.resolve(file), closure, lanes)?
+        }
+    };
+    let landmarks = match &scenario.landmarks {
+        LandmarkSpec::None => Landmarks::Given(LandmarkMap::new(Vec::new())),
+        LandmarkSpec::Inline(list) => Landmarks::Given(LandmarkMap::new(list.clone())),
+        LandmarkSpec::File(file) => Landmarks::Given(LandmarkMap::load_udacity(&loaded.resolve(file))?),
+        LandmarkSpec::Generated { spacing_m, offset_m } => {
+            Landmarks::Generated { spacing_m: spacing_m.get(), offset_m: offset_m.get() }
+        }
+        LandmarkSpec::Default => Landmarks::Generated { spacing_m: 25.0, offset_m: 5.0 },
+    };
+    World::new(HighwaySetup {
+        seed: scenario.seed,
+        road,
+        speed_limit_mps: scenario.road.speed_limit_mps.get(),
+        landmarks,
+        ego: scenario.ego,
+        traffic: &scenario.traffic,
+        sensors: scenario.sensors,
+    })
 }
 
 /// `now` as seen from `estimate`: the motion from `then` to `now` (what odometry measures over

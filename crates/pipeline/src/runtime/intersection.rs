@@ -10,12 +10,12 @@ use crate::output::metrics::MotionMetrics;
 use crate::output::recording::{MapLine, StaticMap};
 use crate::output::report::Report;
 use crate::output::run_log::OwnedFrame;
-use crate::world::TICK_S;
 use common::frenet::Lanes;
 use common::geometry::OrientedBox;
 use common::maps::LandmarkMap;
 use common::messages::{Health, Predictions, Trajectory};
 use common::time::{Duration, Stamp};
+use sim::TICK_S;
 use std::sync::Arc;
 
 /// No lanes in a junction's metrics: one lane as wide as the world.

@@ -31,9 +31,9 @@ use crate::output::report::{Report, StagesReport};
 use crate::output::run_log::{Batch, QUEUE_BATCHES, RunLog, RunLogSink};
 use crate::ports::{BehaviorOutput, LocalizationOutput};
 use crate::scenario::LoadedScenario;
-use crate::world::{TICK_S, WorldError};
 use common::messages::{ObjectList, Predictions};
 use common::time::{Duration, Stamp};
+use sim::{TICK_S, WorldError};
 use stage_thread::{Collected, Stage, StageFault, StageThread};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -84,7 +84,7 @@ pub struct RunOutcome {
 
 /// The stage threads of a run, in the stage order of the log and the report.
 struct Threads<PI: Send + 'static, PO: Send + 'static> {
-    localization: Option<StageThread<BoxedStage<crate::world::LocalizationInput, LocalizationOutput>>>,
+    localization: Option<StageThread<BoxedStage<sim::sensors::LocalizationInput, LocalizationOutput>>>,
     prediction: Option<StageThread<BoxedStage<ObjectList, Arc<Predictions>>>>,
     behavior: Option<StageThread<BoxedStage<crate::ports::BehaviorStageInput, BehaviorOutput>>>,
     trajectory: Option<StageThread<BoxedStage<PI, PO>>>,
@@ -346,5 +346,9 @@ pub(crate) fn recording_options(name: &str) -> (std::path::PathBuf, RunOptions) 
     (dir, options)
 }
 
+#[cfg(test)]
+mod bicycle_tests;
+#[cfg(test)]
+mod highway_tests;
 #[cfg(test)]
 mod tests;

@@ -12,13 +12,13 @@ use crate::parking::ParkingReport;
 use crate::parking_world::{ParkingPlan, ParkingPlanInput, ParkingWorld};
 use crate::ports::LocalizationOutput;
 use crate::scenario::LoadedScenario;
-use crate::world::{TICK_S, WorldError};
 use common::frenet::Lanes;
 use common::geometry::Pose2;
 use common::maps::LandmarkMap;
 use common::messages::{Health, PoseEstimate, Predictions, Trajectory};
 use common::time::{Duration, Stamp};
 use common::units::angle_diff;
+use sim::{TICK_S, WorldError};
 use std::sync::Arc;
 
 /// No lanes in a lot: one lane as wide as the world, so the lane metrics stay zero.

@@ -20,6 +20,14 @@ pub trait Stage: Send + 'static {
     fn step(&mut self, input: Self::Input) -> Self::Output;
 }
 
+impl<S: Stage + ?Sized> Stage for Box<S> {
+    type Input = S::Input;
+    type Output = S::Output;
+    fn step(&mut self, input: S::Input) -> S::Output {
+        (**self).step(input)
+    }
+}
+
 /// How a collect ended when it did not produce an output.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum StageFault {
@@ -236,13 +244,5 @@ mod tests {
         std::thread::sleep(std::time::Duration::from_millis(600));
         assert_eq!(stage.try_recover().map(|c| c.output), Some(7));
         assert!(!stage.is_busy());
-    }
-}
-
-impl<S: Stage + ?Sized> Stage for Box<S> {
-    type Input = S::Input;
-    type Output = S::Output;
-    fn step(&mut self, input: S::Input) -> S::Output {
-        (**self).step(input)
     }
 }

@@ -9,10 +9,12 @@ use super::stage_thread::Stage;
 use super::{RunOptions, RunOutcome, Stages, run};
 use crate::ports::{BehaviorOutput, BehaviorStageInput, LocalizationOutput, TrajectoryStageInput};
 use crate::scenario::{LoadedScenario, Scenario};
-use crate::world::{LocalizationInput, World, WorldError};
 use common::frenet::FrenetRoad;
 use common::maps::LandmarkMap;
 use common::messages::{ObjectList, PoseEstimate, Predictions, Trajectory};
+use sim::WorldError;
+use sim::highway::World;
+use sim::sensors::LocalizationInput;
 use std::sync::Arc;
 
 /// The particle filter as the localization stage.

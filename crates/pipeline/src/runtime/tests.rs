@@ -2,11 +2,11 @@
 
 use super::*;
 use crate::ports::{BehaviorStageInput, TrajectoryStageInput};
-use crate::world::{LocalizationInput, World};
 use common::geometry::Pose2;
 use common::messages::{
     BehaviorDecision, BehaviorState, Health, PoseEstimate, Trajectory, TrajectoryPoint, TurnSignal,
 };
+use sim::sensors::LocalizationInput;
 use std::path::Path;
 
 const SCENARIO: &str = r#"Scenario(
@@ -110,7 +110,7 @@ fn loaded() -> LoadedScenario {
 }
 
 fn stages(loaded: &LoadedScenario, panic_after: Option<u32>) -> Stages<TrajectoryStageInput, Arc<Trajectory>> {
-    let world = World::new(loaded).unwrap();
+    let world = super::highway::world_of(loaded).unwrap();
     Stages::none()
         .localization(GpsEcho(world.ego.pose))
         .prediction(EmptyPredictor { panic_after, steps: 0 })

@@ -1,16 +1,17 @@
 //! Scenario files (RON): the documented format (see `scenarios/README.md`), loading with errors
 //! that name the file, line and column, and the checks that need more than one field.
 //!
-//! Numbers with constraints use the validated types of [`crate::scenario::units`], so the RON parser
+//! Numbers with constraints use the validated types of [`common::checked`], so the RON parser
 //! reports a negative rate or a NaN at its position. Paths are relative to the scenario file.
 
-use crate::scenario::units::{Finite, NonNegative, Positive, PositiveFraction, Probability};
+use common::checked::{NonNegative, Positive, PositiveFraction};
 use common::maps::Landmark;
 use common::road_geometry::RoadGeometry;
 use serde::{Deserialize, Serialize};
+pub use sim::spec::{
+    ControllerSpec, EgoDriver, EgoMotion, EgoSpec, Event, IdmSpec, MobilSpec, SensorSpec, TrafficSpec,
+};
 use std::path::{Path, PathBuf};
-
-pub mod units;
 
 /// A complete scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -159,246 +160,6 @@ pub enum LandmarkSpec {
     /// The default: generated every 25 m, 5 m beyond the edges.
     #[default]
     Default,
-}
-
-/// The ego vehicle.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct EgoSpec {
-    /// Start position along the road, metres.
-    pub start_s_m: NonNegative,
-    /// Start lane.
-    pub start_lane: usize,
-    /// Start speed, m/s.
-    pub start_speed_mps: NonNegative,
-    /// Length, metres.
-    pub length_m: Positive,
-    /// Width, metres.
-    pub width_m: Positive,
-    /// Who drives the ego.
-    pub driver: EgoDriver,
-    /// How the ego moves under the planner: on the plan's points, or as a kinematic bicycle
-    /// with a path-tracking controller (see `bicycle.rs`).
-    pub motion: crate::bicycle::EgoMotion,
-}
-
-/// Who drives the ego.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub enum EgoDriver {
-    /// The stack: prediction, behavior and trajectory run, and the ego follows the plan.
-    #[default]
-    Planner,
-    /// The world keeps the ego on its lane centre at a steady speed and only localization runs
-    /// (for localization scenarios; it ignores traffic, so the scenario may have none).
-    LaneFollow {
-        /// Cruise speed, m/s (reached at <= 1 m/s^2 with jerk <= 1 m/s^3).
-        speed_mps: NonNegative,
-    },
-}
-
-impl Default for EgoSpec {
-    fn default() -> Self {
-        Self {
-            start_s_m: NonNegative::new(0.0).expect("0 >= 0"),
-            start_lane: 1,
-            start_speed_mps: NonNegative::new(0.0).expect("0 >= 0"),
-            length_m: Positive::new(4.5).expect("positive"),
-            width_m: Positive::new(2.0).expect("positive"),
-            driver: EgoDriver::Planner,
-            motion: crate::bicycle::EgoMotion::FollowPoints,
-        }
-    }
-}
-
-/// Other vehicles and their driver model.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TrafficSpec {
-    /// Number of vehicles placed at random (deterministic for the seed).
-    pub vehicles: usize,
-    /// Lowest desired speed, m/s.
-    pub speed_min_mps: NonNegative,
-    /// Highest desired speed, m/s.
-    pub speed_max_mps: NonNegative,
-    /// Car-following model.
-    pub idm: IdmSpec,
-    /// Lane-change model.
-    pub mobil: MobilSpec,
-    /// Scripted events on top of the driver models.
-    pub events: Vec<Event>,
-}
-
-impl Default for TrafficSpec {
-    fn default() -> Self {
-        Self {
-            vehicles: 0,
-            speed_min_mps: NonNegative::new(15.0).expect("positive"),
-            speed_max_mps: NonNegative::new(22.0).expect("positive"),
-            idm: IdmSpec::default(),
-            mobil: MobilSpec::default(),
-            events: Vec::new(),
-        }
-    }
-}
-
-/// Intelligent Driver Model parameters (Treiber, Hennecke and Helbing 2000; defaults from
-/// Treiber and Kesting, "Traffic Flow Dynamics", table 11.2, highway).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct IdmSpec {
-    /// Desired time gap T, seconds.
-    pub time_gap_s: Positive,
-    /// Minimum gap s0, metres.
-    pub min_gap_m: NonNegative,
-    /// Maximum acceleration a, m/s^2.
-    pub max_accel_mps2: Positive,
-    /// Comfortable deceleration b, m/s^2.
-    pub comfortable_decel_mps2: Positive,
-    /// Acceleration exponent delta.
-    pub exponent: Positive,
-}
-
-impl Default for IdmSpec {
-    fn default() -> Self {
-        Self {
-            time_gap_s: Positive::new(1.5).expect("positive"),
-            min_gap_m: NonNegative::new(2.0).expect("positive"),
-            max_accel_mps2: Positive::new(1.0).expect("positive"),
-            comfortable_decel_mps2: Positive::new(1.5).expect("positive"),
-            exponent: Positive::new(4.0).expect("positive"),
-        }
-    }
-}
-
-/// MOBIL lane-change parameters (Kesting, Treiber and Helbing 2007).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct MobilSpec {
-    /// Politeness factor p.
-    pub politeness: Probability,
-    /// Switching threshold, m/s^2.
-    pub threshold_mps2: NonNegative,
-    /// Maximum safe deceleration imposed on the new follower, m/s^2.
-    pub safe_decel_mps2: Positive,
-    /// Duration of a lane change, seconds.
-    pub lane_change_s: Positive,
-}
-
-impl Default for MobilSpec {
-    fn default() -> Self {
-        Self {
-            politeness: Probability::new(0.3).expect("in range"),
-            threshold_mps2: NonNegative::new(0.2).expect("positive"),
-            safe_decel_mps2: Positive::new(4.0).expect("positive"),
-            lane_change_s: Positive::new(3.0).expect("positive"),
-        }
-    }
-}
-
-/// A scripted traffic event.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub enum Event {
-    /// A vehicle cuts in front of the ego from an adjacent lane at `at_s`.
-    CutIn {
-        /// When, seconds.
-        at_s: NonNegative,
-        /// Gap ahead of the ego where it lands, metres.
-        gap_m: Positive,
-        /// Its speed, m/s.
-        speed_mps: NonNegative,
-    },
-    /// The vehicle ahead of the ego brakes hard at `at_s`.
-    HardBrake {
-        /// When, seconds.
-        at_s: NonNegative,
-        /// Deceleration, m/s^2.
-        decel_mps2: Positive,
-        /// Speed it brakes down to, m/s.
-        to_speed_mps: NonNegative,
-    },
-    /// At `at_s` the ego is carried `jump_m` along the road (same lane) without its sensors
-    /// noticing: localization must find it again. Needs the `LaneFollow` driver.
-    Kidnap {
-        /// When, seconds.
-        at_s: NonNegative,
-        /// How far along the road, metres (negative carries it back).
-        jump_m: Finite,
-    },
-    /// A vehicle stands still in a lane.
-    StoppedVehicle {
-        /// Position along the road, metres.
-        s_m: Finite,
-        /// Its lane.
-        lane: usize,
-    },
-    /// A slow truck in a lane.
-    SlowTruck {
-        /// Start position along the road, metres.
-        s_m: Finite,
-        /// Its lane.
-        lane: usize,
-        /// Its speed, m/s.
-        speed_mps: NonNegative,
-    },
-}
-
-impl Event {
-    /// When a timed event fires, seconds (`None` for the ones placed at the start).
-    #[must_use]
-    pub fn at_s(&self) -> Option<f64> {
-        match self {
-            Self::CutIn { at_s, .. } | Self::HardBrake { at_s, .. } | Self::Kidnap { at_s, .. } => Some(at_s.get()),
-            Self::StoppedVehicle { .. } | Self::SlowTruck { .. } => None,
-        }
-    }
-
-    /// Whether the event involves other vehicles.
-    #[must_use]
-    pub fn is_traffic(&self) -> bool {
-        !matches!(self, Self::Kidnap { .. })
-    }
-}
-
-/// Sensor models.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SensorSpec {
-    /// GPS fix noise (one sigma per axis), metres.
-    pub gps_sigma_m: NonNegative,
-    /// GPS heading noise, radians.
-    pub gps_heading_sigma_rad: NonNegative,
-    /// Simulated time range without GPS (start, end), seconds.
-    pub gps_outage_s: Option<(NonNegative, NonNegative)>,
-    /// Landmark observation range, metres.
-    pub landmark_range_m: Positive,
-    /// Landmark observation noise per axis, metres.
-    pub landmark_sigma_m: NonNegative,
-    /// Object-list range, metres.
-    pub object_range_m: Positive,
-    /// Object-list position noise, metres.
-    pub object_sigma_m: NonNegative,
-    /// Odometry speed noise, m/s.
-    pub odometry_speed_sigma_mps: NonNegative,
-    /// Odometry yaw-rate noise, rad/s.
-    pub odometry_yaw_rate_sigma_radps: NonNegative,
-}
-
-impl Default for SensorSpec {
-    fn default() -> Self {
-        let non_negative = |v| NonNegative::new(v).expect("non-negative");
-        Self {
-            gps_sigma_m: non_negative(0.3),
-            gps_heading_sigma_rad: non_negative(0.01),
-            gps_outage_s: None,
-            landmark_range_m: Positive::new(50.0).expect("positive"),
-            landmark_sigma_m: non_negative(0.3),
-            object_range_m: Positive::new(100.0).expect("positive"),
-            object_sigma_m: non_negative(0.1),
-            odometry_speed_sigma_mps: non_negative(0.05),
-            odometry_yaw_rate_sigma_radps: non_negative(0.002),
-        }
-    }
 }
 
 /// The behavior layer's settings a scenario may change.
@@ -734,8 +495,31 @@ fn check(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioError> 
         error_at("gps_outage_s", "gps_outage_s starts after it ends".into());
     }
     errors.extend(crate::parking::check(loaded, text, file));
-    errors.extend(crate::bicycle::check(loaded, text, file));
+    errors.extend(check_bicycle(loaded, text, file));
     errors.extend(crate::intersection::check(loaded, text, file));
+    errors
+}
+
+/// Checks of the `motion` option that need other fields; each error is located at the field.
+fn check_bicycle(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioError> {
+    let ego = &loaded.scenario.ego;
+    let mut errors = Vec::new();
+    let Some((params, config)) = ego.motion.bicycle() else { return errors };
+    let mut error_at = |needle: &str, message: String| {
+        let (line, column) = position_of(text, needle);
+        errors.push(ScenarioError { file: file.to_owned(), line, column, message });
+    };
+    if ego.driver != EgoDriver::Planner {
+        error_at("Bicycle", "motion Bicycle needs ego driver Planner (LaneFollow places the ego itself)".into());
+    }
+    if loaded.scenario.parking.is_some() {
+        error_at("Bicycle", "motion Bicycle is for highway runs; a parking run follows its plan's points".into());
+    }
+    if let Err(trajectory::tracking::TrackingConfigError { field, problem }) =
+        params.validate().and_then(|()| config.validate())
+    {
+        error_at(field, format!("Bicycle {field} {problem}"));
+    }
     errors
 }
 

@@ -1,5 +1,6 @@
-//! Validated numbers for scenario files: deserialising them checks the value, so a bad value is
-//! reported by the RON parser with its line and column ("parse, don't validate").
+//! Validated numbers for configuration and scenario files: deserialising them checks the value,
+//! so a bad value is reported by the parser (RON: with its line and column) where it is
+//! ("parse, don't validate").
 
 use serde::{Deserialize, Deserializer, Serialize};
 use std::fmt;

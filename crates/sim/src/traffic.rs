@@ -2,7 +2,7 @@
 //! changes, on the Frenet road. Neighbour queries use a per-lane order by `s`, rebuilt each step
 //! (vehicles on a lane are a 1-D problem; a sorted order is the index that fits it).
 
-use crate::scenario::{IdmSpec, MobilSpec};
+use crate::spec::{IdmSpec, MobilSpec};
 use common::frenet::FrenetRoad;
 
 /// One simulated vehicle.

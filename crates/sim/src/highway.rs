@@ -1,15 +1,17 @@
-//! The simulated world: the road, the ego vehicle following the planned trajectory point by point
+//! The highway world: the road, the ego vehicle following the planned trajectory point by point
 //! (as the Udacity simulator does; or, with `ego.motion: Bicycle(...)`, a kinematic bicycle
-//! driven by a path-tracking controller, see `bicycle.rs`), IDM/MOBIL traffic, landmarks, and the sensors that produce the
-//! stages' inputs (GPS fix, odometry, landmark observations, the object list).
+//! driven by a path-tracking controller, see [`crate::bicycle`]), IDM/MOBIL traffic, landmarks,
+//! scripted events, and the sensors that produce the stages' inputs.
 //!
 //! Everything random comes from one seeded ChaCha stream owned by the world, drawn in a fixed
 //! order each tick, so a run is reproducible.
 
 use crate::bicycle::BicycleDriver;
-use crate::scenario::{EgoDriver, Event, LandmarkSpec, LoadedScenario, Reference, SensorSpec};
+use crate::sensors::{LocalizationInput, simulate_localization_input};
+use crate::spec::{EgoDriver, EgoSpec, Event, SensorSpec, TrafficSpec};
 use crate::traffic::{Traffic, Vehicle};
-use common::frenet::{Closure, FrenetRoad, Lanes};
+use crate::{TICK_S, WorldError};
+use common::frenet::{FrenetRoad, Lanes};
 use common::geometry::{OrientedBox, Pose2, Vec2};
 use common::maps::{Landmark, LandmarkMap};
 use common::messages::{EgoState, ObjectList, TrackedObject, Trajectory};
@@ -19,35 +21,38 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-/// The world tick, seconds (the Udacity simulator's point spacing).
-pub const TICK_S: f64 = 0.02;
-
-/// What localization receives at one of its steps.
+/// Where the highway's landmarks come from.
 #[derive(Debug, Clone, PartialEq)]
-pub struct LocalizationInput {
-    /// Time of the measurements.
-    pub stamp: Stamp,
-    /// Time since the previous localization input, seconds.
-    pub dt_s: f64,
-    /// Odometry: speed, m/s (noisy).
-    pub speed_mps: f64,
-    /// Odometry: yaw rate, rad/s (noisy).
-    pub yaw_rate_radps: f64,
-    /// Landmark observations in the vehicle frame (x forward, y left), noisy, no ids.
-    pub observations: Vec<Vec2>,
-    /// A GPS-like fix, unless in an outage.
-    pub gps: Option<Pose2>,
+pub enum Landmarks {
+    /// This map (none, listed in the scenario, or loaded from a file by the caller).
+    Given(LandmarkMap),
+    /// Generated beside the road from the world's seed: one per side every `spacing_m` on
+    /// average, `offset_m` plus up to 10 m beyond the outer lane edges.
+    Generated {
+        /// Mean spacing along the road, metres.
+        spacing_m: f64,
+        /// Distance beyond the outer lane edges, metres.
+        offset_m: f64,
+    },
 }
 
-/// Errors building the world from a scenario.
-#[derive(Debug, thiserror::Error)]
-pub enum WorldError {
-    /// A data file failed to load.
-    #[error(transparent)]
-    Data(#[from] common::DataError),
-    /// The road geometry is invalid.
-    #[error("road: {0}")]
-    Road(String),
+/// Everything a highway world is built from (the scenario loader reads the files).
+#[derive(Debug, Clone)]
+pub struct HighwaySetup<'a> {
+    /// Seed of the world's random stream.
+    pub seed: u64,
+    /// The road.
+    pub road: FrenetRoad,
+    /// The speed limit, m/s.
+    pub speed_limit_mps: f64,
+    /// The landmarks.
+    pub landmarks: Landmarks,
+    /// The ego.
+    pub ego: EgoSpec,
+    /// The traffic.
+    pub traffic: &'a TrafficSpec,
+    /// The sensors.
+    pub sensors: SensorSpec,
 }
 
 /// The ego vehicle's true state.
@@ -112,30 +117,15 @@ pub struct World {
 
 impl World {
     /// Builds the world described by a scenario.
-    pub fn new(loaded: &LoadedScenario) -> Result<Self, WorldError> {
-        let scenario = &loaded.scenario;
-        let lanes = Lanes { count: scenario.road.lanes.get(), width_m: scenario.road.lane_width_m.get() };
-        let road = match &scenario.road.reference {
-            Reference::Segments(geometry) => geometry.build(lanes).map_err(|e| WorldError::Road(e.to_string()))?,
-            Reference::Waypoints { file, loop_length_m } => {
-                let closure = match loop_length_m {
-                    Some(length) => Closure::Closed { length_m: Some(length.get()) },
-                    None => Closure::Open,
-                };
-                FrenetRoad::load_waypoints(&loaded.resolve(file), closure, lanes)?
-            }
+    pub fn new(setup: HighwaySetup<'_>) -> Result<Self, WorldError> {
+        let road = setup.road;
+        let lanes = road.lanes();
+        let mut rng = ChaCha8Rng::seed_from_u64(setup.seed);
+        let landmarks = match setup.landmarks {
+            Landmarks::Given(map) => map,
+            Landmarks::Generated { spacing_m, offset_m } => generate_landmarks(&road, spacing_m, offset_m, &mut rng),
         };
-        let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed);
-        let landmarks = match &scenario.landmarks {
-            LandmarkSpec::None => LandmarkMap::new(Vec::new()),
-            LandmarkSpec::Inline(list) => LandmarkMap::new(list.clone()),
-            LandmarkSpec::File(file) => LandmarkMap::load_udacity(&loaded.resolve(file))?,
-            LandmarkSpec::Generated { spacing_m, offset_m } => {
-                generate_landmarks(&road, spacing_m.get(), offset_m.get(), &mut rng)
-            }
-            LandmarkSpec::Default => generate_landmarks(&road, 25.0, 5.0, &mut rng),
-        };
-        let ego_spec = scenario.ego;
+        let ego_spec = setup.ego;
         let s_m = road.wrap_s(ego_spec.start_s_m.get());
         let d_m = lanes.center_d(ego_spec.start_lane);
         let position = road.to_cartesian(s_m, d_m);
@@ -152,22 +142,22 @@ impl World {
             EgoDriver::Planner => BicycleDriver::new(&ego_spec.motion, ego.pose, ego.speed_mps),
             EgoDriver::LaneFollow { .. } => None,
         };
-        let vehicles = place_traffic(loaded, &road, lanes, s_m, &mut rng);
-        let traffic = Traffic::new(vehicles, scenario.traffic.idm, scenario.traffic.mobil, lanes.count, lanes.width_m);
+        let vehicles = place_traffic(setup.traffic, &road, lanes, s_m, &mut rng);
+        let traffic = Traffic::new(vehicles, setup.traffic.idm, setup.traffic.mobil, lanes.count, lanes.width_m);
         Ok(Self {
             road,
-            speed_limit_mps: scenario.road.speed_limit_mps.get(),
+            speed_limit_mps: setup.speed_limit_mps,
             ego,
             traffic,
             landmarks,
-            sensors: scenario.sensors,
+            sensors: setup.sensors,
             rng,
             now: Stamp::ZERO,
             last_localization: None,
             distance_m: 0.0,
             starved_ticks: 0,
-            pending_events: timed_events(&scenario.traffic.events),
-            driver: scenario.ego.driver,
+            pending_events: timed_events(&setup.traffic.events),
+            driver: ego_spec.driver,
             kidnap_times_s: Vec::new(),
             bicycle,
         })
@@ -222,14 +212,14 @@ impl World {
         if let EgoDriver::LaneFollow { speed_mps } = self.driver {
             self.follow_lane(speed_mps.get());
         } else if let Some(bicycle) = self.bicycle.as_mut() {
-            if plan.and_then(|plan| point_at(plan, next)).is_none() {
+            if plan.and_then(|plan| Trajectory::sample_at(plan, next)).is_none() {
                 self.starved_ticks += 1;
             }
             bicycle.drive(plan, self.now, TICK_S);
             self.ego.pose = bicycle.centre_pose();
             self.ego.speed_mps = bicycle.centre_speed_mps();
         } else {
-            match plan.and_then(|plan| point_at(plan, next)) {
+            match plan.and_then(|plan| Trajectory::sample_at(plan, next)) {
                 Some((pose, speed_mps)) => {
                     self.ego.pose = pose;
                     self.ego.speed_mps = speed_mps;
@@ -461,72 +451,6 @@ impl World {
     }
 }
 
-/// The pose and speed a trajectory prescribes at `time`, linearly interpolated between points;
-/// `None` when the time is outside the trajectory.
-#[must_use]
-pub fn point_at(plan: &Trajectory, time: Stamp) -> Option<(Pose2, f64)> {
-    let points = &plan.points;
-    let after = points.partition_point(|p| p.stamp < time);
-    let upper = points.get(after)?;
-    if upper.stamp == time || after == 0 {
-        return (upper.stamp == time).then(|| (upper.pose(), upper.speed_mps));
-    }
-    let lower = &points[after - 1];
-    let span = upper.stamp.since(lower.stamp).as_secs_f64();
-    let fraction = if span > 0.0 { time.since(lower.stamp).as_secs_f64() / span } else { 1.0 };
-    let lerp = |a: f64, b: f64| a + (b - a) * fraction;
-    let heading = lower.heading_rad + angle_diff(upper.heading_rad, lower.heading_rad) * fraction;
-    Some((
-        Pose2::new(lerp(lower.x_m, upper.x_m), lerp(lower.y_m, upper.y_m), heading),
-        lerp(lower.speed_mps, upper.speed_mps),
-    ))
-}
-
-/// The sensors' view of a vehicle at `pose` moving at `speed_mps` (signed) at `now`: odometry
-/// since `last` (which it updates), landmark observations within range in the vehicle frame, and
-/// a GPS fix unless in an outage, each with the scenario's noise. Shared by the highway and the
-/// parking worlds.
-pub(crate) fn simulate_localization_input(
-    sensors: &SensorSpec,
-    landmarks: &LandmarkMap,
-    rng: &mut ChaCha8Rng,
-    last: &mut Option<(Stamp, Pose2)>,
-    now: Stamp,
-    pose: Pose2,
-    speed_mps: f64,
-) -> LocalizationInput {
-    let (dt_s, yaw_rate_radps) = match *last {
-        Some((stamp, previous)) => {
-            let dt = now.since(stamp).as_secs_f64().max(1e-6);
-            (dt, angle_diff(pose.heading_rad, previous.heading_rad) / dt)
-        }
-        None => (0.0, 0.0),
-    };
-    *last = Some((now, pose));
-    let gauss = |rng: &mut ChaCha8Rng, sigma: f64| Normal::new(0.0, sigma).map_or(0.0, |n| n.sample(rng));
-    let speed_mps = speed_mps + gauss(rng, sensors.odometry_speed_sigma_mps.get());
-    let yaw_rate_radps = yaw_rate_radps + gauss(rng, sensors.odometry_yaw_rate_sigma_radps.get());
-    let vehicle_from_map = pose.to_transform().inverse();
-    let range = sensors.landmark_range_m.get();
-    let sigma = sensors.landmark_sigma_m.get();
-    let mut observations = Vec::new();
-    for index in landmarks.within(pose.position(), range) {
-        let in_vehicle = vehicle_from_map * landmarks.landmarks()[index].position();
-        observations.push(in_vehicle + Vec2::new(gauss(rng, sigma), gauss(rng, sigma)));
-    }
-    let now_s = now.as_secs_f64();
-    let in_outage = sensors.gps_outage_s.is_some_and(|(start, end)| now_s >= start.get() && now_s < end.get());
-    let gps = (!in_outage).then(|| {
-        let sigma = sensors.gps_sigma_m.get();
-        Pose2::new(
-            pose.x_m + gauss(rng, sigma),
-            pose.y_m + gauss(rng, sigma),
-            pose.heading_rad + gauss(rng, sensors.gps_heading_sigma_rad.get()),
-        )
-    });
-    LocalizationInput { stamp: now, dt_s, speed_mps, yaw_rate_radps, observations, gps }
-}
-
 fn timed_events(events: &[Event]) -> Vec<Event> {
     let mut timed: Vec<Event> = events.iter().copied().filter(|e| e.at_s().is_some()).collect();
     let at = |e: &Event| e.at_s().unwrap_or(f64::INFINITY);
@@ -550,13 +474,12 @@ fn generate_landmarks(road: &FrenetRoad, spacing_m: f64, offset_m: f64, rng: &mu
 }
 
 fn place_traffic(
-    loaded: &LoadedScenario,
+    spec: &TrafficSpec,
     road: &FrenetRoad,
     lanes: Lanes,
     ego_s_m: f64,
     rng: &mut ChaCha8Rng,
 ) -> Vec<Vehicle> {
-    let spec = &loaded.scenario.traffic;
     let mut vehicles = Vec::new();
     let (low, high) = (spec.speed_min_mps.get(), spec.speed_max_mps.get());
     let usable_m = if road.is_closed() { road.length_m() } else { (road.length_m() - ego_s_m).max(0.0) };
@@ -603,118 +526,4 @@ fn place_traffic(
 
 fn vehicle(id: u32, s_m: f64, lane: usize, lanes: Lanes, speed_mps: f64) -> Vehicle {
     Vehicle::in_lane(id, s_m, lane, lanes, speed_mps)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use std::path::Path;
-
-    fn highway() -> World {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/highway.ron");
-        World::new(&crate::scenario::load(&path).unwrap()).unwrap()
-    }
-
-    #[test]
-    fn the_default_scenario_builds_a_consistent_world() {
-        let mut world = highway();
-        assert!(world.road.is_closed());
-        // Two 800 m and two 400 m straights, four corners of two 80 m clothoids and an arc.
-        let corner = |radius_m: f64| 160.0 + radius_m * (std::f64::consts::FRAC_PI_2 - 80.0 / radius_m);
-        let expected_m = 2.0 * (800.0 + 400.0) + 2.0 * (corner(300.0) + corner(250.0));
-        assert!((world.road.length_m() - expected_m).abs() < 1e-6, "{} vs {expected_m}", world.road.length_m());
-        assert_eq!(world.traffic.vehicles.len(), 30);
-        assert!(world.collisions().is_empty());
-        assert!(world.landmarks.len() > 300);
-        let input = world.localization_input();
-        assert!(input.gps.is_some() && !input.observations.is_empty());
-        // Observations are in the vehicle frame: mapped back, each lies near a landmark.
-        let map_from_vehicle = world.ego.pose.to_transform();
-        for observation in &input.observations {
-            let (_, distance_squared) = world.landmarks.nearest(map_from_vehicle * *observation).unwrap();
-            assert!(distance_squared.sqrt() < 2.0);
-        }
-        let objects = world.object_list();
-        assert!(objects.objects.iter().all(TrackedObject::is_finite));
-        // Coasting with no plan keeps the ego in its lane.
-        for _ in 0..50 {
-            world.step(None);
-        }
-        assert!((world.ego.d_m - 6.0).abs() < 1e-6);
-        assert_eq!(world.starved_ticks, 50);
-    }
-
-    #[test]
-    fn the_speed_traffic_allows_counts_a_blocked_neighbouring_lane() {
-        let mut world = highway();
-        let lanes = world.road.lanes();
-        let limit_mps = world.speed_limit_mps;
-        let s_m = world.ego.s_m;
-        // The ego in lane 1 behind a 15 m/s leader 25 m ahead; lane 0 free, lane 2 has a 14 m/s
-        // car 3 m behind the ego's centre (beside it: a merge there is blocked).
-        world.traffic.vehicles = vec![vehicle(1, s_m + 25.0, 1, lanes, 15.0), vehicle(2, s_m - 3.0, 2, lanes, 14.0)];
-        assert_eq!(world.traffic_allowed_speed_mps(), limit_mps, "lane 0 is free");
-        world.traffic.vehicles.push(vehicle(3, s_m + 40.0, 0, lanes, 16.0));
-        assert_eq!(world.traffic_allowed_speed_mps(), 16.0, "lane 0 allows its leader's speed");
-        // Lane 0's leader gone, a car close behind in lane 0 blocks a merge there; the car in
-        // lane 2 does too, so the ego's own lane allows the most.
-        world.traffic.vehicles[2] = vehicle(3, s_m - 8.0, 0, lanes, 13.0);
-        assert_eq!(world.traffic_allowed_speed_mps(), 15.0);
-        // Far enough behind (more than 4 m + 1 s x 13 m/s bumper to bumper) it does not.
-        world.traffic.vehicles[2] = vehicle(3, s_m - 30.0, 0, lanes, 13.0);
-        assert_eq!(world.traffic_allowed_speed_mps(), limit_mps);
-    }
-
-    #[test]
-    fn point_at_interpolates_and_refuses_outside() {
-        let point = |k: i64, x: f64| common::messages::TrajectoryPoint {
-            stamp: Stamp::from_nanos(k * 20_000_000),
-            x_m: x,
-            y_m: 0.0,
-            heading_rad: 0.0,
-            speed_mps: 10.0,
-            accel_mps2: 0.0,
-            curvature_1pm: 0.0,
-        };
-        let plan =
-            Trajectory { stamp: Stamp::ZERO, points: vec![point(1, 0.2), point(2, 0.4)], health: Default::default() };
-        let (pose, _) = point_at(&plan, Stamp::from_nanos(30_000_000)).unwrap();
-        assert!((pose.x_m - 0.3).abs() < 1e-12);
-        assert!(point_at(&plan, Stamp::from_nanos(20_000_000)).is_some());
-        assert!(point_at(&plan, Stamp::from_nanos(10_000_000)).is_none());
-        assert!(point_at(&plan, Stamp::from_nanos(50_000_000)).is_none());
-    }
-}
-
-#[cfg(test)]
-mod event_tests {
-    use super::*;
-    use std::path::Path;
-
-    #[test]
-    fn cut_in_and_hard_brake_fire_at_their_time() {
-        let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/highway.ron"))
-            .unwrap()
-            .replace(
-                "traffic: TrafficSpec(vehicles: 30, speed_min_mps: 14.0, speed_max_mps: 21.0),",
-                "traffic: TrafficSpec(vehicles: 0, events: [CutIn(at_s: 1.0, gap_m: 10.0, speed_mps: 8.0), HardBrake(at_s: 2.0, decel_mps2: 6.0, to_speed_mps: 0.0)]),",
-            );
-        let loaded = crate::scenario::parse(&text, "events.ron", Path::new("scenarios")).unwrap();
-        let mut world = World::new(&loaded).unwrap();
-        assert!(world.traffic.vehicles.is_empty());
-        for _ in 0..60 {
-            world.step(None);
-        }
-        assert_eq!(world.traffic.vehicles.len(), 1, "the cut-in vehicle appeared");
-        let cutter = world.traffic.vehicles[0];
-        assert_eq!(cutter.lane, 1, "it moves into the ego's lane");
-        let speed_before = cutter.speed_mps;
-        // The brake fires at 2.0 s; by 3.2 s it has shed 6 m/s^2 for 1.2 s.
-        for _ in 0..100 {
-            world.step(None);
-        }
-        let braked = world.traffic.vehicles[0];
-        assert!(braked.speed_mps < speed_before - 6.5, "{} -> {}", speed_before, braked.speed_mps);
-        assert!((braked.d_m - 6.0).abs() < 1e-9, "the lane change completed");
-    }
 }
