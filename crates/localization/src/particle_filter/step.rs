@@ -1,0 +1,219 @@
+//! One filter cycle, [`ParticleFilter::step`], in named phases: take the observations, initialise
+//! if needed, predict (with the speed extrapolation and the warm-up noise), update (the motion
+//! decision, recovery, the weights), advance the fixed-lag alternative, estimate and resample.
+//! [`StepDiagnostics`] says what happened.
+
+use super::ParticleFilter;
+use super::config::PoseSigma;
+use super::hypotheses::Alternative;
+use super::input::{Control, StepInput};
+use super::motion::{MotionComponent, OutlierPlan, StepMotion};
+use crate::resample::effective_sample_size;
+use common::messages::{Health, PoseEstimate};
+use common::time::Stamp;
+use serde::{Deserialize, Serialize};
+
+/// What happened in the last step, for logs and runners.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct StepDiagnostics {
+    /// Particles after the step.
+    pub particles: usize,
+    /// Effective sample size after the update (before resampling).
+    pub effective_sample_size: f64,
+    /// Whether the set was resampled.
+    pub resampled: bool,
+    /// Particles replaced by recovery hypotheses.
+    pub injected: usize,
+    /// Particles moved by the outlier component of the motion model.
+    pub motion_outliers: usize,
+    /// The motion component the step's posterior was collapsed onto: `Nominal` unless the
+    /// observations contradicted the control.
+    pub motion_component: MotionComponent,
+    /// True when the alternative motion hypothesis of an earlier step (see
+    /// [`ParticleFilterConfig::motion_hypothesis_lag_steps`]) overtook the main one in this step
+    /// and replaced it.
+    pub motion_hypothesis_revised: bool,
+    /// Mean squared Mahalanobis residual per observation of the best particle (0 without
+    /// observations).
+    pub best_fit: f64,
+    /// Observations used.
+    pub observations_used: usize,
+    /// Short-term average likelihood per observation.
+    pub w_fast: f64,
+    /// Long-term average likelihood per observation.
+    pub w_slow: f64,
+}
+
+/// The input's control and step length, with non-finite values replaced (and said so).
+fn sanitized_control(input: &StepInput, reasons: &mut Vec<String>) -> (Control, f64) {
+    let mut control = input.control;
+    let mut dt_s = input.dt_s;
+    if !(control.speed_mps.is_finite() && control.yaw_rate_radps.is_finite()) {
+        reasons.push("non-finite control ignored".into());
+        control = Control::default();
+    }
+    if !(dt_s.is_finite() && dt_s >= 0.0) {
+        reasons.push(format!("invalid dt {dt_s} s treated as 0"));
+        dt_s = 0.0;
+    }
+    (control, dt_s)
+}
+
+impl ParticleFilter {
+    /// One filter cycle: initialise if needed, predict, update, estimate, resample.
+    pub fn step(&mut self, input: &StepInput) -> PoseEstimate {
+        let mut reasons: Vec<String> = Vec::new();
+        self.take_observations(input, &mut reasons);
+        let just_initialised = self.ensure_initialised(input);
+        let (control, dt_s) = sanitized_control(input, &mut reasons);
+        let predicted = !just_initialised && dt_s > 0.0;
+        let motion = if predicted {
+            self.predicted_motion(control, dt_s)
+        } else {
+            StepMotion { control, dt_s, noise: self.config.motion_noise }
+        };
+        let motion_outliers = self.predict_step(motion, predicted);
+        self.diagnostics = StepDiagnostics {
+            observations_used: self.observations.len(),
+            motion_outliers,
+            ..StepDiagnostics::default()
+        };
+        let (main_log_evidence, new_alternative) = if self.observations.is_empty() {
+            (None, None)
+        } else {
+            self.update(motion, motion_outliers, &mut reasons)
+        };
+        if predicted {
+            let alternative_log_prior =
+                if motion_outliers > 0 { self.component_log_prior(MotionComponent::Nominal) } else { 0.0 };
+            self.advance_alternative(motion, main_log_evidence.map(|e| e - alternative_log_prior));
+        }
+        self.offer_alternative(new_alternative);
+        self.finish_step(input.stamp, &reasons)
+    }
+
+    /// Keeps the input's finite observations, split into the near ones (closer than the sensor
+    /// range minus the gate: their landmark is always in range) and the far ones.
+    fn take_observations(&mut self, input: &StepInput, reasons: &mut Vec<String>) {
+        self.observations.clear();
+        self.observations.extend(input.observations.iter().copied().filter(|o| o.is_finite()));
+        let gate_m = self.config.gate_sigmas * self.config.observation_sigma_x_m.max(self.config.observation_sigma_y_m);
+        let near_limit_m = self.config.sensor_range_m - gate_m;
+        self.near_observations.clear();
+        self.far_observations.clear();
+        for o in &self.observations {
+            if o.length() < near_limit_m {
+                self.near_observations.push(*o);
+            } else {
+                self.far_observations.push(*o);
+            }
+        }
+        let dropped = input.observations.len() - self.observations.len();
+        if dropped > 0 {
+            reasons.push(format!("{dropped} non-finite observation(s) ignored"));
+        }
+    }
+
+    /// Initialises the filter if it has no particles yet (from the input's fix, else globally);
+    /// returns whether it did.
+    fn ensure_initialised(&mut self, input: &StepInput) -> bool {
+        if self.initialised {
+            return false;
+        }
+        match input.gps.filter(|fix| fix.pose.is_finite()) {
+            Some(fix) => self.init_from_fix(&fix),
+            None => self.init_global(),
+        }
+        true
+    }
+
+    /// The motion of a predicted step: the control's speed extrapolated with the last speed
+    /// change (`speed_lookahead_steps`), and the motion noise with its warm-up factor.
+    fn predicted_motion(&mut self, mut control: Control, dt_s: f64) -> StepMotion {
+        let speed_mps = control.speed_mps;
+        if let Some((previous_mps, previous_dt_s)) = self.previous_speed
+            && self.config.speed_lookahead_steps != 0.0
+        {
+            let accel_mps2 = (speed_mps - previous_mps) / previous_dt_s;
+            let extrapolated_mps = speed_mps + accel_mps2 * self.config.speed_lookahead_steps * dt_s;
+            if extrapolated_mps.is_finite() {
+                control.speed_mps = extrapolated_mps;
+            }
+        }
+        self.previous_speed = Some((speed_mps, dt_s));
+        let noise = self.config.motion_noise;
+        self.steps_since_init = self.steps_since_init.saturating_add(1);
+        let warmup = self.config.warmup_steps.max(1) as f64;
+        let remaining = (1.0 - f64::from(self.steps_since_init) / warmup).max(0.0);
+        let factor = 1.0 + (self.config.warmup_noise_factor.max(1.0) - 1.0) * remaining;
+        let noise = PoseSigma::new(noise.x_m * factor, noise.y_m * factor, noise.heading_rad * factor);
+        StepMotion { control, dt_s, noise }
+    }
+
+    /// Moves the particles by the mixture motion model (the previous set stays in `spare`);
+    /// without a prediction every particle counts as nominal. Returns the number of outliers.
+    fn predict_step(&mut self, motion: StepMotion, predicted: bool) -> usize {
+        if predicted {
+            let plan = OutlierPlan::Mixture(self.config.motion_outlier_fraction);
+            let outliers = self.predict(motion, plan);
+            std::mem::swap(&mut self.particles, &mut self.spare);
+            outliers
+        } else {
+            self.outlier_flags.clear();
+            self.outlier_flags.resize(self.particles.len(), MotionComponent::Nominal);
+            self.outlier_offsets.clear();
+            0
+        }
+    }
+
+    /// The measurement update with the step's (non-empty) observations: the particles'
+    /// likelihoods, the motion-component decision when the step tested the control, recovery,
+    /// and the new weights. Returns the main set's log evidence (its log weighted mean
+    /// likelihood plus its motion component's log prior), `None` when the weights were
+    /// degenerate, and this step's alternative hypothesis, if any.
+    fn update(
+        &mut self,
+        motion: StepMotion,
+        motion_outliers: usize,
+        reasons: &mut Vec<String>,
+    ) -> (Option<f64>, Option<Alternative>) {
+        let mut log_likelihoods = std::mem::take(&mut self.log_likelihoods);
+        let mut best_log_likelihood = self.compute_log_likelihoods(&mut log_likelihoods);
+        let n_obs = self.observations.len() as f64;
+        let mut step_log_prior = 0.0;
+        let mut new_alternative = None;
+        if motion_outliers > 0 {
+            let (component, alternative) = self.decide_motion_component(motion, &mut log_likelihoods);
+            new_alternative = alternative;
+            step_log_prior = self.component_log_prior(component);
+            best_log_likelihood = log_likelihoods.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        }
+        self.log_likelihoods = log_likelihoods;
+        if let Some(recovery) = self.config.recovery {
+            best_log_likelihood = self.recover(recovery, best_log_likelihood, reasons);
+        }
+        self.diagnostics.best_fit = -2.0 * best_log_likelihood / n_obs;
+        let log_mean_likelihood = self.apply_log_likelihoods();
+        match log_mean_likelihood {
+            Some(log_mean) => self.update_recovery_averages((log_mean / n_obs).exp()),
+            None => reasons.push("degenerate particle weights; reset to uniform".into()),
+        }
+        (log_mean_likelihood.map(|log_mean| log_mean + step_log_prior), new_alternative)
+    }
+
+    /// Estimates, resamples when the effective sample size is low, and reports.
+    fn finish_step(&mut self, stamp: Stamp, reasons: &[String]) -> PoseEstimate {
+        self.compute_estimates();
+        let n = self.particles.len();
+        let ess = effective_sample_size(&self.weights);
+        self.diagnostics.effective_sample_size = ess;
+        if ess < self.config.resample_ess_fraction * n as f64 {
+            self.resample();
+        }
+        self.diagnostics.particles = self.particles.len();
+        self.diagnostics.w_fast = self.w_fast;
+        self.diagnostics.w_slow = self.w_slow;
+        let health = if reasons.is_empty() { Health::Nominal } else { Health::degraded(reasons.join("; ")) };
+        PoseEstimate { stamp, pose: self.mean, covariance: self.covariance, health }
+    }
+}
