@@ -59,8 +59,8 @@ pub fn normal_quantile(p: f64) -> f64 {
 /// The interpolated quantile table (see the module docs).
 #[derive(Debug, Clone)]
 pub struct NormalTable {
-    /// `INTERVALS + 1` knots.
-    knots: Vec<f64>,
+    /// `INTERVALS + 1` knots (an array, so the 12-bit interval index needs no bounds check).
+    knots: Box<[f64; INTERVALS + 1]>,
 }
 
 impl Default for NormalTable {
@@ -92,6 +92,7 @@ impl NormalTable {
             / INTERVALS as f64;
         let scale = 1.0 / variance.sqrt();
         knots.iter_mut().for_each(|k| *k *= scale);
+        let knots = knots.into_boxed_slice().try_into().expect("the table has INTERVALS + 1 knots");
         Self { knots }
     }
 

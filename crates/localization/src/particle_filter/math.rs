@@ -27,26 +27,36 @@ pub(super) fn log_sum_exp(log_values: &[f64]) -> f64 {
 /// one per particle per step). Range reduction `x = n ln 2 + r` (Cody-Waite), a degree-12
 /// Taylor polynomial for `exp(r)` on |r| <= ln 2 / 2 (truncation below 2e-16), and `2^n` from
 /// the exponent bits. Below -708 (where the result would be subnormal) it returns 0; NaN gives NaN.
+/// Branch-free (the out-of-range cases are selected at the end), so a loop over it vectorises.
 #[inline]
 pub(super) fn exp_nonpositive(x: f64) -> f64 {
     const LOG2_E: f64 = std::f64::consts::LOG2_E;
     // ln 2 split so that n * LN2_HI is exact (fdlibm's constants).
     const LN2_HI: f64 = f64::from_bits(0x3fe6_2e42_fee0_0000);
     const LN2_LO: f64 = f64::from_bits(0x3dea_39ef_3579_3c76);
+    // 1.5 * 2^52: adding it rounds to an integer, which then sits in the low mantissa bits.
     const ROUND: f64 = 6_755_399_441_055_744.0;
-    if !(x >= -708.0) {
-        return if x.is_nan() { x } else { 0.0 };
-    }
-    let x = x.min(0.0);
-    let n = (x * LOG2_E + ROUND) - ROUND;
-    let r = (x - n * LN2_HI) - n * LN2_LO;
+    let in_range = x >= -708.0;
+    let reduced = if in_range { x.min(0.0) } else { 0.0 };
+    let shifted = reduced * LOG2_E + ROUND;
+    let n = shifted - ROUND;
+    let r = (reduced - n * LN2_HI) - n * LN2_LO;
     let mut p = 1.0 / 479_001_600.0;
     for k in (1..12).rev() {
         p = p * r + 1.0 / FACTORIALS[k];
     }
     let poly = p * r + 1.0;
-    let scale = f64::from_bits(((n as i64 + 1023) as u64) << 52);
-    poly * scale
+    // `shifted`'s bits are those of 1.5 * 2^52 plus n (-1022 <= n <= 0); shifted by 52, only
+    // n + 1023, the biased exponent of 2^n, is left.
+    let scale = f64::from_bits(shifted.to_bits().wrapping_add(1023) << 52);
+    let value = poly * scale;
+    if in_range {
+        value
+    } else if x.is_nan() {
+        x
+    } else {
+        0.0
+    }
 }
 
 /// k! for k in 0..12.

@@ -147,6 +147,8 @@ pub struct ParticleFilter {
     /// Scratch buffers of the alternative.
     alternative_spare: Particles,
     alternative_log_likelihoods: Vec<f64>,
+    /// Scratch buffers of the prediction's noise.
+    noise_draws: motion::NoiseDraws,
 }
 
 impl ParticleFilter {
@@ -202,6 +204,7 @@ impl ParticleFilter {
             alternative: None,
             alternative_spare: Particles::default(),
             alternative_log_likelihoods: Vec::new(),
+            noise_draws: motion::NoiseDraws::default(),
         })
     }
 

@@ -6,9 +6,11 @@ use super::ParticleFilter;
 use super::config::PoseSigma;
 use super::input::Control;
 use super::particles::Particles;
+use crate::noise::NormalTable;
 use common::motion::CTRV_MIN_YAW_RATE_RADPS;
 use common::units::wrap_angle;
 use rand::{Rng, RngExt};
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
@@ -185,61 +187,20 @@ impl ParticleFilter {
     }
 
     /// The hot loop: every particle of `source` moved by `ctrv` plus Gaussian noise into
-    /// `target` (already of the same length).
+    /// `target` (already of the same length). The noise is drawn first (one RNG word per
+    /// particle, in particle order), so the motion itself is a loop the compiler vectorises.
     fn move_nominal(&mut self, source: &Particles, target: &mut Particles, ctrv: &CtrvStep, noise: PoseSigma) {
         let n = source.len();
-        let (dtheta, cos_d, sin_d) = (ctrv.dtheta, ctrv.cos_d, ctrv.sin_d);
+        let mut draws = std::mem::take(&mut self.noise_draws);
+        draws.fill(n, &mut self.rng, &self.normal_table);
         // Small heading noise rotates the cached (cos, sin) by a Taylor series instead of a
         // sin_cos per particle (error below 1e-13 for |noise| < 0.05 rad, ~5 sigma at 0.01).
-        let taylor = noise.heading_rad <= 0.01;
-        let rng = &mut self.rng;
-        let table = &self.normal_table;
-        let (sx, sy, sh, sc, ss) =
-            (&source.x[..n], &source.y[..n], &source.heading[..n], &source.cos[..n], &source.sin[..n]);
-        let (tx, ty, th, tc, ts) = (
-            &mut target.x[..n],
-            &mut target.y[..n],
-            &mut target.heading[..n],
-            &mut target.cos[..n],
-            &mut target.sin[..n],
-        );
-        for i in 0..n {
-            let (c0, s0) = (sc[i], ss[i]);
-            let (c, s) = ctrv.direction(c0, s0);
-            let (mut x, mut y) = (sx[i], sy[i]);
-            let (dx, dy) = ctrv.displacement(c, s);
-            x += dx;
-            y += dy;
-            let [n1, n2, n3] = table.draw3(rng.next_u64());
-            tx[i] = x + noise.x_m * n1;
-            ty[i] = y + noise.y_m * n2;
-            let epsilon = noise.heading_rad * n3;
-            let mut heading = sh[i] + dtheta + epsilon;
-            if heading > PI {
-                heading -= 2.0 * PI;
-            } else if heading <= -PI {
-                heading += 2.0 * PI;
-            }
-            if !taylor {
-                heading = wrap_angle(heading);
-            }
-            th[i] = heading;
-            let (new_cos, new_sin) = if taylor {
-                // Rotate by dtheta (exact) and by epsilon (Taylor), then renormalise (one Newton step).
-                let (cd, sd) = (c0 * cos_d - s0 * sin_d, s0 * cos_d + c0 * sin_d);
-                let e2 = epsilon * epsilon;
-                let ce = 1.0 - e2 * (0.5 - e2 * (1.0 / 24.0));
-                let se = epsilon * (1.0 - e2 * (1.0 / 6.0 - e2 * (1.0 / 120.0)));
-                let (cn, sn) = (cd * ce - sd * se, sd * ce + cd * se);
-                let correction = 1.5 - 0.5 * (cn * cn + sn * sn);
-                (cn * correction, sn * correction)
-            } else {
-                let (sn, cn) = heading.sin_cos();
-                (cn, sn)
-            };
-            tc[i] = new_cos;
-            ts[i] = new_sin;
+        if noise.heading_rad <= 0.01 {
+            move_with_taylor_rotation(source, target, ctrv, noise, &draws);
+        } else {
+            move_with_sin_cos(source, target, ctrv, noise, &draws);
         }
+        self.noise_draws = draws;
     }
 
     /// The outliers, apart from the hot loop: adds each one's offset from its nominal
@@ -266,5 +227,104 @@ impl ParticleFilter {
             self.outlier_flags[i] = component;
             self.outlier_offsets.push((i, dx, dy));
         }
+    }
+}
+
+/// Standard-normal draws for one prediction: three per particle from one RNG word each.
+#[derive(Debug, Clone, Default)]
+pub(super) struct NoiseDraws {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    heading: Vec<f64>,
+}
+
+impl NoiseDraws {
+    fn fill(&mut self, n: usize, rng: &mut ChaCha8Rng, table: &NormalTable) {
+        self.x.resize(n, 0.0);
+        self.y.resize(n, 0.0);
+        self.heading.resize(n, 0.0);
+        for ((x, y), heading) in self.x.iter_mut().zip(&mut self.y).zip(&mut self.heading) {
+            [*x, *y, *heading] = table.draw3(rng.next_u64());
+        }
+    }
+}
+
+/// The CTRV position of particle `i` plus its noise, and its heading plus `dtheta` and the
+/// heading noise `epsilon`, wrapped once (`epsilon` is small).
+#[inline(always)]
+fn moved_position_and_heading(
+    ctrv: &CtrvStep,
+    noise: PoseSigma,
+    (x, y, heading, c0, s0): (f64, f64, f64, f64, f64),
+    (n1, n2, epsilon): (f64, f64, f64),
+) -> (f64, f64, f64) {
+    let (c, s) = ctrv.direction(c0, s0);
+    let (dx, dy) = ctrv.displacement(c, s);
+    let (x, y) = (x + dx, y + dy);
+    let heading = heading + ctrv.dtheta + epsilon;
+    let (up, down) = (heading - 2.0 * PI, heading + 2.0 * PI);
+    let heading = if heading > PI {
+        up
+    } else if heading <= -PI {
+        down
+    } else {
+        heading
+    };
+    (x + noise.x_m * n1, y + noise.y_m * n2, heading)
+}
+
+/// [`ParticleFilter::move_nominal`] for a heading noise of at most 0.01 rad: the cached
+/// (cos, sin) are rotated by `dtheta` (exactly) and by the noise (Taylor), then renormalised
+/// (one Newton step).
+fn move_with_taylor_rotation(
+    source: &Particles,
+    target: &mut Particles,
+    ctrv: &CtrvStep,
+    noise: PoseSigma,
+    draws: &NoiseDraws,
+) {
+    let n = source.len();
+    let (cos_d, sin_d) = (ctrv.cos_d, ctrv.sin_d);
+    let (sx, sy, sh, sc, ss) =
+        (&source.x[..n], &source.y[..n], &source.heading[..n], &source.cos[..n], &source.sin[..n]);
+    let (nx, ny, nh) = (&draws.x[..n], &draws.y[..n], &draws.heading[..n]);
+    let (tx, ty, th, tc, ts) =
+        (&mut target.x[..n], &mut target.y[..n], &mut target.heading[..n], &mut target.cos[..n], &mut target.sin[..n]);
+    for i in 0..n {
+        let (c0, s0) = (sc[i], ss[i]);
+        let epsilon = noise.heading_rad * nh[i];
+        let (x, y, heading) =
+            moved_position_and_heading(ctrv, noise, (sx[i], sy[i], sh[i], c0, s0), (nx[i], ny[i], epsilon));
+        tx[i] = x;
+        ty[i] = y;
+        th[i] = heading;
+        let (cd, sd) = (c0 * cos_d - s0 * sin_d, s0 * cos_d + c0 * sin_d);
+        let e2 = epsilon * epsilon;
+        let ce = 1.0 - e2 * (0.5 - e2 * (1.0 / 24.0));
+        let se = epsilon * (1.0 - e2 * (1.0 / 6.0 - e2 * (1.0 / 120.0)));
+        let (cn, sn) = (cd * ce - sd * se, sd * ce + cd * se);
+        let correction = 1.5 - 0.5 * (cn * cn + sn * sn);
+        tc[i] = cn * correction;
+        ts[i] = sn * correction;
+    }
+}
+
+/// [`ParticleFilter::move_nominal`] for a larger heading noise: the heading is wrapped exactly
+/// and its (cos, sin) recomputed.
+fn move_with_sin_cos(
+    source: &Particles,
+    target: &mut Particles,
+    ctrv: &CtrvStep,
+    noise: PoseSigma,
+    draws: &NoiseDraws,
+) {
+    let n = source.len();
+    for i in 0..n {
+        let epsilon = noise.heading_rad * draws.heading[i];
+        let state = (source.x[i], source.y[i], source.heading[i], source.cos[i], source.sin[i]);
+        let (x, y, heading) = moved_position_and_heading(ctrv, noise, state, (draws.x[i], draws.y[i], epsilon));
+        let heading = wrap_angle(heading);
+        let (sn, cn) = heading.sin_cos();
+        (target.x[i], target.y[i], target.heading[i], target.cos[i], target.sin[i]) = (x, y, heading, cn, sn);
     }
 }
