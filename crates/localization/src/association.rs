@@ -1,12 +1,21 @@
-//! Nearest-landmark association: a lookup grid built from the map's k-d tree that answers
-//! "which landmark is nearest to this map point" with one cell read and usually one distance.
+//! Nearest-landmark association: a sparse lookup grid built around the map's landmarks that
+//! answers "which landmark is nearest to this map point" with one cell read and usually one
+//! distance.
 //!
-//! Each cell of the grid stores the landmarks that can be nearest to *some* point of the cell:
-//! with `c` the cell centre, `h` its half-diagonal and `d` the distance from `c` to its nearest
-//! landmark (a k-d tree query), every landmark within `d + 2 h` of `c` (a k-d tree range query).
-//! The nearest landmark of any point `p` in the cell is in that set, because
-//! `|p - nearest(p)| <= |p - nearest(c)| <= d + h`. Points outside the grid fall back to the
-//! k-d tree. The answer is therefore always exact; the grid only removes the tree walk.
+//! Each stored cell holds the landmarks that can be nearest to *some* point of the cell: with
+//! `c` the cell centre, `h` its half-diagonal and `d` the distance from `c` to its nearest
+//! landmark, every landmark within `d + 2 h` of `c`, in index order. The nearest landmark of any
+//! point `p` in the cell is in that set, because `|p - nearest(p)| <= |p - nearest(c)| <= d + h`;
+//! the first of the set at the smallest distance (the lowest index on a tie) is the answer.
+//!
+//! Only the cells within the build margin of some landmark are stored (a square of cells
+//! around each landmark, in an open-addressing hash table keyed by the cell's index in the grid
+//! over the map's bounds grown by the margin), and their candidates are found among the
+//! landmarks near that one (one k-d tree range query per landmark), so the build time and the
+//! memory grow with the number of landmarks, not with the area of the map. A point inside the
+//! bounds but in no stored cell is farther than the margin from every landmark: the gated
+//! lookups answer "none" there, the exact ones ask the k-d tree and apply the same rule (the
+//! lowest index among the nearest). Points outside the bounds fall back to the k-d tree.
 
 use common::geometry::Vec2;
 use common::maps::LandmarkMap;
@@ -14,20 +23,23 @@ use common::maps::LandmarkMap;
 /// Default lookup cell size, metres.
 pub const DEFAULT_CELL_M: f64 = 1.0;
 
-/// Exact nearest-landmark queries through a precomputed grid over the map (see the module docs).
+/// Exact nearest-landmark queries through a sparse grid around the landmarks (see the module
+/// docs).
 #[derive(Debug, Clone)]
 pub struct NearestLandmarkLookup {
     map: LandmarkMap,
     positions: Vec<Vec2>,
     origin: Vec2,
+    cell_m: f64,
     inv_cell_m: f64,
     margin_m: f64,
     columns: usize,
     columns_f: f64,
     rows_f: f64,
-    /// Per cell (row-major): a landmark index when the cell has a single candidate, else
-    /// `LIST_FLAG + offset` into `lists`, which holds the count followed by the candidates.
-    cells: Vec<u32>,
+    /// Per stored cell (keyed by `row * columns + column`): a landmark index when the cell has a
+    /// single candidate, else `LIST_FLAG + offset` into `lists`, which holds the count followed
+    /// by the candidates.
+    cells: CellTable,
     lists: Vec<u32>,
 }
 
@@ -37,10 +49,112 @@ const LIST_FLAG: u32 = 1 << 31;
 pub const MAX_BOX_CELLS: usize = 16;
 /// "No landmark" from [`NearestLandmarkLookup::nearest_index`].
 pub const NO_LANDMARK: u32 = u32::MAX;
+/// Most cells stored; the cell size grows when the landmarks would need more.
+const MAX_CELLS: f64 = 4.0e6;
+
+/// Where a point falls in the lookup grid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum CellLookup {
+    /// Outside the map's bounds grown by the margin (or not finite).
+    Outside,
+    /// Inside them but farther than the margin from every landmark.
+    Empty,
+    /// The nearest landmark.
+    Found(u32),
+}
+
+/// An open-addressing (linear probing) hash table from a cell's grid index to its code.
+#[derive(Debug, Clone, Default)]
+struct CellTable {
+    keys: Vec<u64>,
+    codes: Vec<u32>,
+    mask: usize,
+    len: usize,
+}
+
+/// A free slot of [`CellTable`].
+const EMPTY_KEY: u64 = u64::MAX;
+
+impl CellTable {
+    /// A table for up to `cells` entries at a load factor of at most one half.
+    fn with_capacity(cells: usize) -> Self {
+        let slots = cells.saturating_mul(2).max(2).next_power_of_two();
+        Self { keys: vec![EMPTY_KEY; slots], codes: vec![0; slots], mask: slots - 1, len: 0 }
+    }
+
+    #[inline]
+    fn slot_of(&self, key: u64) -> usize {
+        // Fibonacci hashing: the high bits of the product mix the row and column bits.
+        (key.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> 32) as usize & self.mask
+    }
+
+    /// The slot holding `key`, or the free slot where it would go.
+    #[inline]
+    fn find(&self, key: u64) -> usize {
+        let mut slot = self.slot_of(key);
+        loop {
+            let stored = self.keys[slot];
+            if stored == key || stored == EMPTY_KEY {
+                return slot;
+            }
+            slot = (slot + 1) & self.mask;
+        }
+    }
+
+    #[inline]
+    fn get(&self, key: u64) -> Option<u32> {
+        let slot = self.find(key);
+        (self.keys[slot] == key).then(|| self.codes[slot])
+    }
+
+    fn contains(&self, key: u64) -> bool {
+        self.get(key).is_some()
+    }
+
+    fn insert(&mut self, key: u64, code: u32) {
+        if 2 * (self.len + 1) > self.keys.len() {
+            self.grow();
+        }
+        let slot = self.find(key);
+        if self.keys[slot] == EMPTY_KEY {
+            self.len += 1;
+        }
+        self.keys[slot] = key;
+        self.codes[slot] = code;
+    }
+
+    fn grow(&mut self) {
+        let old = std::mem::replace(self, Self::with_capacity(self.keys.len()));
+        for (key, code) in old.keys.into_iter().zip(old.codes) {
+            if key != EMPTY_KEY {
+                self.insert(key, code);
+            }
+        }
+    }
+}
+
+/// The first landmark of `candidates` (indices into `positions`) at the smallest distance from
+/// `point`: the lowest index on a tie when `candidates` are in index order.
+fn nearest_of(positions: &[Vec2], candidates: impl IntoIterator<Item = u32>, point: Vec2) -> u32 {
+    let mut best = (NO_LANDMARK, f64::INFINITY);
+    for index in candidates {
+        let distance_squared = positions[index as usize].distance_squared(point);
+        if distance_squared < best.1 {
+            best = (index, distance_squared);
+        }
+    }
+    best.0
+}
+
+/// Cells per side of the square of cells around one landmark.
+fn cells_per_side(margin_m: f64, cell_m: f64) -> f64 {
+    (2.0 * margin_m / cell_m).floor() + 2.0
+}
 
 impl NearestLandmarkLookup {
-    /// Builds the lookup over the map's bounds grown by `margin_m` on every side, with square
-    /// cells of `cell_m` (clamped so the grid has at most about 4 million cells).
+    /// Builds the lookup: square cells of `cell_m` (grown so that at most about 4 million cells
+    /// are stored) over the map's bounds grown by `margin_m` on every side, stored where they
+    /// are within `margin_m` of a landmark.
     #[must_use]
     pub fn new(map: LandmarkMap, cell_m: f64, margin_m: f64) -> Self {
         let positions: Vec<Vec2> = map.landmarks().iter().map(|l| l.position()).collect();
@@ -49,12 +163,13 @@ impl NearestLandmarkLookup {
                 map,
                 positions,
                 origin: Vec2::ZERO,
+                cell_m: 1.0,
                 inv_cell_m: 1.0,
                 margin_m: 0.0,
                 columns: 0,
                 columns_f: 0.0,
                 rows_f: 0.0,
-                cells: Vec::new(),
+                cells: CellTable::with_capacity(0),
                 lists: Vec::new(),
             };
         };
@@ -62,44 +177,85 @@ impl NearestLandmarkLookup {
         let origin = lo - Vec2::splat(margin_m);
         let extent = hi - lo + Vec2::splat(2.0 * margin_m);
         let mut cell_m = if cell_m.is_finite() && cell_m > 0.0 { cell_m } else { DEFAULT_CELL_M };
-        const MAX_CELLS: f64 = 4.0e6;
-        let cells_at = |size: f64| ((extent.x / size).floor() + 1.0) * ((extent.y / size).floor() + 1.0);
-        if cells_at(cell_m) > MAX_CELLS {
-            cell_m = (extent.x * extent.y / MAX_CELLS).sqrt().max(cell_m) * 1.01;
+        // The grid index of a cell must fit the lookup's rounding (below 2^31 per axis).
+        cell_m = cell_m.max(extent.x.max(extent.y) / f64::from(1u32 << 30));
+        let landmark_count = positions.len() as f64;
+        while landmark_count * cells_per_side(margin_m, cell_m).powi(2) > MAX_CELLS && 2.0 * margin_m >= cell_m {
+            cell_m *= 1.25;
         }
         let columns = (extent.x / cell_m).floor() as usize + 1;
         let rows = (extent.y / cell_m).floor() as usize + 1;
-        let half_diagonal_m = 0.5 * cell_m * std::f64::consts::SQRT_2;
-        let mut cells = Vec::with_capacity(columns * rows);
-        let mut lists = Vec::new();
-        for row in 0..rows {
-            for column in 0..columns {
-                let center = origin + (Vec2::new(column as f64, row as f64) + 0.5) * cell_m;
-                // A non-empty map always has a nearest landmark; a small slack keeps rounding from
-                // dropping a tie.
-                let distance_squared = map.nearest(center).map_or(0.0, |(_, d2)| d2);
-                let radius = distance_squared.sqrt() + 2.0 * half_diagonal_m + 1e-6 * cell_m;
-                let candidates = map.within(center, radius);
-                if let [single] = candidates[..] {
-                    cells.push(single as u32);
-                } else {
-                    cells.push(LIST_FLAG + lists.len() as u32);
-                    lists.push(candidates.len() as u32);
-                    lists.extend(candidates.iter().map(|&i| i as u32));
-                }
-            }
-        }
-        Self {
+        let mut lookup = Self {
             map,
             positions,
             origin,
+            cell_m,
             inv_cell_m: 1.0 / cell_m,
             margin_m,
             columns,
             columns_f: columns as f64,
             rows_f: rows as f64,
-            cells,
-            lists,
+            cells: CellTable::with_capacity(
+                (landmark_count * cells_per_side(margin_m, cell_m).powi(2)).min(columns as f64 * rows as f64) as usize,
+            ),
+            lists: Vec::new(),
+        };
+        lookup.store_cells_near_landmarks();
+        lookup
+    }
+
+    /// Stores every cell that meets the square of side `2 margin` around a landmark.
+    fn store_cells_near_landmarks(&mut self) {
+        let half_diagonal_m = 0.5 * self.cell_m * std::f64::consts::SQRT_2;
+        // A little more than the margin, so that rounding cannot leave out a cell a point within
+        // the margin falls in.
+        let reach_m = self.margin_m + 1e-6 * self.cell_m;
+        // Centre to landmark of a stored cell, at most; the candidates of such a cell are within
+        // twice that plus the cell's 2 h of the landmark (see the module docs).
+        let centre_m = std::f64::consts::SQRT_2 * (reach_m + 0.5 * self.cell_m);
+        let local_radius_m = (2.0 * centre_m + 2.0 * half_diagonal_m) * (1.0 + 1e-9) + 1e-6 * self.cell_m;
+        let max_column = self.columns as f64 - 1.0;
+        let max_row = self.rows_f - 1.0;
+        let mut candidates = Vec::new();
+        for index in 0..self.positions.len() {
+            let landmark = self.positions[index];
+            let near = self.map.within(landmark, local_radius_m);
+            let cell_range = |value: f64, origin: f64, max: f64| {
+                let first = ((value - reach_m - origin) * self.inv_cell_m).floor().clamp(0.0, max);
+                let last = ((value + reach_m - origin) * self.inv_cell_m).floor().clamp(0.0, max);
+                (first as usize, last as usize)
+            };
+            let (c0, c1) = cell_range(landmark.x, self.origin.x, max_column);
+            let (r0, r1) = cell_range(landmark.y, self.origin.y, max_row);
+            for row in r0..=r1 {
+                for column in c0..=c1 {
+                    let key = (row * self.columns + column) as u64;
+                    if self.cells.contains(key) {
+                        continue;
+                    }
+                    let centre = self.origin + (Vec2::new(column as f64, row as f64) + 0.5) * self.cell_m;
+                    let nearest = nearest_of(&self.positions, near.iter().map(|&i| i as u32), centre);
+                    let distance_squared = self.positions[nearest as usize].distance_squared(centre);
+                    // A small slack keeps rounding from dropping a tie.
+                    let radius = distance_squared.sqrt() + 2.0 * half_diagonal_m + 1e-6 * self.cell_m;
+                    let radius_squared = radius * radius;
+                    candidates.clear();
+                    candidates.extend(
+                        near.iter()
+                            .map(|&i| i as u32)
+                            .filter(|&i| self.positions[i as usize].distance_squared(centre) <= radius_squared),
+                    );
+                    let code = if let [single] = candidates[..] {
+                        single
+                    } else {
+                        let code = LIST_FLAG + self.lists.len() as u32;
+                        self.lists.push(candidates.len() as u32);
+                        self.lists.extend_from_slice(&candidates);
+                        code
+                    };
+                    self.cells.insert(key, code);
+                }
+            }
         }
     }
 
@@ -123,15 +279,14 @@ impl NearestLandmarkLookup {
         self.positions.get(index as usize).map(|p| (index as usize, p.distance_squared(point)))
     }
 
-    /// The grid's answer for (`x`, `y`), or `None` when the point is outside the grid (or NaN).
-    /// One cell read in the common case.
+    /// The grid's answer for (`x`, `y`). One hash probe in the common case.
     #[inline]
-    fn grid_lookup(&self, x: f64, y: f64) -> Option<u32> {
+    fn grid_lookup(&self, x: f64, y: f64) -> CellLookup {
         let fx = (x - self.origin.x) * self.inv_cell_m;
         let fy = (y - self.origin.y) * self.inv_cell_m;
         // NaN fails the comparisons and is rejected.
         if !(fx >= 0.0 && fy >= 0.0 && fx < self.columns_f && fy < self.rows_f) {
-            return None;
+            return CellLookup::Outside;
         }
         // floor() of a value in [0, 2^31) without the saturating float-to-int conversion:
         // adding 1.5 * 2^52 rounds to an integer in the low mantissa bits. Rounding fx - 0.5
@@ -140,38 +295,53 @@ impl NearestLandmarkLookup {
         const ROUND: f64 = 6_755_399_441_055_744.0;
         let column = ((fx - 0.5) + ROUND).to_bits() as u32 as usize;
         let row = ((fy - 0.5) + ROUND).to_bits() as u32 as usize;
-        let &code = self.cells.get(row * self.columns + column)?;
-        if code < LIST_FLAG {
-            return Some(code);
+        match self.cells.get((row * self.columns + column) as u64) {
+            None => CellLookup::Empty,
+            Some(code) if code < LIST_FLAG => CellLookup::Found(code),
+            Some(code) => CellLookup::Found(self.nearest_in_list((code - LIST_FLAG) as usize, Vec2::new(x, y))),
         }
-        Some(self.nearest_in_list((code - LIST_FLAG) as usize, Vec2::new(x, y)))
     }
 
-    /// The index of the landmark nearest to (`x`, `y`), or [`NO_LANDMARK`] for an empty map or a
-    /// non-finite point. The hot path of the particle weights: one cell read in the common case,
-    /// the k-d tree outside the grid.
+    /// The index of the landmark nearest to (`x`, `y`) (the lowest index on a tie inside the
+    /// map's bounds grown by the margin; the k-d tree's choice outside them), or [`NO_LANDMARK`]
+    /// for an empty map or a non-finite point. One cell read near the landmarks, the k-d tree
+    /// elsewhere.
     #[inline]
     #[must_use]
     pub fn nearest_index(&self, x: f64, y: f64) -> u32 {
-        self.grid_lookup(x, y)
-            .unwrap_or_else(|| self.map.nearest(Vec2::new(x, y)).map_or(NO_LANDMARK, |(index, _)| index as u32))
+        match self.grid_lookup(x, y) {
+            CellLookup::Found(index) => index,
+            CellLookup::Empty => self.nearest_by_tree(Vec2::new(x, y)),
+            CellLookup::Outside => self.map.nearest(Vec2::new(x, y)).map_or(NO_LANDMARK, |(index, _)| index as u32),
+        }
     }
 
-    /// Like [`nearest_index`](Self::nearest_index) but without the k-d tree fallback: a point
-    /// outside the grid gives [`NO_LANDMARK`]. Such a point is farther than the build margin from
-    /// every landmark, so for a gated residual (gate no larger than the margin) the answer is the
-    /// same as the exact one.
+    /// The grid's rule (the first in index order among the nearest) through the k-d tree, for a
+    /// point inside the bounds that no stored cell covers.
+    fn nearest_by_tree(&self, point: Vec2) -> u32 {
+        let Some((_, distance_squared)) = self.map.nearest(point) else { return NO_LANDMARK };
+        let radius = distance_squared.sqrt() * (1.0 + 1e-9) + 1e-9;
+        nearest_of(&self.positions, self.map.within(point, radius).into_iter().map(|i| i as u32), point)
+    }
+
+    /// Like [`nearest_index`](Self::nearest_index) but without the k-d tree: a point farther
+    /// than the build margin from every landmark may give [`NO_LANDMARK`]. For a gated residual
+    /// (gate no larger than the margin) the answer is therefore the same as the exact one.
     #[inline]
     #[must_use]
     pub fn nearest_index_within_margin(&self, x: f64, y: f64) -> u32 {
-        self.grid_lookup(x, y).unwrap_or(NO_LANDMARK)
+        match self.grid_lookup(x, y) {
+            CellLookup::Found(index) => index,
+            CellLookup::Empty | CellLookup::Outside => NO_LANDMARK,
+        }
     }
 
     /// The landmark that is the unique nearest one to every point of the axis-aligned box
     /// `[lo, hi]`, when the grid shows it cheaply: the box lies inside the grid, covers at most
-    /// [`MAX_BOX_CELLS`] cells and each of them has that landmark as its only candidate. `None`
-    /// otherwise (the caller then asks point by point). A particle cloud is usually much smaller
-    /// than the spacing of the landmarks, so one answer serves the whole cloud.
+    /// [`MAX_BOX_CELLS`] cells and each of them is stored with that landmark as its only
+    /// candidate. `None` otherwise (the caller then asks point by point). A particle cloud is
+    /// usually much smaller than the spacing of the landmarks, so one answer serves the whole
+    /// cloud.
     #[must_use]
     pub fn nearest_in_box(&self, lo: Vec2, hi: Vec2) -> Option<u32> {
         let (fx0, fy0) = ((lo.x - self.origin.x) * self.inv_cell_m, (lo.y - self.origin.y) * self.inv_cell_m);
@@ -185,14 +355,15 @@ impl NearestLandmarkLookup {
         if (c1 - c0 + 1) * (r1 - r0 + 1) > MAX_BOX_CELLS {
             return None;
         }
-        let first = *self.cells.get(r0 * self.columns + c0)?;
+        let first = self.cells.get((r0 * self.columns + c0) as u64)?;
         if first >= LIST_FLAG {
             return None;
         }
         for row in r0..=r1 {
-            let cells = self.cells.get(row * self.columns + c0..=row * self.columns + c1)?;
-            if cells.iter().any(|&code| code != first) {
-                return None;
+            for column in c0..=c1 {
+                if self.cells.get((row * self.columns + column) as u64) != Some(first) {
+                    return None;
+                }
             }
         }
         Some(first)
@@ -204,16 +375,23 @@ impl NearestLandmarkLookup {
         self.margin_m
     }
 
+    /// Number of cells stored.
+    #[must_use]
+    pub fn stored_cells(&self) -> usize {
+        self.cells.len
+    }
+
+    /// Heap memory of the grid (the hash table and the candidate lists), bytes.
+    #[must_use]
+    pub fn grid_bytes(&self) -> usize {
+        self.cells.keys.capacity() * size_of::<u64>()
+            + self.cells.codes.capacity() * size_of::<u32>()
+            + self.lists.capacity() * size_of::<u32>()
+    }
+
     fn nearest_in_list(&self, offset: usize, point: Vec2) -> u32 {
         let count = self.lists[offset] as usize;
-        let mut best = (NO_LANDMARK, f64::INFINITY);
-        for &index in &self.lists[offset + 1..offset + 1 + count] {
-            let distance_squared = self.positions[index as usize].distance_squared(point);
-            if distance_squared < best.1 {
-                best = (index, distance_squared);
-            }
-        }
-        best.0
+        nearest_of(&self.positions, self.lists[offset + 1..offset + 1 + count].iter().copied(), point)
     }
 }
 
@@ -224,29 +402,102 @@ mod tests {
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
+    /// The exact answer: the lowest index among the landmarks at the smallest distance.
+    fn brute_force_nearest(positions: &[Vec2], point: Vec2) -> (u32, f64) {
+        let mut best = (NO_LANDMARK, f64::INFINITY);
+        for (index, position) in positions.iter().enumerate() {
+            let distance_squared = position.distance_squared(point);
+            if distance_squared < best.1 {
+                best = (index as u32, distance_squared);
+            }
+        }
+        best
+    }
+
+    /// Checks every query of `lookup` at `point` against brute force (inside the grid over the
+    /// map's bounds grown by the margin) or the k-d tree (outside it, where the lookup defers to
+    /// the tree's choice, as the dense grid did).
+    fn check(lookup: &NearestLandmarkLookup, point: Vec2) {
+        let map = lookup.map();
+        // The grid spans the bounds grown by the margin, rounded up to whole cells.
+        let inside = lookup.grid_lookup(point.x, point.y) != CellLookup::Outside;
+        let (exact_index, exact_distance) = if inside {
+            brute_force_nearest(lookup.positions(), point)
+        } else {
+            let (index, distance) = map.nearest(point).unwrap();
+            (index as u32, distance)
+        };
+        let (index, distance) = lookup.nearest(point).unwrap();
+        assert_eq!((index as u32, distance), (exact_index, exact_distance), "nearest at {point}");
+        assert_eq!(lookup.nearest_index(point.x, point.y), exact_index, "nearest_index at {point}");
+        let gated = lookup.nearest_index_within_margin(point.x, point.y);
+        if gated == NO_LANDMARK {
+            assert!(exact_distance.sqrt() >= lookup.margin_m(), "none within the margin at {point}");
+        } else {
+            assert_eq!(gated, exact_index, "within the margin at {point}");
+        }
+    }
+
     #[test]
-    fn lookup_agrees_with_the_kd_tree() {
+    fn lookup_agrees_with_brute_force() {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let landmarks =
             (0..60).map(|id| Landmark { id, x_m: rng.random_range(-50.0..80.0), y_m: rng.random_range(-20.0..30.0) });
-        let map = LandmarkMap::new(landmarks.collect());
-        let lookup = NearestLandmarkLookup::new(map.clone(), 1.5, 5.0);
+        let lookup = NearestLandmarkLookup::new(LandmarkMap::new(landmarks.collect()), 1.5, 5.0);
         for _ in 0..20_000 {
-            let point = Vec2::new(rng.random_range(-70.0..100.0), rng.random_range(-40.0..50.0));
-            let (fast_index, fast_distance) = lookup.nearest(point).unwrap();
-            let (tree_index, tree_distance) = map.nearest(point).unwrap();
-            assert!(
-                (fast_distance - tree_distance).abs() <= 1e-9 * tree_distance.max(1.0),
-                "{point}: {fast_index} vs {tree_index}"
-            );
-            let gated = lookup.nearest_index_within_margin(point.x, point.y);
-            if gated == NO_LANDMARK {
-                assert!(tree_distance.sqrt() >= lookup.margin_m(), "{point}");
-            } else {
-                assert_eq!(lookup.positions()[gated as usize].distance_squared(point), fast_distance);
-            }
+            check(&lookup, Vec2::new(rng.random_range(-70.0..100.0), rng.random_range(-40.0..50.0)));
+        }
+        // Near the landmarks, where the stored cells answer.
+        for _ in 0..20_000 {
+            let landmark = lookup.positions()[rng.random_range(0..60)];
+            check(&lookup, landmark + Vec2::new(rng.random_range(-6.0..6.0), rng.random_range(-6.0..6.0)));
         }
         assert!(lookup.nearest(Vec2::new(f64::NAN, 0.0)).is_none());
+        assert_eq!(lookup.nearest_index_within_margin(f64::NAN, 0.0), NO_LANDMARK);
+    }
+
+    /// Regression guard for the tie-breaking: on a square lattice of landmarks (given in a
+    /// shuffled order), points on cell edges and lattice midpoints are equally far from two or
+    /// four landmarks, and the lowest index must win, as the dense grid chose.
+    #[test]
+    fn ties_go_to_the_lowest_index() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut points: Vec<(f64, f64)> =
+            (0..12).flat_map(|i| (0..8).map(move |j| (i as f64 * 4.0, j as f64 * 4.0))).collect();
+        for k in (1..points.len()).rev() {
+            points.swap(k, rng.random_range(0..=k));
+        }
+        let landmarks = points.iter().enumerate().map(|(id, &(x_m, y_m))| Landmark { id: id as u32, x_m, y_m });
+        for (cell_m, margin_m) in [(1.0, 1.2), (0.5, 3.0), (2.0, 0.0)] {
+            let lookup = NearestLandmarkLookup::new(LandmarkMap::new(landmarks.clone().collect()), cell_m, margin_m);
+            for i in -4..100 {
+                for j in -4..70 {
+                    check(&lookup, Vec2::new(f64::from(i) * 0.5, f64::from(j) * 0.5));
+                }
+            }
+        }
+    }
+
+    /// A 10 km x 10 km map (100 km^2) with 40 000 landmarks: the grid holds only the cells near
+    /// the landmarks (its build time is measured by the `lookup` benchmark).
+    #[test]
+    fn a_large_map_stores_only_the_cells_near_its_landmarks() {
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let landmarks = (0..40_000).map(|id| Landmark {
+            id,
+            x_m: rng.random_range(0.0..10_000.0),
+            y_m: rng.random_range(0.0..10_000.0),
+        });
+        let (cell_m, margin_m) = (DEFAULT_CELL_M, 1.2);
+        let lookup = NearestLandmarkLookup::new(LandmarkMap::new(landmarks.collect()), cell_m, margin_m);
+        let per_landmark = cells_per_side(margin_m, cell_m).powi(2) as usize;
+        assert!(lookup.stored_cells() <= 40_000 * per_landmark, "{} cells", lookup.stored_cells());
+        assert!(lookup.grid_bytes() < 64 << 20, "{} bytes", lookup.grid_bytes());
+        for _ in 0..2_000 {
+            let landmark = lookup.positions()[rng.random_range(0..40_000)];
+            check(&lookup, landmark + Vec2::new(rng.random_range(-2.0..2.0), rng.random_range(-2.0..2.0)));
+            check(&lookup, Vec2::new(rng.random_range(-100.0..10_100.0), rng.random_range(-100.0..10_100.0)));
+        }
     }
 
     #[test]
@@ -256,8 +507,11 @@ mod tests {
             (0..40).map(|id| Landmark { id, x_m: rng.random_range(-50.0..80.0), y_m: rng.random_range(-20.0..30.0) });
         let lookup = NearestLandmarkLookup::new(LandmarkMap::new(landmarks.collect()), 1.0, 5.0);
         let mut answered = 0;
+        let positions = lookup.positions().to_vec();
         for _ in 0..5_000 {
-            let lo = Vec2::new(rng.random_range(-60.0..90.0), rng.random_range(-30.0..40.0));
+            // Near a landmark: farther than the margin from all of them no cell is stored.
+            let landmark = positions[rng.random_range(0..positions.len())];
+            let lo = landmark + Vec2::new(rng.random_range(-4.5..2.0), rng.random_range(-4.5..2.0));
             let hi = lo + Vec2::new(rng.random_range(0.0..2.5), rng.random_range(0.0..2.5));
             let Some(index) = lookup.nearest_in_box(lo, hi) else { continue };
             answered += 1;

@@ -4,7 +4,8 @@
 //! - [`particle_filter`]: the 2-D particle filter stage ([`ParticleFilter::new`] /
 //!   [`ParticleFilter::step`] -> [`common::messages::PoseEstimate`]), with GPS or global
 //!   initialisation, KLD-adaptive particle count and augmented-MCL kidnap recovery.
-//! - [`association`]: exact nearest-landmark queries through a grid built from the map's k-d tree.
+//! - [`association`]: exact nearest-landmark queries through a sparse grid of the cells near the
+//!   landmarks (build time and memory grow with the landmark count, not the map area).
 //! - [`resample`]: effective sample size, systematic resampling, the KLD bound.
 //! - [`noise`]: table-driven Gaussian noise for the prediction hot loop.
 //! - [`markov`]: 1-D and 2-D Markov (histogram) localization.
