@@ -344,6 +344,21 @@ impl NearestLandmarkLookup {
     /// cloud.
     #[must_use]
     pub fn nearest_in_box(&self, lo: Vec2, hi: Vec2) -> Option<u32> {
+        self.single_candidate_in_box(lo, hi, false)
+    }
+
+    /// Like [`nearest_in_box`](Self::nearest_in_box), but cells that are not stored (farther
+    /// than the margin from every landmark) do not count against the answer: it is the nearest
+    /// landmark of every point of the box within the margin of some landmark, as
+    /// [`nearest_index_within_margin`](Self::nearest_index_within_margin) would answer, and
+    /// farther than the margin from the others. For a gated residual (gate no larger than the
+    /// margin) every point of the box therefore gets the residual it would get point by point.
+    #[must_use]
+    pub fn nearest_in_box_within_margin(&self, lo: Vec2, hi: Vec2) -> Option<u32> {
+        self.single_candidate_in_box(lo, hi, true)
+    }
+
+    fn single_candidate_in_box(&self, lo: Vec2, hi: Vec2, skip_empty: bool) -> Option<u32> {
         let (fx0, fy0) = ((lo.x - self.origin.x) * self.inv_cell_m, (lo.y - self.origin.y) * self.inv_cell_m);
         let (fx1, fy1) = ((hi.x - self.origin.x) * self.inv_cell_m, (hi.y - self.origin.y) * self.inv_cell_m);
         // NaN fails the comparisons.
@@ -355,18 +370,17 @@ impl NearestLandmarkLookup {
         if (c1 - c0 + 1) * (r1 - r0 + 1) > MAX_BOX_CELLS {
             return None;
         }
-        let first = self.cells.get((r0 * self.columns + c0) as u64)?;
-        if first >= LIST_FLAG {
-            return None;
-        }
+        let mut answer = None;
         for row in r0..=r1 {
             for column in c0..=c1 {
-                if self.cells.get((row * self.columns + column) as u64) != Some(first) {
-                    return None;
+                match self.cells.get((row * self.columns + column) as u64) {
+                    None if skip_empty => {}
+                    Some(code) if code < LIST_FLAG && answer.is_none_or(|first| first == code) => answer = Some(code),
+                    _ => return None,
                 }
             }
         }
-        Some(first)
+        answer
     }
 
     /// The margin the grid was built with, metres.
@@ -521,6 +535,27 @@ mod tests {
             }
         }
         assert!(answered > 1_000, "only {answered} boxes answered");
+        // The relaxed query: every point of the box either has that landmark as its nearest
+        // within the margin or none within the margin at all.
+        let mut relaxed = 0;
+        for _ in 0..5_000 {
+            let landmark = positions[rng.random_range(0..positions.len())];
+            let lo = landmark + Vec2::new(rng.random_range(-7.0..5.0), rng.random_range(-7.0..5.0));
+            let hi = lo + Vec2::new(rng.random_range(0.0..2.5), rng.random_range(0.0..2.5));
+            let strict = lookup.nearest_in_box(lo, hi);
+            let Some(index) = lookup.nearest_in_box_within_margin(lo, hi) else {
+                assert!(strict.is_none(), "a strict answer is a relaxed one");
+                continue;
+            };
+            assert!(strict.is_none_or(|strict| strict == index));
+            relaxed += usize::from(strict.is_none());
+            for _ in 0..20 {
+                let point = Vec2::new(rng.random_range(lo.x..=hi.x), rng.random_range(lo.y..=hi.y));
+                let gated = lookup.nearest_index_within_margin(point.x, point.y);
+                assert!(gated == index || gated == NO_LANDMARK, "{point}: {gated} in a box of {index}");
+            }
+        }
+        assert!(relaxed > 100, "only {relaxed} boxes answered by the relaxed query alone");
         let inside = Vec2::new(0.0, 0.0);
         assert!(lookup.nearest_in_box(inside, inside - Vec2::splat(0.1)).is_none(), "an inverted box");
         assert!(lookup.nearest_in_box(Vec2::new(f64::NAN, 0.0), inside).is_none());

@@ -119,10 +119,11 @@ impl ParticleFilter {
     ///
     /// Observation by observation, each particle's sum in the same order (near ones, then far
     /// ones) as a particle-by-particle loop would add it. When the whole cloud's transformed
-    /// points of an observation fall where one landmark is nearest everywhere (the common case:
-    /// the cloud is much smaller than the spacing of the landmarks), that landmark serves all
-    /// particles without a lookup each, in a loop the compiler vectorises; the results are the
-    /// same bits either way. The box of those points is bounded from the cloud's bounds (see
+    /// points of an observation fall where one landmark is nearest everywhere within the margin
+    /// (the common case: the cloud is much smaller than the spacing of the landmarks), that
+    /// landmark serves all particles without a lookup each, in a loop the compiler vectorises;
+    /// the results are the same bits either way (a point farther than the margin, which covers
+    /// the gate, from every landmark is gated against any of them). The box of those points is bounded from the cloud's bounds (see
     /// [`CloudBounds`]), so finding the landmark costs no pass over the particles.
     pub(super) fn log_likelihoods_of(&self, particles: &Particles, out: &mut Vec<f64>) -> f64 {
         let model = GatedResidual::of(self);
@@ -138,7 +139,7 @@ impl ParticleFilter {
             let in_range_test = k >= near.len();
             let (lo, hi) = cloud.observation_box(*o);
             let sums = &mut out[..n];
-            match self.lookup.nearest_in_box(lo, hi).and_then(|index| positions.get(index as usize)) {
+            match self.lookup.nearest_in_box_within_margin(lo, hi).and_then(|index| positions.get(index as usize)) {
                 Some(&landmark) if in_range_test => model.add_in_range(sums, particles, *o, landmark),
                 Some(&landmark) => model.add(sums, particles, *o, landmark),
                 None => self.add_looked_up(&model, sums, particles, *o, in_range_test),
