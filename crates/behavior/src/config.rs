@@ -5,6 +5,7 @@
 //! [`PlannerConfig::from_ron`]) turns a negative or non-finite weight or parameter into a
 //! [`ConfigError`] that names the field. Read [`crate::cost`] next for what each parameter shapes.
 
+use crate::cost_terms::{BadWeight, CostTerms};
 use serde::{Deserialize, Serialize};
 
 /// Why a configuration was rejected.
@@ -48,60 +49,12 @@ pub enum ConfigError {
     },
 }
 
-/// One weight per cost function, in the order of [`crate::cost::CostTerms`]. The default orders the
-/// categories feasibility >> safety >> legality >> comfort >> efficiency.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Weights {
-    /// Feasibility: a predicted overlap with another vehicle.
-    pub collision: f64,
-    /// Feasibility: acceleration or braking beyond what the car can do.
-    pub acceleration: f64,
-    /// Safety: bumper gaps below the desired buffer.
-    pub buffer: f64,
-    /// Safety: short time to collision.
-    pub time_to_collision: f64,
-    /// Safety: speed far from the surrounding traffic's.
-    pub traffic_speed: f64,
-    /// Safety: no acceptable gap in the lane a lane change aims at.
-    pub target_gap: f64,
-    /// Legality: above the speed limit.
-    pub speed_limit: f64,
-    /// Legality: leaving the carriageway.
-    pub off_road: f64,
-    /// Comfort: jerk above the comfortable value.
-    pub jerk: f64,
-    /// Comfort: the penalty for preparing or making a lane change.
-    pub lane_change: f64,
-    /// Comfort: changing back soon after a lane change (hysteresis).
-    pub reversal: f64,
-    /// Efficiency: the speed the intended and final lanes allow.
-    pub lane_speed: f64,
-    /// Efficiency: the lesson's goal-distance cost.
-    pub goal_distance: f64,
-}
+/// One weight per cost function (see [`CostTerms`] for the terms, their order and how to add
+/// one). The default orders the categories feasibility >> safety >> legality >> comfort >>
+/// efficiency; in a file, a weight left out keeps its cruise value.
+pub type Weights = CostTerms<f64>;
 
 impl Weights {
-    /// The default cruise weights.
-    #[must_use]
-    pub fn cruise() -> Self {
-        Self {
-            collision: 1.0e6,
-            acceleration: 1.0e5,
-            buffer: 1.0e4,
-            time_to_collision: 1.0e4,
-            traffic_speed: 1.0e4,
-            target_gap: 1.0e4,
-            speed_limit: 1.0e3,
-            off_road: 1.0e3,
-            jerk: 1.0e2,
-            lane_change: 1.0e2,
-            reversal: 1.0e2,
-            lane_speed: 10.0,
-            goal_distance: 10.0,
-        }
-    }
-
     /// Near the goal: the goal-distance cost counts more than lane speed.
     #[must_use]
     pub fn approaching_goal() -> Self {
@@ -112,26 +65,6 @@ impl Weights {
     #[must_use]
     pub fn degraded_input() -> Self {
         WeightSets::from_cruise(Self::cruise()).degraded_input
-    }
-
-    /// `(name, value)` for every weight, in field order.
-    #[must_use]
-    pub fn named(&self) -> [(&'static str, f64); 13] {
-        [
-            ("collision", self.collision),
-            ("acceleration", self.acceleration),
-            ("buffer", self.buffer),
-            ("time_to_collision", self.time_to_collision),
-            ("traffic_speed", self.traffic_speed),
-            ("target_gap", self.target_gap),
-            ("speed_limit", self.speed_limit),
-            ("off_road", self.off_road),
-            ("jerk", self.jerk),
-            ("lane_change", self.lane_change),
-            ("reversal", self.reversal),
-            ("lane_speed", self.lane_speed),
-            ("goal_distance", self.goal_distance),
-        ]
     }
 }
 
@@ -443,11 +376,7 @@ impl PlannerConfig {
             ("approaching_goal", &self.weights.approaching_goal),
             ("degraded_input", &self.weights.degraded_input),
         ] {
-            for (field, value) in weights.named() {
-                if !(value.is_finite() && value >= 0.0) {
-                    return Err(ConfigError::BadWeight { set, field, value });
-                }
-            }
+            weights.validate().map_err(|BadWeight { field, value }| ConfigError::BadWeight { set, field, value })?;
         }
         Ok(())
     }

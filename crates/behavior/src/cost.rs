@@ -1,5 +1,6 @@
 //! The cost functions. Each maps one concern of one rough trajectory to [0, 1] and is shaped by
-//! [`CostParams`]; the planner sums them with the situation's [`Weights`].
+//! [`CostParams`]; the planner sums them with the situation's [`crate::config::Weights`]
+//! (both sides are [`CostTerms`], whose module says how to add a term).
 //!
 //! | cost | category | value |
 //! |---|---|---|
@@ -17,102 +18,8 @@
 //! | `lane_speed` | efficiency | the lesson's (2 v_ref - v_intended - v_final) / (2 v_ref); a side lane's v is at least `next_lane_discount` times the speed of the lane beyond it |
 //! | `goal_distance` | efficiency | the lesson's 1 - exp(-gain abs(delta d) / delta s), 1 once past the goal |
 
-use crate::config::{CostParams, Weights};
-use serde::{Deserialize, Serialize};
-
-/// The unweighted value of every cost function for one candidate, each in [0, 1].
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct CostTerms {
-    /// Feasibility: predicted overlap with a vehicle.
-    pub collision: f64,
-    /// Feasibility: braking beyond the car's limit.
-    pub acceleration: f64,
-    /// Safety: gaps below the desired buffer.
-    pub buffer: f64,
-    /// Safety: short time to collision.
-    pub time_to_collision: f64,
-    /// Safety: closing fast on nearby traffic in the final lane.
-    pub traffic_speed: f64,
-    /// Safety: no acceptable gap in the lane aimed at.
-    pub target_gap: f64,
-    /// Legality: above the speed limit.
-    pub speed_limit: f64,
-    /// Legality: a lane off the road.
-    pub off_road: f64,
-    /// Comfort: jerk.
-    pub jerk: f64,
-    /// Comfort: lane-change penalty.
-    pub lane_change: f64,
-    /// Comfort: changing back soon after a lane change.
-    pub reversal: f64,
-    /// Efficiency: lane speed.
-    pub lane_speed: f64,
-    /// Efficiency: distance to the goal.
-    pub goal_distance: f64,
-}
-
-impl CostTerms {
-    /// Whether every safety term is zero: no collision, buffer, time-to-collision or off-road
-    /// cost (a demand to brake harder than the rough model's limit is feasibility, not safety).
-    #[must_use]
-    pub fn is_safe(&self) -> bool {
-        [self.collision, self.buffer, self.time_to_collision, self.off_road].iter().all(|term| *term == 0.0)
-    }
-
-    /// Whether every feasibility, safety and legality term is zero (only comfort and efficiency
-    /// costs remain).
-    #[must_use]
-    pub fn is_safe_feasible_and_legal(&self) -> bool {
-        [
-            self.collision,
-            self.acceleration,
-            self.buffer,
-            self.time_to_collision,
-            self.traffic_speed,
-            self.target_gap,
-            self.speed_limit,
-            self.off_road,
-        ]
-        .iter()
-        .all(|term| *term == 0.0)
-    }
-
-    /// `(name, value)` for every term, in field order (the same order as [`Weights::named`]).
-    #[must_use]
-    pub fn named(&self) -> [(&'static str, f64); 13] {
-        [
-            ("collision", self.collision),
-            ("acceleration", self.acceleration),
-            ("buffer", self.buffer),
-            ("time_to_collision", self.time_to_collision),
-            ("traffic_speed", self.traffic_speed),
-            ("target_gap", self.target_gap),
-            ("speed_limit", self.speed_limit),
-            ("off_road", self.off_road),
-            ("jerk", self.jerk),
-            ("lane_change", self.lane_change),
-            ("reversal", self.reversal),
-            ("lane_speed", self.lane_speed),
-            ("goal_distance", self.goal_distance),
-        ]
-    }
-
-    /// The weighted sum.
-    #[must_use]
-    pub fn weighted_sum(&self, weights: &Weights) -> f64 {
-        self.named().iter().zip(weights.named()).map(|((_, cost), (_, weight))| cost * weight).sum()
-    }
-
-    /// The term with the largest weighted contribution, and that contribution.
-    #[must_use]
-    pub fn dominant(&self, weights: &Weights) -> (&'static str, f64) {
-        self.named()
-            .iter()
-            .zip(weights.named())
-            .map(|((name, cost), (_, weight))| (*name, cost * weight))
-            .fold(("none", 0.0), |best, item| if item.1 > best.1 { item } else { best })
-    }
-}
+use crate::config::CostParams;
+pub use crate::cost_terms::CostTerms;
 
 /// Clamps into [0, 1]; NaN becomes 1 (the worst), so a numerical failure never looks attractive.
 #[must_use]

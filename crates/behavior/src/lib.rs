@@ -2,7 +2,8 @@
 //! cheapest successor state by a weighted sum of bounded cost functions over rough trajectories.
 //!
 //! Start with [`planner`] ([`BehaviorPlanner::step`]: successors -> rough trajectory per state ->
-//! weighted costs -> minimum), then [`cost`] (the cost functions, each in [0, 1]) and [`config`]
+//! weighted costs -> minimum), then [`cost`] (the cost functions, each in [0, 1]), [`cost_terms`] (one value per
+//! cost function: the weights and a candidate's costs; how to add a term) and [`config`]
 //! (weights and parameters, RON). [`road_exercise`] is the lesson's road exercise as a
 //! deterministic simulation, used by the `road` example and the tests.
 //!
@@ -11,11 +12,12 @@
 
 pub mod config;
 pub mod cost;
+pub mod cost_terms;
 pub mod planner;
 pub mod road_exercise;
 
 pub use config::{ConfigError, CostParams, PlannerConfig, Situation, WeightSets, Weights};
-pub use cost::CostTerms;
+pub use cost_terms::{BadWeight, Category, CostTerms};
 pub use planner::{
     Abort, BehaviorInput, BehaviorPlanner, CandidateCost, Explanation, Goal, is_legal_transition, successor_states,
 };

@@ -27,25 +27,31 @@ pub(super) fn evaluate(
     let gap_plan = maneuver.is_prepare.then(|| plan_gap(frame, scene, target_lane));
     build_rough(frame, scene, rough, &maneuver, gap_plan.as_ref());
 
-    let mut terms = CostTerms::default();
-    let mut min_target_gap = proximity_terms(frame, scene, rough, &maneuver, &mut terms);
-    if let Some(plan) = &gap_plan {
-        terms.target_gap = plan.deficit;
-        min_target_gap = gap_plan_blocking(plan);
-    }
-    terms.acceleration = cost::acceleration_cost(rough.brake_excess_mps2.max(0.0), params);
+    let proximity = proximity_terms(frame, scene, rough, &maneuver);
+    let (target_gap, min_target_gap) = match &gap_plan {
+        Some(plan) => (plan.deficit, gap_plan_blocking(plan)),
+        None => (proximity.target_gap, proximity.min_target_gap),
+    };
     let ego_first = rough.samples[frame.per_step];
-    terms.traffic_speed = traffic_speed_term(frame, scene, ego_first, maneuver.drive_mask);
     let max_speed = rough.samples.iter().map(|s| s.speed_mps).fold(frame.ego.speed_mps, f64::max);
-    terms.speed_limit = cost::speed_limit_cost(max_speed, frame.speed_limit_mps, params);
     let (intended_lane, final_lane) = (maneuver.intended_lane, maneuver.drive_lane);
     let lanes = frame.lanes;
-    terms.off_road = if intended_lane < lanes.count && final_lane < lanes.count { 0.0 } else { 1.0 };
-    terms.jerk = jerk_term(frame, rough);
-    terms.lane_change = lane_change_term(params, &maneuver);
-    terms.reversal = reversal_term(frame, &maneuver);
-    terms.lane_speed = lane_speed_term(frame, scene, &maneuver);
-    terms.goal_distance = goal_distance_term(frame, &maneuver, ego_first.s_m);
+    // A struct literal: a new term fails to compile here until it is computed.
+    let terms = CostTerms {
+        collision: proximity.collision,
+        acceleration: cost::acceleration_cost(rough.brake_excess_mps2.max(0.0), params),
+        buffer: proximity.buffer,
+        time_to_collision: proximity.time_to_collision,
+        traffic_speed: traffic_speed_term(frame, scene, ego_first, maneuver.drive_mask),
+        target_gap,
+        speed_limit: cost::speed_limit_cost(max_speed, frame.speed_limit_mps, params),
+        off_road: if intended_lane < lanes.count && final_lane < lanes.count { 0.0 } else { 1.0 },
+        jerk: jerk_term(frame, rough),
+        lane_change: lane_change_term(params, &maneuver),
+        reversal: reversal_term(frame, &maneuver),
+        lane_speed: lane_speed_term(frame, scene, &maneuver),
+        goal_distance: goal_distance_term(frame, &maneuver, ego_first.s_m),
+    };
     for (_, value) in terms.named() {
         debug_assert!((0.0..=1.0).contains(&value));
     }
@@ -78,21 +84,26 @@ fn gap_plan_blocking(plan: &GapPlan) -> Option<(f64, u32)> {
     plan.blocking.map(|id| (plan.length_m, id)).filter(|(gap, _)| gap.is_finite())
 }
 
+/// The terms priced by the gaps to other vehicles along the rough trajectory.
+#[derive(Debug, Default)]
+struct Proximity {
+    collision: f64,
+    buffer: f64,
+    time_to_collision: f64,
+    target_gap: f64,
+    /// The smallest gap in the aimed-at lane while moving there, and its object.
+    min_target_gap: Option<(f64, u32)>,
+}
+
 /// The collision, buffer and time-to-collision terms against every vehicle sharing a lane with the
 /// ego at a sample, and a lane change's target-gap term against the vehicles of the lane it moves
-/// into while it moves; returns the smallest such target gap and its object.
-fn proximity_terms(
-    frame: &Frame<'_>,
-    scene: &Scene,
-    rough: &Rough,
-    maneuver: &Maneuver,
-    terms: &mut CostTerms,
-) -> Option<(f64, u32)> {
+/// into while it moves (with the smallest such gap and its object).
+fn proximity_terms(frame: &Frame<'_>, scene: &Scene, rough: &Rough, maneuver: &Maneuver) -> Proximity {
     let config = frame.config;
     let params = &config.costs;
     let half_ego = 0.5 * config.ego_length_m;
     let headway = config.time_headway_s;
-    let mut min_target_gap: Option<(f64, u32)> = None;
+    let mut terms = Proximity::default();
     // Where the aimed-at lane matters: while moving for a change, after the prepare step for a prepare.
     let (gap_from_s, gap_to_s) =
         if maneuver.is_change { (0.0, maneuver.move_s) } else { (f64::INFINITY, f64::NEG_INFINITY) };
@@ -123,13 +134,13 @@ fn proximity_terms(
             }
             if in_target {
                 terms.target_gap = terms.target_gap.max(cost::gap_deficit(gap, params.buffer_fraction * desired));
-                if min_target_gap.is_none_or(|(g, _)| gap < g) {
-                    min_target_gap = Some((gap, info.id));
+                if terms.min_target_gap.is_none_or(|(g, _)| gap < g) {
+                    terms.min_target_gap = Some((gap, info.id));
                 }
             }
         }
     }
-    min_target_gap
+    terms
 }
 
 /// Traffic speed: closing on vehicles in the final lane near the ego at the end of the first step
