@@ -2,10 +2,11 @@
 //! cheapest successor state by a weighted sum of bounded cost functions over rough trajectories.
 //!
 //! Start with [`planner`] ([`BehaviorPlanner::step`]: successors -> rough trajectory per state ->
-//! weighted costs -> minimum), then [`cost`] (the cost functions, each in [0, 1]), [`cost_terms`] (one value per
-//! cost function: the weights and a candidate's costs; how to add a term) and [`config`]
-//! (weights and parameters, RON). [`road_exercise`] is the lesson's road exercise as a
-//! deterministic simulation, used by the `road` example and the tests.
+//! weighted costs -> minimum), then [`cost`] (the cost functions, each in [0, 1]), [`cost_terms`]
+//! (one value per cost function: the weights and a candidate's costs; how to add a term) and
+//! [`config`] (weights and parameters, RON). `road_exercise` (behind the `fixtures` feature, off
+//! by default) is the lesson's road exercise as a deterministic simulation, a fixture for the
+//! `road` example, the `step` bench and the tests: `cargo test -p behavior --all-features`.
 //!
 //! Architecture invariant: no IO, no threads, no clock reads; `step` never fails and never panics
 //! (bad input gives a documented safe decision with degraded health). Depends on `common` only.
@@ -14,6 +15,7 @@ pub mod config;
 pub mod cost;
 pub mod cost_terms;
 pub mod planner;
+#[cfg(feature = "fixtures")]
 pub mod road_exercise;
 
 pub use config::{ConfigError, CostParams, PlannerConfig, Situation, WeightSets, Weights};

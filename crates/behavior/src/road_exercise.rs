@@ -1,5 +1,6 @@
 //! The lesson's road exercise as a deterministic simulation, plus the small lane world it runs in
-//! (reused by the behaviour tests).
+//! (reused by the behaviour tests and the bench): a fixture, compiled only with the `fixtures`
+//! feature.
 //!
 //! The exercise: a straight road of 4 lanes with lane speeds 6, 7, 8 and 9 m/s (lane 0 the slowest,
 //! and the leftmost in this crate's convention), speed limit 10 m/s. Traffic is populated as in
