@@ -2,6 +2,7 @@
 //! defaults (set `UPDATE_CONFIG=1` to rewrite them from the code, then review the diff).
 
 use behavior::PlannerConfig;
+use behavior::road_exercise::{ExerciseConfig, exercise_planner_config};
 use std::path::Path;
 
 fn check(file: &str, expected: &PlannerConfig) {
@@ -19,10 +20,8 @@ fn highway_config_file_matches_the_default() {
     check("highway.ron", &PlannerConfig::default());
 }
 
-#[cfg(feature = "fixtures")]
 #[test]
 fn road_exercise_config_file_matches_the_built_in_one() {
-    use behavior::road_exercise::{ExerciseConfig, exercise_planner_config};
     check("road_exercise.ron", &exercise_planner_config(&ExerciseConfig::default()));
 }
 
