@@ -1,10 +1,10 @@
 //! Intersection runs ("turning traffic, trajectory clustering"): the scenario's `intersection`
 //! section ([`IntersectionSpec`]), the junction's geometry (twelve lane paths, one per approach and
-//! manoeuvre, with the conflict table between them), the ego's go/yield rule ([`decide`], a pure
-//! function) and the report's intersection section.
+//! manoeuvre, with the conflict table between them) and the report's intersection section. The
+//! ego's go/yield rule is `behavior::crossing::decide`.
 //!
 //! The world, the learned clustering prediction and the planner stage are in
-//! `intersection_world.rs`; the loop is `runtime::run_intersection`.
+//! `intersection_world.rs`; the kind of run is `runtime::intersection`.
 //!
 //! Frame: the junction's centre is the map origin, one road runs east-west along x, the other
 //! north-south along y, one lane per direction, right-hand traffic. A path is built for a vehicle
@@ -18,8 +18,7 @@
 use crate::output::recording::MapLine;
 use crate::scenario::{LoadedScenario, ScenarioError};
 use common::checked::{NonNegative, Positive, Probability};
-use common::geometry::{OrientedBox, Pose2, Vec2};
-use common::messages::Predictions;
+use common::geometry::{Pose2, Vec2};
 use serde::{Deserialize, Serialize};
 
 /// Where a vehicle comes from.
@@ -680,104 +679,6 @@ fn finish_path(
     LanePath { kind, points, s_m, heading_rad, speed_limit_mps, stop_line_s_m, box_exit_s_m }
 }
 
-/// What the ego does at the junction.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub enum CrossingDecision {
-    /// Enter the junction.
-    Go,
-    /// Stop at the stop line and wait: an object's conflicting hypotheses are this likely.
-    Yield {
-        /// The object that makes the ego wait.
-        object_id: u32,
-        /// Total probability of its hypotheses that occupy the ego's swept path in its window.
-        probability: f64,
-    },
-}
-
-/// One footprint of the ego's swept path and when the ego would occupy it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SweptBox {
-    /// The footprint.
-    pub footprint: OrientedBox,
-    /// When the ego starts to overlap it, seconds of simulated time.
-    pub enter_s: f64,
-    /// When it stops overlapping it, seconds of simulated time.
-    pub exit_s: f64,
-}
-
-/// The question [`decide`] answers: may the ego, sweeping `swept` (each footprint during its own
-/// part of the crossing window), enter?
-#[derive(Debug, Clone, Copy)]
-pub struct CrossingQuery<'a> {
-    /// The ego's footprints along its path through the conflict zone.
-    pub swept: &'a [SweptBox],
-    /// Added before and after the window, seconds.
-    pub margin_s: f64,
-    /// Yield when an object's conflicting probability reaches this.
-    pub yield_probability: f64,
-    /// Added to every side of the other vehicles' boxes, metres.
-    pub inflate_m: f64,
-}
-
-/// Go or yield: for every predicted object, the total probability of its hypotheses with a point
-/// whose box, inflated and oriented along the trajectory, overlaps one of the ego's swept
-/// footprints at a time when the ego occupies that footprint (plus and minus the margin). The ego yields to the object with the largest
-/// such probability if it reaches `yield_probability`; otherwise it goes. Hypotheses shorter than
-/// the window say nothing about its rest (the prediction's horizon must cover it).
-#[must_use]
-pub fn decide(query: &CrossingQuery<'_>, predictions: &Predictions) -> CrossingDecision {
-    let margin_s = query.margin_s;
-    let (from_s, to_s) = query
-        .swept
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), swept| (a.min(swept.enter_s), b.max(swept.exit_s)));
-    let (from_s, to_s) = (from_s - margin_s, to_s + margin_s);
-    let mut worst: Option<(u32, f64)> = None;
-    for object in &predictions.objects {
-        let length_m = object.object.length_m + 2.0 * query.inflate_m;
-        let width_m = object.object.width_m + 2.0 * query.inflate_m;
-        let reach_m = 0.5 * length_m.hypot(width_m);
-        let mut probability = 0.0;
-        for hypothesis in &object.trajectories {
-            let points = &hypothesis.points;
-            let conflicting = points.iter().enumerate().any(|(k, point)| {
-                let t = point.stamp.as_secs_f64();
-                if t < from_s || t > to_s || !(point.x_m.is_finite() && point.y_m.is_finite()) {
-                    return false;
-                }
-                let here = Vec2::new(point.x_m, point.y_m);
-                let (a, b) = if k + 1 < points.len() {
-                    (here, Vec2::new(points[k + 1].x_m, points[k + 1].y_m))
-                } else if k > 0 {
-                    (Vec2::new(points[k - 1].x_m, points[k - 1].y_m), here)
-                } else {
-                    (here, here + Vec2::new(object.object.vx_mps, object.object.vy_mps))
-                };
-                let heading = if a.distance(b) > 1e-6 { (b.y - a.y).atan2(b.x - a.x) } else { 0.0 };
-                let other = OrientedBox::new(here, heading, length_m, width_m);
-                query.swept.iter().any(|swept| {
-                    let ego = &swept.footprint;
-                    let ego_reach = ego.half_length_m.hypot(ego.half_width_m);
-                    t >= swept.enter_s - margin_s
-                        && t <= swept.exit_s + margin_s
-                        && ego.center.distance(here) <= ego_reach + reach_m
-                        && ego.overlaps(&other)
-                })
-            });
-            if conflicting && hypothesis.probability.is_finite() {
-                probability += hypothesis.probability;
-            }
-        }
-        if probability >= query.yield_probability && worst.is_none_or(|(_, p)| probability > p) {
-            worst = Some((object.object.id, probability));
-        }
-    }
-    match worst {
-        Some((object_id, probability)) => CrossingDecision::Yield { object_id, probability },
-        None => CrossingDecision::Go,
-    }
-}
-
 /// The intersection part of the report.
 #[derive(Debug, Clone, PartialEq, Serialize, Default)]
 pub struct IntersectionReport {
@@ -832,8 +733,6 @@ pub struct IntersectionReport {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use common::messages::{Maneuver, ObjectPrediction, PredictedPoint, PredictedTrajectory, TrackedObject};
-    use common::time::Stamp;
 
     fn spec() -> IntersectionSpec {
         ron::from_str("IntersectionSpec()").unwrap()
@@ -904,116 +803,5 @@ mod tests {
         assert!(found.len() == 1 && found[0].contains("corner_radius"), "{found:?}");
         let found = shipped_errors(("routes: [Left, Straight, Right]", "routes: [Left, UTurn]"));
         assert!(found.len() == 1 && found[0].contains("UTurn"), "{found:?}");
-    }
-
-    fn crossing_object(id: u32, probability_crossing: f64, at_s: f64) -> ObjectPrediction {
-        let object = TrackedObject {
-            id,
-            x_m: -30.0,
-            y_m: 0.0,
-            vx_mps: 10.0,
-            vy_mps: 0.0,
-            s_m: 0.0,
-            d_m: 0.0,
-            length_m: 4.5,
-            width_m: 2.0,
-        };
-        // Crossing the origin eastwards, at the origin at `at_s`; or turning away north at x = -20.
-        let crossing = (0..60)
-            .map(|k| {
-                let t = 0.1 * f64::from(k);
-                PredictedPoint {
-                    stamp: Stamp::from_secs_f64(t),
-                    x_m: -30.0 + 30.0 * t / at_s,
-                    y_m: 0.0,
-                    s_m: 0.0,
-                    d_m: 0.0,
-                    speed_mps: 10.0,
-                    sigma_m: 0.5,
-                }
-            })
-            .collect();
-        let away = (0..60)
-            .map(|k| PredictedPoint {
-                stamp: Stamp::from_secs_f64(0.1 * f64::from(k)),
-                x_m: -25.0,
-                y_m: -0.5 * f64::from(k),
-                s_m: 0.0,
-                d_m: 0.0,
-                speed_mps: 5.0,
-                sigma_m: 0.5,
-            })
-            .collect();
-        ObjectPrediction {
-            object,
-            trajectories: vec![
-                PredictedTrajectory {
-                    maneuver: Maneuver::Prototype(0),
-                    probability: probability_crossing,
-                    points: crossing,
-                },
-                PredictedTrajectory {
-                    maneuver: Maneuver::Prototype(1),
-                    probability: 1.0 - probability_crossing,
-                    points: away,
-                },
-            ],
-        }
-    }
-
-    fn check(probability_crossing: f64, at_s: f64, window: (f64, f64), expected_go: bool) {
-        // The ego crosses the x axis northwards at x = 0.
-        let swept: Vec<SweptBox> = (-5..=5)
-            .map(|k| SweptBox {
-                footprint: OrientedBox::new(Vec2::new(0.0, f64::from(k)), 1.57, 4.5, 2.0),
-                enter_s: window.0,
-                exit_s: window.1,
-            })
-            .collect();
-        let predictions = Predictions {
-            stamp: Stamp::ZERO,
-            objects: vec![crossing_object(7, probability_crossing, at_s)],
-            health: Default::default(),
-        };
-        let query = CrossingQuery { swept: &swept, margin_s: 0.5, yield_probability: 0.1, inflate_m: 0.3 };
-        let decision = decide(&query, &predictions);
-        assert_eq!(
-            decision == CrossingDecision::Go,
-            expected_go,
-            "{probability_crossing} {at_s} {window:?}: {decision:?}"
-        );
-    }
-
-    #[test]
-    fn the_ego_yields_only_to_likely_conflicts_inside_its_window() {
-        // Likely to cross at 3 s, the ego there from 2 to 4 s: yield.
-        check(0.9, 3.0, (2.0, 4.0), false);
-        // The same crossing after the ego has left (window plus margin ends at 1.5 s): go.
-        check(0.9, 3.0, (0.0, 1.0), true);
-        // Crossing before the ego arrives (it has passed by 5 s): go.
-        check(0.9, 3.0, (5.0, 6.0), true);
-        // Unlikely to cross (5 % < 10 %): go; at 10 % exactly: yield.
-        check(0.05, 3.0, (2.0, 4.0), true);
-        check(0.1, 3.0, (2.0, 4.0), false);
-        // Only the footprints the ego occupies at the time count: the ego reaches the crossing
-        // point (y = 0) only after 6 s, the part of its path south of it from 2 s.
-        let timed: Vec<SweptBox> = (-5..=5)
-            .map(|k| {
-                let y = f64::from(k);
-                SweptBox {
-                    footprint: OrientedBox::new(Vec2::new(0.0, y), 1.57, 4.5, 2.0),
-                    enter_s: 6.0 + 0.5 * y - 0.5,
-                    exit_s: 6.0 + 0.5 * y + 0.5,
-                }
-            })
-            .collect();
-        let predictions =
-            Predictions { stamp: Stamp::ZERO, objects: vec![crossing_object(7, 0.9, 3.0)], health: Default::default() };
-        let query = CrossingQuery { swept: &timed, margin_s: 0.5, yield_probability: 0.1, inflate_m: 0.3 };
-        assert_eq!(decide(&query, &predictions), CrossingDecision::Go, "it has crossed by the time the ego arrives");
-        // No predictions: go.
-        let swept = [SweptBox { footprint: OrientedBox::new(Vec2::ZERO, 0.0, 4.5, 2.0), enter_s: 0.0, exit_s: 5.0 }];
-        let query = CrossingQuery { swept: &swept, margin_s: 1.0, yield_probability: 0.1, inflate_m: 0.3 };
-        assert_eq!(decide(&query, &Predictions::default()), CrossingDecision::Go);
     }
 }

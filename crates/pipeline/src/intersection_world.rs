@@ -4,7 +4,7 @@
 //! following its planned speed profile along its route; the noisy object list. Then the learned
 //! prediction ([`train`]: the same traffic simulated on its own seed stream, its tracks clustered
 //! with `prediction::clustering`), the prediction stage ([`ClusterPrediction`]), the planner stage
-//! ([`IntersectionPlanner`]: go/yield by [`crate::intersection::decide`] and a jerk-limited speed
+//! ([`IntersectionPlanner`]: go/yield by [`behavior::crossing::decide`] and a jerk-limited speed
 //! profile), the scoring of the prediction ([`PredictionScorer`]) and
 //! [`run_intersection_with_stack`], which runs them through `runtime::run_intersection`.
 //!
@@ -21,12 +21,12 @@
 //! the stack's.
 
 use crate::intersection::{
-    Approach, CrossingDecision, CrossingQuery, IntersectionReport, IntersectionSpec, JunctionGeometry, LanePath,
-    PathKind, SweptBox, Turn, decide, route_of,
+    Approach, IntersectionReport, IntersectionSpec, JunctionGeometry, LanePath, PathKind, Turn, route_of,
 };
 use crate::runtime::stage_thread::Stage;
 use crate::runtime::stages::StackError;
 use crate::runtime::{RunOptions, RunOutcome};
+use behavior::crossing::{CrossingDecision, CrossingQuery, SweptBox, decide};
 use crate::scenario::{IdmSpec, LoadedScenario, SensorSpec};
 use common::geometry::{OrientedBox, Pose2, Vec2};
 use common::messages::{

@@ -2,8 +2,8 @@
 //! the lot as an occupancy grid (generated or read from a CSV file), the checks that locate a bad
 //! start, slot or lot file in the scenario text, and the report's parking section.
 //!
-//! The world and the stage adapters are in `parking_world.rs`; the loop is
-//! `runtime::run_parking`. Poses in a parking run are rear-axle poses (the Hybrid A* reference
+//! The world and the stage adapters are in `parking_world.rs`; the kind of run is
+//! `runtime::parking`. Poses in a parking run are rear-axle poses (the Hybrid A* reference
 //! point): the ego's pose, the plan, the odometry and the localization estimate all describe the
 //! middle of the rear axle.
 

@@ -2,7 +2,7 @@
 //! that follows the planned trajectory point by point every 0.02 s (forward and in reverse, as the
 //! highway world does), landmarks on a ring around the lot, and the sensors; the particle filter
 //! and the Hybrid A* planner as stages; [`run_parking_with_stack`] runs them through
-//! `runtime::run_parking`.
+//! `runtime::parking`.
 //!
 //! Hybrid A* gives a geometric path; [`retime`] turns it into a trajectory with a smooth,
 //! jerk-bounded speed profile per driving direction (from and to a standstill, with a pause at

@@ -24,7 +24,7 @@ pub struct EgoSpec {
     /// Who drives the ego.
     pub driver: EgoDriver,
     /// How the ego moves under the planner: on the plan's points, or as a kinematic bicycle
-    /// with a path-tracking controller (see `bicycle.rs`).
+    /// with a path-tracking controller (see [`crate::bicycle`]).
     pub motion: EgoMotion,
 }
 

@@ -8,7 +8,7 @@
 //! fields this recorder writes. Messages are written as JSON text straight into one reused buffer
 //! ([`crate::output::json_text`]), positions rounded to centimetres, and streamed to disk in
 //! zstd-compressed chunks, so memory does not grow with the drive. The static map (lane lines,
-//! landmarks) is written once on `/map`; the scene at 10 Hz (see `runtime.rs`).
+//! landmarks) is written once on `/map`; the scene at 10 Hz (see `runtime::run`).
 
 use crate::output::json_text::{push_fixed, push_str};
 use behavior::planner::Explanation;

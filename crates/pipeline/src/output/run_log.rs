@@ -3,7 +3,7 @@
 //!
 //! The simulation thread only collects events ([`RunLog`]: stage steps, stage outputs as `Arc`s,
 //! ticks, frames as owned snapshots) into batches and sends each batch over a bounded channel;
-//! a [`RunLogSink`] on its own thread (started by `runtime.rs`) serialises, compresses and writes
+//! a [`RunLogSink`] on its own thread (started by the runtime) serialises, compresses and writes
 //! them. Serialising and compressing on the simulation thread made `--record` cost a third of
 //! the run; off it, the cost is a few `Arc` clones per frame. The channel is bounded, so a slow
 //! disk slows the run instead of growing memory; the files' content does not depend on timing.
@@ -85,7 +85,7 @@ enum Event {
     MotionRestart,
 }
 
-/// Events sent together (the channel's message type; `runtime.rs` creates the channel).
+/// Events sent together (the channel's message type; the runtime creates the channel).
 #[derive(Debug)]
 pub struct Batch(Vec<Event>);
 

@@ -4,7 +4,8 @@
 //! crossings, at `max_duration_s`, on Ctrl-C or when a stage panics.
 
 use super::{Drive, Ending, Flow, Inlets, Sinks};
-use crate::intersection::{CrossingDecision, IntersectionReport, PathKind};
+use crate::intersection::{IntersectionReport, PathKind};
+use behavior::crossing::CrossingDecision;
 use crate::intersection_world::{IntersectionPlan, IntersectionPlanInput, IntersectionWorld, PredictionScorer};
 use crate::output::metrics::MotionMetrics;
 use crate::output::recording::{MapLine, StaticMap};

@@ -183,7 +183,7 @@ pub fn build_stack(
         behavior::planner::BehaviorPlanner::try_new(behavior_config).map_err(|e| config_error("behavior")(&e))?;
 
     // A bicycle ego is off its plan by its tracking error: past `replan_error_m` the planner
-    // starts from the measured state instead of stitching (see `bicycle.rs`).
+    // starts from the measured state instead of stitching (see `sim::bicycle`).
     let default_planner = trajectory::frenet_planner::FrenetPlannerConfig::default();
     let stitch_tolerance_m = scenario.ego.motion.replan_error_m().unwrap_or(default_planner.stitch_tolerance_m);
     let limits = &scenario.planner;
