@@ -1,0 +1,459 @@
+//! The lattice: per lane, lateral quintics (to the lane centre, offsets around the target lane,
+//! pull-outs from standstill) and longitudinal quartics (speed keeping, stopping), quintics
+//! (following a leader) and the emergency braking profiles, paired into candidates. Each
+//! candidate gets its closed-form cost (`cost.rs`) and the Frenet-domain pre-check
+//! (`feasibility.rs`); the Cartesian checks come later, lazily (`search.rs`).
+//!
+//! Read next: `cost.rs`, then `search.rs`.
+
+use super::FrenetPlanner;
+use super::cost::{
+    Following, Lateral, SpeedKeeping, emergency_cost, following_cost, lateral_cost, pair_cost, pull_out_lateral_cost,
+    speed_keeping_cost, straddle_s,
+};
+use super::feasibility::within_frenet_limits;
+use super::stitching::FrenetState;
+use crate::braking::BrakingProfile;
+use crate::jmt::{AxisState, ExtendedPolynomial, Polynomial};
+use common::frenet::{FrenetRoad, Lanes};
+
+/// How long a pull-out from below the low speed waits before it moves sideways, seconds.
+const PULL_OUT_DELAYS_S: [f64; 2] = [1.0, 2.0];
+/// A pull-out rolls to the low speed plus this, m/s.
+const PULL_OUT_EXTRA_MPS: f64 = 2.0;
+/// Fractions of the checked limits the emergency braking profiles use.
+const EMERGENCY_STRENGTHS: [f64; 2] = [0.95, 0.75];
+
+/// A longitudinal motion: a lattice polynomial or the emergency braking profile.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum LongitudinalPath {
+    Polynomial(ExtendedPolynomial),
+    Braking(BrakingProfile),
+}
+
+impl LongitudinalPath {
+    pub(super) fn position(&self, t_s: f64) -> f64 {
+        match self {
+            Self::Polynomial(path) => path.position(t_s),
+            Self::Braking(path) => path.position(t_s),
+        }
+    }
+
+    pub(super) fn velocity(&self, t_s: f64) -> f64 {
+        match self {
+            Self::Polynomial(path) => path.velocity(t_s),
+            Self::Braking(path) => path.velocity(t_s),
+        }
+    }
+
+    pub(super) fn state(&self, t_s: f64) -> AxisState {
+        match self {
+            Self::Polynomial(path) => path.state(t_s),
+            Self::Braking(path) => path.state(t_s),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+pub(super) struct LateralCandidate {
+    pub(super) path: ExtendedPolynomial,
+    pub(super) cost: f64,
+    pub(super) lane: usize,
+    /// Passes the Frenet-domain pre-check.
+    pub(super) plausible: bool,
+}
+
+#[derive(Debug, Clone, Copy)]
+pub(super) struct LongitudinalCandidate {
+    pub(super) path: LongitudinalPath,
+    pub(super) cost: f64,
+    pub(super) stop: bool,
+    /// The emergency braking profile (checked last, after the lattice's stopping candidates).
+    pub(super) emergency: bool,
+    /// Passes the Frenet-domain pre-check.
+    pub(super) plausible: bool,
+}
+
+impl LongitudinalCandidate {
+    /// A lattice polynomial (not the emergency profile).
+    fn polynomial(polynomial: Polynomial, cost: f64, stop: bool, plausible: bool) -> Self {
+        let path = LongitudinalPath::Polynomial(ExtendedPolynomial::new(polynomial));
+        Self { path, cost, stop, emergency: false, plausible }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Pair {
+    pub(super) cost: f64,
+    pub(super) lateral: u32,
+    pub(super) longitudinal: u32,
+}
+
+/// Leader the planner may follow in one lane.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Leader {
+    pub(super) track: usize,
+    pub(super) gap_m: f64,
+}
+
+/// What the whole lattice of one cycle is built for.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct LatticeGoal {
+    pub(super) start: FrenetState,
+    pub(super) start_lane: usize,
+    pub(super) target_lane: usize,
+    pub(super) desired_mps: f64,
+    /// The decision's leader, if it is among the tracks.
+    pub(super) follow: Option<Leader>,
+}
+
+/// One lane's share of the lattice.
+#[derive(Debug, Clone)]
+struct LaneSetup {
+    lane: usize,
+    centre: f64,
+    /// Lanes between this lane and the target lane.
+    lane_gap: f64,
+    /// Below the low speed, into the lane change that was asked for: a delayed lateral move.
+    pull_out: bool,
+    /// The lateral end positions, metres.
+    ends: Vec<f64>,
+    /// The time left in the previous plan's manoeuvre to this lane, seconds.
+    committed_left_s: Option<f64>,
+}
+
+/// How a Cartesian speed maps to `s_dot` in one lane over the reachable stretch.
+#[derive(Debug, Clone, Copy)]
+struct SpeedFactors {
+    /// Cartesian speed per `s_dot` here, in the lane's centre.
+    factor: f64,
+    /// The largest end `s_dot` a speed-keeping candidate aims at (99 % of the limit over the
+    /// largest factor ahead).
+    max_s_dot: f64,
+    /// The `s_dot` no candidate may exceed (the limit over the smallest factor ahead).
+    s_dot_ceiling: f64,
+}
+
+/// The speed a lane's longitudinal candidates are priced against, and the leader that set it.
+#[derive(Debug, Clone, Copy)]
+struct Reference {
+    speed_mps: f64,
+    constraining: Option<Leader>,
+}
+
+impl FrenetPlanner {
+    /// Builds the candidates and their pairs (cost and pre-check) for every lane.
+    pub(super) fn build_lattice(&mut self, road: &FrenetRoad, goal: &LatticeGoal) {
+        let lanes = road.lanes();
+        self.lateral.clear();
+        self.longitudinal.clear();
+        self.pairs.clear();
+        for lane in 0..lanes.count {
+            let Some(setup) = self.lane_setup(lanes, goal, lane) else { continue };
+            let first_lateral = self.lateral.len();
+            self.push_laterals(lanes, goal, &setup);
+            let speeds = speed_factors(road, &self.config, goal.start, &setup);
+            let leaders = self.lane_leaders(lanes, goal, &setup);
+            let reference = self.reference_speed(goal, &setup, &leaders, speeds.factor);
+            let follow_s_by_horizon = self.follow_positions(reference.constraining);
+            let first_longitudinal = self.longitudinal.len();
+            self.push_speed_keeping(goal, &setup, &speeds, reference.speed_mps, &follow_s_by_horizon);
+            self.push_following(goal, &speeds, &leaders, reference.speed_mps);
+            if lane == goal.start_lane {
+                self.push_emergency(goal, &leaders, speeds.factor, reference.speed_mps);
+            }
+            self.push_pairs(lane == goal.start_lane, first_lateral, first_longitudinal);
+        }
+    }
+
+    /// The lane's lateral ends, or `None` when the lane is not planned at all.
+    ///
+    /// Below the low speed only the start lane is planned, except a lane change that was
+    /// asked for: it may pull out once the car rolls (a delayed lateral move, priced
+    /// against rolling to the pull-out speed, not following the vehicle it leaves behind).
+    /// Without it a car that stopped behind a stopped vehicle, boxed in, could never
+    /// leave: lateral moves need speed, and the stopped vehicle allows none in lane.
+    fn lane_setup(&self, lanes: Lanes, goal: &LatticeGoal, lane: usize) -> Option<LaneSetup> {
+        let config = &self.config;
+        let start = goal.start;
+        let low_speed = start.s.velocity < config.low_speed_mps;
+        let pull_out = low_speed
+            && lane == goal.target_lane
+            && lane != goal.start_lane
+            && start.d.velocity.abs() < 0.2
+            && start.d.acceleration.abs() < 0.5;
+        if low_speed && lane != goal.start_lane && !pull_out {
+            return None;
+        }
+        let centre = lanes.center_d(lane);
+        let mut ends: Vec<f64> = if lane == goal.target_lane && !low_speed {
+            config.lateral_offsets_m.iter().map(|offset| centre + offset).collect()
+        } else {
+            vec![centre]
+        };
+        if low_speed && !pull_out {
+            ends.push(start.d.position);
+        }
+        // The previous manoeuvre to this lane: its remaining time is one more horizon, and
+        // ending later than it costs.
+        let committed_left_s = self.lateral_commitment.filter(|(_, end_lane)| *end_lane == lane).map(|(left, _)| left);
+        let lane_gap = lane.abs_diff(goal.target_lane) as f64;
+        Some(LaneSetup { lane, centre, lane_gap, pull_out, ends, committed_left_s })
+    }
+
+    /// The lane's lateral candidates: the delayed pull-outs, or quintics to each end.
+    fn push_laterals(&mut self, lanes: Lanes, goal: &LatticeGoal, setup: &LaneSetup) {
+        if setup.pull_out {
+            self.push_pull_outs(goal.start, setup);
+            return;
+        }
+        let config = &self.config;
+        let weights = &config.weights;
+        let continuation = setup.committed_left_s.filter(|left| *left >= 0.3);
+        for &d_end in &setup.ends {
+            for duration in config.lateral_horizons_s.iter().copied().chain(continuation) {
+                let Ok(polynomial) = Polynomial::quintic(goal.start.d, AxisState::new(d_end, 0.0, 0.0), duration)
+                else {
+                    continue;
+                };
+                let delay_s = setup.committed_left_s.map_or(0.0, |left| (duration - left).max(0.0));
+                let straddle = straddle_s(&polynomial, lanes, config.vehicle_width_m);
+                let terms = Lateral { duration, offset_m: d_end - setup.centre, lane_gap: setup.lane_gap, delay_s };
+                let cost = lateral_cost(weights, &polynomial, &terms, straddle);
+                let plausible = within_frenet_limits(&polynomial, config, false, f64::INFINITY);
+                let path = ExtendedPolynomial::new(polynomial);
+                self.lateral.push(LateralCandidate { path, cost, lane: setup.lane, plausible });
+            }
+        }
+    }
+
+    /// A pull-out from rest: to the lane centre after each delay, over each lateral horizon.
+    fn push_pull_outs(&mut self, start: FrenetState, setup: &LaneSetup) {
+        let config = &self.config;
+        let at_rest = AxisState::new(start.d.position, 0.0, 0.0);
+        for delay_s in PULL_OUT_DELAYS_S {
+            for &duration in &config.lateral_horizons_s {
+                let Ok(polynomial) = Polynomial::quintic(at_rest, AxisState::new(setup.centre, 0.0, 0.0), duration)
+                else {
+                    continue;
+                };
+                let cost = pull_out_lateral_cost(&config.weights, &polynomial, delay_s, duration, setup.lane_gap);
+                self.lateral.push(LateralCandidate {
+                    path: ExtendedPolynomial::delayed(polynomial, delay_s),
+                    cost,
+                    lane: setup.lane,
+                    plausible: within_frenet_limits(&polynomial, config, false, f64::INFINITY),
+                });
+            }
+        }
+    }
+
+    /// Leaders in this lane: the decision's (target lane only) and the nearest ahead.
+    fn lane_leaders(&self, lanes: Lanes, goal: &LatticeGoal, setup: &LaneSetup) -> Vec<Leader> {
+        let config = &self.config;
+        let lane = setup.lane;
+        let s0 = goal.start.s.position;
+        let mut leaders: Vec<Leader> = Vec::with_capacity(2);
+        if lane == goal.target_lane
+            && let Some(leader) = goal.follow
+            && (!setup.pull_out || lanes.lane_of(self.sample(leader.track, 0).d_m) == Some(lane))
+        {
+            leaders.push(leader);
+        }
+        let nearest_ahead = (0..self.tracks.len())
+            .filter(|&track| self.tracks[track].primary)
+            .filter(|&track| {
+                let sample = self.sample(track, 0);
+                sample.s_m > s0 && lanes.lane_of(sample.d_m) == Some(lane)
+            })
+            .min_by(|&a, &b| self.sample(a, 0).s_m.total_cmp(&self.sample(b, 0).s_m));
+        if let Some(track) = nearest_ahead
+            && !leaders.iter().any(|l| self.tracks[l.track].object_id == self.tracks[track].object_id)
+        {
+            let (_, rate) = self.track_s_at(track, 0.0);
+            leaders.push(Leader { track, gap_m: config.min_gap_m + config.follow_time_gap_s * rate.max(0.0) });
+        }
+        leaders
+    }
+
+    /// The reference speed: the desired one, or a close leader's if slower; that leader's
+    /// follow position then also prices the speed-keeping candidates' end positions.
+    fn reference_speed(&self, goal: &LatticeGoal, setup: &LaneSetup, leaders: &[Leader], factor: f64) -> Reference {
+        let config = &self.config;
+        let desired_mps = goal.desired_mps;
+        let s0 = goal.start.s.position;
+        let mut reference_mps =
+            if setup.pull_out { desired_mps.max(config.low_speed_mps + PULL_OUT_EXTRA_MPS) } else { desired_mps };
+        let mut constraining: Option<Leader> = None;
+        for leader in leaders {
+            let (s_now, rate) = self.track_s_at(leader.track, 0.0);
+            let within_m = desired_mps * config.horizon_s + leader.gap_m + 20.0;
+            let leader_mps = (rate * factor).max(0.0);
+            if s_now - s0 < within_m && leader_mps < reference_mps {
+                reference_mps = leader_mps;
+                constraining = Some(*leader);
+            }
+        }
+        Reference { speed_mps: reference_mps, constraining }
+    }
+
+    /// The follow position behind the constraining leader at each longitudinal horizon.
+    fn follow_positions(&self, constraining: Option<Leader>) -> Vec<Option<f64>> {
+        let config = &self.config;
+        config
+            .longitudinal_horizons_s
+            .iter()
+            .map(|&duration| {
+                constraining.map(|leader| {
+                    let (s_leader, _) = self.track_s_at(leader.track, duration);
+                    s_leader - leader.gap_m - 0.5 * (self.tracks[leader.track].length_m + config.vehicle_length_m)
+                })
+            })
+            .collect()
+    }
+
+    /// Speed keeping (quartics to each end speed, a pull-out's rolling speed) and stopping.
+    ///
+    /// Only candidates that stay in the start lane are ramped at the comfortable acceleration;
+    /// a lane change may need to speed up into its gap, and a pull-out needs its speed by the
+    /// time it moves sideways.
+    fn push_speed_keeping(
+        &mut self,
+        goal: &LatticeGoal,
+        setup: &LaneSetup,
+        speeds: &SpeedFactors,
+        reference_mps: f64,
+        follow_s_by_horizon: &[Option<f64>],
+    ) {
+        let config = &self.config;
+        let start = goal.start;
+        let start_speed_mps = start.s.velocity * speeds.factor;
+        // (speed, a stopping candidate, ramped at the comfortable acceleration).
+        let ramped = setup.lane == goal.start_lane;
+        let end_speeds =
+            config.speed_offsets_mps.iter().map(|offset| ((goal.desired_mps + offset).max(0.0), false, ramped));
+        let pull_out_speed = setup.pull_out.then_some((config.low_speed_mps + PULL_OUT_EXTRA_MPS, false, false));
+        for (speed_mps, stop, ramped) in end_speeds.chain(pull_out_speed).chain(std::iter::once((0.0, true, false))) {
+            for (&duration, follow_s) in config.longitudinal_horizons_s.iter().zip(follow_s_by_horizon) {
+                let ramp_mps = start_speed_mps + config.comfort_accel_mps2 * duration;
+                let speed_mps = if ramped && speed_mps > start_speed_mps { speed_mps.min(ramp_mps) } else { speed_mps };
+                let end_s_dot = (speed_mps / speeds.factor).min(speeds.max_s_dot);
+                let Ok(polynomial) = Polynomial::quartic(start.s, end_s_dot, 0.0, duration) else {
+                    continue;
+                };
+                let terms = SpeedKeeping { duration, speed_error_mps: speed_mps - reference_mps, follow_s: *follow_s };
+                let cost = speed_keeping_cost(&config.weights, &polynomial, &terms);
+                let plausible = stop || within_frenet_limits(&polynomial, config, true, speeds.s_dot_ceiling);
+                self.longitudinal.push(LongitudinalCandidate::polynomial(polynomial, cost, stop, plausible));
+            }
+        }
+    }
+
+    /// Following each leader: quintics to its speed at each offset from its follow position.
+    fn push_following(&mut self, goal: &LatticeGoal, speeds: &SpeedFactors, leaders: &[Leader], reference_mps: f64) {
+        let config = &self.config;
+        let start = goal.start;
+        for leader in leaders {
+            let leader_length = self.tracks[leader.track].length_m;
+            for &duration in &config.longitudinal_horizons_s {
+                let (s_leader, rate) = self.track_s_at(leader.track, duration);
+                let end_speed = rate.max(0.0);
+                if end_speed * speeds.factor > goal.desired_mps + 0.5 {
+                    continue;
+                }
+                let follow_s = s_leader - leader.gap_m - 0.5 * (leader_length + config.vehicle_length_m);
+                for &offset in &config.follow_offsets_m {
+                    let s_end = follow_s + offset;
+                    if s_end <= start.s.position {
+                        continue;
+                    }
+                    let end = AxisState::new(s_end, end_speed, 0.0);
+                    let Ok(polynomial) = Polynomial::quintic(start.s, end, duration) else { continue };
+                    let speed_error_mps = end_speed * speeds.factor - reference_mps;
+                    let cost =
+                        following_cost(&config.weights, &polynomial, &Following { duration, offset, speed_error_mps });
+                    let plausible = within_frenet_limits(&polynomial, config, true, speeds.s_dot_ceiling);
+                    self.longitudinal.push(LongitudinalCandidate::polynomial(polynomial, cost, false, plausible));
+                }
+            }
+        }
+    }
+
+    /// The emergency braking profiles: as hard as the limits allow (two strengths, since the
+    /// road's curvature adds to the braking), to a stop and to each leader's speed. Priced like
+    /// the rest plus `EMERGENCY_COST`: they are a last resort, and are checked after the
+    /// lattice's own stopping candidates.
+    fn push_emergency(&mut self, goal: &LatticeGoal, leaders: &[Leader], factor: f64, reference_mps: f64) {
+        let config = &self.config;
+        let start = goal.start;
+        let mut targets = vec![0.0];
+        targets.extend(leaders.iter().map(|leader| self.track_s_at(leader.track, 0.0).1.max(0.0)));
+        for strength in EMERGENCY_STRENGTHS {
+            let decel = strength * config.limit_safety_factor * config.max_accel_mps2;
+            let jerk = strength * config.limit_safety_factor * config.max_jerk_mps3;
+            for &target in &targets {
+                if target >= start.s.velocity {
+                    continue;
+                }
+                let profile = BrakingProfile::new(start.s, target, decel, jerk);
+                let cost = emergency_cost(&config.weights, &profile, target * factor - reference_mps);
+                self.longitudinal.push(LongitudinalCandidate {
+                    path: LongitudinalPath::Braking(profile),
+                    cost,
+                    stop: true,
+                    emergency: true,
+                    plausible: true,
+                });
+            }
+        }
+    }
+
+    /// Pairs the lane's lateral and longitudinal candidates: those that pass the pre-check, and
+    /// braking in the start lane always.
+    fn push_pairs(&mut self, in_start_lane: bool, first_lateral: usize, first_longitudinal: usize) {
+        let weights = self.config.weights;
+        for lateral in first_lateral..self.lateral.len() {
+            for longitudinal in first_longitudinal..self.longitudinal.len() {
+                self.stats.candidates += 1;
+                let braking = self.longitudinal[longitudinal].stop && in_start_lane;
+                if !(braking || (self.lateral[lateral].plausible && self.longitudinal[longitudinal].plausible)) {
+                    continue;
+                }
+                let cost = pair_cost(&weights, self.lateral[lateral].cost, self.longitudinal[longitudinal].cost);
+                self.pairs.push(Pair { cost, lateral: lateral as u32, longitudinal: longitudinal as u32 });
+            }
+        }
+    }
+}
+
+/// Cartesian speed = s_dot * speed_scale * (1 + curvature * d). The aimed speed converts with the
+/// local factor; the limit with the largest factor over the reachable stretch, so that no curve
+/// ahead pushes the output over it.
+fn speed_factors(
+    road: &FrenetRoad,
+    config: &super::FrenetPlannerConfig,
+    start: FrenetState,
+    setup: &LaneSetup,
+) -> SpeedFactors {
+    let s0 = start.s.position;
+    let d0 = start.d.position;
+    let d_extremes = setup.ends.iter().fold((d0, d0), |(lo, hi), d| (lo.min(*d), hi.max(*d)));
+    let reach_m = config.speed_limit_mps * config.horizon_s + 10.0;
+    let here = road.frame_at(s0);
+    let factor = (here.speed_scale * (1.0 + here.curvature_1pm * setup.centre)).max(0.1);
+    let mut factor_max: f64 = factor;
+    let mut factor_min: f64 = factor;
+    let mut along = -5.0;
+    while along <= reach_m {
+        let frame = road.frame_at(s0 + along);
+        for d in [d_extremes.0, d_extremes.1] {
+            let f = frame.speed_scale * (1.0 + frame.curvature_1pm * d);
+            factor_max = factor_max.max(f);
+            factor_min = factor_min.min(f);
+        }
+        along += 10.0;
+    }
+    let max_s_dot = 0.99 * config.speed_limit_mps / factor_max;
+    let s_dot_ceiling = config.speed_limit_mps / factor_min.max(0.1);
+    SpeedFactors { factor, max_s_dot, s_dot_ceiling }
+}
