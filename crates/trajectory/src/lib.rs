@@ -14,16 +14,29 @@
 //!   stochastic variant solved by value iteration, and the lesson's left-turn policy.
 //! - [`hybrid_astar`]: Hybrid A* for a car-like vehicle, built on [`reeds_shepp`] and [`dubins`]
 //!   curves (heuristic and analytic expansion) and [`collision`] (footprint checks with a
-//!   distance transform). [`scenarios`] holds the reference problems shared by the tests, the
-//!   benches and the `hybrid_astar` example.
+//!   distance transform).
+//! - [`grid_csv`]: a grid as the CSV text `OccupancyGrid::parse_csv` reads.
+//! - [`scenarios`]: with the `fixtures` feature (off by default), the reference problems shared
+//!   by the tests, the benches and the `hybrid_astar` example's data files.
 //!
 //! ```
-//! use trajectory::hybrid_astar::HybridAStar;
-//! use trajectory::scenarios;
+//! use common::maps::OccupancyGrid;
+//! use common::{Pose2, Vec2};
+//! use trajectory::hybrid_astar::{Goal, HybridAStar, HybridAStarConfig};
 //!
-//! let demo = scenarios::reference_demo();
-//! let mut planner = HybridAStar::new(demo.config, demo.grid.clone()).expect("a valid config");
-//! let plan = planner.plan(&demo.start, &demo.goal).expect("a valid request");
+//! // The Python reference demo: 60 m x 60 m at 2 m cells, walls at x = 20 m (y 0..40 m) and
+//! // x = 40 m (y 20..60 m).
+//! let mut grid = OccupancyGrid::new_free(30, 30, 2.0, Vec2::ZERO).expect("a valid grid size");
+//! for row in 0..20 {
+//!     grid.set_occupied(10, row, true);
+//! }
+//! for row in 10..30 {
+//!     grid.set_occupied(20, row, true);
+//! }
+//! let mut planner = HybridAStar::new(HybridAStarConfig::default(), grid).expect("a valid config");
+//! let start = Pose2::new(10.0, 10.0, 90f64.to_radians());
+//! let goal = Goal::pose(Pose2::new(50.0, 50.0, (-90f64).to_radians()));
+//! let plan = planner.plan(&start, &goal).expect("a valid request");
 //! let path = plan.path.expect("the demo is solvable");
 //! assert!(path.length_m > 80.0);
 //! // Constant-speed stamps for the pipeline; negative speeds mark reversing.
@@ -45,6 +58,7 @@ pub mod collision;
 pub mod dubins;
 pub mod dynamic_programming;
 pub mod frenet_planner;
+pub mod grid_csv;
 pub mod grid_search;
 pub mod hybrid_astar;
 pub mod jmt;
