@@ -1,0 +1,34 @@
+//! Hybrid A*: search over (x, y, heading) cells that remember the continuous pose that reached
+//! them (Dolgov, Thrun, Montemerlo and Diebel, "Path planning for autonomous vehicles in unknown
+//! semi-structured environments", IJRR 2010).
+//!
+//! - Successors: the kinematic bicycle ([`common::motion::arc`]) driven `step_m` forward and, when
+//!   allowed, in reverse, at `steer_samples` steering angles in [-max, max].
+//! - Collision: the footprint is checked at every `sample_step_m` along every primitive and every
+//!   analytic expansion ([`crate::collision`]).
+//! - Heuristic: the maximum of the obstacle-free Reeds-Shepp (or Dubins, without reverse) length
+//!   and the holonomic-with-obstacles distance from an 8-connected Dijkstra from the goal cell,
+//!   which is cached per goal cell and reused across plans. The non-holonomic part is evaluated
+//!   lazily: nodes are queued with the cheap holonomic value and re-queued once when popped if
+//!   the full value is larger.
+//! - Analytic expansion: a collision-free Reeds-Shepp (or Dubins) connection to the goal is tried
+//!   as nodes are popped, more often as they get closer to the goal.
+//! - Cost: distance, times `reverse_penalty` in reverse, plus penalties for direction switches,
+//!   steering and steering changes (all in [`HybridAStarConfig`]).
+//!
+//! The search resolution in x and y is the grid's cell size. The result is a sequence of poses
+//! at most `sample_step_m` apart, each reached from its predecessor by one constant-curvature
+//! piece, with its driving direction; [`HybridPath::to_trajectory`] stamps it for the pipeline.
+//!
+//! Files: `config.rs` ([`VehicleConfig`], [`HybridAStarConfig`] and their validation, and
+//! [`HybridAStarError`]); `path.rs` (the request and result types: [`Goal`], [`HybridPath`],
+//! [`HybridPlan`], and [`is_single_primitive`]); `planner.rs` ([`HybridAStar`]: the heuristics,
+//! the analytic expansion and the search).
+
+mod config;
+mod path;
+mod planner;
+
+pub use config::{HybridAStarConfig, HybridAStarError, VehicleConfig};
+pub use path::{Direction, Goal, HybridPath, HybridPlan, PathPose, is_single_primitive};
+pub use planner::HybridAStar;

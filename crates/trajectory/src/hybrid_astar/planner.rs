@@ -1,0 +1,473 @@
+//! The Hybrid A* planner for one grid: the collision checker and the cached holonomic heuristic,
+//! the motion primitives, the analytic Reeds-Shepp / Dubins expansion and the search itself.
+//!
+//! Read next: [`crate::collision`] and [`crate::reeds_shepp`].
+
+use super::{Direction, Goal, HybridAStarConfig, HybridAStarError, HybridPath, HybridPlan, PathPose};
+use crate::collision::CollisionChecker;
+use crate::grid_search::{Cell, Connectivity, distance_field};
+use crate::reeds_shepp::CurvePath;
+use crate::{dubins, reeds_shepp};
+use common::geometry::Pose2;
+use common::maps::OccupancyGrid;
+use common::messages::{Health, Trajectory};
+use common::motion::arc;
+use common::time::Stamp;
+use common::units::wrap_angle;
+use std::cmp::Ordering;
+use std::collections::{BinaryHeap, HashMap};
+use std::f64::consts::TAU;
+use std::hash::{BuildHasherDefault, Hasher};
+
+/// A fast hasher for the packed integer cell keys.
+#[derive(Default)]
+struct KeyHasher(u64);
+
+impl Hasher for KeyHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(8) ^ u64::from(b)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        }
+    }
+    fn write_u64(&mut self, value: u64) {
+        self.0 = (value ^ (value >> 29)).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (value >> 32);
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    pose: Pose2,
+    g: f64,
+    /// The heuristic value the node was queued with.
+    h: f64,
+    /// True once the non-holonomic part has been included in `h`.
+    exact: bool,
+    parent: u32,
+    steer_rad: f64,
+    direction: Option<Direction>,
+    key: u64,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Slot {
+    g: f64,
+    node: u32,
+    closed: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Queued {
+    f: f64,
+    node: u32,
+}
+
+impl Eq for Queued {}
+
+impl Ord for Queued {
+    fn cmp(&self, other: &Self) -> Ordering {
+        other.f.total_cmp(&self.f).then_with(|| other.node.cmp(&self.node))
+    }
+}
+
+impl PartialOrd for Queued {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+/// The search's nodes, the best node per cell key (and whether it is closed), and the queue.
+struct OpenSet {
+    nodes: Vec<Node>,
+    slots: HashMap<u64, Slot, BuildHasherDefault<KeyHasher>>,
+    heap: BinaryHeap<Queued>,
+}
+
+impl OpenSet {
+    fn new(start: Pose2, start_h: f64, start_key: u64, weight: f64) -> Self {
+        let nodes = vec![Node {
+            pose: start,
+            g: 0.0,
+            h: start_h,
+            exact: false,
+            parent: u32::MAX,
+            steer_rad: 0.0,
+            direction: None,
+            key: start_key,
+        }];
+        let mut slots: HashMap<u64, Slot, BuildHasherDefault<KeyHasher>> = HashMap::default();
+        slots.insert(start_key, Slot { g: 0.0, node: 0, closed: false });
+        let mut heap = BinaryHeap::new();
+        heap.push(Queued { f: weight * start_h, node: 0 });
+        Self { nodes, slots, heap }
+    }
+
+    /// A popped node: `None` when it is stale (closed, or its cell has a better node) or when it
+    /// was re-queued because its exact heuristic (`non_holonomic`) is larger; else it is closed
+    /// and returned as it was queued.
+    fn settle(&mut self, index: u32, weight: f64, non_holonomic: impl Fn(&Pose2) -> f64) -> Option<Node> {
+        let node = self.nodes[index as usize];
+        let slot = self.slots.get(&node.key).copied().expect("queued nodes have slots");
+        if slot.closed || slot.node != index {
+            return None;
+        }
+        if !node.exact {
+            let full = node.h.max(non_holonomic(&node.pose));
+            self.nodes[index as usize].exact = true;
+            self.nodes[index as usize].h = full;
+            if full > node.h + 1e-9 {
+                self.heap.push(Queued { f: node.g + weight * full, node: index });
+                return None;
+            }
+        }
+        if let Some(closed) = self.slots.get_mut(&node.key) {
+            closed.closed = true;
+        }
+        Some(node)
+    }
+
+    /// Adds a node, makes it its cell's best and queues it.
+    fn push(&mut self, node: Node, weight: f64) {
+        let new_index = u32::try_from(self.nodes.len()).expect("fewer than 2^32 nodes");
+        let (g, h, key) = (node.g, node.h, node.key);
+        self.nodes.push(node);
+        self.slots.insert(key, Slot { g, node: new_index, closed: false });
+        self.heap.push(Queued { f: g + weight * h, node: new_index });
+    }
+}
+
+/// The planner for one grid: holds the collision checker and the holonomic-heuristic cache.
+#[derive(Debug, Clone)]
+pub struct HybridAStar {
+    config: HybridAStarConfig,
+    grid: OccupancyGrid,
+    checker: CollisionChecker,
+    steer_angles_rad: Vec<f64>,
+    holonomic: Option<(Cell, Vec<f64>)>,
+}
+
+impl HybridAStar {
+    /// A planner for `grid`; fails on an invalid configuration (including a primitive longer than
+    /// 10000 collision samples on this grid).
+    pub fn new(config: HybridAStarConfig, grid: OccupancyGrid) -> Result<Self, HybridAStarError> {
+        config.validate()?;
+        let sample_step_m = config.sample_step_m.min(grid.cell_size_m());
+        if config.step_m / sample_step_m > 10_000.0 {
+            return Err(HybridAStarError::InvalidConfig(format!(
+                "step_m {} is more than 10000 collision samples of {sample_step_m} m",
+                config.step_m
+            )));
+        }
+        let checker = CollisionChecker::new(&grid, config.vehicle.footprint());
+        let n = config.steer_samples;
+        let max = config.vehicle.max_steer_rad;
+        let steer_angles_rad = (0..n).map(|i| -max + 2.0 * max * i as f64 / (n - 1) as f64).collect();
+        Ok(Self { config, grid, checker, steer_angles_rad, holonomic: None })
+    }
+
+    /// The configuration.
+    #[must_use]
+    pub fn config(&self) -> &HybridAStarConfig {
+        &self.config
+    }
+
+    /// The grid planned on.
+    #[must_use]
+    pub fn grid(&self) -> &OccupancyGrid {
+        &self.grid
+    }
+
+    /// The goal cell whose holonomic distance field is cached, if any (reused by the next plan
+    /// to a goal in the same cell).
+    #[must_use]
+    pub fn cached_heuristic_goal(&self) -> Option<Cell> {
+        self.holonomic.as_ref().map(|(cell, _)| *cell)
+    }
+
+    /// The footprint collision checker.
+    #[must_use]
+    pub fn checker(&self) -> &CollisionChecker {
+        &self.checker
+    }
+
+    /// The holonomic heuristic for a goal cell, computed once per goal cell.
+    fn holonomic_for(&mut self, goal_cell: Cell) -> Result<(), HybridAStarError> {
+        if self.holonomic.as_ref().is_none_or(|(cell, _)| *cell != goal_cell) {
+            let field = distance_field(&self.grid, goal_cell, Connectivity::Eight).map_err(|_| {
+                let center = self.grid.cell_center(goal_cell.0, goal_cell.1);
+                HybridAStarError::GoalInCollision(center.x, center.y)
+            })?;
+            self.holonomic = Some((goal_cell, field));
+        }
+        Ok(())
+    }
+
+    fn key_of(&self, pose: &Pose2) -> Option<u64> {
+        let (column, row) = self.grid.cell_of(pose.position())?;
+        let bins = self.config.heading_bins;
+        let bin = ((pose.heading_rad.rem_euclid(TAU) / TAU * bins as f64) as usize).min(bins - 1);
+        Some(((row * self.grid.columns() + column) * bins + bin) as u64)
+    }
+
+    fn sample_step_m(&self) -> f64 {
+        self.config.sample_step_m.min(self.grid.cell_size_m())
+    }
+
+    /// Drives one primitive from `pose`, calling `visit` at every sample; false if `visit` is.
+    fn drive(&self, pose: &Pose2, steer_rad: f64, direction: Direction, mut visit: impl FnMut(&Pose2) -> bool) -> bool {
+        let pieces = (self.config.step_m / self.sample_step_m()).ceil().max(1.0);
+        let piece_m = direction.sign() * self.config.step_m / pieces;
+        let curvature = steer_rad.tan() / self.config.vehicle.wheelbase_m;
+        let mut current = *pose;
+        for _ in 0..pieces as usize {
+            current = arc(&current, piece_m, curvature);
+            if !visit(&current) {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// Search cost of an analytic path, driven after a move in `previous` direction.
+    fn curve_cost(&self, path: &CurvePath, previous: Option<Direction>) -> f64 {
+        let c = &self.config;
+        let mut cost = 0.0;
+        let mut direction = previous;
+        for segment in &path.segments {
+            let here = Direction::of_length(segment.length_m);
+            let length = segment.length_m.abs();
+            cost += if here == Direction::Reverse { c.reverse_penalty * length } else { length };
+            if segment.kind != reeds_shepp::SegmentKind::Straight {
+                cost += c.steer_penalty_per_rad * c.vehicle.max_steer_rad * length;
+            }
+            if direction.is_some_and(|d| d != here) {
+                cost += c.switch_penalty_m;
+            }
+            direction = Some(here);
+        }
+        cost
+    }
+
+    fn analytic_targets(&self, pose: &Pose2, goal: &Goal) -> Vec<Pose2> {
+        match goal.heading_rad {
+            Some(heading) => vec![Pose2::new(goal.position.x, goal.position.y, heading)],
+            None => {
+                let toward = goal.position - pose.position();
+                let bearing = if toward.length() > 1e-9 { toward.y.atan2(toward.x) } else { pose.heading_rad };
+                let mut targets = vec![Pose2::new(goal.position.x, goal.position.y, bearing)];
+                if self.config.allow_reverse {
+                    targets.push(Pose2::new(goal.position.x, goal.position.y, bearing + std::f64::consts::PI));
+                }
+                targets
+            }
+        }
+    }
+
+    /// Tries a collision-free analytic connection from `node` to the goal.
+    fn analytic_expansion(&self, node: &Node, goal: &Goal) -> Option<(CurvePath, f64)> {
+        let radius_m = self.config.vehicle.min_turning_radius_m();
+        let mut options: Vec<(f64, CurvePath)> = Vec::new();
+        for target in self.analytic_targets(&node.pose, goal) {
+            let found = if self.config.allow_reverse {
+                reeds_shepp::candidates(&node.pose, &target, radius_m)
+            } else {
+                dubins::candidates(&node.pose, &target, radius_m)
+            };
+            options.extend(found.into_iter().map(|p| (self.curve_cost(&p, node.direction), p)));
+        }
+        options.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let step = self.sample_step_m();
+        options.into_iter().take(self.config.analytic_candidates).find_map(|(cost, path)| {
+            path.sample(&node.pose, step, |pose, _, _| self.checker.is_free(pose)).then_some((path, cost))
+        })
+    }
+
+    fn non_holonomic_m(&self, pose: &Pose2, goal: &Goal) -> f64 {
+        let Some(heading) = goal.heading_rad else { return 0.0 };
+        let target = Pose2::new(goal.position.x, goal.position.y, heading);
+        let radius_m = self.config.vehicle.min_turning_radius_m();
+        if self.config.allow_reverse {
+            reeds_shepp::distance_m(pose, &target, radius_m)
+        } else {
+            dubins::distance_m(pose, &target, radius_m)
+        }
+    }
+
+    fn validate_request(&self, start: &Pose2, goal: &Goal) -> Result<Cell, HybridAStarError> {
+        if !start.is_finite() {
+            return Err(HybridAStarError::NotFinite("start"));
+        }
+        if !goal.position.is_finite() || goal.heading_rad.is_some_and(|h| !h.is_finite()) {
+            return Err(HybridAStarError::NotFinite("goal"));
+        }
+        if self.grid.cell_of(start.position()).is_none() {
+            return Err(HybridAStarError::StartOutside(start.x_m, start.y_m));
+        }
+        let Some(goal_cell) = self.grid.cell_of(goal.position) else {
+            return Err(HybridAStarError::GoalOutside(goal.position.x, goal.position.y));
+        };
+        if !self.checker.is_free(start) {
+            return Err(HybridAStarError::StartInCollision(start.x_m, start.y_m));
+        }
+        let goal_free = match goal.heading_rad {
+            Some(heading) => self.checker.is_free(&Pose2::new(goal.position.x, goal.position.y, heading)),
+            None => !self.grid.is_occupied(goal_cell.0, goal_cell.1),
+        };
+        if !goal_free {
+            return Err(HybridAStarError::GoalInCollision(goal.position.x, goal.position.y));
+        }
+        Ok(goal_cell)
+    }
+
+    /// Plans from `start` to `goal`. `Ok` with `path: None` when no path exists (or the expansion
+    /// limit is reached); `Err` for a non-finite, outside or colliding start or goal.
+    pub fn plan(&mut self, start: &Pose2, goal: &Goal) -> Result<HybridPlan, HybridAStarError> {
+        let goal_cell = self.validate_request(start, goal)?;
+        let start = Pose2::new(start.x_m, start.y_m, start.heading_rad);
+        let goal = Goal { position: goal.position, heading_rad: goal.heading_rad.map(wrap_angle) };
+        self.holonomic_for(goal_cell)?;
+        let (cached_cell, holonomic) = self.holonomic.take().expect("computed just above");
+        let plan = self.search(&start, &goal, &holonomic);
+        self.holonomic = Some((cached_cell, holonomic));
+        Ok(plan)
+    }
+
+    /// The stage-style call for the pipeline: plans from `start` to `goal` and returns the path
+    /// as a constant-speed [`Trajectory`] stamped from `stamp`. Never fails: a bad request or no
+    /// path gives an empty trajectory with degraded health naming the reason.
+    pub fn plan_trajectory(&mut self, stamp: Stamp, start: &Pose2, goal: &Goal, speed_mps: f64) -> Trajectory {
+        let failed = |reason: String| Trajectory { stamp, points: Vec::new(), health: Health::degraded(reason) };
+        match self.plan(start, goal) {
+            Ok(HybridPlan { path: Some(path), .. }) => path.to_trajectory(stamp, speed_mps),
+            Ok(HybridPlan { path: None, expansions }) => {
+                failed(format!("Hybrid A* found no path after {expansions} expansions"))
+            }
+            Err(error) => failed(error.to_string()),
+        }
+    }
+
+    /// The search proper, on a validated request with its holonomic distance field.
+    fn search(&self, start: &Pose2, goal: &Goal, holonomic: &[f64]) -> HybridPlan {
+        let (start, goal) = (*start, *goal);
+        let columns = self.grid.columns();
+        let holonomic_at = |pose: &Pose2| {
+            self.grid.cell_of(pose.position()).map_or(f64::INFINITY, |(c, r)| holonomic[r * columns + c])
+        };
+        let weight = self.config.heuristic_weight;
+        let start_h = holonomic_at(&start);
+        if start_h.is_infinite() {
+            return HybridPlan { path: None, expansions: 0 };
+        }
+        let start_key = self.key_of(&start).expect("the start is inside the grid");
+        let mut open = OpenSet::new(start, start_h, start_key, weight);
+        let mut expansions = 0;
+        let mut since_attempt = usize::MAX / 2;
+        while let Some(Queued { node: index, .. }) = open.heap.pop() {
+            let Some(node) = open.settle(index, weight, |pose| self.non_holonomic_m(pose, &goal)) else { continue };
+            expansions += 1;
+            since_attempt += 1;
+            let holonomic_here = holonomic_at(&node.pose);
+            let interval = (holonomic_here / self.config.analytic_range_m).ceil().max(1.0) as usize;
+            if since_attempt >= interval {
+                since_attempt = 0;
+                if let Some((curve, curve_cost)) = self.analytic_expansion(&node, &goal) {
+                    let path = self.reconstruct(&open.nodes, index, &curve, node.g + curve_cost);
+                    return HybridPlan { path: Some(path), expansions };
+                }
+            }
+            if expansions >= self.config.max_expansions {
+                break;
+            }
+            self.expand(&mut open, &node, index, &holonomic_at);
+        }
+        HybridPlan { path: None, expansions }
+    }
+
+    /// Queues the successors of `node` (one primitive per direction and steering angle) that are
+    /// collision-free, reach a cell that is not closed, improve on its cost and can reach the goal.
+    fn expand(&self, open: &mut OpenSet, node: &Node, index: u32, holonomic_at: &impl Fn(&Pose2) -> f64) {
+        let directions: &[Direction] =
+            if self.config.allow_reverse { &[Direction::Forward, Direction::Reverse] } else { &[Direction::Forward] };
+        for &direction in directions {
+            for &steer_rad in &self.steer_angles_rad {
+                let mut end = node.pose;
+                let free = self.drive(&node.pose, steer_rad, direction, |pose| {
+                    end = *pose;
+                    self.checker.is_free(pose)
+                });
+                if !free {
+                    continue;
+                }
+                let Some(key) = self.key_of(&end) else { continue };
+                let existing = open.slots.get(&key).copied();
+                if existing.is_some_and(|s| s.closed) {
+                    continue;
+                }
+                let g = node.g + self.step_cost(node, steer_rad, direction);
+                if existing.is_some_and(|s| s.g <= g) {
+                    continue;
+                }
+                let h = holonomic_at(&end);
+                if h.is_infinite() {
+                    continue;
+                }
+                let child =
+                    Node { pose: end, g, h, exact: false, parent: index, steer_rad, direction: Some(direction), key };
+                open.push(child, self.config.heuristic_weight);
+            }
+        }
+    }
+
+    /// The cost of one primitive from `node`: its length (times the reverse penalty), the
+    /// steering, the steering change and a direction switch.
+    fn step_cost(&self, node: &Node, steer_rad: f64, direction: Direction) -> f64 {
+        let c = &self.config;
+        let mut cost = c.step_m * if direction == Direction::Reverse { c.reverse_penalty } else { 1.0 };
+        cost += c.steer_penalty_per_rad * steer_rad.abs() * c.step_m;
+        if node.direction.is_some() {
+            cost += c.steer_change_penalty_m_per_rad * (steer_rad - node.steer_rad).abs();
+        }
+        if node.direction.is_some_and(|d| d != direction) {
+            cost += c.switch_penalty_m;
+        }
+        cost
+    }
+
+    /// Rebuilds the sampled path from the start through `last` and the analytic `curve`.
+    fn reconstruct(&self, nodes: &[Node], last: u32, curve: &CurvePath, cost: f64) -> HybridPath {
+        let mut chain = Vec::new();
+        let mut at = last;
+        while at != u32::MAX {
+            chain.push(at);
+            at = nodes[at as usize].parent;
+        }
+        chain.reverse();
+        let start = nodes[chain[0] as usize].pose;
+        let mut poses = vec![PathPose { pose: start, direction: Direction::Forward, curvature_1pm: 0.0 }];
+        let mut length_m = 0.0;
+        for pair in chain.windows(2) {
+            let parent = &nodes[pair[0] as usize];
+            let child = &nodes[pair[1] as usize];
+            let direction = child.direction.expect("every node but the start has a direction");
+            let curvature_1pm = child.steer_rad.tan() / self.config.vehicle.wheelbase_m;
+            self.drive(&parent.pose, child.steer_rad, direction, |pose| {
+                poses.push(PathPose { pose: *pose, direction, curvature_1pm });
+                true
+            });
+            length_m += self.config.step_m;
+        }
+        let from = poses.last().map_or(start, |p| p.pose);
+        curve.sample(&from, self.sample_step_m(), |pose, piece_m, curvature_1pm| {
+            poses.push(PathPose { pose: *pose, direction: Direction::of_length(piece_m), curvature_1pm });
+            length_m += piece_m.abs();
+            true
+        });
+        if let Some(first_move) = poses.get(1).copied() {
+            poses[0].direction = first_move.direction;
+            poses[0].curvature_1pm = first_move.curvature_1pm;
+        }
+        HybridPath { poses, length_m, cost }
+    }
+}
