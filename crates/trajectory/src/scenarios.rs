@@ -1,7 +1,10 @@
 //! Reference planning problems for tests, benches and example data (the lesson's fixture grids),
 //! behind the `fixtures` cargo feature (off by default): library users do not compile them.
-//! Enable it with `--features fixtures` (the crate's `hybrid_astar` test and `search` bench
-//! require it). The problems themselves live in `scenarios/fixtures.rs`.
+//! The crate's own tests, benches and examples always have it: `Cargo.toml` lists the crate as
+//! its own dev-dependency with the feature on, so a plain `cargo test -p trajectory` (and
+//! `cargo test --workspace`) runs the `hybrid_astar` tests and `cargo clippy --all-targets`
+//! lints them. Other crates enable it with `features = ["fixtures"]`. The problems themselves
+//! live in `scenarios/fixtures.rs`.
 //!
 //! [`grid_to_csv`] is general library code ([`crate::grid_csv`]) and is re-exported here with or
 //! without the feature, so the path `trajectory::scenarios::grid_to_csv` keeps working.
