@@ -309,6 +309,15 @@ impl OccupancyGrid {
     }
 }
 
+/// A polyline of a map that is not a Frenet road (a lot's outline, a junction's kerbs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapLine {
+    /// The points, in the map frame.
+    pub points: Vec<crate::geometry::Vec2>,
+    /// True for a boundary (drawn solid and thicker), false for a marking or an obstacle.
+    pub edge: bool,
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,4 +1,4 @@
-//! The parking world and its stages: the lot ([`crate::parking`]), the ego as a rear-axle pose
+//! The parking world and its stages: the lot ([`crate::scenario::parking`]), the ego as a rear-axle pose
 //! that follows the planned trajectory point by point every 0.02 s (forward and in reverse, as the
 //! highway world does), landmarks on a ring around the lot, and the sensors; the particle filter
 //! and the Hybrid A* planner as stages; [`run_parking_with_stack`] runs them through
@@ -9,11 +9,11 @@
 //! every switch), sampled every 0.02 s exactly on the path's arcs. The path's curvature still
 //! steps between arcs, so the lateral jerk does (13.7 m/s^3 at 1.5 m/s on the shipped lot).
 
-use crate::parking::{ParkingSpec, build_lot, footprint_collides};
 use crate::ports::LocalizationOutput;
 use crate::runtime::stage_thread::Stage;
 use crate::runtime::stages::{LocalizationStage, StackError};
 use crate::runtime::{RunOptions, RunOutcome, Stages, run};
+use crate::scenario::parking::{ParkingSpec, build_lot, footprint_collides};
 use crate::scenario::{LoadedScenario, SensorSpec};
 use common::geometry::{OrientedBox, Pose2};
 use common::maps::{Landmark, LandmarkMap, OccupancyGrid};

@@ -135,7 +135,7 @@ fn print_summary(report: &Report) {
     }
 }
 
-fn print_intersection_summary(section: &crate::intersection::IntersectionReport) {
+fn print_intersection_summary(section: &crate::output::sections::IntersectionReport) {
     let outcome = if section.completed { "CROSSED" } else { "NOT CROSSED" };
     println!(
         "  {outcome}: {} of {} crossings, waited {:.1} s, min gap {:.2} m, {} other vehicles ({} collisions among them)",

@@ -12,6 +12,7 @@ pub mod recording;
 pub mod replay;
 pub mod report;
 pub mod run_log;
+pub mod sections;
 pub mod svg;
 pub mod sweep_report;
 

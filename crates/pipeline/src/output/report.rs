@@ -92,13 +92,13 @@ pub struct Report {
     pub recorded_messages: u64,
     /// The parking outcome, in parking runs only (left out of highway reports).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub parking: Option<crate::parking::ParkingReport>,
+    pub parking: Option<crate::output::sections::ParkingReport>,
     /// The path-tracking errors, in runs with a bicycle ego only (left out of the others).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tracking: Option<sim::bicycle::TrackingReport>,
     /// The intersection outcome, in intersection runs only (left out of other reports).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub intersection: Option<crate::intersection::IntersectionReport>,
+    pub intersection: Option<crate::output::sections::IntersectionReport>,
     #[serde(skip)]
     localization_squared_sum: f64,
     #[serde(skip)]

@@ -4,13 +4,14 @@
 //! crossings, at `max_duration_s`, on Ctrl-C or when a stage panics.
 
 use super::{Drive, Ending, Flow, Inlets, Sinks};
-use crate::intersection::{IntersectionReport, PathKind};
-use behavior::crossing::CrossingDecision;
 use crate::intersection_world::{IntersectionPlan, IntersectionPlanInput, IntersectionWorld, PredictionScorer};
 use crate::output::metrics::MotionMetrics;
 use crate::output::recording::{MapLine, StaticMap};
 use crate::output::report::Report;
 use crate::output::run_log::OwnedFrame;
+use crate::output::sections::IntersectionReport;
+use crate::scenario::intersection::PathKind;
+use behavior::crossing::CrossingDecision;
 use common::frenet::Lanes;
 use common::geometry::OrientedBox;
 use common::maps::LandmarkMap;
@@ -143,7 +144,7 @@ impl Drive for Intersection {
             CrossingDecision::Yield { .. } => self.outcome.yield_decisions += 1,
         }
         if sinks.log.is_active() {
-            let route = crate::intersection::route_of(&self.world.spec, plan.crossing);
+            let route = crate::scenario::intersection::route_of(&self.world.spec, plan.crossing);
             let trajectory = Arc::new(plan.on_map(self.world.geometry.path(route)));
             sinks.log.plan(now, &trajectory);
             self.plan_trajectory = Some(trajectory);

@@ -8,7 +8,7 @@ use crate::output::metrics::MotionMetrics;
 use crate::output::recording::{MapLine, StaticMap};
 use crate::output::report::Report;
 use crate::output::run_log::OwnedFrame;
-use crate::parking::ParkingReport;
+use crate::output::sections::ParkingReport;
 use crate::parking_world::{ParkingPlan, ParkingPlanInput, ParkingWorld};
 use crate::ports::LocalizationOutput;
 use crate::scenario::LoadedScenario;
@@ -53,7 +53,7 @@ impl Parking {
             .clone()
             .ok_or_else(|| WorldError::Road("the scenario has no parking section".into()))?;
         Ok(Self {
-            map_lines: crate::parking::lot_lines(&world.lot),
+            map_lines: crate::scenario::parking::lot_lines(&world.lot),
             world,
             motion: MotionMetrics::default(),
             outcome: ParkingReport {

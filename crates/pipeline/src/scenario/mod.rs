@@ -13,6 +13,9 @@ pub use sim::spec::{
 };
 use std::path::{Path, PathBuf};
 
+pub mod intersection;
+pub mod parking;
+
 /// A complete scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -25,7 +28,7 @@ pub struct Scenario {
     /// When the run ends.
     pub stop: Stop,
     /// The road (parking and intersection runs do not drive on it and may leave it out).
-    #[serde(default = "crate::parking::unused_road")]
+    #[serde(default = "crate::scenario::parking::unused_road")]
     pub road: RoadSpec,
     /// Landmarks for localization.
     #[serde(default)]
@@ -56,10 +59,10 @@ pub struct Scenario {
     pub planner: PlannerSpec,
     /// A parking run instead of a highway run (see `parking.rs`); `None` for the highway.
     #[serde(default)]
-    pub parking: Option<crate::parking::ParkingSpec>,
+    pub parking: Option<crate::scenario::parking::ParkingSpec>,
     /// An intersection run instead of a highway run (see `intersection.rs`); `None` for the highway.
     #[serde(default)]
-    pub intersection: Option<crate::intersection::IntersectionSpec>,
+    pub intersection: Option<crate::scenario::intersection::IntersectionSpec>,
 }
 
 fn default_seed() -> u64 {
@@ -494,9 +497,9 @@ fn check(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioError> 
     {
         error_at("gps_outage_s", "gps_outage_s starts after it ends".into());
     }
-    errors.extend(crate::parking::check(loaded, text, file));
+    errors.extend(crate::scenario::parking::check(loaded, text, file));
     errors.extend(check_bicycle(loaded, text, file));
-    errors.extend(crate::intersection::check(loaded, text, file));
+    errors.extend(crate::scenario::intersection::check(loaded, text, file));
     errors
 }
 

@@ -7,10 +7,10 @@
 //! point): the ego's pose, the plan, the odometry and the localization estimate all describe the
 //! middle of the rear axle.
 
-use crate::output::recording::MapLine;
 use crate::scenario::{LoadedScenario, ScenarioError};
 use common::checked::{Finite, NonNegative, Positive};
 use common::geometry::{OrientedBox, Pose2, Vec2};
+use common::maps::MapLine;
 use common::maps::OccupancyGrid;
 use serde::{Deserialize, Serialize};
 use trajectory::collision::CollisionChecker;
@@ -458,31 +458,6 @@ pub fn check(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioErr
         }
     }
     errors
-}
-
-/// The parking part of the report.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ParkingReport {
-    /// True when the car stopped in the slot within the tolerances.
-    pub reached: bool,
-    /// Why the car did not park (no path, time limit, stage failure); `None` when it parked.
-    pub message: Option<String>,
-    /// Distance from the rear axle to the slot pose at the end, metres.
-    pub final_position_error_m: f64,
-    /// Heading error at the end, radians.
-    pub final_heading_error_rad: f64,
-    /// Simulated time until the car stopped in the slot, seconds (`None`: never).
-    pub time_to_park_s: Option<f64>,
-    /// Changes of driving direction the car made.
-    pub direction_switches: u64,
-    /// Plans made (1 when the first plan was followed to the end).
-    pub plans: u64,
-    /// Length of the last plan, metres.
-    pub path_length_m: f64,
-    /// Hybrid A* expansions over all plans.
-    pub planning_expansions: u64,
-    /// Wall time spent planning, milliseconds (not deterministic).
-    pub planning_ms: f64,
 }
 
 #[cfg(test)]

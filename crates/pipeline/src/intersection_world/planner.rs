@@ -1,0 +1,311 @@
+//! The intersection planner stage ([`IntersectionPlanner`]): go or yield, then a jerk-limited
+//! speed profile along the route.
+
+use super::*;
+
+/// The planner's input: the ego's state on its route (the world's truth; this run has no
+/// localization) and the latest predictions.
+#[derive(Debug, Clone)]
+pub struct IntersectionPlanInput {
+    /// Time of the state.
+    pub stamp: Stamp,
+    /// The crossing under way.
+    pub crossing: usize,
+    /// The ego's route.
+    pub route: PathKind,
+    /// Arc length of the ego's centre along the route, metres.
+    pub s_m: f64,
+    /// Speed, m/s.
+    pub speed_mps: f64,
+    /// Acceleration, m/s^2.
+    pub accel_mps2: f64,
+    /// The latest predictions.
+    pub predictions: Arc<Predictions>,
+}
+
+/// The planner's output: a speed profile along the route every 0.02 s from `stamp`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IntersectionPlan {
+    /// The crossing it is for.
+    pub crossing: usize,
+    /// Time of the first sample.
+    pub stamp: Stamp,
+    /// Arc length of the ego's centre at each sample, metres.
+    pub s_m: Vec<f64>,
+    /// Speed at each sample, m/s.
+    pub speed_mps: Vec<f64>,
+    /// Acceleration at each sample, m/s^2.
+    pub accel_mps2: Vec<f64>,
+    /// The decision behind it.
+    pub decision: CrossingDecision,
+    /// True once the ego is committed to entering (it no longer reconsiders).
+    pub committed: bool,
+}
+
+impl IntersectionPlan {
+    /// The (arc length, speed, acceleration) the plan prescribes at `time`; `None` outside it.
+    #[must_use]
+    pub fn state_at(&self, time: Stamp) -> Option<(f64, f64, f64)> {
+        let offset_s = time.since(self.stamp).as_secs_f64();
+        if offset_s < 0.0 {
+            return None;
+        }
+        let position = offset_s / TICK_S;
+        let index = position.floor() as usize;
+        if index + 1 >= self.s_m.len() {
+            return None;
+        }
+        let f = position - index as f64;
+        let lerp = |v: &[f64]| v[index] + (v[index + 1] - v[index]) * f;
+        Some((lerp(&self.s_m), lerp(&self.speed_mps), lerp(&self.accel_mps2)))
+    }
+
+    /// The plan as a trajectory on the map along `path` (its route), every 0.1 s and its last
+    /// sample: what the recording and the report draw.
+    #[must_use]
+    pub fn on_map(&self, path: &LanePath) -> common::messages::Trajectory {
+        const EVERY_SAMPLES: usize = 5;
+        let last = self.s_m.len().saturating_sub(1);
+        let points = (0..self.s_m.len())
+            .filter(|k| k % EVERY_SAMPLES == 0 || *k == last)
+            .map(|k| {
+                let pose = path.pose_at(self.s_m[k]);
+                common::messages::TrajectoryPoint {
+                    stamp: self.stamp + Duration::from_secs_f64(k as f64 * TICK_S),
+                    x_m: pose.x_m,
+                    y_m: pose.y_m,
+                    heading_rad: pose.heading_rad,
+                    speed_mps: self.speed_mps.get(k).copied().unwrap_or(0.0),
+                    accel_mps2: self.accel_mps2.get(k).copied().unwrap_or(0.0),
+                    curvature_1pm: 0.0,
+                }
+            })
+            .collect();
+        common::messages::Trajectory { stamp: self.stamp, points, health: Health::Nominal }
+    }
+}
+
+/// One simulated speed profile along a path.
+pub(super) struct Profile {
+    pub(super) s_m: Vec<f64>,
+    pub(super) speed_mps: Vec<f64>,
+    pub(super) accel_mps2: Vec<f64>,
+}
+
+/// The ego's speed profile: the path's speed limit tracked by IDM's free-road term, IDM braking
+/// for a leader (assumed at constant speed) and for a standing target at `stop_at_m`, the
+/// acceleration jerk-limited and the braking faded near standstill, every 0.02 s for `horizon_s`.
+pub(super) fn simulate_profile(
+    path: &LanePath,
+    start: (f64, f64, f64),
+    stop_at_m: Option<f64>,
+    leader: Option<(f64, f64)>,
+    horizon_s: f64,
+) -> Profile {
+    let steps = (horizon_s / TICK_S).round() as usize;
+    let (mut s, mut v, mut a) = start;
+    let mut profile = Profile {
+        s_m: Vec::with_capacity(steps + 1),
+        speed_mps: Vec::with_capacity(steps + 1),
+        accel_mps2: Vec::with_capacity(steps + 1),
+    };
+    let s_start = s;
+    let idm = |v: f64, v0: f64, gap: f64, closing: f64, min_gap: f64| {
+        let desired =
+            min_gap + (v * 1.2 + v * closing / (2.0 * (EGO_MAX_ACCEL_MPS2 * EGO_COMFORT_DECEL_MPS2).sqrt())).max(0.0);
+        EGO_MAX_ACCEL_MPS2 * (1.0 - (v / v0.max(0.1)).powi(4) - (desired / gap.max(0.05)).powi(2))
+    };
+    for k in 0..=steps {
+        profile.s_m.push(s);
+        profile.speed_mps.push(v);
+        profile.accel_mps2.push(a);
+        let t = k as f64 * TICK_S;
+        let v0 = path.speed_limit_at(s);
+        let mut wanted = EGO_MAX_ACCEL_MPS2 * (1.0 - (v / v0.max(0.1)).powi(4));
+        // A lower limit ahead (a turn): the constant deceleration that meets it, aimed half a
+        // second of travel early since the jerk limit makes the braking build up gradually.
+        let mut ahead_m = 2.0;
+        while ahead_m <= 60.0 {
+            let limit = path.speed_limit_at(s + ahead_m);
+            if limit < v {
+                let distance_m = (ahead_m - 0.5 * v).max(0.5);
+                wanted = wanted.min((limit * limit - v * v) / (2.0 * distance_m));
+            }
+            ahead_m += 2.0;
+        }
+        if let Some(target) = stop_at_m {
+            wanted = wanted.min(idm(v, v0, target - s + 0.3, v, 0.3));
+        }
+        if let Some((gap0, leader_speed)) = leader {
+            let gap = gap0 + leader_speed * t - (s - s_start);
+            wanted = wanted.min(idm(v, v0, gap, v - leader_speed, 2.0));
+        }
+        let mut wanted = wanted.clamp(-EGO_MAX_DECEL_MPS2, EGO_MAX_ACCEL_MPS2);
+        // Braking fades with the speed, so the car comes to rest without a jerk.
+        wanted = wanted.max(-v / 0.6);
+        let step = EGO_MAX_JERK_MPS3 * TICK_S;
+        a += (wanted - a).clamp(-step, step);
+        let mut v_next = v + a * TICK_S;
+        if v_next < 0.0 {
+            v_next = 0.0;
+            a = 0.0;
+        }
+        s += 0.5 * (v + v_next) * TICK_S;
+        v = v_next;
+    }
+    profile
+}
+
+/// The planner stage: decides go or yield with [`decide`] (until committed), then plans the
+/// jerk-limited speed profile along the route (to a stop 1 m before the stop line when yielding).
+pub struct IntersectionPlanner {
+    geometry: Arc<JunctionGeometry>,
+    ego_length_m: f64,
+    ego_width_m: f64,
+    yield_probability: f64,
+    margin_s: f64,
+    crossing: usize,
+    committed: bool,
+    last_go: bool,
+    swept: BTreeMap<usize, Vec<(f64, OrientedBox)>>,
+}
+
+impl IntersectionPlanner {
+    /// The planner for a junction and an ego.
+    #[must_use]
+    pub fn new(geometry: Arc<JunctionGeometry>, spec: &IntersectionSpec, ego_length_m: f64, ego_width_m: f64) -> Self {
+        Self {
+            geometry,
+            ego_length_m,
+            ego_width_m,
+            yield_probability: spec.yield_probability.get(),
+            margin_s: spec.margin_s.get(),
+            crossing: usize::MAX,
+            committed: false,
+            last_go: false,
+            swept: BTreeMap::new(),
+        }
+    }
+
+    /// The predictions without the objects on the ego's own approach lane moving along it (the
+    /// leader, which the profile follows, and the vehicles queued behind the ego, which wait for
+    /// it): they do not cross its path.
+    fn without_own_lane(path: &LanePath, predictions: &Predictions) -> Predictions {
+        let objects = predictions
+            .objects
+            .iter()
+            .filter(|prediction| {
+                let object = &prediction.object;
+                let position = Vec2::new(object.x_m, object.y_m);
+                let (along_m, distance_m) = path.project(position, 0.0, path.stop_line_s_m);
+                let velocity = Vec2::new(object.vx_mps, object.vy_mps);
+                let aligned = velocity.length() < 1.0
+                    || velocity.dot(path.pose_at(along_m).direction()) >= 0.7 * velocity.length();
+                let on_lane = distance_m <= 1.5 && along_m < path.stop_line_s_m - 0.5 && aligned;
+                !on_lane
+            })
+            .cloned()
+            .collect();
+        Predictions { stamp: predictions.stamp, objects, health: predictions.health.clone() }
+    }
+
+    /// The nearest predicted object ahead on the route (within 1.5 m of it, moving along it or
+    /// nearly standing): gap and speed.
+    fn leader(&self, path: &LanePath, s_m: f64, predictions: &Predictions, age_s: f64) -> Option<(f64, f64)> {
+        let mut best: Option<(f64, f64)> = None;
+        for prediction in &predictions.objects {
+            let object = &prediction.object;
+            let velocity = Vec2::new(object.vx_mps, object.vy_mps);
+            let position = Vec2::new(object.x_m, object.y_m) + velocity * age_s;
+            let (along_m, distance_m) = path.project(position, s_m, s_m + 60.0);
+            if distance_m > 1.5 || along_m <= s_m {
+                continue;
+            }
+            let tangent = path.pose_at(along_m).direction();
+            let speed = velocity.length();
+            if speed >= 1.0 && velocity.dot(tangent) < 0.7 * speed {
+                continue;
+            }
+            let gap = along_m - s_m - 0.5 * (self.ego_length_m + object.length_m);
+            if best.is_none_or(|(g, _)| gap < g) {
+                best = Some((gap, speed));
+            }
+        }
+        best
+    }
+}
+
+impl Stage for IntersectionPlanner {
+    type Input = IntersectionPlanInput;
+    type Output = Arc<IntersectionPlan>;
+    fn step(&mut self, input: IntersectionPlanInput) -> Arc<IntersectionPlan> {
+        if input.crossing != self.crossing {
+            self.crossing = input.crossing;
+            self.committed = false;
+            self.last_go = false;
+        }
+        let geometry = Arc::clone(&self.geometry);
+        let path = geometry.path(input.route);
+        let (s, v, a) = (input.s_m, input.speed_mps.max(0.0), input.accel_mps2);
+        let age_s = input.stamp.since(input.predictions.stamp).as_secs_f64().max(0.0);
+        let leader = self.leader(path, s, &input.predictions, age_s);
+        let half = 0.5 * self.ego_length_m;
+        let stop_target_m = path.stop_line_s_m - STOP_MARGIN_M - half;
+        let horizon_s = 10.0;
+        let decision = if self.committed || s + half >= path.stop_line_s_m {
+            self.committed = true;
+            CrossingDecision::Go
+        } else {
+            let go = simulate_profile(path, (s, v, a), None, leader, horizon_s);
+            let now_s = input.stamp.as_secs_f64();
+            let time_of = |target: f64| go.s_m.iter().position(|x| *x >= target).map(|k| now_s + k as f64 * TICK_S);
+            let (length_m, width_m) = (self.ego_length_m, self.ego_width_m);
+            let footprints = self.swept.entry(input.route.index()).or_insert_with(|| {
+                let mut boxes = Vec::new();
+                let mut at = path.stop_line_s_m - half;
+                while at <= path.box_exit_s_m + ZONE_AFTER_M + half {
+                    let pose = path.pose_at(at);
+                    boxes.push((at, OrientedBox::new(pose.position(), pose.heading_rad, length_m, width_m)));
+                    at += 1.0;
+                }
+                boxes
+            });
+            // Each footprint is occupied while the ego's centre is within a length of it; one the
+            // ego does not reach within the horizon is not part of this crossing window.
+            let swept: Vec<SweptBox> = footprints
+                .iter()
+                .filter_map(|(at, footprint)| {
+                    let enter_s = time_of(at - length_m)?;
+                    let exit_s = time_of(at + length_m).unwrap_or(now_s + horizon_s);
+                    Some(SweptBox { footprint: *footprint, enter_s, exit_s })
+                })
+                .collect();
+            let others = Self::without_own_lane(path, &input.predictions);
+            let query = CrossingQuery {
+                swept: &swept,
+                margin_s: self.margin_s,
+                yield_probability: self.yield_probability,
+                inflate_m: 0.3,
+            };
+            let decision = decide(&query, &others);
+            let can_stop = can_stop_before(path, s, v, self.ego_length_m);
+            let decision = if !can_stop && self.last_go { CrossingDecision::Go } else { decision };
+            if decision == CrossingDecision::Go && (!can_stop || s >= stop_target_m - 0.5) {
+                self.committed = true;
+            }
+            decision
+        };
+        self.last_go = decision == CrossingDecision::Go;
+        let stop_at = (decision != CrossingDecision::Go).then_some(stop_target_m);
+        let profile = simulate_profile(path, (s, v, a), stop_at, leader, 8.0);
+        Arc::new(IntersectionPlan {
+            crossing: input.crossing,
+            stamp: input.stamp,
+            s_m: profile.s_m,
+            speed_mps: profile.speed_mps,
+            accel_mps2: profile.accel_mps2,
+            decision,
+            committed: self.committed,
+        })
+    }
+}

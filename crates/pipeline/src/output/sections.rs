@@ -1,0 +1,79 @@
+//! The report's sections of the kinds of run that have one: parking and intersection outcomes.
+
+use serde::Serialize;
+
+/// The parking part of the report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ParkingReport {
+    /// True when the car stopped in the slot within the tolerances.
+    pub reached: bool,
+    /// Why the car did not park (no path, time limit, stage failure); `None` when it parked.
+    pub message: Option<String>,
+    /// Distance from the rear axle to the slot pose at the end, metres.
+    pub final_position_error_m: f64,
+    /// Heading error at the end, radians.
+    pub final_heading_error_rad: f64,
+    /// Simulated time until the car stopped in the slot, seconds (`None`: never).
+    pub time_to_park_s: Option<f64>,
+    /// Changes of driving direction the car made.
+    pub direction_switches: u64,
+    /// Plans made (1 when the first plan was followed to the end).
+    pub plans: u64,
+    /// Length of the last plan, metres.
+    pub path_length_m: f64,
+    /// Hybrid A* expansions over all plans.
+    pub planning_expansions: u64,
+    /// Wall time spent planning, milliseconds (not deterministic).
+    pub planning_ms: f64,
+}
+
+/// The intersection part of the report.
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+pub struct IntersectionReport {
+    /// True when the ego completed all its crossings.
+    pub completed: bool,
+    /// Why not, when it did not.
+    pub message: Option<String>,
+    /// Crossings required.
+    pub crossings_required: usize,
+    /// Crossings completed (the ego reached the end of its exit leg).
+    pub crossings_completed: usize,
+    /// Simulated time at which each crossing was completed, seconds.
+    pub crossing_times_s: Vec<f64>,
+    /// Time the ego stood (below 0.2 m/s) before the stop line, seconds.
+    pub time_waited_s: f64,
+    /// Planner ticks that decided to yield, and to go.
+    pub yield_decisions: u64,
+    /// Planner ticks that decided to go.
+    pub go_decisions: u64,
+    /// Smallest distance between the ego's box and another vehicle's, metres (0 on contact).
+    pub min_gap_m: f64,
+    /// Other vehicles that entered during the run.
+    pub traffic_vehicles: u64,
+    /// Overlaps between two other vehicles (the traffic's own yield rule; should be 0).
+    pub traffic_collisions: u64,
+    /// Tracks the clustering was trained on.
+    pub training_tracks: usize,
+    /// Clusters learned.
+    pub clusters_learned: usize,
+    /// Fraction of training tracks whose cluster's label (its members' majority manoeuvre) is
+    /// their own.
+    pub cluster_purity: f64,
+    /// Vehicles scored for the manoeuvre accuracy (those that entered the junction).
+    pub vehicles_scored: u64,
+    /// Fraction of those whose most probable cluster, in the last prediction before their front
+    /// crossed the stop line, has their true approach and manoeuvre.
+    pub maneuver_accuracy: f64,
+    /// Mean displacement of the most probable hypothesis over its first second, metres.
+    pub ade_1s_m: f64,
+    /// Displacement of the most probable hypothesis after 1 s, metres.
+    pub fde_1s_m: f64,
+    /// Mean displacement over the first 3 s, metres.
+    pub ade_3s_m: f64,
+    /// Displacement after 3 s, metres.
+    pub fde_3s_m: f64,
+    /// Predictions scored at 1 s and at 3 s.
+    pub displacement_samples: (u64, u64),
+    /// Wall time of the training simulation and the clustering, seconds (not deterministic).
+    pub training_wall_s: f64,
+}
