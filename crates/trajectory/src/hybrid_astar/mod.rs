@@ -18,17 +18,21 @@
 //!
 //! The search resolution in x and y is the grid's cell size. The result is a sequence of poses
 //! at most `sample_step_m` apart, each reached from its predecessor by one constant-curvature
-//! piece, with its driving direction; [`HybridPath::to_trajectory`] stamps it for the pipeline.
+//! piece, with its driving direction; [`HybridPath::to_trajectory`] stamps it at a constant
+//! speed, [`retime()`] with a jerk-limited speed profile per driving direction.
 //!
 //! Files: `config.rs` ([`VehicleConfig`], [`HybridAStarConfig`] and their validation, and
 //! [`HybridAStarError`]); `path.rs` (the request and result types: [`Goal`], [`HybridPath`],
 //! [`HybridPlan`], and [`is_single_primitive`]); `planner.rs` ([`HybridAStar`]: the heuristics,
-//! the analytic expansion and the search).
+//! the analytic expansion and the search); `retime.rs` ([`retime()`], [`SpeedProfile`]: the
+//! parking retiming the pipeline drives with).
 
 mod config;
 mod path;
 mod planner;
+mod retime;
 
 pub use config::{HybridAStarConfig, HybridAStarError, VehicleConfig};
 pub use path::{Direction, Goal, HybridPath, HybridPlan, PathPose, is_single_primitive};
 pub use planner::HybridAStar;
+pub use retime::{PARKING_MAX_JERK_MPS3, PARKING_STEP_JERK_MPS3, SpeedProfile, retime};
