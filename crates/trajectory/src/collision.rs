@@ -7,6 +7,9 @@
 //! by row and asking per-row prefix sums whether any occupied cell lies in the covered column
 //! range, O(rows covered). Touching an occupied cell counts as a collision, and so does leaving
 //! the grid (cells outside are occupied).
+//!
+//! [`footprint_collides`] is the one-off exact test (no distance field, only the cells under the
+//! box's bounds); [`collides_brute_force`] checks every cell and is the tests' reference.
 
 use common::geometry::{OrientedBox, Pose2, Vec2};
 use common::maps::OccupancyGrid;
@@ -282,6 +285,40 @@ impl CollisionChecker {
     }
 }
 
+/// True when the footprint overlaps an occupied cell or leaves the grid (the exact box test on
+/// the cells under the footprint's bounding box). Touching counts, as in [`collides_brute_force`],
+/// which it agrees with while visiting only the cells the box can reach; a non-finite corner
+/// counts as leaving the grid. Unlike [`CollisionChecker`] it needs no precomputed distance field,
+/// which suits one-off checks (the pipeline's parking world tests the ego's box every tick).
+///
+/// Replaces `pipeline::parking::footprint_collides`, same arguments, same arithmetic.
+#[must_use]
+pub fn footprint_collides(grid: &OccupancyGrid, footprint: &OrientedBox) -> bool {
+    let corners = footprint.corners();
+    let size = grid.size_m();
+    let origin = grid.origin();
+    let mut low = Vec2::splat(f64::INFINITY);
+    let mut high = Vec2::splat(f64::NEG_INFINITY);
+    for corner in corners {
+        let relative = corner - origin;
+        if !(relative.x >= 0.0 && relative.y >= 0.0 && relative.x < size.x && relative.y < size.y) {
+            return true;
+        }
+        low = low.min(relative);
+        high = high.max(relative);
+    }
+    let cell_m = grid.cell_size_m();
+    let (c0, r0) = ((low.x / cell_m) as usize, (low.y / cell_m) as usize);
+    let c1 = ((high.x / cell_m) as usize).min(grid.columns() - 1);
+    let r1 = ((high.y / cell_m) as usize).min(grid.rows() - 1);
+    (r0..=r1).any(|row| {
+        (c0..=c1).any(|column| {
+            grid.is_occupied(column, row)
+                && footprint.overlaps(&OrientedBox::new(grid.cell_center(column, row), 0.0, cell_m, cell_m))
+        })
+    })
+}
+
 /// The brute-force reference test: does the rectangle touch any occupied cell or leave the grid?
 /// Slow; for tests and debugging.
 #[must_use]
@@ -333,7 +370,46 @@ mod tests {
         assert!(!checker.is_free(&Pose2::new(f64::NAN, 5.0, 0.0)));
     }
 
+    #[test]
+    fn footprint_collides_against_a_wall_and_the_edges() {
+        let mut grid = OccupancyGrid::new_free(40, 40, 0.25, Vec2::ZERO).unwrap();
+        for row in 0..40 {
+            grid.set_occupied(20, row, true);
+        }
+        let footprint = Footprint { front_m: 3.3, rear_m: 1.0, width_m: 2.0 };
+        // The wall spans x in [5.0, 5.25): the front at 1.5 + 3.3 = 4.8 is clear, 1.8 + 3.3 is not.
+        assert!(!footprint_collides(&grid, &footprint.at(&Pose2::new(1.5, 5.0, 0.0))));
+        assert!(footprint_collides(&grid, &footprint.at(&Pose2::new(1.8, 5.0, 0.0))));
+        assert!(footprint_collides(&grid, &footprint.at(&Pose2::new(0.5, 5.0, 0.0))), "the rear leaves the grid");
+        assert!(footprint_collides(&grid, &footprint.at(&Pose2::new(1.5, 9.5, 0.0))), "a side leaves the grid");
+        assert!(footprint_collides(&grid, &footprint.at(&Pose2::new(f64::NAN, 5.0, 0.0))));
+        // Past the wall, turned: clear, until it swings into the wall.
+        assert!(!footprint_collides(&grid, &footprint.at(&Pose2::new(7.0, 3.0, 1.2))));
+        assert!(footprint_collides(&grid, &footprint.at(&Pose2::new(7.0, 3.0, 2.6))));
+        // A box inside a single occupied cell collides; the same box one cell over does not.
+        let mut single = OccupancyGrid::new_free(4, 4, 1.0, Vec2::new(-2.0, -2.0)).unwrap();
+        single.set_occupied(1, 1, true);
+        let tiny = |x: f64, y: f64| OrientedBox::new(Vec2::new(x, y), 0.3, 0.2, 0.2);
+        assert!(footprint_collides(&single, &tiny(-0.5, -0.5)));
+        assert!(!footprint_collides(&single, &tiny(0.5, -0.5)));
+    }
+
     proptest! {
+        #[test]
+        fn footprint_collides_agrees_with_brute_force(
+            seed in 0u64..1000, x in -1.0f64..11.0, y in -1.0f64..11.0, h in -3.2f64..3.2,
+            front_m in 0.1f64..3.0, rear_m in 0.0f64..1.5, width_m in 0.1f64..2.5,
+        ) {
+            let mut grid = OccupancyGrid::new_free(20, 20, 0.5, Vec2::ZERO).unwrap();
+            let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            for _ in 0..12 {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                grid.set_occupied((state >> 33) as usize % 20, (state >> 45) as usize % 20, true);
+            }
+            let footprint = Footprint { front_m, rear_m, width_m }.at(&Pose2::new(x, y, h));
+            prop_assert_eq!(footprint_collides(&grid, &footprint), collides_brute_force(&grid, &footprint));
+        }
+
         #[test]
         fn exact_check_agrees_with_brute_force(
             seed in 0u64..1000, x in 0.0f64..10.0, y in 0.0f64..10.0, h in -3.2f64..3.2,

@@ -1,13 +1,13 @@
 //! Hybrid A* on the shared scenarios (reference demo, parking lot, mazes): every plan is checked
 //! pose by pose for collisions and kinematic reachability; plus bad requests, determinism, the
-//! trajectory conversion and the example data files.
+//! trajectory conversion, the example data files and the one-off footprint test on the lot.
 
 use common::Vec2;
 use common::geometry::Pose2;
 use common::maps::OccupancyGrid;
 use common::units::angle_diff;
 use proptest::prelude::*;
-use trajectory::collision::collides_brute_force;
+use trajectory::collision::{collides_brute_force, footprint_collides};
 use trajectory::hybrid_astar::{
     Direction, Goal, HybridAStar, HybridAStarConfig, HybridAStarError, HybridPath, is_single_primitive,
 };
@@ -66,6 +66,21 @@ fn parking_lot_is_solved_with_reverse() {
     let scenario = scenarios::parking_lot();
     let path = solve(&scenario);
     assert!(path.poses.iter().any(|p| p.direction == Direction::Reverse), "backs into the slot");
+}
+
+// The pipeline's parking world checks the ego's box with `footprint_collides` every tick.
+#[test]
+fn the_parking_slot_is_free_and_its_neighbour_is_taken() {
+    let scenario = scenarios::parking_lot();
+    let footprint = scenario.config.vehicle.footprint();
+    let heading_rad = scenario.goal.heading_rad.expect("the slot has a heading");
+    let slot = Pose2::new(scenario.goal.position.x, scenario.goal.position.y, heading_rad);
+    assert!(!footprint_collides(&scenario.grid, &footprint.at(&slot)));
+    assert!(!footprint_collides(&scenario.grid, &footprint.at(&scenario.start)));
+    let neighbour = Pose2::new(slot.x_m - 2.6, slot.y_m, heading_rad);
+    assert!(footprint_collides(&scenario.grid, &footprint.at(&neighbour)));
+    let path = solve(&scenario);
+    assert!(path.poses.iter().all(|p| !footprint_collides(&scenario.grid, &footprint.at(&p.pose))));
 }
 
 #[test]
