@@ -7,6 +7,8 @@
 //! - [`frenet_planner`]: the lattice planner the pipeline drives with (lateral quintics x
 //!   longitudinal quartics/quintics, stitched, lazily checked on the Cartesian output).
 //! - [`braking`]: the jerk-limited emergency braking profile the lattice falls back on.
+//! - [`speed_profile`]: a jerk-limited 1-D speed profile along a path (speed limits, a leader,
+//!   a stop target) and the comfortable-stop test before a stop line.
 //!
 //! Discrete search on [`common::maps::OccupancyGrid`]s:
 //! - [`grid_search`]: A* and Dijkstra, 4- or 8-connected, with typed errors for bad requests.
@@ -65,4 +67,5 @@ pub mod jmt;
 pub mod ptg;
 pub mod reeds_shepp;
 pub mod scenarios;
+pub mod speed_profile;
 pub mod tracking;
