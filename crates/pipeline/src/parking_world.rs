@@ -17,17 +17,15 @@ use crate::scenario::parking::{ParkingSpec, build_lot, footprint_collides};
 use crate::scenario::{LoadedScenario, SensorSpec};
 use common::geometry::{OrientedBox, Pose2};
 use common::maps::{Landmark, LandmarkMap, OccupancyGrid};
-use common::messages::{Health, Trajectory, TrajectoryPoint};
-use common::motion::arc;
+use common::messages::{Health, Trajectory};
 use common::time::{Duration, Stamp};
-use common::units::angle_diff;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sim::sensors::{LocalizationInput, simulate_localization_input};
 use sim::{TICK_S, WorldError};
 use std::sync::Arc;
 use trajectory::hybrid_astar::{
-    Direction, Goal, HybridAStar, HybridAStarConfig, HybridPath, HybridPlan, VehicleConfig,
+    Direction, Goal, HybridAStar, HybridAStarConfig, HybridPath, HybridPlan, SpeedProfile, VehicleConfig,
 };
 
 /// The simulated parking lot with the ego in it.
@@ -156,194 +154,9 @@ fn ring_landmarks(lot: &OccupancyGrid, count: usize, rng: &mut ChaCha8Rng) -> La
     LandmarkMap::new(landmarks)
 }
 
-/// The speed profile along a parking path.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SpeedProfile {
-    /// Cruise speed, m/s.
-    pub speed_mps: f64,
-    /// Acceleration and deceleration, m/s^2.
-    pub accel_mps2: f64,
-    /// Standstill at each change of direction, seconds.
-    pub switch_pause_s: f64,
-}
-
-/// One constant-curvature piece of a path.
-struct Piece {
-    from: Pose2,
-    to: Pose2,
-    /// Signed length (negative in reverse), metres.
-    length_m: f64,
-    curvature_1pm: f64,
-    /// True when `arc(from, length_m, curvature_1pm)` reproduces `to` (else: interpolate linearly).
-    exact: bool,
-}
-
-impl Piece {
-    fn pose_at(&self, fraction: f64) -> Pose2 {
-        if self.exact {
-            arc(&self.from, self.length_m * fraction, self.curvature_1pm)
-        } else {
-            let p = self.from.position().lerp(self.to.position(), fraction);
-            Pose2::new(
-                p.x,
-                p.y,
-                self.from.heading_rad + angle_diff(self.to.heading_rad, self.from.heading_rad) * fraction,
-            )
-        }
-    }
-}
-
-fn pieces_of(path: &HybridPath) -> Vec<(Direction, Piece)> {
-    path.poses
-        .windows(2)
-        .map(|pair| {
-            let (from, to) = (pair[0].pose, pair[1].pose);
-            let direction = pair[1].direction;
-            let curvature_1pm = pair[1].curvature_1pm;
-            let chord_m = from.position().distance(to.position());
-            let turn_rad = angle_diff(to.heading_rad, from.heading_rad);
-            let length_m = if curvature_1pm.abs() > 1e-9 && turn_rad.abs() > 1e-9 {
-                turn_rad / curvature_1pm
-            } else {
-                direction.sign() * chord_m
-            };
-            let end = arc(&from, length_m, curvature_1pm);
-            let exact = end.position().distance(to.position()) < 1e-3
-                && angle_diff(end.heading_rad, to.heading_rad).abs() < 1e-3
-                && length_m.abs() <= 4.0 * chord_m + 1e-6;
-            let length_m = if exact { length_m } else { direction.sign() * chord_m };
-            (direction, Piece { from, to, length_m, curvature_1pm, exact })
-        })
-        .collect()
-}
-
-/// Jerk bound of the parking speed profile, m/s^3 (a comfortable, slow manoeuvre).
-const PARKING_MAX_JERK_MPS3: f64 = 1.0;
-/// Bound on the jerk of a curvature step between arcs, m/s^3 (over one tick, as the report
-/// measures it; half the highway limit).
-const PARKING_STEP_JERK_MPS3: f64 = 5.0;
-
-/// Distance, speed and acceleration after `t_s` on a smooth speed profile over `length_m`, from
-/// and to rest (also returns the total duration). Each ramp is a smoothstep in speed,
-/// `v = peak (3u^2 - 2u^3)` over `ramp_s`, so the acceleration is continuous (at most
-/// `profile.accel_mps2`) and the jerk is bounded by [`PARKING_MAX_JERK_MPS3`]; short pieces
-/// lower the peak speed until both ramps fit.
-fn speed_profile(length_m: f64, profile: SpeedProfile) -> (f64, impl Fn(f64) -> (f64, f64, f64)) {
-    let accel_mps2 = profile.accel_mps2.max(1e-6);
-    // Peak acceleration 1.5 peak / ramp and start jerk 6 peak / ramp^2 set the ramp's length.
-    let ramp_for = |peak_mps: f64| (1.5 * peak_mps / accel_mps2).max((6.0 * peak_mps / PARKING_MAX_JERK_MPS3).sqrt());
-    let fits = |peak_mps: f64| peak_mps * ramp_for(peak_mps) <= length_m;
-    let mut peak_mps = profile.speed_mps.max(0.0);
-    if !fits(peak_mps) {
-        let (mut low, mut high) = (0.0, peak_mps);
-        for _ in 0..60 {
-            let mid = 0.5 * (low + high);
-            if fits(mid) { low = mid } else { high = mid }
-        }
-        peak_mps = low;
-    }
-    let ramp_s = ramp_for(peak_mps).max(1e-9);
-    let ramp_m = 0.5 * peak_mps * ramp_s;
-    let cruise_s = if peak_mps > 1e-9 { ((length_m - 2.0 * ramp_m) / peak_mps).max(0.0) } else { 0.0 };
-    let total_s = if peak_mps > 1e-9 { 2.0 * ramp_s + cruise_s } else { 0.0 };
-    let ramp = move |t: f64| {
-        let u = (t / ramp_s).clamp(0.0, 1.0);
-        (
-            peak_mps * ramp_s * (u * u * u - 0.5 * u * u * u * u),
-            peak_mps * u * u * (3.0 - 2.0 * u),
-            peak_mps * 6.0 * u * (1.0 - u) / ramp_s,
-        )
-    };
-    let at = move |t: f64| {
-        let t = t.clamp(0.0, total_s);
-        if t < ramp_s {
-            ramp(t)
-        } else if t < ramp_s + cruise_s {
-            (ramp_m + peak_mps * (t - ramp_s), peak_mps, 0.0)
-        } else {
-            let (s_m, v_mps, a_mps2) = ramp(total_s - t);
-            (length_m - s_m, v_mps, -a_mps2)
-        }
-    };
-    (total_s, at)
-}
-
-/// The path as a trajectory from `start`: per driving direction a smooth speed profile from
-/// and to a standstill, a pause between directions, points every 0.02 s on the path's arcs (plus
-/// the end of each direction). Speeds and accelerations are signed (negative in reverse).
-#[must_use]
+/// The parking retiming: `trajectory::hybrid_astar::retime` at the world's tick.
 pub fn retime(path: &HybridPath, start: Stamp, profile: SpeedProfile) -> Trajectory {
-    let pieces = pieces_of(path);
-    let mut points = Vec::new();
-    let Some(first) = path.poses.first() else {
-        return Trajectory { stamp: start, points, health: Health::degraded("an empty path") };
-    };
-    let point = |t_s: f64, pose: Pose2, speed_mps: f64, accel_mps2: f64, curvature_1pm: f64| TrajectoryPoint {
-        stamp: start + Duration::from_secs_f64(t_s),
-        x_m: pose.x_m,
-        y_m: pose.y_m,
-        heading_rad: pose.heading_rad,
-        speed_mps,
-        accel_mps2,
-        curvature_1pm,
-    };
-    let mut segment_start_s = 0.0;
-    let mut index = 0;
-    while index < pieces.len() {
-        let direction = pieces[index].0;
-        let end = pieces[index..].iter().position(|(d, _)| *d != direction).map_or(pieces.len(), |n| index + n);
-        let segment = &pieces[index..end];
-        let mut starts_m = Vec::with_capacity(segment.len());
-        let mut length_m = 0.0;
-        for (_, piece) in segment {
-            starts_m.push(length_m);
-            length_m += piece.length_m.abs();
-        }
-        // A step in curvature between two arcs steps the lateral acceleration by v^2 times it
-        // within one tick: the segment's speed is capped so that the worst step stays within
-        // PARKING_STEP_JERK_MPS3 (Hybrid A*'s arcs have piecewise-constant curvature).
-        let largest_step_1pm =
-            segment.windows(2).map(|w| (w[1].1.curvature_1pm - w[0].1.curvature_1pm).abs()).fold(0.0, f64::max);
-        let mut segment_profile = profile;
-        if largest_step_1pm > 1e-9 {
-            let cap_mps = (PARKING_STEP_JERK_MPS3 * TICK_S / largest_step_1pm).sqrt();
-            segment_profile.speed_mps = segment_profile.speed_mps.min(cap_mps);
-        }
-        let (total_s, at) = speed_profile(length_m, segment_profile);
-        let sign = direction.sign();
-        let end_pose = segment.last().map_or(first.pose, |(_, piece)| piece.to);
-        let steps = (total_s / TICK_S).ceil().max(1.0) as usize;
-        let mut current = 0;
-        // After a switch the segment's first point is the held pose pushed below.
-        let first_step = usize::from(!points.is_empty());
-        for k in first_step..=steps {
-            let t_s = if k == steps { total_s } else { k as f64 * TICK_S };
-            let (s_m, v_mps, a_mps2) = at(t_s);
-            while current + 1 < segment.len() && starts_m[current + 1] <= s_m {
-                current += 1;
-            }
-            let piece = &segment[current].1;
-            let piece_length_m = piece.length_m.abs();
-            let pose = if k == steps {
-                end_pose
-            } else if piece_length_m > 0.0 {
-                piece.pose_at(((s_m - starts_m[current]) / piece_length_m).clamp(0.0, 1.0))
-            } else {
-                piece.to
-            };
-            points.push(point(segment_start_s + t_s, pose, sign * v_mps, sign * a_mps2, piece.curvature_1pm));
-        }
-        index = end;
-        if index < pieces.len() {
-            // The standstill at the switch (at least one tick): the end pose, held.
-            segment_start_s += total_s + profile.switch_pause_s.max(TICK_S);
-            points.push(point(segment_start_s, end_pose, 0.0, 0.0, 0.0));
-        }
-    }
-    if points.is_empty() {
-        points.push(point(0.0, first.pose, 0.0, 0.0, 0.0));
-    }
-    Trajectory { stamp: start, points, health: Health::Nominal }
+    trajectory::hybrid_astar::retime(path, start, profile, TICK_S)
 }
 
 /// The trajectory stage's input: the ego's true pose (the point-following world tracks the plan
@@ -543,7 +356,11 @@ mod tests {
         for w in points.windows(2) {
             let speed_mps = w[0].speed_mps.abs().max(w[1].speed_mps.abs());
             let step_jerk_mps3 = speed_mps * speed_mps * (w[1].curvature_1pm - w[0].curvature_1pm).abs() / TICK_S;
-            assert!(step_jerk_mps3 <= PARKING_STEP_JERK_MPS3 + 1e-6, "{step_jerk_mps3} m/s^3 at {:?}", w[1].stamp);
+            assert!(
+                step_jerk_mps3 <= trajectory::hybrid_astar::PARKING_STEP_JERK_MPS3 + 1e-6,
+                "{step_jerk_mps3} m/s^3 at {:?}",
+                w[1].stamp
+            );
         }
         // Consecutive points are at most one tick of cruise apart along the path.
         for w in points.windows(2) {

@@ -9,7 +9,7 @@
 
 use crate::scenario::{LoadedScenario, ScenarioError};
 use common::checked::{Finite, NonNegative, Positive};
-use common::geometry::{OrientedBox, Pose2, Vec2};
+use common::geometry::{Pose2, Vec2};
 use common::maps::MapLine;
 use common::maps::OccupancyGrid;
 use serde::{Deserialize, Serialize};
@@ -319,34 +319,7 @@ pub fn lot_lines(grid: &OccupancyGrid) -> Vec<MapLine> {
     lines
 }
 
-/// True when the footprint overlaps an occupied cell or leaves the grid (the exact box test on
-/// the cells under the footprint's bounding box).
-#[must_use]
-pub fn footprint_collides(grid: &OccupancyGrid, footprint: &OrientedBox) -> bool {
-    let corners = footprint.corners();
-    let size = grid.size_m();
-    let origin = grid.origin();
-    let mut low = Vec2::splat(f64::INFINITY);
-    let mut high = Vec2::splat(f64::NEG_INFINITY);
-    for corner in corners {
-        let relative = corner - origin;
-        if !(relative.x >= 0.0 && relative.y >= 0.0 && relative.x < size.x && relative.y < size.y) {
-            return true;
-        }
-        low = low.min(relative);
-        high = high.max(relative);
-    }
-    let cell_m = grid.cell_size_m();
-    let (c0, r0) = ((low.x / cell_m) as usize, (low.y / cell_m) as usize);
-    let c1 = ((high.x / cell_m) as usize).min(grid.columns() - 1);
-    let r1 = ((high.y / cell_m) as usize).min(grid.rows() - 1);
-    (r0..=r1).any(|row| {
-        (c0..=c1).any(|column| {
-            grid.is_occupied(column, row)
-                && footprint.overlaps(&OrientedBox::new(grid.cell_center(column, row), 0.0, cell_m, cell_m))
-        })
-    })
-}
+pub use trajectory::collision::footprint_collides;
 
 /// The road a parking scenario gets when it leaves `road` out (it is not driven): 100 m, three
 /// lanes, so the ego's default lane exists.
@@ -501,7 +474,7 @@ mod tests {
         // 3 + 8 * 2.6 + 8 m by 2 * (0.5 + 4.8) + 6.7 m at 0.25 m.
         assert_eq!((grid.columns(), grid.rows()), (128, 70));
         let vehicle = spec.vehicle(4.3, 2.0);
-        let slot_box = OrientedBox::from_reference_pose(&spec.slot, 3.3, 1.0, 2.0);
+        let slot_box = common::geometry::OrientedBox::from_reference_pose(&spec.slot, 3.3, 1.0, 2.0);
         assert!(!footprint_collides(&grid, &slot_box));
         let neighbour = Pose2::new(spec.slot.x_m - 2.6, spec.slot.y_m, spec.slot.heading_rad);
         assert!(footprint_collides(&grid, &vehicle.footprint().at(&neighbour)));
