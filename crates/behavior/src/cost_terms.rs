@@ -135,6 +135,23 @@ impl Default for CostTerms<f64> {
     }
 }
 
+/// Weights as a scenario file states them: each one checked on parsing (finite and at least 0),
+/// so a bad weight is reported where it is written; a field left out keeps its cruise weight.
+impl Default for CostTerms<common::checked::NonNegative> {
+    fn default() -> Self {
+        CostTerms::cruise()
+            .map(|weight| common::checked::NonNegative::new(weight).expect("the cruise weights are >= 0"))
+    }
+}
+
+impl CostTerms<common::checked::NonNegative> {
+    /// The checked weights as plain numbers.
+    #[must_use]
+    pub fn weights(self) -> CostTerms<f64> {
+        self.map(common::checked::NonNegative::get)
+    }
+}
+
 impl<T: Clone> CostTerms<T> {
     /// The same value for every term.
     pub fn splat(value: T) -> Self {

@@ -688,8 +688,8 @@ impl IntersectionWorld {
 /// still stop (at 2.5 m/s^2, after 0.3 s of build-up) with its front 1 m before the stop line.
 #[must_use]
 pub fn can_stop_before(path: &LanePath, s_m: f64, speed_mps: f64, length_m: f64) -> bool {
-    let stopping_m = speed_mps * speed_mps / (2.0 * EGO_COMFORT_DECEL_MPS2) + 0.3 * speed_mps;
-    stopping_m <= path.stop_line_s_m - STOP_MARGIN_M - 0.5 * length_m - s_m + 1.0
+    let stop = trajectory::speed_profile::StopLine { s_m: path.stop_line_s_m, margin_m: STOP_MARGIN_M };
+    trajectory::speed_profile::can_stop_before(&planner::EGO_LIMITS, stop, s_m, speed_mps, length_m)
 }
 
 /// The distance between two boxes (0 when they overlap), metres.

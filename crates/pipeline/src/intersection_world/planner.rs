@@ -2,6 +2,7 @@
 //! speed profile along the route.
 
 use super::*;
+use trajectory::speed_profile::{Leader, Profile, ProfileLimits, ProfileStart};
 
 /// The planner's input: the ego's state on its route (the world's truth; this run has no
 /// localization) and the latest predictions.
@@ -85,16 +86,18 @@ impl IntersectionPlan {
     }
 }
 
-/// One simulated speed profile along a path.
-pub(super) struct Profile {
-    pub(super) s_m: Vec<f64>,
-    pub(super) speed_mps: Vec<f64>,
-    pub(super) accel_mps2: Vec<f64>,
-}
+/// The ego's limits along its route (`trajectory::speed_profile`'s profile at the world's tick).
+pub(super) const EGO_LIMITS: ProfileLimits = ProfileLimits {
+    max_accel_mps2: EGO_MAX_ACCEL_MPS2,
+    comfort_decel_mps2: EGO_COMFORT_DECEL_MPS2,
+    max_decel_mps2: EGO_MAX_DECEL_MPS2,
+    max_jerk_mps3: EGO_MAX_JERK_MPS3,
+    step_s: TICK_S,
+};
 
-/// The ego's speed profile: the path's speed limit tracked by IDM's free-road term, IDM braking
-/// for a leader (assumed at constant speed) and for a standing target at `stop_at_m`, the
-/// acceleration jerk-limited and the braking faded near standstill, every 0.02 s for `horizon_s`.
+/// The ego's speed profile along `path` (`trajectory::speed_profile::simulate_profile` under the
+/// path's speed limits): from `start` (s, speed, acceleration), to a standing target at
+/// `stop_at_m` and behind a `leader` (gap, speed) if given, for `horizon_s`.
 pub(super) fn simulate_profile(
     path: &LanePath,
     start: (f64, f64, f64),
@@ -102,58 +105,15 @@ pub(super) fn simulate_profile(
     leader: Option<(f64, f64)>,
     horizon_s: f64,
 ) -> Profile {
-    let steps = (horizon_s / TICK_S).round() as usize;
-    let (mut s, mut v, mut a) = start;
-    let mut profile = Profile {
-        s_m: Vec::with_capacity(steps + 1),
-        speed_mps: Vec::with_capacity(steps + 1),
-        accel_mps2: Vec::with_capacity(steps + 1),
-    };
-    let s_start = s;
-    let idm = |v: f64, v0: f64, gap: f64, closing: f64, min_gap: f64| {
-        let desired =
-            min_gap + (v * 1.2 + v * closing / (2.0 * (EGO_MAX_ACCEL_MPS2 * EGO_COMFORT_DECEL_MPS2).sqrt())).max(0.0);
-        EGO_MAX_ACCEL_MPS2 * (1.0 - (v / v0.max(0.1)).powi(4) - (desired / gap.max(0.05)).powi(2))
-    };
-    for k in 0..=steps {
-        profile.s_m.push(s);
-        profile.speed_mps.push(v);
-        profile.accel_mps2.push(a);
-        let t = k as f64 * TICK_S;
-        let v0 = path.speed_limit_at(s);
-        let mut wanted = EGO_MAX_ACCEL_MPS2 * (1.0 - (v / v0.max(0.1)).powi(4));
-        // A lower limit ahead (a turn): the constant deceleration that meets it, aimed half a
-        // second of travel early since the jerk limit makes the braking build up gradually.
-        let mut ahead_m = 2.0;
-        while ahead_m <= 60.0 {
-            let limit = path.speed_limit_at(s + ahead_m);
-            if limit < v {
-                let distance_m = (ahead_m - 0.5 * v).max(0.5);
-                wanted = wanted.min((limit * limit - v * v) / (2.0 * distance_m));
-            }
-            ahead_m += 2.0;
-        }
-        if let Some(target) = stop_at_m {
-            wanted = wanted.min(idm(v, v0, target - s + 0.3, v, 0.3));
-        }
-        if let Some((gap0, leader_speed)) = leader {
-            let gap = gap0 + leader_speed * t - (s - s_start);
-            wanted = wanted.min(idm(v, v0, gap, v - leader_speed, 2.0));
-        }
-        let mut wanted = wanted.clamp(-EGO_MAX_DECEL_MPS2, EGO_MAX_ACCEL_MPS2);
-        // Braking fades with the speed, so the car comes to rest without a jerk.
-        wanted = wanted.max(-v / 0.6);
-        let step = EGO_MAX_JERK_MPS3 * TICK_S;
-        a += (wanted - a).clamp(-step, step);
-        let mut v_next = v + a * TICK_S;
-        if v_next < 0.0 {
-            v_next = 0.0;
-            a = 0.0;
-        }
-        s += 0.5 * (v + v_next) * TICK_S;
-        v = v_next;
-    }
-    profile
+    let (s_m, speed_mps, accel_mps2) = start;
+    trajectory::speed_profile::simulate_profile(
+        &|s_m: f64| path.speed_limit_at(s_m),
+        &EGO_LIMITS,
+        ProfileStart { s_m, speed_mps, accel_mps2 },
+        stop_at_m,
+        leader.map(|(gap_m, speed_mps)| Leader { gap_m, speed_mps }),
+        horizon_s,
+    )
 }
 
 /// The planner stage: decides go or yield with [`decide`] (until committed), then plans the

@@ -169,74 +169,11 @@ pub enum LandmarkSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BehaviorSpec {
-    /// The cruise weights of the cost functions; the approaching-goal and degraded-input sets
-    /// are derived from them as `behavior::config::WeightSets::from_cruise` does.
-    pub weights: WeightsSpec,
-}
-
-/// One weight per behavior cost function (see `behavior::config::Weights`); missing fields keep
-/// their defaults.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-#[allow(missing_docs)] // the fields are `behavior::config::Weights`'s, documented there
-pub struct WeightsSpec {
-    pub collision: NonNegative,
-    pub acceleration: NonNegative,
-    pub buffer: NonNegative,
-    pub time_to_collision: NonNegative,
-    pub traffic_speed: NonNegative,
-    pub target_gap: NonNegative,
-    pub speed_limit: NonNegative,
-    pub off_road: NonNegative,
-    pub jerk: NonNegative,
-    pub lane_change: NonNegative,
-    pub reversal: NonNegative,
-    pub lane_speed: NonNegative,
-    pub goal_distance: NonNegative,
-}
-
-impl Default for WeightsSpec {
-    fn default() -> Self {
-        let w = behavior::config::Weights::cruise();
-        let n = |value: f64| NonNegative::new(value).expect("the default weights are non-negative");
-        Self {
-            collision: n(w.collision),
-            acceleration: n(w.acceleration),
-            buffer: n(w.buffer),
-            time_to_collision: n(w.time_to_collision),
-            traffic_speed: n(w.traffic_speed),
-            target_gap: n(w.target_gap),
-            speed_limit: n(w.speed_limit),
-            off_road: n(w.off_road),
-            jerk: n(w.jerk),
-            lane_change: n(w.lane_change),
-            reversal: n(w.reversal),
-            lane_speed: n(w.lane_speed),
-            goal_distance: n(w.goal_distance),
-        }
-    }
-}
-
-impl WeightsSpec {
-    /// The weights.
-    #[must_use]
-    pub fn weights(&self) -> behavior::config::Weights {
-        behavior::config::Weights {
-            collision: self.collision.get(),
-            acceleration: self.acceleration.get(),
-            buffer: self.buffer.get(),
-            time_to_collision: self.time_to_collision.get(),
-            traffic_speed: self.traffic_speed.get(),
-            target_gap: self.target_gap.get(),
-            speed_limit: self.speed_limit.get(),
-            off_road: self.off_road.get(),
-            jerk: self.jerk.get(),
-            lane_change: self.lane_change.get(),
-            reversal: self.reversal.get(),
-            lane_speed: self.lane_speed.get(),
-            goal_distance: self.goal_distance.get(),
-        }
-    }
+    /// The cruise weights of the cost functions, one per `behavior::cost_terms::CostTerms` term
+    /// (each checked on parsing; a missing one keeps its cruise weight); the approaching-goal and
+    /// degraded-input sets are derived from them as `behavior::config::WeightSets::from_cruise`
+    /// does.
+    pub weights: behavior::cost_terms::CostTerms<NonNegative>,
 }
 
 /// The trajectory planner's limits and hard gaps (see
@@ -597,17 +534,20 @@ mod tests {
         assert_eq!(defaults.planner, PlannerSpec::default());
         let text = MINIMAL.replace(
             "name: \"test\",",
-            "name: \"test\",\n    behavior: BehaviorSpec(weights: WeightsSpec(lane_change: 300.0)),\n    planner: PlannerSpec(max_jerk_mps3: 6.0, min_stationary_gap_m: 12.0),",
+            "name: \"test\",\n    behavior: BehaviorSpec(weights: CostTerms(lane_change: 300.0)),\n    planner: PlannerSpec(max_jerk_mps3: 6.0, min_stationary_gap_m: 12.0),",
         );
         let scenario = parse(&text, "s.ron", Path::new(".")).unwrap().scenario;
         assert_eq!(scenario.behavior.weights.lane_change.get(), 300.0);
-        assert_eq!(scenario.behavior.weights.collision, WeightsSpec::default().collision);
+        assert_eq!(
+            scenario.behavior.weights.collision,
+            behavior::cost_terms::CostTerms::<NonNegative>::default().collision
+        );
         assert_eq!(scenario.planner.max_jerk_mps3.get(), 6.0);
         assert_eq!(scenario.planner.min_stationary_gap_m.get(), 12.0);
         assert_eq!(scenario.planner.max_accel_mps2, PlannerSpec::default().max_accel_mps2);
         let bad = MINIMAL.replace(
             "name: \"test\",",
-            "name: \"test\",\n    behavior: BehaviorSpec(weights: WeightsSpec(jerk: -1.0)),\n    planner: PlannerSpec(limit_safety_factor: 0.0, max_accel_mps2: inf, colour: 1),",
+            "name: \"test\",\n    behavior: BehaviorSpec(weights: CostTerms(jerk: -1.0)),\n    planner: PlannerSpec(limit_safety_factor: 0.0, max_accel_mps2: inf, colour: 1),",
         );
         let found = errors(&bad);
         assert!(found.len() >= 3, "{found:?}");
