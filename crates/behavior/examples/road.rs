@@ -1,5 +1,5 @@
 //! The lesson's road exercise:
-//! `cargo run --release -p behavior --example road -- --seed N [--json]`.
+//! `cargo run --release -p drive-stack-behavior --example road -- --seed N [--json]`.
 //!
 //! Prints the outcome; with `--json` the last line is one JSON object with `reached_goal`,
 //! `time_s`, `final_lane`, `lane_changes` and `collisions`. `--seeds A..=B` runs a range and prints

@@ -17,7 +17,7 @@
 //!    literal, so the compiler points there).
 //! 3. If a situation scales it, say so in [`crate::config::WeightSets::from_cruise`]. Weight files
 //!    without the new field still parse (it keeps its cruise weight); rewrite the shipped ones with
-//!    `UPDATE_CONFIG=1 cargo test -p behavior --test config_files` and review the diff.
+//!    `UPDATE_CONFIG=1 cargo test -p drive-stack-behavior --test config_files` and review the diff.
 
 use serde::{Deserialize, Serialize};
 

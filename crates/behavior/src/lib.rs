@@ -9,7 +9,7 @@
 //! `road_exercise` (behind the `fixtures` feature, off by default) is the lesson's road exercise
 //! as a deterministic simulation, a fixture for the `road` example, the `step` bench and the
 //! tests; the crate's self dev-dependency turns the feature on for them, so a plain
-//! `cargo test -p behavior` runs every test.
+//! `cargo test -p drive-stack-behavior` runs every test.
 //!
 //! Architecture invariant: no IO, no threads, no clock reads; `step` never fails and never panics
 //! (bad input gives a documented safe decision with degraded health). Depends on `common` only.

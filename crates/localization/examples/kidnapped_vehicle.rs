@@ -1,7 +1,7 @@
 //! Runs the particle filter on the Udacity kidnapped-vehicle data with the upstream evaluation
 //! protocol (see `shared/data/README.md`) and prints the scores, optionally as JSON.
 //!
-//! `cargo run --release -p localization --example kidnapped_vehicle -- --data DIR [--particles N]
+//! `cargo run --release -p drive-stack-localization --example kidnapped_vehicle -- --data DIR [--particles N]
 //! [--seed S] [--global] [--kidnap-at STEP] [--json]`
 //!
 //! The filter runs with [`localization::evaluation::log_config`]: the generic defaults plus the

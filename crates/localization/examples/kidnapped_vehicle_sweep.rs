@@ -3,7 +3,7 @@
 //! 1000) and prints the worst figures of each mode, and every run whose error after step 100
 //! reaches 0.2 m with the steps where it does.
 //!
-//! `cargo run --release -p localization --example kidnapped_vehicle_sweep -- --data DIR
+//! `cargo run --release -p drive-stack-localization --example kidnapped_vehicle_sweep -- --data DIR
 //! [--seeds 40] [--particles N]`
 //!
 //! The filter runs with [`localization::evaluation::log_config`], as in the tests.

@@ -2,7 +2,7 @@
 //! sigma 1 m, maximum distance 100 m, parked at a landmark +-1 m) on a map, a controls file and
 //! an observation folder, and prints the final belief.
 //!
-//! `cargo run --release -p localization --example markov_1d -- --map FILE --controls FILE
+//! `cargo run --release -p drive-stack-localization --example markov_1d -- --map FILE --controls FILE
 //! --observations DIR [--json]` (a sample is in `examples/data/markov_1d`).
 
 use clap::Parser;

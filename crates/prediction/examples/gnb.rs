@@ -2,7 +2,7 @@
 //! trains on a states/labels pair, reports k-fold cross-validated accuracy on the training set,
 //! then the accuracy and confusion matrix on a test pair (which may be the training files).
 //!
-//! `cargo run --release -p prediction --example gnb -- --train-states FILE --train-labels FILE
+//! `cargo run --release -p drive-stack-prediction --example gnb -- --train-states FILE --train-labels FILE
 //! --test-states FILE --test-labels FILE [--json]`; with `--json` the last line is
 //! `{"accuracy": .., "confusion": {"left": {"left": n, ...}, ...}}` (outer key: true intent).
 

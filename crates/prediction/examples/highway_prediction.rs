@@ -8,7 +8,7 @@
 //! ablation, without the intent fusion (`intent: None`) and also without the lane-change
 //! duration estimate (every change a 4 s template, the earlier model).
 //!
-//! `cargo run --release -p prediction --example highway_prediction [--objects N] [--duration S]
+//! `cargo run --release -p drive-stack-prediction --example highway_prediction [--objects N] [--duration S]
 //! [--seed N] [--shortest S] [--map FILE] [--json]`; with `--json` the last line is one JSON
 //! object.
 

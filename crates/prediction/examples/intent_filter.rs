@@ -8,7 +8,7 @@
 //! intent per vehicle; then the snapshot debounced and both at higher thresholds. The defaults
 //! reproduce `tests/intent.rs`.
 //!
-//! `cargo run --release -p prediction --example intent_filter [--seeds N] [--objects N]
+//! `cargo run --release -p drive-stack-prediction --example intent_filter [--seeds N] [--objects N]
 //! [--shortest S] [--longest S] [--d-noise M] [--v-noise MPS] [--phases K] [--features LIST]
 //! [--stay P] [--cap NATS] [--json]`
 

@@ -5,7 +5,7 @@
 //! set online against the cluster prototypes and prints the accuracy as a function of the
 //! fraction of the trajectory seen, and at each vehicle's closest approach to the centre.
 //!
-//! `cargo run --release -p prediction --example intersection_clustering [--json] [--seed N]`;
+//! `cargo run --release -p drive-stack-prediction --example intersection_clustering [--json] [--seed N]`;
 //! with `--json` the last line is one JSON object with the same figures.
 
 use clap::Parser;

@@ -4,7 +4,7 @@
 //! follows the leader and changes to a faster free lane. Prints the planner's cost per cycle and
 //! the driven figures (speed, total acceleration and jerk over 0.02 s, collisions).
 //!
-//! `cargo run --release -p trajectory --example frenet_drive -- --vehicles 15 --duration 120 --json`
+//! `cargo run --release -p drive-stack-trajectory --example frenet_drive -- --vehicles 15 --duration 120 --json`
 
 use clap::Parser;
 use common::frenet::{Closure, FrenetRoad, Lanes};

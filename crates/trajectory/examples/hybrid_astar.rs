@@ -1,13 +1,13 @@
 //! Hybrid A* on a grid CSV from the command line.
 //!
 //! ```text
-//! cargo run --release -p trajectory --example hybrid_astar -- \
+//! cargo run --release -p drive-stack-trajectory --example hybrid_astar -- \
 //!     --grid crates/trajectory/examples/data/reference_demo.csv --cell-size 2 \
 //!     --start 10,10,1.5708 --goal 50,50,-1.5708 --heading-bins 24 --step 3 --json
-//! cargo run --release -p trajectory --example hybrid_astar -- \
+//! cargo run --release -p drive-stack-trajectory --example hybrid_astar -- \
 //!     --grid crates/trajectory/examples/data/parking_lot.csv --cell-size 0.25 \
 //!     --start 3,8.6,0 --goal 14.9,2,1.5708 --heading-bins 72 --step 1 --json
-//! cargo run --release -p trajectory --example hybrid_astar -- \
+//! cargo run --release -p drive-stack-trajectory --example hybrid_astar -- \
 //!     --grid crates/trajectory/examples/data/maze.csv --start 2,2,0 --goal 14,14,1.5708 \
 //!     --wheelbase 0.5 --length 0.8 --width 0.5 --rear-overhang 0.15 --steer-samples 7 --step 1 \
 //!     --heading-bins 36 --json

@@ -2,7 +2,7 @@
 //! `--end s,v,a` over `--duration T` seconds, printed as its six coefficients (with `--json`,
 //! the last line is `{"coefficients": [a0, ..., a5]}`).
 //!
-//! `cargo run --release -p trajectory --example jmt -- --start 0,10,0 --end 10,10,0 --duration 1 --json`
+//! `cargo run --release -p drive-stack-trajectory --example jmt -- --start 0,10,0 --end 10,10,0 --duration 1 --json`
 //! A duration that is not positive and finite, or a malformed state, exits with code 2.
 
 use clap::Parser;

@@ -1,7 +1,7 @@
 //! Reference planning problems for tests, benches and example data (the lesson's fixture grids),
 //! behind the `fixtures` cargo feature (off by default): library users do not compile them.
 //! The crate's own tests, benches and examples always have it: `Cargo.toml` lists the crate as
-//! its own dev-dependency with the feature on, so a plain `cargo test -p trajectory` (and
+//! its own dev-dependency with the feature on, so a plain `cargo test -p drive-stack-trajectory` (and
 //! `cargo test --workspace`) runs the `hybrid_astar` tests and `cargo clippy --all-targets`
 //! lints them. Other crates enable it with `features = ["fixtures"]`. The problems themselves
 //! live in `scenarios/fixtures.rs`.
