@@ -204,6 +204,20 @@ impl Report {
         }
     }
 
+    /// Notes the ego's overlaps at simulated time `at_s`: `colliding_with` are the ids of what it
+    /// overlaps now; entering an overlap (none the tick before, `was_colliding` false) counts as
+    /// a collision and the first few are kept with the other's id. Returns whether it overlaps now.
+    pub fn record_collisions(&mut self, at_s: f64, colliding_with: &[u32], was_colliding: bool) -> bool {
+        let colliding = !colliding_with.is_empty();
+        if colliding && !was_colliding {
+            self.collisions += 1;
+            if self.collision_events.len() < 10 {
+                self.collision_events.push((at_s, colliding_with[0]));
+            }
+        }
+        colliding
+    }
+
     /// Records a kidnapping of the ego at simulated time `at_s`.
     pub fn record_kidnap(&mut self, at_s: f64) {
         self.kidnaps.push(KidnapReport { at_s, recovery_s: None });

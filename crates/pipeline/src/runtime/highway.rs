@@ -74,15 +74,8 @@ impl Highway {
     }
 
     fn record_collisions(&mut self, report: &mut Report) {
-        let colliding_with = self.world.collisions();
-        let colliding = !colliding_with.is_empty();
-        if colliding && !self.in_collision {
-            report.collisions += 1;
-            if report.collision_events.len() < 10 {
-                report.collision_events.push((self.world.now.as_secs_f64(), colliding_with[0]));
-            }
-        }
-        self.in_collision = colliding;
+        let colliding_with = &self.world.collisions();
+        self.in_collision = report.record_collisions(self.world.now.as_secs_f64(), colliding_with, self.in_collision);
     }
 
     fn frame(&self) -> OwnedFrame {

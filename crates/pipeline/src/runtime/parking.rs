@@ -86,15 +86,9 @@ impl Parking {
     }
 
     fn record_collisions(&mut self, report: &mut Report) {
-        let colliding = self.world.in_collision();
-        if colliding && !self.in_collision {
-            report.collisions += 1;
-            if report.collision_events.len() < 10 {
-                // The lot has no vehicle ids: 0 stands for the lot.
-                report.collision_events.push((self.world.now.as_secs_f64(), 0));
-            }
-        }
-        self.in_collision = colliding;
+        // The lot has no vehicle ids: 0 stands for the lot.
+        let colliding_with: &[u32] = if self.world.in_collision() { &[0] } else { &[] };
+        self.in_collision = report.record_collisions(self.world.now.as_secs_f64(), colliding_with, self.in_collision);
     }
 
     fn frame(&self) -> OwnedFrame {
