@@ -175,24 +175,11 @@ fn find_cycle(graph: &std::collections::BTreeMap<String, std::collections::BTree
     graph.keys().find_map(|node| visit(node, graph, &mut Vec::new(), &mut done))
 }
 
-/// Pipeline modules that still import the runtime that imports them (see the test below).
-const KNOWN_CALLBACKS_INTO_RUNTIME: [&str; 2] = ["parking_world", "intersection_world"];
-
 #[test]
 fn pipeline_modules_import_each_other_without_a_cycle() {
-    let mut graph = pipeline_module_graph(&workspace_root().join("crates/pipeline/src"));
+    let graph = pipeline_module_graph(&workspace_root().join("crates/pipeline/src"));
     for module in ["scenario", "runtime", "output", "cli", "ports"] {
         assert!(graph.contains_key(module), "pipeline has no `{module}` module: {:?}", graph.keys());
-    }
-    // Known and to be removed (issue 13): the parking and intersection worlds still hold their
-    // stage adapters and call the runtime to run themselves. Each such edge must still exist (so
-    // the exception goes when the edge does); any other cycle fails.
-    for world in KNOWN_CALLBACKS_INTO_RUNTIME {
-        let edges = graph.get_mut(world).expect("the world module exists while it is listed");
-        assert!(
-            edges.remove("runtime"),
-            "{world} no longer imports runtime: drop it from KNOWN_CALLBACKS_INTO_RUNTIME"
-        );
     }
     assert_eq!(find_cycle(&graph), None, "an import cycle between pipeline's modules");
     for forbidden in ["runtime", "cli"] {

@@ -8,16 +8,14 @@
 //!   module that creates threads and channels.
 //! - [`output`]: the report, metrics, run log, MCAP recording, replay, HTML and SVG.
 //! - [`cli`]: one run or a sweep from the command line.
-//! - [`parking_world`], [`intersection_world`]: the parking and intersection worlds with their
-//!   stages (moving to the `sim` crate and the stage crates; the
-//!   highway world, its traffic and the bicycle ego are in `sim` already).
+//!
+//! The simulated worlds (highway, parking lot, junction) are the `sim` crate's; every decision
+//! is a stage crate's.
 //!
 //! This is the only crate with threads, clocks, files and a command line.
 
 pub mod cli;
-pub mod intersection_world;
 pub mod output;
-pub mod parking_world;
 pub mod ports;
 pub mod runtime;
 pub mod scenario;

@@ -10,6 +10,8 @@
 
 pub mod bicycle;
 pub mod highway;
+pub mod intersection;
+pub mod parking;
 pub mod sensors;
 pub mod spec;
 pub mod traffic;

@@ -3,21 +3,25 @@
 //! planner gets the ego's true state on its route. The run ends when the ego completed its
 //! crossings, at `max_duration_s`, on Ctrl-C or when a stage panics.
 
-use super::{Drive, Ending, Flow, Inlets, Sinks};
-use crate::intersection_world::{IntersectionPlan, IntersectionPlanInput, IntersectionWorld, PredictionScorer};
+use super::stages::StackError;
+use super::stages::intersection::{ClusterPrediction, IntersectionPlanner, train};
+use super::{Drive, Ending, Flow, Inlets, RunOptions, RunOutcome, Sinks, Stages, run};
 use crate::output::metrics::MotionMetrics;
 use crate::output::recording::{MapLine, StaticMap};
 use crate::output::report::Report;
 use crate::output::run_log::OwnedFrame;
 use crate::output::sections::IntersectionReport;
-use crate::scenario::intersection::PathKind;
+use crate::ports::{IntersectionPlan, IntersectionPlanInput};
+use crate::scenario::LoadedScenario;
 use behavior::crossing::CrossingDecision;
 use common::frenet::Lanes;
 use common::geometry::OrientedBox;
 use common::maps::LandmarkMap;
 use common::messages::{Health, Predictions, Trajectory};
 use common::time::{Duration, Stamp};
+use prediction::clustering::PredictionScorer;
 use sim::TICK_S;
+use sim::intersection::{IntersectionWorld, PathKind, route_of};
 use std::sync::Arc;
 
 /// No lanes in a junction's metrics: one lane as wide as the world.
@@ -28,7 +32,7 @@ pub struct Intersection {
     world: IntersectionWorld,
     motion: MotionMetrics,
     outcome: IntersectionReport,
-    scorer: PredictionScorer,
+    scorer: PredictionScorer<PathKind>,
     speed_limit_mps: f64,
     map_lines: Vec<MapLine>,
     no_landmarks: LandmarkMap,
@@ -137,7 +141,7 @@ impl Drive for Intersection {
             CrossingDecision::Yield { .. } => self.outcome.yield_decisions += 1,
         }
         if sinks.log.is_active() {
-            let route = crate::scenario::intersection::route_of(&self.world.spec, plan.crossing);
+            let route = route_of(&self.world.spec, plan.crossing);
             let trajectory = Arc::new(plan.on_map(self.world.geometry.path(route)));
             sinks.log.plan(now, &trajectory);
             self.plan_trajectory = Some(trajectory);
@@ -163,8 +167,15 @@ impl Drive for Intersection {
     }
 
     fn advance(&mut self, tick: u64, sinks: &mut Sinks<'_>) -> Flow {
-        self.world.step(self.plan.as_deref());
-        self.scorer.on_tick(&self.world);
+        let next = self.world.next_stamp();
+        let ego_next = self
+            .world
+            .ego
+            .and_then(|ego| self.plan.as_ref().filter(|plan| plan.crossing == ego.crossing))
+            .and_then(|plan| plan.state_at(next));
+        self.world.step(ego_next);
+        let world = &self.world;
+        self.scorer.on_tick(world.now, &world.entered, |id| world.car_position(id));
         if self.world.teleported {
             self.motion.restart();
         }
@@ -188,7 +199,14 @@ impl Drive for Intersection {
         if !outcome.min_gap_m.is_finite() {
             outcome.min_gap_m = -1.0;
         }
-        self.scorer.report_into(outcome);
+        let scores = self.scorer.scores();
+        outcome.vehicles_scored = scores.vehicles_scored;
+        outcome.maneuver_accuracy = scores.maneuver_accuracy;
+        outcome.ade_1s_m = scores.ade_1s_m;
+        outcome.fde_1s_m = scores.fde_1s_m;
+        outcome.ade_3s_m = scores.ade_3s_m;
+        outcome.fde_3s_m = scores.fde_3s_m;
+        outcome.displacement_samples = scores.displacement_samples;
         if !outcome.completed {
             outcome.message = Some(match ending {
                 Ending::StageFailed(reason) => format!("the run ended early: {reason}"),
@@ -205,3 +223,38 @@ impl Drive for Intersection {
         report.intersection = Some(self.outcome);
     }
 }
+
+/// Trains the model, builds the stages and runs an intersection scenario.
+pub fn run_intersection_with_stack(loaded: &LoadedScenario, options: &RunOptions) -> Result<RunOutcome, StackError> {
+    let scenario = &loaded.scenario;
+    let spec = crate::scenario::intersection::spec_of(loaded)?;
+    let world = crate::scenario::intersection::world_of(loaded)?;
+    let training_start = super::wall_clock_now();
+    let model =
+        train(loaded, &world.geometry).map_err(|message| StackError::Config { stage: "prediction", message })?;
+    let training_wall_s = training_start.elapsed().as_secs_f64();
+    let summary = IntersectionReport {
+        crossings_required: spec.crossings,
+        training_tracks: model.tracks,
+        clusters_learned: model.clustering.clusters.len(),
+        cluster_purity: model.purity,
+        training_wall_s,
+        min_gap_m: f64::INFINITY,
+        ..IntersectionReport::default()
+    };
+    let labels = model.labels.clone();
+    let model = Arc::new(model);
+    let prediction = ClusterPrediction::new(model, spec.matcher_sigma_m.get(), spec.prediction_horizon_s.get());
+    let planner = IntersectionPlanner::new(
+        Arc::clone(&world.geometry),
+        spec,
+        scenario.ego.length_m.get(),
+        scenario.ego.width_m.get(),
+    );
+    let intersection = Intersection::new(world, summary, labels);
+    Ok(run(loaded, intersection, Stages::none().prediction(prediction).trajectory(planner), options)?)
+}
+
+#[cfg(test)]
+#[path = "intersection_tests.rs"]
+mod tests;

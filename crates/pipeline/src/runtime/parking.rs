@@ -3,14 +3,15 @@
 //! stands in the slot within the tolerances at the end of its plan, when planning fails (no
 //! path: not parked, with the reason), at `max_duration_s`, on Ctrl-C or when a stage panics.
 
-use super::{Drive, Ending, Flow, Inlets, Sinks};
+use super::stages::StackError;
+use super::stages::parking::build_parking_stack;
+use super::{Drive, Ending, Flow, Inlets, RunOptions, RunOutcome, Sinks, Stages, run};
 use crate::output::metrics::MotionMetrics;
 use crate::output::recording::{MapLine, StaticMap};
 use crate::output::report::Report;
 use crate::output::run_log::OwnedFrame;
 use crate::output::sections::ParkingReport;
-use crate::parking_world::{ParkingPlan, ParkingPlanInput, ParkingWorld};
-use crate::ports::LocalizationOutput;
+use crate::ports::{LocalizationOutput, ParkingPlan, ParkingPlanInput};
 use crate::scenario::LoadedScenario;
 use common::frenet::Lanes;
 use common::geometry::Pose2;
@@ -18,6 +19,7 @@ use common::maps::LandmarkMap;
 use common::messages::{Health, PoseEstimate, Predictions, Trajectory};
 use common::time::{Duration, Stamp};
 use common::units::angle_diff;
+use sim::parking::ParkingWorld;
 use sim::{TICK_S, WorldError};
 use std::sync::Arc;
 
@@ -216,3 +218,15 @@ impl Drive for Parking {
         report.parking = Some(self.outcome);
     }
 }
+
+/// Runs a parking scenario with the particle filter and Hybrid A*.
+pub fn run_parking_with_stack(loaded: &LoadedScenario, options: &RunOptions) -> Result<RunOutcome, StackError> {
+    let world = crate::scenario::parking::world_of(loaded)?;
+    let (localization, planner) = build_parking_stack(loaded, &world)?;
+    let parking = Parking::new(loaded, world)?;
+    Ok(run(loaded, parking, Stages::none().localization(localization).trajectory(planner), options)?)
+}
+
+#[cfg(test)]
+#[path = "parking_tests.rs"]
+mod tests;

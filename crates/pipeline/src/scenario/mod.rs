@@ -62,7 +62,7 @@ pub struct Scenario {
     pub parking: Option<crate::scenario::parking::ParkingSpec>,
     /// An intersection run instead of a highway run (see `intersection.rs`); `None` for the highway.
     #[serde(default)]
-    pub intersection: Option<crate::scenario::intersection::IntersectionSpec>,
+    pub intersection: Option<sim::intersection::IntersectionSpec>,
 }
 
 fn default_seed() -> u64 {

@@ -2,8 +2,8 @@
 //! the lot as an occupancy grid (generated or read from a CSV file), the checks that locate a bad
 //! start, slot or lot file in the scenario text, and the report's parking section.
 //!
-//! The world and the stage adapters are in `parking_world.rs`; the kind of run is
-//! `runtime::parking`. Poses in a parking run are rear-axle poses (the Hybrid A* reference
+//! The world is `sim::parking` ([`world_of`] builds it), the stages
+//! `runtime::stages::parking`, the kind of run `runtime::parking`. Poses in a parking run are rear-axle poses (the Hybrid A* reference
 //! point): the ego's pose, the plan, the odometry and the localization estimate all describe the
 //! middle of the rear axle.
 
@@ -198,6 +198,27 @@ impl ParkingSpec {
     }
 }
 
+/// The scenario's parking section (an error for a scenario without one).
+pub fn spec_of(loaded: &LoadedScenario) -> Result<&ParkingSpec, sim::WorldError> {
+    loaded.scenario.parking.as_ref().ok_or_else(|| sim::WorldError::Road("the scenario has no parking section".into()))
+}
+
+/// The parking world of a scenario: its lot (generated, or read from its file), the start and
+/// the ego's geometry, on the run's seed.
+pub fn world_of(loaded: &LoadedScenario) -> Result<sim::parking::ParkingWorld, sim::WorldError> {
+    let scenario = &loaded.scenario;
+    let spec = spec_of(loaded)?;
+    let lot = build_lot(&spec.lot, loaded).map_err(|e| sim::WorldError::Road(format!("parking lot: {e}")))?;
+    Ok(sim::parking::ParkingWorld::new(sim::parking::ParkingSetup {
+        lot,
+        start: Pose2::new(spec.start.x_m, spec.start.y_m, spec.start.heading_rad),
+        vehicle: spec.vehicle(scenario.ego.length_m.get(), scenario.ego.width_m.get()),
+        landmarks: spec.landmarks,
+        sensors: scenario.sensors,
+        seed: scenario.seed,
+    }))
+}
+
 /// Builds the lot grid; `loaded` resolves a CSV path.
 pub fn build_lot(lot: &LotSpec, loaded: &LoadedScenario) -> Result<OccupancyGrid, String> {
     match lot {
@@ -318,8 +339,6 @@ pub fn lot_lines(grid: &OccupancyGrid) -> Vec<MapLine> {
     lines.push(MapLine { points: vec![origin + size, origin + Vec2::new(0.0, size.y), origin], edge: true });
     lines
 }
-
-pub use trajectory::collision::footprint_collides;
 
 /// The road a parking scenario gets when it leaves `road` out (it is not driven): 100 m, three
 /// lanes, so the ego's default lane exists.
@@ -475,9 +494,9 @@ mod tests {
         assert_eq!((grid.columns(), grid.rows()), (128, 70));
         let vehicle = spec.vehicle(4.3, 2.0);
         let slot_box = common::geometry::OrientedBox::from_reference_pose(&spec.slot, 3.3, 1.0, 2.0);
-        assert!(!footprint_collides(&grid, &slot_box));
+        assert!(!trajectory::collision::footprint_collides(&grid, &slot_box));
         let neighbour = Pose2::new(spec.slot.x_m - 2.6, spec.slot.y_m, spec.slot.heading_rad);
-        assert!(footprint_collides(&grid, &vehicle.footprint().at(&neighbour)));
+        assert!(trajectory::collision::footprint_collides(&grid, &vehicle.footprint().at(&neighbour)));
     }
 
     #[test]

@@ -1,45 +1,4 @@
-//! Tests of the junction's geometry and the intersection section's checks.
-
-use super::*;
-
-fn spec() -> IntersectionSpec {
-    ron::from_str("IntersectionSpec()").unwrap()
-}
-
-#[test]
-fn paths_join_the_lanes_and_conflicts_are_geometric() {
-    let geometry = JunctionGeometry::new(&spec());
-    let h = geometry.half_size_m;
-    assert_eq!(geometry.paths.len(), 12);
-    for path in &geometry.paths {
-        assert!((path.stop_line_s_m - 60.0).abs() < 0.5, "{:?} {}", path.kind, path.stop_line_s_m);
-        // Consecutive points 0.2 m apart, heading continuous.
-        for w in path.points.windows(2) {
-            assert!((w[0].distance(w[1]) - 0.2).abs() < 0.02, "{:?}", path.kind);
-        }
-        for w in path.heading_rad.windows(2) {
-            assert!(common::units::angle_diff(w[1], w[0]).abs() < 0.1, "{:?}", path.kind);
-        }
-        let end = *path.points.last().unwrap();
-        assert!((end.x.abs().max(end.y.abs()) - (h + 60.0)).abs() < 0.3, "{:?} ends at {end}", path.kind);
-    }
-    let south_left = geometry.path(PathKind { approach: Approach::South, turn: Turn::Left });
-    let end = *south_left.points.last().unwrap();
-    assert!(end.x < 0.0 && (end.y - 1.75).abs() < 0.05, "exits west on the north lane: {end}");
-    let south_right = geometry.path(PathKind { approach: Approach::South, turn: Turn::Right });
-    let end = *south_right.points.last().unwrap();
-    assert!(end.x > 0.0 && (end.y + 1.75).abs() < 0.05, "exits east on the south lane: {end}");
-    assert!(south_right.speed_limit_mps.iter().any(|v| *v < 6.0), "slows for the turn");
-    let index = |approach, turn| PathKind { approach, turn }.index();
-    let c = &geometry.conflicts;
-    assert!(c[index(Approach::South, Turn::Left)][index(Approach::North, Turn::Straight)]);
-    assert!(c[index(Approach::South, Turn::Straight)][index(Approach::West, Turn::Straight)]);
-    assert!(c[index(Approach::South, Turn::Right)][index(Approach::West, Turn::Straight)], "merge");
-    assert!(!c[index(Approach::South, Turn::Straight)][index(Approach::North, Turn::Straight)]);
-    assert!(!c[index(Approach::South, Turn::Right)][index(Approach::North, Turn::Right)]);
-    assert_eq!(PathKind { approach: Approach::South, turn: Turn::Left }.exit(), Approach::West);
-    assert_eq!(PathKind { approach: Approach::East, turn: Turn::Right }.exit(), Approach::North);
-}
+//! Tests of the intersection section's checks.
 
 fn shipped_errors(replace: (&str, &str)) -> Vec<String> {
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");

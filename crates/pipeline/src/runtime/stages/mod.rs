@@ -17,6 +17,9 @@ use sim::highway::World;
 use sim::sensors::LocalizationInput;
 use std::sync::Arc;
 
+pub mod intersection;
+pub mod parking;
+
 /// The particle filter as the localization stage.
 pub struct LocalizationStage {
     filter: localization::particle_filter::ParticleFilter,
@@ -219,10 +222,10 @@ pub fn build_stack(
 /// Runs a scenario with the real stack.
 pub fn run_with_stack(loaded: &LoadedScenario, options: &RunOptions) -> Result<RunOutcome, StackError> {
     if loaded.scenario.parking.is_some() {
-        return crate::parking_world::run_parking_with_stack(loaded, options);
+        return super::parking::run_parking_with_stack(loaded, options);
     }
     if loaded.scenario.intersection.is_some() {
-        return crate::intersection_world::run_intersection_with_stack(loaded, options);
+        return super::intersection::run_intersection_with_stack(loaded, options);
     }
     let highway = Highway::new(loaded)?;
     let stages = build_stack(loaded, highway.world())?;

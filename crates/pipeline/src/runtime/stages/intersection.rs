@@ -1,104 +1,81 @@
-//! The intersection planner stage ([`IntersectionPlanner`]): go or yield, then a jerk-limited
-//! speed profile along the route.
+//! The intersection run's stages: the learned clustering prediction ([`train`] before the run,
+//! then [`ClusterPrediction`]: `prediction::clustering::ClusterPredictor`) and the planner
+//! ([`IntersectionPlanner`]): go or yield by `behavior::crossing::decide` (until committed), then
+//! `trajectory::speed_profile`'s jerk-limited speed profile along the route, to a stop 1 m before
+//! the stop line when yielding. The planner composes the two stage crates' decisions on the
+//! junction's lane paths; the rules are theirs.
 
-use super::*;
-use trajectory::speed_profile::{Leader, Profile, ProfileLimits, ProfileStart};
-
-/// The planner's input: the ego's state on its route (the world's truth; this run has no
-/// localization) and the latest predictions.
-#[derive(Debug, Clone)]
-pub struct IntersectionPlanInput {
-    /// Time of the state.
-    pub stamp: Stamp,
-    /// The crossing under way.
-    pub crossing: usize,
-    /// The ego's route.
-    pub route: PathKind,
-    /// Arc length of the ego's centre along the route, metres.
-    pub s_m: f64,
-    /// Speed, m/s.
-    pub speed_mps: f64,
-    /// Acceleration, m/s^2.
-    pub accel_mps2: f64,
-    /// The latest predictions.
-    pub predictions: Arc<Predictions>,
-}
-
-/// The planner's output: a speed profile along the route every 0.02 s from `stamp`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct IntersectionPlan {
-    /// The crossing it is for.
-    pub crossing: usize,
-    /// Time of the first sample.
-    pub stamp: Stamp,
-    /// Arc length of the ego's centre at each sample, metres.
-    pub s_m: Vec<f64>,
-    /// Speed at each sample, m/s.
-    pub speed_mps: Vec<f64>,
-    /// Acceleration at each sample, m/s^2.
-    pub accel_mps2: Vec<f64>,
-    /// The decision behind it.
-    pub decision: CrossingDecision,
-    /// True once the ego is committed to entering (it no longer reconsiders).
-    pub committed: bool,
-}
-
-impl IntersectionPlan {
-    /// The (arc length, speed, acceleration) the plan prescribes at `time`; `None` outside it.
-    #[must_use]
-    pub fn state_at(&self, time: Stamp) -> Option<(f64, f64, f64)> {
-        let offset_s = time.since(self.stamp).as_secs_f64();
-        if offset_s < 0.0 {
-            return None;
-        }
-        let position = offset_s / TICK_S;
-        let index = position.floor() as usize;
-        if index + 1 >= self.s_m.len() {
-            return None;
-        }
-        let f = position - index as f64;
-        let lerp = |v: &[f64]| v[index] + (v[index + 1] - v[index]) * f;
-        Some((lerp(&self.s_m), lerp(&self.speed_mps), lerp(&self.accel_mps2)))
-    }
-
-    /// The plan as a trajectory on the map along `path` (its route), every 0.1 s and its last
-    /// sample: what the recording and the report draw.
-    #[must_use]
-    pub fn on_map(&self, path: &LanePath) -> common::messages::Trajectory {
-        const EVERY_SAMPLES: usize = 5;
-        let last = self.s_m.len().saturating_sub(1);
-        let points = (0..self.s_m.len())
-            .filter(|k| k % EVERY_SAMPLES == 0 || *k == last)
-            .map(|k| {
-                let pose = path.pose_at(self.s_m[k]);
-                common::messages::TrajectoryPoint {
-                    stamp: self.stamp + Duration::from_secs_f64(k as f64 * TICK_S),
-                    x_m: pose.x_m,
-                    y_m: pose.y_m,
-                    heading_rad: pose.heading_rad,
-                    speed_mps: self.speed_mps.get(k).copied().unwrap_or(0.0),
-                    accel_mps2: self.accel_mps2.get(k).copied().unwrap_or(0.0),
-                    curvature_1pm: 0.0,
-                }
-            })
-            .collect();
-        common::messages::Trajectory { stamp: self.stamp, points, health: Health::Nominal }
-    }
-}
-
-/// The ego's limits along its route (`trajectory::speed_profile`'s profile at the world's tick).
-pub(super) const EGO_LIMITS: ProfileLimits = ProfileLimits {
-    max_accel_mps2: EGO_MAX_ACCEL_MPS2,
-    comfort_decel_mps2: EGO_COMFORT_DECEL_MPS2,
-    max_decel_mps2: EGO_MAX_DECEL_MPS2,
-    max_jerk_mps3: EGO_MAX_JERK_MPS3,
-    step_s: TICK_S,
+use crate::ports::{IntersectionPlan, IntersectionPlanInput};
+use crate::runtime::stage_thread::Stage;
+use crate::scenario::LoadedScenario;
+use behavior::crossing::{CrossingDecision, CrossingQuery, SweptBox, decide};
+use common::geometry::{OrientedBox, Vec2};
+use common::messages::{ObjectList, Predictions};
+use prediction::clustering::{
+    ClusterPredictor, ClusterPredictorConfig, ClusteringConfig, LabelledTrack, PrototypeModel,
 };
+use sim::TICK_S;
+use sim::intersection::world::STOP_MARGIN_M;
+use sim::intersection::{IntersectionSpec, JunctionGeometry, LanePath, PathKind, can_stop_before};
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use trajectory::speed_profile::{Leader, Profile, ProfileStart};
+
+/// The ego's conflict zone ends this far past the junction (merges onto its exit lane), metres.
+const ZONE_AFTER_M: f64 = 10.0;
+/// Points per resampled training track.
+const RESAMPLE_POINTS: usize = 48;
+/// Fewest training tracks to learn from.
+const MIN_TRAINING_TRACKS: usize = 12;
+
+/// The learned prediction model of a junction: clusters labelled with the true path.
+pub type LearnedModel = PrototypeModel<PathKind>;
+
+/// Simulates the scenario's traffic without the ego (`sim::intersection::training_tracks`),
+/// clusters the tracks and labels each cluster. Fails when there are too few tracks to learn from.
+pub fn train(loaded: &LoadedScenario, geometry: &Arc<JunctionGeometry>) -> Result<LearnedModel, String> {
+    let scenario = &loaded.scenario;
+    let spec = scenario.intersection.as_ref().ok_or("the scenario has no intersection section")?;
+    let tracks: Vec<LabelledTrack<PathKind>> =
+        sim::intersection::training_tracks(spec, geometry, scenario.seed, scenario.traffic.idm, scenario.sensors)
+            .into_iter()
+            .map(|t| LabelledTrack { label: t.kind, points: t.points, speeds_mps: t.speeds_mps })
+            .collect();
+    if tracks.len() < MIN_TRAINING_TRACKS {
+        return Err(format!(
+            "training recorded {} tracks in {} s: too few to learn from (raise training_s or arrivals_per_min)",
+            tracks.len(),
+            spec.training_s.get()
+        ));
+    }
+    let config = ClusteringConfig { resample_points: RESAMPLE_POINTS, merge_threshold_m: spec.merge_threshold_m.get() };
+    PrototypeModel::fit(&tracks, &config).map_err(|e| e.to_string())
+}
+
+/// The clustering prediction as the prediction stage.
+pub struct ClusterPrediction(ClusterPredictor<PathKind>);
+
+impl ClusterPrediction {
+    /// The stage for a learned model: the matcher's point noise and the hypotheses' horizon.
+    #[must_use]
+    pub fn new(model: Arc<LearnedModel>, sigma_m: f64, horizon_s: f64) -> Self {
+        let config = ClusterPredictorConfig { sigma_m, horizon_s, ..ClusterPredictorConfig::default() };
+        Self(ClusterPredictor::new(model, config))
+    }
+}
+
+impl Stage for ClusterPrediction {
+    type Input = ObjectList;
+    type Output = Arc<Predictions>;
+    fn step(&mut self, input: ObjectList) -> Arc<Predictions> {
+        Arc::new(self.0.step(&input))
+    }
+}
 
 /// The ego's speed profile along `path` (`trajectory::speed_profile::simulate_profile` under the
 /// path's speed limits): from `start` (s, speed, acceleration), to a standing target at
 /// `stop_at_m` and behind a `leader` (gap, speed) if given, for `horizon_s`.
-pub(super) fn simulate_profile(
+pub(crate) fn simulate_profile(
     path: &LanePath,
     start: (f64, f64, f64),
     stop_at_m: Option<f64>,
@@ -108,7 +85,7 @@ pub(super) fn simulate_profile(
     let (s_m, speed_mps, accel_mps2) = start;
     trajectory::speed_profile::simulate_profile(
         &|s_m: f64| path.speed_limit_at(s_m),
-        &EGO_LIMITS,
+        &sim::intersection::world::EGO_LIMITS,
         ProfileStart { s_m, speed_mps, accel_mps2 },
         stop_at_m,
         leader.map(|(gap_m, speed_mps)| Leader { gap_m, speed_mps }),

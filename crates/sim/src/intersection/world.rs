@@ -1,12 +1,8 @@
-//! The intersection world and its stages: other vehicles arriving on each approach (a Poisson
-//! process with a minimum headway), driving their lane paths with IDM car following and a
+//! The simulated junction ([`IntersectionWorld`]): other vehicles arriving on each approach (a
+//! Poisson process with a minimum headway), driving their lane paths with IDM car following and a
 //! reservation rule at the stop line so that traffic does not collide with itself; the ego
-//! following its planned speed profile along its route; the noisy object list. Then the learned
-//! prediction ([`train`]: the same traffic simulated on its own seed stream, its tracks clustered
-//! with `prediction::clustering`), the prediction stage ([`ClusterPrediction`]), the planner stage
-//! ([`IntersectionPlanner`]: go/yield by [`behavior::crossing::decide`] and a jerk-limited speed
-//! profile), the scoring of the prediction ([`PredictionScorer`]) and
-//! [`run_intersection_with_stack`], which runs them through `runtime::run_intersection`.
+//! following its planned state along its route; the noisy object list; and the training
+//! simulation ([`training_tracks`]: the same traffic without the ego on its own seed stream).
 //!
 //! The traffic's yield rule: a vehicle within its braking distance (plus 12 m) of the stop line
 //! asks for the junction; requests are served first come, first served, and one is granted when
@@ -20,27 +16,18 @@
 //! stop, or is inside the junction ([`IntersectionWorld::ego_holds`]). The ego's own decision is
 //! the stack's.
 
-use crate::output::sections::IntersectionReport;
-use crate::runtime::stage_thread::Stage;
-use crate::runtime::stages::StackError;
-use crate::runtime::{RunOptions, RunOutcome};
-use crate::scenario::intersection::{Approach, IntersectionSpec, JunctionGeometry, LanePath, PathKind, Turn, route_of};
-use crate::scenario::{IdmSpec, LoadedScenario, SensorSpec};
-use behavior::crossing::{CrossingDecision, CrossingQuery, SweptBox, decide};
+use super::{Approach, IntersectionSpec, JunctionGeometry, LanePath, PathKind, Turn, route_of};
+use crate::TICK_S;
+use crate::spec::{IdmSpec, SensorSpec};
 use common::geometry::{OrientedBox, Pose2, Vec2};
-use common::messages::{
-    Health, Maneuver, ObjectList, ObjectPrediction, PredictedPoint, PredictedTrajectory, Predictions, TrackedObject,
-};
+use common::messages::{ObjectList, TrackedObject};
 use common::time::{Duration, Stamp};
-use prediction::clustering::{
-    Clustering, ClusteringConfig, MatcherConfig, PrototypeMatcher, cluster_trajectories, projected_arc_length,
-};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
-use sim::{TICK_S, WorldError};
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
+use trajectory::speed_profile::ProfileLimits;
 
 /// Length of the other vehicles, metres.
 const CAR_LENGTH_M: f64 = 4.5;
@@ -48,23 +35,20 @@ const CAR_LENGTH_M: f64 = 4.5;
 const CAR_WIDTH_M: f64 = 1.8;
 /// The ego's comfortable deceleration (its commitment point and the traffic's view of it), m/s^2.
 pub const EGO_COMFORT_DECEL_MPS2: f64 = 2.5;
-/// Largest acceleration of the ego's profile, m/s^2.
-const EGO_MAX_ACCEL_MPS2: f64 = 1.5;
-/// Hardest braking of the ego's profile, m/s^2.
-const EGO_MAX_DECEL_MPS2: f64 = 4.0;
-/// Jerk bound of the ego's profile, m/s^3.
-const EGO_MAX_JERK_MPS3: f64 = 2.0;
-/// The ego's conflict zone ends this far past the junction (merges onto its exit lane), metres.
-const ZONE_AFTER_M: f64 = 10.0;
-/// The ego stops its front this far before the stop line, metres.
-const STOP_MARGIN_M: f64 = 1.0;
+/// The ego's limits along its route (`trajectory::speed_profile`'s profile at the world's tick):
+/// what the traffic assumes of it, and what the stack's planner plans with.
+pub const EGO_LIMITS: ProfileLimits = ProfileLimits {
+    max_accel_mps2: 1.5,
+    comfort_decel_mps2: EGO_COMFORT_DECEL_MPS2,
+    max_decel_mps2: 4.0,
+    max_jerk_mps3: 2.0,
+    step_s: TICK_S,
+};
+/// Vehicles stop their front this far before the stop line, metres.
+pub const STOP_MARGIN_M: f64 = 1.0;
 /// Grants are held until the rear is this far past the junction, metres.
 const RELEASE_AFTER_M: f64 = 8.0;
-/// Prediction and scoring time step, seconds.
-const PREDICTION_STEP_S: f64 = 0.1;
-/// The prediction matches the last this many metres of a track against the prototypes.
-const MATCH_WINDOW_M: f64 = 30.0;
-/// Tracks keep a point only after moving this far from the last one kept, metres.
+/// Training tracks keep a point only after moving this far from the last one kept, metres.
 const TRACK_SPACING_M: f64 = 0.5;
 
 /// Another vehicle.
@@ -238,21 +222,6 @@ impl IntersectionWorld {
         }
     }
 
-    /// The world of an intersection scenario (with the ego), on the run's seed.
-    pub fn for_scenario(loaded: &LoadedScenario) -> Result<Self, WorldError> {
-        let scenario = &loaded.scenario;
-        let spec = intersection_spec(loaded)?;
-        let geometry = Arc::new(JunctionGeometry::new(spec));
-        Ok(Self::new(
-            spec,
-            geometry,
-            scenario.seed,
-            Some((scenario.ego.length_m.get(), scenario.ego.width_m.get())),
-            scenario.traffic.idm,
-            scenario.sensors,
-        ))
-    }
-
     fn path(&self, index: usize) -> &LanePath {
         &self.geometry.paths[index]
     }
@@ -300,8 +269,16 @@ impl IntersectionWorld {
         committed && rear <= path.box_exit_s_m + RELEASE_AFTER_M
     }
 
-    /// Advances one tick; the ego follows `plan` (when it is for the current crossing).
-    pub fn step(&mut self, plan: Option<&IntersectionPlan>) {
+    /// The time after the next step.
+    #[must_use]
+    pub fn next_stamp(&self) -> Stamp {
+        self.now + Duration::from_secs_f64(TICK_S)
+    }
+
+    /// Advances one tick; the active ego moves to `ego_next` (arc length, speed, acceleration
+    /// along its route at [`Self::next_stamp`], from the plan for its current crossing), or keeps
+    /// its speed without one.
+    pub fn step(&mut self, ego_next: Option<(f64, f64, f64)>) {
         let next = self.now + Duration::from_secs_f64(TICK_S);
         let now_s = self.now.as_secs_f64();
         self.entered.clear();
@@ -309,7 +286,7 @@ impl IntersectionWorld {
         self.arrivals(now_s);
         self.grant(now_s);
         self.move_cars();
-        self.move_ego(plan, next);
+        self.move_ego(ego_next, next);
         self.count_traffic_collisions();
         self.now = next;
         self.ticks += 1;
@@ -542,7 +519,7 @@ impl IntersectionWorld {
         }
     }
 
-    fn move_ego(&mut self, plan: Option<&IntersectionPlan>, next: Stamp) {
+    fn move_ego(&mut self, ego_next: Option<(f64, f64, f64)>, next: Stamp) {
         let Some(mut ego) = self.ego else { return };
         if !ego.active {
             // Back to the start of the approach once there is room (and crossings are left).
@@ -565,8 +542,7 @@ impl IntersectionWorld {
             self.ego = Some(ego);
             return;
         }
-        let state = plan.filter(|p| p.crossing == ego.crossing).and_then(|p| p.state_at(next));
-        match state {
+        match ego_next {
             Some((s_m, speed_mps, accel_mps2)) => {
                 ego.s_m = s_m;
                 ego.speed_mps = speed_mps;
@@ -689,7 +665,7 @@ impl IntersectionWorld {
 #[must_use]
 pub fn can_stop_before(path: &LanePath, s_m: f64, speed_mps: f64, length_m: f64) -> bool {
     let stop = trajectory::speed_profile::StopLine { s_m: path.stop_line_s_m, margin_m: STOP_MARGIN_M };
-    trajectory::speed_profile::can_stop_before(&planner::EGO_LIMITS, stop, s_m, speed_mps, length_m)
+    trajectory::speed_profile::can_stop_before(&EGO_LIMITS, stop, s_m, speed_mps, length_m)
 }
 
 /// The distance between two boxes (0 when they overlap), metres.
@@ -719,58 +695,63 @@ pub fn box_distance(a: &OrientedBox, b: &OrientedBox) -> f64 {
     best
 }
 
-fn intersection_spec(loaded: &LoadedScenario) -> Result<&IntersectionSpec, WorldError> {
-    loaded
-        .scenario
-        .intersection
-        .as_ref()
-        .ok_or_else(|| WorldError::Road("the scenario has no intersection section".into()))
+/// Seed of the training stream: the run's seed mixed so that the two streams never coincide.
+fn training_seed(seed: u64) -> u64 {
+    seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0x7472_6169_6E69_6E67
 }
 
-mod cluster_prediction;
-mod planner;
-mod scoring;
-mod training;
-
-pub use cluster_prediction::ClusterPrediction;
-#[cfg(test)]
-use planner::simulate_profile;
-pub use planner::{IntersectionPlan, IntersectionPlanInput, IntersectionPlanner};
-pub use scoring::PredictionScorer;
-use training::cumulative;
-pub use training::{LearnedModel, train};
-
-/// Trains the model, builds the stages and runs an intersection scenario.
-pub fn run_intersection_with_stack(loaded: &LoadedScenario, options: &RunOptions) -> Result<RunOutcome, StackError> {
-    let scenario = &loaded.scenario;
-    let spec = intersection_spec(loaded)?;
-    let world = IntersectionWorld::for_scenario(loaded)?;
-    let training_start = crate::runtime::wall_clock_now();
-    let model =
-        train(loaded, &world.geometry).map_err(|message| StackError::Config { stage: "prediction", message })?;
-    let training_wall_s = training_start.elapsed().as_secs_f64();
-    let summary = IntersectionReport {
-        crossings_required: spec.crossings,
-        training_tracks: model.tracks,
-        clusters_learned: model.clustering.clusters.len(),
-        cluster_purity: model.purity,
-        training_wall_s,
-        min_gap_m: f64::INFINITY,
-        ..IntersectionReport::default()
-    };
-    let labels = model.labels.clone();
-    let model = Arc::new(model);
-    let prediction = ClusterPrediction::new(model, spec.matcher_sigma_m.get(), spec.prediction_horizon_s.get());
-    let planner = IntersectionPlanner::new(
-        Arc::clone(&world.geometry),
-        spec,
-        scenario.ego.length_m.get(),
-        scenario.ego.width_m.get(),
-    );
-    let intersection = crate::runtime::intersection::Intersection::new(world, summary, labels);
-    let stages = crate::runtime::Stages::none().prediction(prediction).trajectory(planner);
-    Ok(crate::runtime::run(loaded, intersection, stages, options)?)
+/// The training simulation: the scenario's traffic without the ego for `spec.training_s` on the
+/// training seed stream of the run's `seed`; every finished track with at least two points
+/// (observed positions with the sensor noise, every 0.5 m of travel).
+#[must_use]
+pub fn training_tracks(
+    spec: &IntersectionSpec,
+    geometry: &Arc<JunctionGeometry>,
+    seed: u64,
+    idm: IdmSpec,
+    sensors: SensorSpec,
+) -> Vec<TrainingTrack> {
+    let mut world = IntersectionWorld::new(spec, Arc::clone(geometry), training_seed(seed), None, idm, sensors);
+    let ticks = (spec.training_s.get() / TICK_S).round() as u64;
+    for _ in 0..ticks {
+        world.step(None);
+    }
+    world.tracks.into_iter().filter(|t| t.points.len() >= 2).collect()
 }
 
 #[cfg(test)]
-mod tests;
+mod tests {
+    use super::*;
+
+    // Regression: a vehicle granted while the ego approached, then stuck behind the ego waiting at
+    // its stop line, held the junction for ever; the ego waited for the traffic it blocked.
+    #[test]
+    fn a_grant_is_given_back_behind_the_waiting_ego() {
+        let spec: IntersectionSpec = ron::from_str("IntersectionSpec()").unwrap();
+        let geometry = Arc::new(JunctionGeometry::new(&spec));
+        let mut world =
+            IntersectionWorld::new(&spec, geometry, 1, Some((4.5, 1.8)), IdmSpec::default(), SensorSpec::default());
+        let route = world.ego.unwrap().route;
+        let stop_line_s_m = world.geometry.path(route).stop_line_s_m;
+        if let Some(ego) = &mut world.ego {
+            ego.s_m = stop_line_s_m - STOP_MARGIN_M - 0.5 * ego.length_m;
+            ego.speed_mps = 0.0;
+            ego.pose = world.geometry.path(route).pose_at(ego.s_m);
+        }
+        let behind = PathKind { approach: route.approach, turn: Turn::Straight };
+        world.cars.push(Car {
+            id: 500,
+            path: behind.index(),
+            s_m: stop_line_s_m - 15.0,
+            speed_mps: 0.0,
+            accel_mps2: 0.0,
+            desired_mps: 10.0,
+            granted: true,
+            requested_at_s: Some(0.0),
+        });
+        assert!(!world.ego_holds());
+        world.step(None);
+        let car = world.cars.iter().find(|c| c.id == 500).unwrap();
+        assert!(!car.granted, "the grant is given back while the ego waits ahead");
+    }
+}

@@ -18,9 +18,22 @@
 //! prefix several times). Prediction uses the most probable prototypes
 //! ([`PrototypeMatcher::predict`]) and their continuation beyond the matched prefix
 //! ([`PrototypeMatcher::continuation`]).
+//!
+//! On top of these: a learned model of labelled tracks ([`PrototypeModel`]: clusters, their
+//! labels and speed profiles), the predictor that turns an object list into prototype
+//! hypotheses ([`ClusterPredictor`]) and the scoring of its output against the truth
+//! ([`PredictionScorer`]: manoeuvre accuracy, ADE/FDE at 1 s and 3 s).
 
 use common::Vec2;
 use serde::{Deserialize, Serialize};
+
+mod model;
+mod predictor;
+mod scoring;
+
+pub use model::{LabelledTrack, PrototypeModel, cumulative};
+pub use predictor::{ClusterPredictor, ClusterPredictorConfig};
+pub use scoring::{PredictionScorer, PredictionScores};
 
 /// Arc length of a polyline, metres.
 #[must_use]

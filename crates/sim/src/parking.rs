@@ -1,0 +1,152 @@
+//! The parking world: a lot (an occupancy grid the loader built or read), the ego as a rear-axle
+//! pose that follows the planned trajectory point by point every 0.02 s (forward and in reverse,
+//! as the highway world does), landmarks on a ring around the lot, and the sensors.
+
+use crate::TICK_S;
+use crate::sensors::{LocalizationInput, simulate_localization_input};
+use crate::spec::SensorSpec;
+use common::geometry::{OrientedBox, Pose2};
+use common::maps::{Landmark, LandmarkMap, OccupancyGrid};
+use common::messages::Trajectory;
+use common::time::{Duration, Stamp};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use trajectory::hybrid_astar::{Direction, VehicleConfig};
+
+/// What the world of a lot is made of (parsed by the scenario loader).
+#[derive(Debug, Clone)]
+pub struct ParkingSetup {
+    /// The lot.
+    pub lot: OccupancyGrid,
+    /// The ego's rear-axle pose at the start.
+    pub start: Pose2,
+    /// The ego's geometry.
+    pub vehicle: VehicleConfig,
+    /// Landmarks on the ring around the lot.
+    pub landmarks: usize,
+    /// The sensors.
+    pub sensors: SensorSpec,
+    /// The run's seed.
+    pub seed: u64,
+}
+
+/// The simulated parking lot with the ego in it.
+pub struct ParkingWorld {
+    /// The lot.
+    pub lot: OccupancyGrid,
+    /// The landmark map (known to localization).
+    pub landmarks: LandmarkMap,
+    /// The ego's rear-axle pose.
+    pub pose: Pose2,
+    /// Signed speed, m/s (negative in reverse).
+    pub speed_mps: f64,
+    /// The ego's geometry.
+    pub vehicle: VehicleConfig,
+    /// Simulated time.
+    pub now: Stamp,
+    /// Distance driven, metres.
+    pub distance_m: f64,
+    /// Ticks on which the ego had no planned point (it stands still).
+    pub starved_ticks: u64,
+    /// Changes of driving direction so far.
+    pub direction_switches: u64,
+    last_direction: Option<Direction>,
+    sensors: SensorSpec,
+    rng: ChaCha8Rng,
+    last_localization: Option<(Stamp, Pose2)>,
+}
+
+impl ParkingWorld {
+    /// The world of a lot: the ego stands at `setup.start`; the landmarks are drawn first from
+    /// the seed's stream, then the sensors' noise.
+    #[must_use]
+    pub fn new(setup: ParkingSetup) -> Self {
+        let mut rng = ChaCha8Rng::seed_from_u64(setup.seed);
+        let landmarks = ring_landmarks(&setup.lot, setup.landmarks, &mut rng);
+        Self {
+            lot: setup.lot,
+            landmarks,
+            pose: setup.start,
+            speed_mps: 0.0,
+            vehicle: setup.vehicle,
+            now: Stamp::ZERO,
+            distance_m: 0.0,
+            starved_ticks: 0,
+            direction_switches: 0,
+            last_direction: None,
+            sensors: setup.sensors,
+            rng,
+            last_localization: None,
+        }
+    }
+
+    /// Advances one tick: the ego moves to the plan's point for the new time, or stands still.
+    pub fn step(&mut self, plan: Option<&Trajectory>) {
+        let next = self.now + Duration::from_secs_f64(TICK_S);
+        let previous = self.pose;
+        match plan.and_then(|plan| Trajectory::sample_at(plan, next)) {
+            Some((pose, speed_mps)) => {
+                self.pose = pose;
+                self.speed_mps = speed_mps;
+            }
+            None => {
+                self.starved_ticks += 1;
+                self.speed_mps = 0.0;
+            }
+        }
+        let moved = self.pose.position() - previous.position();
+        self.distance_m += moved.length();
+        if moved.length() > 1e-9 {
+            let direction =
+                if moved.dot(previous.direction()) >= 0.0 { Direction::Forward } else { Direction::Reverse };
+            if self.last_direction.is_some_and(|last| last != direction) {
+                self.direction_switches += 1;
+            }
+            self.last_direction = Some(direction);
+        }
+        self.now = next;
+    }
+
+    /// The ego's footprint.
+    #[must_use]
+    pub fn footprint(&self) -> OrientedBox {
+        self.vehicle.footprint().at(&self.pose)
+    }
+
+    /// True when the footprint overlaps an occupied cell or leaves the lot.
+    #[must_use]
+    pub fn in_collision(&self) -> bool {
+        trajectory::collision::footprint_collides(&self.lot, &self.footprint())
+    }
+
+    /// The localization stage's input, as the highway world makes it: odometry of the rear axle
+    /// since the previous call (signed speed), landmark observations in the vehicle frame, a GPS
+    /// fix unless in an outage.
+    pub fn localization_input(&mut self) -> LocalizationInput {
+        simulate_localization_input(
+            &self.sensors,
+            &self.landmarks,
+            &mut self.rng,
+            &mut self.last_localization,
+            self.now,
+            self.pose,
+            self.speed_mps,
+        )
+    }
+}
+
+/// `count` landmarks on a ring 5 to 10 m outside the lot's circumcircle, jittered by the seed.
+fn ring_landmarks(lot: &OccupancyGrid, count: usize, rng: &mut ChaCha8Rng) -> LandmarkMap {
+    let size = lot.size_m();
+    let centre = lot.origin() + 0.5 * size;
+    let radius_m = 0.5 * size.length() + 5.0;
+    let spacing_rad = std::f64::consts::TAU / count.max(1) as f64;
+    let landmarks = (0..count)
+        .map(|i| {
+            let angle = (i as f64 + rng.random_range(-0.25..0.25)) * spacing_rad;
+            let r = radius_m + rng.random_range(0.0..5.0);
+            Landmark { id: i as u32 + 1, x_m: centre.x + r * angle.cos(), y_m: centre.y + r * angle.sin() }
+        })
+        .collect();
+    LandmarkMap::new(landmarks)
+}
