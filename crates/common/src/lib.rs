@@ -14,6 +14,7 @@ pub mod frenet;
 pub mod gaussian;
 pub mod geometry;
 pub mod histogram;
+pub mod idm;
 pub mod maps;
 pub mod messages;
 pub mod motion;

@@ -287,25 +287,37 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
-    /// The pose and speed the trajectory prescribes at `time`, linearly interpolated between
-    /// points (the heading along the shorter way round); `None` when the time is outside it.
+    /// The point the trajectory prescribes at `time`, every field interpolated linearly between
+    /// the neighbouring points (the heading along the shorter way round, not wrapped); `None`
+    /// when the time is outside it.
     #[must_use]
-    pub fn sample_at(&self, time: Stamp) -> Option<(Pose2, f64)> {
+    pub fn point_at(&self, time: Stamp) -> Option<TrajectoryPoint> {
         let points = &self.points;
         let after = points.partition_point(|p| p.stamp < time);
-        let upper = points.get(after)?;
-        if upper.stamp == time || after == 0 {
-            return (upper.stamp == time).then(|| (upper.pose(), upper.speed_mps));
+        let upper = *points.get(after)?;
+        if upper.stamp == time {
+            return Some(upper);
         }
-        let lower = &points[after - 1];
-        let span = upper.stamp.since(lower.stamp).as_secs_f64();
-        let fraction = if span > 0.0 { time.since(lower.stamp).as_secs_f64() / span } else { 1.0 };
+        let lower = *points.get(after.checked_sub(1)?)?;
+        let span_s = upper.stamp.since(lower.stamp).as_secs_f64();
+        let fraction = if span_s > 0.0 { time.since(lower.stamp).as_secs_f64() / span_s } else { 1.0 };
         let lerp = |a: f64, b: f64| a + (b - a) * fraction;
-        let heading = lower.heading_rad + angle_diff(upper.heading_rad, lower.heading_rad) * fraction;
-        Some((
-            Pose2::new(lerp(lower.x_m, upper.x_m), lerp(lower.y_m, upper.y_m), heading),
-            lerp(lower.speed_mps, upper.speed_mps),
-        ))
+        Some(TrajectoryPoint {
+            stamp: time,
+            x_m: lerp(lower.x_m, upper.x_m),
+            y_m: lerp(lower.y_m, upper.y_m),
+            heading_rad: lower.heading_rad + angle_diff(upper.heading_rad, lower.heading_rad) * fraction,
+            speed_mps: lerp(lower.speed_mps, upper.speed_mps),
+            accel_mps2: lerp(lower.accel_mps2, upper.accel_mps2),
+            curvature_1pm: lerp(lower.curvature_1pm, upper.curvature_1pm),
+        })
+    }
+
+    /// The pose and speed the trajectory prescribes at `time` ([`Self::point_at`]); `None` when
+    /// the time is outside it.
+    #[must_use]
+    pub fn sample_at(&self, time: Stamp) -> Option<(Pose2, f64)> {
+        self.point_at(time).map(|point| (point.pose(), point.speed_mps))
     }
 }
 

@@ -23,7 +23,7 @@ use common::messages::Trajectory;
 use common::time::{Duration, Stamp};
 use serde::Serialize;
 use trajectory::tracking::{
-    BicycleParams, BicycleState, PathTracker, TrackingInput, TrackingState, path_error, reference_at, step_bicycle,
+    BicycleParams, BicycleState, PathTracker, TrackingInput, TrackingState, path_error, step_bicycle,
 };
 
 /// The tracking errors of a bicycle run, in `report.json` (left out of other runs).
@@ -108,7 +108,7 @@ impl BicycleDriver {
         let next = now + Duration::from_secs_f64(dt_s);
         let centre = self.centre_pose();
         let Some(plan) = plan else { return };
-        let Some(reference) = reference_at(plan, next) else { return };
+        let Some(reference) = plan.point_at(next) else { return };
         if let Some(error) = path_error(plan, centre.position(), centre.heading_rad) {
             let cross_track_um = error.cross_track_m.abs() * 1e6;
             if cross_track_um > self.cross_track_um.max() {

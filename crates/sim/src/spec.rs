@@ -105,6 +105,20 @@ pub struct IdmSpec {
     pub exponent: Positive,
 }
 
+impl IdmSpec {
+    /// The model with these parameters.
+    #[must_use]
+    pub fn model(&self) -> common::idm::Idm {
+        common::idm::Idm {
+            max_accel_mps2: self.max_accel_mps2.get(),
+            comfortable_decel_mps2: self.comfortable_decel_mps2.get(),
+            min_gap_m: self.min_gap_m.get(),
+            time_gap_s: self.time_gap_s.get(),
+            exponent: self.exponent.get(),
+        }
+    }
+}
+
 impl Default for IdmSpec {
     fn default() -> Self {
         Self {

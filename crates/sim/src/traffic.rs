@@ -71,21 +71,13 @@ pub struct Neighbour {
     pub speed_mps: f64,
 }
 
-/// IDM acceleration for a vehicle at `speed` wanting `desired`, behind `leader` (if any).
+/// IDM acceleration ([`common::idm::Idm`]) for a vehicle at `speed` wanting `desired`, behind
+/// `leader` (if any), within [-9, a_max] m/s^2.
 #[must_use]
 pub fn idm_accel(idm: &IdmSpec, speed_mps: f64, desired_speed_mps: f64, leader: Option<Neighbour>) -> f64 {
-    let a = idm.max_accel_mps2.get();
-    let b = idm.comfortable_decel_mps2.get();
-    let free =
-        if desired_speed_mps > 0.1 { 1.0 - (speed_mps / desired_speed_mps).powf(idm.exponent.get()) } else { -1.0 };
-    let interaction = leader.map_or(0.0, |leader| {
-        let approach = speed_mps - leader.speed_mps;
-        let desired_gap = idm.min_gap_m.get()
-            + (speed_mps * idm.time_gap_s.get() + speed_mps * approach / (2.0 * (a * b).sqrt())).max(0.0);
-        let gap = leader.gap_m.max(0.1);
-        (desired_gap / gap).powi(2)
-    });
-    (a * (free - interaction)).clamp(-9.0, a)
+    let leader =
+        leader.map(|leader| common::idm::IdmLeader { gap_m: leader.gap_m, closing_mps: speed_mps - leader.speed_mps });
+    idm.model().accel(speed_mps, desired_speed_mps, leader).clamp(-9.0, idm.max_accel_mps2.get())
 }
 
 /// The traffic simulation.

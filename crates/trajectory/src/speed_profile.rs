@@ -14,6 +14,8 @@
 //! negative or non-finite horizon give the start sample alone (instead of a panic in `clamp` or
 //! an unbounded loop); the pipeline's constants and horizons always pass.
 
+use common::idm::{Idm, IdmLeader};
+
 /// Gives the speed limit at an arc length along a path.
 pub trait SpeedLimitAlong {
     /// The speed limit at arc length `s_m`, m/s.
@@ -133,10 +135,8 @@ pub struct Profile {
 
 /// IDM's time headway, seconds.
 const TIME_HEADWAY_S: f64 = 1.2;
-/// IDM divides by at least this speed limit, m/s.
-const LOWEST_DESIRED_MPS: f64 = 0.1;
-/// IDM divides by at least this gap, metres.
-const LOWEST_GAP_M: f64 = 0.05;
+/// IDM's acceleration exponent.
+const EXPONENT: f64 = 4.0;
 /// The gap kept to a standing target (and added to its distance), metres.
 const STOP_GAP_M: f64 = 0.3;
 /// The gap kept to a leader at standstill, metres.
@@ -154,16 +154,25 @@ const FADE_S: f64 = 0.6;
 /// Build-up time of the braking in the stop test, seconds.
 const BRAKE_BUILD_UP_S: f64 = 0.3;
 
+/// The profile's IDM ([`common::idm::Idm`]) with the limits' acceleration and braking.
+fn model(limits: &ProfileLimits, min_gap_m: f64) -> Idm {
+    Idm {
+        max_accel_mps2: limits.max_accel_mps2,
+        comfortable_decel_mps2: limits.comfort_decel_mps2,
+        min_gap_m,
+        time_gap_s: TIME_HEADWAY_S,
+        exponent: EXPONENT,
+    }
+}
+
 /// IDM's acceleration at speed `v` towards `v0` behind a gap `gap` closing at `closing`.
 fn idm(limits: &ProfileLimits, (v, v0): (f64, f64), gap: f64, closing: f64, min_gap: f64) -> f64 {
-    let (a, b) = (limits.max_accel_mps2, limits.comfort_decel_mps2);
-    let desired = min_gap + (v * TIME_HEADWAY_S + v * closing / (2.0 * (a * b).sqrt())).max(0.0);
-    a * (1.0 - (v / v0.max(LOWEST_DESIRED_MPS)).powi(4) - (desired / gap.max(LOWEST_GAP_M)).powi(2))
+    model(limits, min_gap).accel(v, v0, Some(IdmLeader { gap_m: gap, closing_mps: closing }))
 }
 
 /// The free-road wish at speed `v` towards the limit `v0` here, lowered to meet every lower limit within the look-ahead.
 fn free_road_accel<L: SpeedLimitAlong + ?Sized>(along: &L, limits: &ProfileLimits, s: f64, (v, v0): (f64, f64)) -> f64 {
-    let mut wanted = limits.max_accel_mps2 * (1.0 - (v / v0.max(LOWEST_DESIRED_MPS)).powi(4));
+    let mut wanted = model(limits, 0.0).free_accel(v, v0);
     // A lower limit ahead (a turn): the constant deceleration that meets it, aimed half a
     // second of travel early since the jerk limit makes the braking build up gradually.
     let mut ahead_m = LOOK_AHEAD_STEP_M;

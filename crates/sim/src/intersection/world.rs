@@ -152,17 +152,11 @@ fn exponential(rng: &mut ChaCha8Rng, rate_per_s: f64) -> f64 {
     -(1.0 - u).ln() / rate_per_s
 }
 
-/// IDM acceleration towards `v0` with an optional obstacle `gap_m` ahead closing at `closing_mps`.
+/// IDM acceleration ([`common::idm::Idm`]) towards `v0` with an optional obstacle `gap_m` ahead
+/// closing at `closing_mps`.
 fn idm_accel(idm: &IdmSpec, speed_mps: f64, v0_mps: f64, obstacle: Option<(f64, f64)>) -> f64 {
-    let a = idm.max_accel_mps2.get();
-    let b = idm.comfortable_decel_mps2.get();
-    let free = 1.0 - (speed_mps / v0_mps.max(0.1)).powf(idm.exponent.get());
-    let interaction = obstacle.map_or(0.0, |(gap_m, closing_mps)| {
-        let desired = idm.min_gap_m.get()
-            + (speed_mps * idm.time_gap_s.get() + speed_mps * closing_mps / (2.0 * (a * b).sqrt())).max(0.0);
-        (desired / gap_m.max(0.1)).powi(2)
-    });
-    a * (free - interaction)
+    let obstacle = obstacle.map(|(gap_m, closing_mps)| common::idm::IdmLeader { gap_m, closing_mps });
+    idm.model().accel(speed_mps, v0_mps, obstacle)
 }
 
 impl IntersectionWorld {

@@ -6,7 +6,6 @@
 
 use super::{
     BicycleCommand, BicycleParams, BicycleState, PathError, TrackingConfigError, non_negative, path_error, positive,
-    reference_at,
 };
 use common::messages::Trajectory;
 use common::time::{Duration, Stamp};
@@ -259,7 +258,7 @@ impl PathTracker {
         let centre = vehicle.centre(&self.params);
         let centre_speed = vehicle.centre_speed_mps();
         let half_step = Duration::from_secs_f64(0.5 * dt_s);
-        let Some(point) = reference_at(input.plan, input.now) else {
+        let Some(point) = input.plan.point_at(input.now) else {
             return Longitudinal {
                 accel_mps2: brake,
                 along_track_m: 0.0,
@@ -268,7 +267,7 @@ impl PathTracker {
                 on_plan: false,
             };
         };
-        let feed_forward = reference_at(input.plan, input.now + half_step).map_or(point.accel_mps2, |p| p.accel_mps2);
+        let feed_forward = input.plan.point_at(input.now + half_step).map_or(point.accel_mps2, |p| p.accel_mps2);
         let tangent = point.pose().direction();
         let along_track_m = (point.pose().position() - centre).dot(tangent);
         let speed_error_mps = point.speed_mps - centre_speed;

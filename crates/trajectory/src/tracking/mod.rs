@@ -39,7 +39,7 @@ mod tests;
 
 pub use bicycle::{BicycleCommand, BicycleParams, BicycleState, step_bicycle};
 pub use controller::{PathTracker, StanleyConfig, TrackingInput, TrackingOutput, TrackingState};
-pub use path::{PathError, path_error, reference_at};
+pub use path::{PathError, path_error};
 
 /// A parameter value that cannot work.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

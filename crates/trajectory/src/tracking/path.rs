@@ -1,11 +1,10 @@
 //! A plan read as a path (the polyline through its points, heading and curvature interpolated:
-//! [`path_error`]) and as a timed reference ([`reference_at`]).
+//! [`path_error`]); as a timed reference it is `Trajectory::point_at`.
 //!
 //! Read next: `controller.rs`.
 
 use common::geometry::{Pose2, Vec2};
-use common::messages::{Trajectory, TrajectoryPoint};
-use common::time::Stamp;
+use common::messages::Trajectory;
 use common::units::angle_diff;
 
 /// Where a point lies against a plan's path.
@@ -74,30 +73,5 @@ pub fn path_error(plan: &Trajectory, position: Vec2, heading_rad: f64) -> Option
         heading_error_rad: angle_diff(path_heading, heading_rad),
         curvature_1pm: lower.curvature_1pm + (upper.curvature_1pm - lower.curvature_1pm) * weight,
         segment,
-    })
-}
-
-/// The plan's point for `time`, every field interpolated linearly between the neighbouring
-/// points (the heading along the shorter way round); `None` outside the plan's time span.
-#[must_use]
-pub fn reference_at(plan: &Trajectory, time: Stamp) -> Option<TrajectoryPoint> {
-    let points = &plan.points;
-    let after = points.partition_point(|p| p.stamp < time);
-    let upper = *points.get(after)?;
-    if upper.stamp == time {
-        return Some(upper);
-    }
-    let lower = *points.get(after.checked_sub(1)?)?;
-    let span_s = upper.stamp.since(lower.stamp).as_secs_f64();
-    let fraction = if span_s > 0.0 { time.since(lower.stamp).as_secs_f64() / span_s } else { 1.0 };
-    let lerp = |a: f64, b: f64| a + (b - a) * fraction;
-    Some(TrajectoryPoint {
-        stamp: time,
-        x_m: lerp(lower.x_m, upper.x_m),
-        y_m: lerp(lower.y_m, upper.y_m),
-        heading_rad: lower.heading_rad + angle_diff(upper.heading_rad, lower.heading_rad) * fraction,
-        speed_mps: lerp(lower.speed_mps, upper.speed_mps),
-        accel_mps2: lerp(lower.accel_mps2, upper.accel_mps2),
-        curvature_1pm: lerp(lower.curvature_1pm, upper.curvature_1pm),
     })
 }

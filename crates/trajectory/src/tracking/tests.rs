@@ -112,7 +112,7 @@ fn a_lagging_vehicle_catches_up_with_the_timed_plan() {
     // 2 m behind and 1 m/s slow.
     let vehicle = BicycleState::from_centre(Pose2::new(-2.0, 0.0, 0.0), 9.0, &params);
     let (end, _) = drive(&plan, vehicle, 4.9, 0.0);
-    let reference = reference_at(&plan, Stamp::from_secs_f64(4.9)).unwrap();
+    let reference = plan.point_at(Stamp::from_secs_f64(4.9)).unwrap();
     let lag_m = reference.x_m - end.centre(&params).x;
     assert!(lag_m.abs() < 0.3, "{lag_m}");
     assert!((end.speed_mps - 10.0).abs() < 0.3, "{}", end.speed_mps);
