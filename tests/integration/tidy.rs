@@ -280,7 +280,7 @@ fn threads_and_channels_are_created_only_in_pipelines_runtime() {
 fn stage_crates_and_the_simulation_read_no_clock_and_start_no_thread() {
     let root = workspace_root();
     let mut crates: Vec<&str> = STAGE_CRATES.to_vec();
-    crates.extend(["common", "sim"]);
+    crates.extend(["common", "sim", "commonroad"]);
     let mut found = Vec::new();
     for name in crates {
         let src = root.join("crates").join(name).join("src");

@@ -48,3 +48,8 @@ pub fn load_scenario(path: impl AsRef<Path>) -> Result<Scenario> {
 pub fn parse_scenario(text: &str, file: &str) -> Result<Scenario> {
     read::parse(text, file)
 }
+
+/// The README's example, run as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

@@ -218,7 +218,7 @@ pub fn load_solution(path: impl AsRef<std::path::Path>) -> Result<Solution> {
 pub fn parse_solution(text: &str, file: &str) -> Result<Solution> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let document = xml::parse_document(file, text)?;
-    let doc = Doc { file, doc: &document };
+    let doc = Doc::new(file, &document);
     let root = document.root_element();
     if !root.has_tag_name("CommonRoadSolution") {
         return Err(doc.invalid(root, "the root of a solution file is <CommonRoadSolution>"));

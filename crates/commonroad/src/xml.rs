@@ -14,10 +14,13 @@ use roxmltree::{Document, Node};
 use crate::error::{Error, Result};
 use crate::model::Interval;
 
-/// A parsed document and the file name its errors carry.
+/// A parsed document, the file name its errors carry, and where its lines start.
 pub(crate) struct Doc<'a, 'input> {
     pub(crate) file: &'a str,
-    pub(crate) doc: &'a Document<'input>,
+    doc: &'a Document<'input>,
+    /// Byte offsets of the line starts: `text_pos_at` counts lines from the start of the text on
+    /// every call, which made locating the ~100 elements of a 300 kB file most of its load time.
+    line_starts: Vec<usize>,
 }
 
 /// A CommonRoad value: `<exact>` or `<intervalStart>`/`<intervalEnd>`.
@@ -37,10 +40,22 @@ pub(crate) fn parse_document<'input>(file: &str, text: &'input str) -> Result<Do
 }
 
 impl<'a, 'input> Doc<'a, 'input> {
-    /// The line and column of a node's start.
+    pub(crate) fn new(file: &'a str, doc: &'a Document<'input>) -> Self {
+        let text = doc.input_text();
+        let line_starts = std::iter::once(0)
+            .chain(text.bytes().enumerate().filter(|(_, b)| *b == b'\n').map(|(i, _)| i + 1))
+            .collect();
+        Self { file, doc, line_starts }
+    }
+
+    /// The 1-based line and column (in characters) of a node's start.
     pub(crate) fn position(&self, node: Node<'_, '_>) -> (u32, u32) {
-        let position = self.doc.text_pos_at(node.range().start);
-        (position.row, position.col)
+        let offset = node.range().start;
+        let line_index = self.line_starts.partition_point(|start| *start <= offset).saturating_sub(1);
+        let line_start = self.line_starts.get(line_index).copied().unwrap_or(0);
+        let column = self.doc.input_text().get(line_start..offset).map_or(0, |prefix| prefix.chars().count());
+        let to_u32 = |value: usize| u32::try_from(value).unwrap_or(u32::MAX);
+        (to_u32(line_index + 1), to_u32(column + 1))
     }
 
     /// The line of a node's start.

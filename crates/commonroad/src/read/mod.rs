@@ -61,7 +61,7 @@ pub(crate) struct Reader<'a, 'input> {
 pub(crate) fn parse(text: &str, file: &str) -> Result<Scenario> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let document = xml::parse_document(file, text)?;
-    let doc = Doc { file, doc: &document };
+    let doc = Doc::new(file, &document);
     let root = document.root_element();
     if !root.has_tag_name("commonRoad") {
         return Err(doc.unsupported(
