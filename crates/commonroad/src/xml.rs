@@ -19,7 +19,7 @@ pub(crate) struct Doc<'a, 'input> {
     pub(crate) file: &'a str,
     doc: &'a Document<'input>,
     /// Byte offsets of the line starts: `text_pos_at` counts lines from the start of the text on
-    /// every call, which made locating the ~100 elements of a 300 kB file most of its load time.
+    /// every call; with the index each of the ~100 lookups per file is a binary search.
     line_starts: Vec<usize>,
 }
 
