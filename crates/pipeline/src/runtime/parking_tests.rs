@@ -96,7 +96,10 @@ fn a_walled_off_slot_ends_the_run_without_parking() {
     }
     std::fs::write(dir.join("walled.csv"), trajectory::scenarios::grid_to_csv(&grid)).unwrap();
     let loaded = load(&with_lot(r#"File(path: "walled.csv", cell_size_m: 0.25)"#), &dir);
-    let outcome = run_parking_with_stack(&loaded, &RunOptions::default()).unwrap();
+    // The search runs to its 100 000 expansions (seconds in a debug build on a loaded machine):
+    // the stall guard must not take that for a hung stage, or the run goes on without the plan.
+    let options = RunOptions { stall_timeout: std::time::Duration::from_secs(600), ..RunOptions::default() };
+    let outcome = run_parking_with_stack(&loaded, &options).unwrap();
     let parking = outcome.report.parking.as_ref().unwrap();
     assert_eq!(outcome.ending, Ending::Completed);
     assert!(!parking.reached && parking.time_to_park_s.is_none());
