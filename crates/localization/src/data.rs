@@ -1,4 +1,4 @@
-//! Loaders for the Udacity kidnapped-vehicle data set (`map_data.txt`, `control_data.txt`,
+//! Loaders (and a writer, for generated logs) for the Udacity kidnapped-vehicle data set (`map_data.txt`, `control_data.txt`,
 //! `gt_data.txt`, `observation/observations_NNNNNN.txt`); see `shared/data/README.md`.
 //!
 //! Every loader returns a [`DataError`] that names the file and the line. The data is returned as
@@ -88,6 +88,38 @@ pub fn load_kidnapped_vehicle(dir: &Path) -> Result<KidnappedVehicleData, DataEr
         .map(|step| load(&observation_path(dir, step), parse_observations))
         .collect::<Result<Vec<_>, _>>()?;
     Ok(KidnappedVehicleData { map, controls, ground_truth, observations })
+}
+
+/// Writes `data` into `dir` in the files [`load_kidnapped_vehicle`] reads (creating `dir` and
+/// its `observation/` folder). Numbers are written in Rust's shortest round-trip form, so the
+/// data reads back bit for bit (the landmark ids are written as the map holds them).
+pub fn write_kidnapped_vehicle(dir: &Path, data: &KidnappedVehicleData) -> Result<(), DataError> {
+    use std::fmt::Write as _;
+    let write = |path: &Path, text: &str| std::fs::write(path, text).map_err(|e| DataError::io(path, &e));
+    std::fs::create_dir_all(dir.join("observation")).map_err(|e| DataError::io(dir, &e))?;
+    let mut text = String::new();
+    for l in data.map.landmarks() {
+        let _ = writeln!(text, "{}\t{}\t{}", l.x_m, l.y_m, l.id);
+    }
+    write(&dir.join("map_data.txt"), &text)?;
+    text.clear();
+    for c in &data.controls {
+        let _ = writeln!(text, "{} {}", c.speed_mps, c.yaw_rate_radps);
+    }
+    write(&dir.join("control_data.txt"), &text)?;
+    text.clear();
+    for p in &data.ground_truth {
+        let _ = writeln!(text, "{} {} {}", p.x_m, p.y_m, p.heading_rad);
+    }
+    write(&dir.join("gt_data.txt"), &text)?;
+    for (step, observations) in data.observations.iter().enumerate() {
+        text.clear();
+        for o in observations {
+            let _ = writeln!(text, "{} {}", o.x, o.y);
+        }
+        write(&observation_path(dir, step), &text)?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

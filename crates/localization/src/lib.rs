@@ -10,7 +10,8 @@
 //! - [`noise`]: table-driven Gaussian noise for the prediction hot loop.
 //! - [`markov`]: 1-D and 2-D Markov (histogram) localization.
 //! - [`data`]: loaders for the Udacity kidnapped-vehicle files; [`evaluation`]: the upstream
-//!   evaluation protocol on them.
+//!   evaluation protocol on them; [`synth`]: generated logs in the same format with
+//!   controllable dynamics.
 //!
 //! Architecture invariant: no IO besides the loaders in [`data`], no threads, no clocks; all
 //! randomness comes from RNGs seeded by the caller, so a seed reproduces a run bit for bit.
@@ -22,6 +23,7 @@ pub mod markov;
 pub mod noise;
 pub mod particle_filter;
 pub mod resample;
+pub mod synth;
 
 pub use particle_filter::{
     ConfigError, Control, GpsFix, KldConfig, MotionComponent, ParticleFilter, ParticleFilterConfig, PoseSigma,

@@ -1,12 +1,15 @@
 //! Property tests: beliefs sum to 1, particle weights stay finite and normalised for any finite
 //! observations, systematic resampling keeps the count and is unbiased, and the map-frame
-//! transform of observations inverts.
+//! transform of observations inverts, and a generated log written in the Udacity files reads
+//! back as generated.
 
 use common::geometry::{Pose2, Vec2};
 use common::maps::{Landmark, LandmarkMap};
 use common::strategies::{landmark_map, point, pose};
+use localization::data::{load_kidnapped_vehicle, write_kidnapped_vehicle};
 use localization::markov::{Grid2dConfig, Markov1dConfig, MarkovGrid2d, MarkovLocalizer1d};
 use localization::resample::systematic_resample;
+use localization::synth::{FAMILY, SynthSpec, family, generate};
 use localization::{Control, GpsFix, ParticleFilter, ParticleFilterConfig, PoseSigma, StepInput, observation_in_map};
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
@@ -130,6 +133,24 @@ proptest! {
         // x forward, y left: an observation straight ahead lies along the heading.
         let ahead = observation_in_map(&vehicle, Vec2::new(1.0, 0.0)) - vehicle.position();
         prop_assert!((ahead - vehicle.direction()).length() < 1e-12);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+    #[test]
+    fn a_generated_log_reads_back_as_written(variant in 0..FAMILY.len(), steps in 2usize..60, seed in any::<u64>()) {
+        let spec = SynthSpec { steps, ..family(FAMILY[variant]).expect("a family name") };
+        let log = generate(&spec, seed);
+        let dir = std::env::temp_dir().join(format!("localization-props-{}-{variant}-{steps}-{seed}", std::process::id()));
+        write_kidnapped_vehicle(&dir, &log.data).expect("the temp dir is writable");
+        let back = load_kidnapped_vehicle(&dir).expect("a written log loads");
+        std::fs::remove_dir_all(&dir).expect("the temp dir is removable");
+        prop_assert_eq!(back.map.landmarks(), log.data.map.landmarks());
+        prop_assert_eq!(&back.controls, &log.data.controls);
+        prop_assert_eq!(&back.ground_truth, &log.data.ground_truth);
+        prop_assert_eq!(&back.observations, &log.data.observations);
     }
 }
 
