@@ -4,9 +4,10 @@
 //! `cargo run --release -p drive-stack-localization --example kidnapped_vehicle -- --data DIR [--particles N]
 //! [--seed S] [--global] [--kidnap-at STEP] [--json]`
 //!
-//! The filter runs with [`localization::evaluation::log_config`]: the generic defaults plus the
-//! measured properties of this log (how its reference point moves under its controls). In the
-//! JSON, `mean_error_*` and `max_error_m` are of the best (highest-weight) particle, the upstream
+//! The filter runs with the default configuration, which calibrates its motion model online
+//! (the estimate is printed); `--log-config` runs it with
+//! [`localization::evaluation::log_config`] instead, the log's measured timing set by hand, and
+//! `--no-calibration` / `--no-adaptive-noise` switch those parts off. In the JSON, `mean_error_*` and `max_error_m` are of the best (highest-weight) particle, the upstream
 //! estimator (`max_error_of` says so), and `rmse_*` and `max_mean_error_m` of the weighted mean,
 //! the filter's output.
 
@@ -80,6 +81,15 @@ struct Args {
     /// Print every step whose best-particle error exceeds this (metres) to stderr.
     #[arg(long)]
     trace_above_m: Option<f64>,
+    /// Start from the log's measured motion model (`evaluation::log_config`).
+    #[arg(long)]
+    log_config: bool,
+    /// Keep the motion model fixed (no online calibration).
+    #[arg(long)]
+    no_calibration: bool,
+    /// Keep the motion noise fixed (no adaptation).
+    #[arg(long)]
+    no_adaptive_noise: bool,
     /// Print one JSON object as the last line.
     #[arg(long)]
     json: bool,
@@ -92,6 +102,7 @@ struct Summary {
     filter_s: f64,
     run_cpu_s: f64,
     total_s: f64,
+    calibration: Option<localization::MotionCalibration>,
 }
 
 /// CPU time this thread has run, seconds, from `/proc/thread-self/schedstat` (Linux); `None`
@@ -136,14 +147,20 @@ fn main() -> ExitCode {
 
 fn run(args: &Args) -> Result<Summary, String> {
     let data = load_kidnapped_vehicle(&args.data).map_err(|e| e.to_string())?;
-    // The generic defaults plus what was measured about how this log's vehicle moves (the
-    // reference point's heading lead, the speed rows one step early, a tighter motion noise);
-    // `log_config` documents each value.
-    let mut config = log_config(ParticleFilterConfig::default());
+    // The defaults calibrate the motion model online; `log_config` sets what was measured about
+    // this log's vehicle by hand (documented there).
+    let by_hand = |config: ParticleFilterConfig| if args.log_config { log_config(config) } else { config };
+    let mut config = by_hand(ParticleFilterConfig::default());
     if args.global {
-        config = log_config(ParticleFilterConfig::global(args.particles.unwrap_or(config.particles)));
+        config = by_hand(ParticleFilterConfig::global(args.particles.unwrap_or(config.particles)));
     } else if let Some(particles) = args.particles {
         config.particles = particles;
+    }
+    if args.no_calibration {
+        config.calibration = None;
+    }
+    if args.no_adaptive_noise {
+        config.adaptive_noise = None;
     }
     if let Some(sigma) = args.motion_sigma_xy {
         config.motion_noise.x_m = sigma;
@@ -189,8 +206,10 @@ fn run(args: &Args) -> Result<Summary, String> {
     let mut step = 0usize;
     let options = ProtocolOptions { seed: args.seed, global: args.global, kidnap_at: args.kidnap_at };
     let cpu_before = thread_cpu_s();
+    let mut calibration = None;
     let protocol = run_protocol(&data, config, options, |filter, input| {
         let (estimate, seconds) = timed(|| filter.step(input));
+        calibration = Some(filter.motion_calibration());
         filter_s += seconds;
         if let Some(limit) = trace_above_m {
             trace(filter, &data, step, &estimate, limit);
@@ -202,7 +221,7 @@ fn run(args: &Args) -> Result<Summary, String> {
     if let (Some(before), Some(after)) = (cpu_before, thread_cpu_s()) {
         run_cpu_s = after - before;
     }
-    Ok(Summary { protocol, filter_s, run_cpu_s, total_s: 0.0 })
+    Ok(Summary { protocol, filter_s, run_cpu_s, total_s: 0.0, calibration })
 }
 
 /// Prints the steps whose best-particle error exceeds `limit_m`.
@@ -215,12 +234,15 @@ fn trace(filter: &ParticleFilter, data: &KidnappedVehicleData, step: usize, esti
         let eyaw = angle_diff(best.heading_rad, truth.heading_rad).abs();
         let mean = estimate.pose;
         eprintln!(
-            "step {step}: error {error_m:.3} m yaw {eyaw:.4}; mean error {:.3} m; fit {:.2}; motion component {:?}; injected {}; ess {:.0}",
+            "step {step}: error {error_m:.3} m yaw {eyaw:.4}; mean error {:.3} m; fit {:.2}; motion component {:?}; injected {}; ess {:.0}; noise {:.4} m {:.5} rad; clusters {}",
             (mean.x_m - truth.x_m).hypot(mean.y_m - truth.y_m),
             d.best_fit,
             d.motion_component,
             d.injected,
-            d.effective_sample_size
+            d.effective_sample_size,
+            d.motion_noise.x_m,
+            d.motion_noise.heading_rad,
+            d.clusters
         );
     }
 }
@@ -277,6 +299,13 @@ fn print_summary(summary: &Summary) {
          steps: {}",
         s.motion_outlier_steps, s.motion_hypothesis_revisions, s.degraded_steps
     );
+    if let Some(c) = summary.calibration {
+        println!(
+            "  motion calibration after {} windows: odometry scale {:.4}, speed lookahead {:.3} steps, heading lead {:.3} \
+             s, yaw-rate bias {:.5} rad/s",
+            c.windows, c.odometry_scale, c.speed_lookahead_steps, c.heading_lead_s, c.yaw_rate_bias_radps
+        );
+    }
     println!(
         "  time: filter {:.4} s (wall, in filter.step only); whole protocol loop {:.4} s on CPU; total {:.4} s wall",
         summary.filter_s, summary.run_cpu_s, summary.total_s

@@ -26,6 +26,7 @@ pub mod resample;
 pub mod synth;
 
 pub use particle_filter::{
-    ConfigError, Control, GpsFix, KldConfig, MotionComponent, ParticleFilter, ParticleFilterConfig, PoseSigma,
-    RecoveryConfig, StepDiagnostics, StepInput, observation_in_map,
+    AdaptiveNoiseConfig, CalibrationConfig, ConfigError, Control, GpsFix, KldConfig, MotionCalibration,
+    MotionComponent, ParticleFilter, ParticleFilterConfig, PoseSigma, RecoveryConfig, StepDiagnostics, StepInput,
+    observation_in_map,
 };

@@ -101,8 +101,71 @@ impl Default for RecoveryConfig {
     }
 }
 
-/// Parameters of the particle filter. The defaults describe a generic vehicle (see the module
-/// docs); [`crate::evaluation::log_config`] adds the measured properties of the kidnapped-vehicle log.
+/// Online calibration of the motion model's systematic parameters (see
+/// [`MotionCalibration`](super::MotionCalibration) and the parent module's docs): every
+/// `stride_steps` the filter's own estimates `window_steps` apart are compared with dead
+/// reckoning over the controls between them, and a recursive least-squares fit with forgetting
+/// updates the parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CalibrationConfig {
+    /// Steps between the two estimates a window compares.
+    pub window_steps: u32,
+    /// Steps between two windows.
+    pub stride_steps: u32,
+    /// Effective memory of the fit, windows (forgetting factor `1 - 1 / memory_windows`).
+    pub memory_windows: f64,
+    /// Prior standard deviations around the configured values (scale 1, the configured speed
+    /// lookahead and heading lead, bias 0), in the order scale, lookahead (steps), lead (s),
+    /// bias (rad/s).
+    pub prior_sigma: [f64; 4],
+    /// Lower bounds of the estimates, same order.
+    pub lower: [f64; 4],
+    /// Upper bounds of the estimates, same order.
+    pub upper: [f64; 4],
+}
+
+impl Default for CalibrationConfig {
+    fn default() -> Self {
+        Self {
+            window_steps: 20,
+            stride_steps: 5,
+            memory_windows: 60.0,
+            prior_sigma: [0.05, 0.5, 0.1, 0.02],
+            lower: [0.8, -0.5, -0.2, -0.1],
+            upper: [1.2, 1.5, 0.4, 0.1],
+        }
+    }
+}
+
+/// Process noise that follows the fit: the per-step motion noise is `gain` times the magnitude of
+/// the recent mean signed correction the observations made to the predicted estimate
+/// (exponential average with weight `smoothing` of the along-track, lateral and heading
+/// corrections), for position and heading, bounded to `[min_factor, max_factor]` times
+/// `motion_noise`. A model error of `d` per step shows as a steady correction of `d` per step
+/// once the cloud lags, so the spread grows with it; random corrections average out (signed),
+/// so a fitting model shrinks the noise back to the lower bound (the magnitude of the
+/// corrections would grow with the noise itself and run away).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct AdaptiveNoiseConfig {
+    /// Noise per unit of mean correction.
+    pub gain: f64,
+    /// Weight of the newest correction in the average.
+    pub smoothing: f64,
+    /// Lower bound, times `motion_noise`.
+    pub min_factor: f64,
+    /// Upper bound, times `motion_noise`.
+    pub max_factor: f64,
+}
+
+impl Default for AdaptiveNoiseConfig {
+    fn default() -> Self {
+        Self { gain: 3.0, smoothing: 0.1, min_factor: 0.5, max_factor: 20.0 }
+    }
+}
+
+/// Parameters of the particle filter. The defaults describe a generic vehicle whose motion
+/// model calibrates itself online (see the module docs); [`crate::evaluation::log_config`] is an
+/// example of a vehicle calibrated offline (the kidnapped-vehicle log's measured values).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct ParticleFilterConfig {
     /// Number of particles (tracking; a global initialisation uses `kld.max_particles` if set).
@@ -122,10 +185,11 @@ pub struct ParticleFilterConfig {
     /// The speed applied over a step is the control's speed extrapolated this many steps ahead
     /// with the acceleration between the last two controls: 0 holds the control's speed over the
     /// step, 0.5 is the step's mean speed under constant acceleration, 1 the speed at the end of
-    /// the step.
+    /// the step. With `calibration` this is the starting value of the estimate.
     pub speed_lookahead_steps: f64,
     /// The direction of motion leads the heading by `yaw_rate * heading_lead_s` (on top of the
     /// reference offset's slip), seconds: a heading that is logged late relative to the motion.
+    /// With `calibration` this is the starting value of the estimate.
     pub heading_lead_s: f64,
     /// Robust motion model: the fraction of particles that every step sample the outlier
     /// components ([`MotionComponent::Hold`] and [`MotionComponent::Spread`], half each) to test
@@ -160,6 +224,13 @@ pub struct ParticleFilterConfig {
     pub recovery: Option<RecoveryConfig>,
     /// Cell size of the association lookup grid, metres.
     pub lookup_cell_m: f64,
+    /// Online motion calibration; `None` keeps the configured motion model.
+    pub calibration: Option<CalibrationConfig>,
+    /// Adaptive process noise; `None` keeps `motion_noise`.
+    pub adaptive_noise: Option<AdaptiveNoiseConfig>,
+    /// Cell size of the grid whose connected occupied cells form the clusters of the estimate,
+    /// metres (see the parent module's docs).
+    pub cluster_cell_m: f64,
 }
 
 impl Default for ParticleFilterConfig {
@@ -184,6 +255,9 @@ impl Default for ParticleFilterConfig {
             kld: None,
             recovery: Some(RecoveryConfig::default()),
             lookup_cell_m: crate::association::DEFAULT_CELL_M,
+            calibration: Some(CalibrationConfig::default()),
+            adaptive_noise: Some(AdaptiveNoiseConfig::default()),
+            cluster_cell_m: 1.0,
         }
     }
 }
@@ -225,6 +299,27 @@ impl ParticleFilterConfig {
         positive(config.sensor_range_m, "sensor_range_m")?;
         positive(config.gate_sigmas, "gate_sigmas")?;
         positive(config.lookup_cell_m, "lookup_cell_m")?;
+        positive(config.cluster_cell_m, "cluster_cell_m")?;
+        if let Some(c) = config.calibration {
+            if c.window_steps == 0 || c.stride_steps == 0 || !(c.memory_windows >= 1.0) {
+                return Err(ConfigError(
+                    "calibration needs window_steps, stride_steps >= 1 and memory_windows >= 1".into(),
+                ));
+            }
+            for k in 0..4 {
+                positive(c.prior_sigma[k], "calibration.prior_sigma")?;
+                if !(c.lower[k].is_finite() && c.upper[k].is_finite() && c.lower[k] <= c.upper[k]) {
+                    return Err(ConfigError("calibration bounds must be finite with lower <= upper".into()));
+                }
+            }
+        }
+        if let Some(a) = config.adaptive_noise {
+            positive(a.gain, "adaptive_noise.gain")?;
+            positive(a.min_factor, "adaptive_noise.min_factor")?;
+            if !(a.smoothing > 0.0 && a.smoothing <= 1.0 && a.max_factor >= a.min_factor && a.max_factor.is_finite()) {
+                return Err(ConfigError("adaptive_noise needs 0 < smoothing <= 1 and min_factor <= max_factor".into()));
+            }
+        }
         if !config.warmup_noise_factor.is_finite() {
             return Err(ConfigError("warmup_noise_factor must be finite".into()));
         }

@@ -41,6 +41,7 @@ impl ParticleFilter {
         self.initialised = true;
         self.steps_since_init = 0;
         self.alternative = None;
+        self.restart_motion_learning();
     }
 
     /// Initialises `config.particles` particles around a fix.
@@ -68,6 +69,16 @@ impl ParticleFilter {
         self.initialised = true;
         self.steps_since_init = 0;
         self.alternative = None;
+        self.restart_motion_learning();
+    }
+
+    /// After an initialisation: the calibration's window restarts (the fit is kept, it is a
+    /// property of the vehicle) and so does the noise average.
+    fn restart_motion_learning(&mut self) {
+        if let Some(calibrator) = &mut self.calibrator {
+            calibrator.clear_window();
+        }
+        self.reset_noise_adaptation();
     }
 
     pub(super) fn uniform_pose(&mut self) -> Pose2 {

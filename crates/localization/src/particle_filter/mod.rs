@@ -77,6 +77,9 @@
 //! weighted mean and covariance), `resampling` (ESS-triggered, KLD-adaptive), `step` (one
 //! cycle, in named phases) and `math` (log-sum-exp and the fast exponential).
 
+mod adaptive;
+mod calibration;
+mod cluster;
 mod config;
 mod estimate;
 mod hypotheses;
@@ -92,7 +95,10 @@ mod step;
 #[cfg(test)]
 mod tests;
 
-pub use config::{ConfigError, KldConfig, ParticleFilterConfig, PoseSigma, RecoveryConfig};
+pub use calibration::MotionCalibration;
+pub use config::{
+    AdaptiveNoiseConfig, CalibrationConfig, ConfigError, KldConfig, ParticleFilterConfig, PoseSigma, RecoveryConfig,
+};
 pub use input::{Control, GpsFix, StepInput};
 pub use motion::MotionComponent;
 pub use particles::observation_in_map;
@@ -100,6 +106,7 @@ pub use step::StepDiagnostics;
 
 use crate::association::NearestLandmarkLookup;
 use crate::noise::NormalTable;
+use calibration::Calibrator;
 use common::geometry::{Pose2, Vec2};
 use common::maps::LandmarkMap;
 use hypotheses::Alternative;
@@ -149,6 +156,14 @@ pub struct ParticleFilter {
     alternative_log_likelihoods: Vec<f64>,
     /// Scratch buffers of the prediction's noise.
     noise_draws: motion::NoiseDraws,
+    /// The motion model's current calibration (the configured values without a calibrator).
+    calibration: MotionCalibration,
+    calibrator: Option<Calibrator>,
+    /// Average signed correction of the predicted estimate by the observations: along track and
+    /// lateral (m) and heading (rad), for the adaptive noise.
+    mean_correction: [f64; 3],
+    /// Scratch buffers of the clustering.
+    clusters: cluster::ClusterScratch,
 }
 
 impl ParticleFilter {
@@ -173,7 +188,14 @@ impl ParticleFilter {
             }
         }
         landmark_pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
-        Ok(Self {
+        let start = MotionCalibration {
+            speed_lookahead_steps: config.speed_lookahead_steps,
+            heading_lead_s: config.heading_lead_s,
+            ..MotionCalibration::default()
+        };
+        let calibrator = config.calibration.map(|c| Calibrator::new(c, start, config.reference_offset_m));
+        let calibration = calibrator.as_ref().map_or(start, Calibrator::estimate);
+        let mut filter = Self {
             config,
             lookup,
             landmark_pairs,
@@ -205,7 +227,19 @@ impl ParticleFilter {
             alternative_spare: Particles::default(),
             alternative_log_likelihoods: Vec::new(),
             noise_draws: motion::NoiseDraws::default(),
-        })
+            calibration,
+            calibrator,
+            mean_correction: [0.0; 3],
+            clusters: cluster::ClusterScratch::default(),
+        };
+        filter.reset_noise_adaptation();
+        Ok(filter)
+    }
+
+    /// The motion model's current calibration (see [`MotionCalibration`]).
+    #[must_use]
+    pub fn motion_calibration(&self) -> MotionCalibration {
+        self.calibration
     }
 
     /// The configuration.
@@ -243,7 +277,8 @@ impl ParticleFilter {
         self.best
     }
 
-    /// The weighted mean of the last update (circular mean for the heading).
+    /// The estimate of the last update: the weighted mean (circular for the heading) of the
+    /// dominant cluster of particles, which is the whole set when it is compact.
     #[must_use]
     pub fn weighted_mean(&self) -> Pose2 {
         self.mean

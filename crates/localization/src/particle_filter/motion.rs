@@ -7,6 +7,7 @@ use super::config::PoseSigma;
 use super::input::Control;
 use super::particles::Particles;
 use crate::noise::NormalTable;
+use common::geometry::Pose2;
 use common::motion::CTRV_MIN_YAW_RATE_RADPS;
 use common::units::wrap_angle;
 use rand::{Rng, RngExt};
@@ -37,19 +38,22 @@ pub(super) enum OutlierPlan {
     All(MotionComponent),
 }
 
-/// The motion of one step as the prediction uses it: the control (its speed extrapolated when
-/// configured), the step length and the motion noise (warm-up included).
+/// The motion of one step as the prediction uses it: the control (calibrated: its speed
+/// extrapolated and scaled, its yaw rate biased), the step length, the motion noise (warm-up and
+/// adaptation included) and the heading lead.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct StepMotion {
     pub(super) control: Control,
     pub(super) dt_s: f64,
     pub(super) noise: PoseSigma,
+    /// The (calibrated) heading lead, seconds.
+    pub(super) heading_lead_s: f64,
 }
 
 /// The CTRV step shared by all particles: the heading change, the chord geometry and the slip
 /// of the direction of motion against the heading.
 #[derive(Debug, Clone, Copy)]
-struct CtrvStep {
+pub(super) struct CtrvStep {
     dtheta: f64,
     distance: f64,
     sin_d: f64,
@@ -61,7 +65,7 @@ struct CtrvStep {
 }
 
 impl CtrvStep {
-    fn new(control: Control, dt_s: f64, reference_offset_m: f64, heading_lead_s: f64) -> Self {
+    pub(super) fn new(control: Control, dt_s: f64, reference_offset_m: f64, heading_lead_s: f64) -> Self {
         // The log's yaw rate jumps by 2 pi / dt when its heading wraps: unwrap the heading change.
         let dtheta = wrap_angle(control.yaw_rate_radps * dt_s);
         let distance = control.speed_mps * dt_s;
@@ -77,6 +81,14 @@ impl CtrvStep {
         let slip = offset_slip + heading_lead_s * dtheta / dt_s.max(1e-9);
         let (sin_b, cos_b) = slip.sin_cos();
         Self { dtheta, distance, sin_d, cos_d, straight, radius, sin_b, cos_b }
+    }
+
+    /// One pose moved by this step without noise (`hold`: the heading turns, the position stays).
+    pub(super) fn apply(&self, pose: Pose2, hold: bool) -> Pose2 {
+        let (s0, c0) = pose.heading_rad.sin_cos();
+        let (c, s) = self.direction(c0, s0);
+        let (dx, dy) = if hold { (0.0, 0.0) } else { self.displacement(c, s) };
+        Pose2 { x_m: pose.x_m + dx, y_m: pose.y_m + dy, heading_rad: pose.heading_rad + self.dtheta }
     }
 
     /// The direction of motion (cos, sin) of a particle whose heading has cosine `c0` and sine `s0`.
@@ -147,8 +159,7 @@ impl ParticleFilter {
         motion: StepMotion,
         plan: OutlierPlan,
     ) -> usize {
-        let ctrv =
-            CtrvStep::new(motion.control, motion.dt_s, self.config.reference_offset_m, self.config.heading_lead_s);
+        let ctrv = CtrvStep::new(motion.control, motion.dt_s, self.config.reference_offset_m, motion.heading_lead_s);
         let n = source.len();
         let layout = self.outlier_layout(plan, ctrv.distance, n);
         self.outlier_flags.clear();

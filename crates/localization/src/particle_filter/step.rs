@@ -4,6 +4,8 @@
 //! [`StepDiagnostics`] says what happened.
 
 use super::ParticleFilter;
+use super::adaptive::LearningInput;
+use super::calibration::MotionCalibration;
 use super::config::PoseSigma;
 use super::hypotheses::Alternative;
 use super::input::{Control, StepInput};
@@ -14,7 +16,7 @@ use common::time::Stamp;
 use serde::{Deserialize, Serialize};
 
 /// What happened in the last step, for logs and runners.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct StepDiagnostics {
     /// Particles after the step.
     pub particles: usize,
@@ -42,6 +44,36 @@ pub struct StepDiagnostics {
     pub w_fast: f64,
     /// Long-term average likelihood per observation.
     pub w_slow: f64,
+    /// The motion noise of the step's prediction (adaptive, warm-up included).
+    pub motion_noise: PoseSigma,
+    /// The motion calibration after the step.
+    pub calibration: MotionCalibration,
+    /// Clusters of the particle set (1 when it is compact).
+    pub clusters: usize,
+    /// Weight of the cluster the estimate is of.
+    pub cluster_weight: f64,
+}
+
+impl Default for StepDiagnostics {
+    fn default() -> Self {
+        Self {
+            particles: 0,
+            effective_sample_size: 0.0,
+            resampled: false,
+            injected: 0,
+            motion_outliers: 0,
+            motion_component: MotionComponent::Nominal,
+            motion_hypothesis_revised: false,
+            best_fit: 0.0,
+            observations_used: 0,
+            w_fast: 0.0,
+            w_slow: 0.0,
+            motion_noise: PoseSigma::new(0.0, 0.0, 0.0),
+            calibration: MotionCalibration::default(),
+            clusters: 1,
+            cluster_weight: 1.0,
+        }
+    }
 }
 
 /// The input's control and step length, with non-finite values replaced (and said so).
@@ -63,6 +95,8 @@ impl ParticleFilter {
     /// One filter cycle: initialise if needed, predict, update, estimate, resample.
     pub fn step(&mut self, input: &StepInput) -> PoseEstimate {
         let mut reasons: Vec<String> = Vec::new();
+        let previous_mean = self.mean;
+        let previous_speed = self.previous_speed;
         self.take_observations(input, &mut reasons);
         let just_initialised = self.ensure_initialised(input);
         let (control, dt_s) = sanitized_control(input, &mut reasons);
@@ -70,12 +104,18 @@ impl ParticleFilter {
         let motion = if predicted {
             self.predicted_motion(control, dt_s)
         } else {
-            StepMotion { control, dt_s, noise: self.config.motion_noise }
+            StepMotion {
+                control,
+                dt_s,
+                noise: self.config.motion_noise,
+                heading_lead_s: self.calibration.heading_lead_s,
+            }
         };
         let motion_outliers = self.predict_step(motion, predicted);
         self.diagnostics = StepDiagnostics {
             observations_used: self.observations.len(),
             motion_outliers,
+            motion_noise: motion.noise,
             ..StepDiagnostics::default()
         };
         let (main_log_evidence, new_alternative) = if self.observations.is_empty() {
@@ -89,7 +129,10 @@ impl ParticleFilter {
             self.advance_alternative(motion, main_log_evidence.map(|e| e - alternative_log_prior));
         }
         self.offer_alternative(new_alternative);
-        self.finish_step(input.stamp, &reasons)
+        let estimate = self.finish_step(input.stamp, &reasons);
+        let learned = LearningInput { previous_mean, control, dt_s, previous_speed, nominal: reasons.is_empty() };
+        self.learn_motion(motion, predicted.then_some(learned));
+        estimate
     }
 
     /// Keeps the input's finite observations, split into the near ones (closer than the sensor
@@ -127,27 +170,30 @@ impl ParticleFilter {
         true
     }
 
-    /// The motion of a predicted step: the control's speed extrapolated with the last speed
-    /// change (`speed_lookahead_steps`), and the motion noise with its warm-up factor.
-    fn predicted_motion(&mut self, mut control: Control, dt_s: f64) -> StepMotion {
-        let speed_mps = control.speed_mps;
-        if let Some((previous_mps, previous_dt_s)) = self.previous_speed
-            && self.config.speed_lookahead_steps != 0.0
-        {
-            let accel_mps2 = (speed_mps - previous_mps) / previous_dt_s;
-            let extrapolated_mps = speed_mps + accel_mps2 * self.config.speed_lookahead_steps * dt_s;
-            if extrapolated_mps.is_finite() {
-                control.speed_mps = extrapolated_mps;
-            }
-        }
-        self.previous_speed = Some((speed_mps, dt_s));
-        let noise = self.config.motion_noise;
+    /// The motion of a predicted step: the control calibrated by the current
+    /// [`MotionCalibration`](super::MotionCalibration) (speed extrapolated with the last speed
+    /// change and scaled, yaw rate biased), and the motion noise: the adaptive noise, or the
+    /// warm-up noise while it is larger.
+    fn predicted_motion(&mut self, control: Control, dt_s: f64) -> StepMotion {
+        let calibrated = self.calibration.apply(control, dt_s, self.previous_speed);
+        self.previous_speed = Some((control.speed_mps, dt_s));
+        let base = self.config.motion_noise;
         self.steps_since_init = self.steps_since_init.saturating_add(1);
         let warmup = self.config.warmup_steps.max(1) as f64;
         let remaining = (1.0 - f64::from(self.steps_since_init) / warmup).max(0.0);
         let factor = 1.0 + (self.config.warmup_noise_factor.max(1.0) - 1.0) * remaining;
-        let noise = PoseSigma::new(noise.x_m * factor, noise.y_m * factor, noise.heading_rad * factor);
-        StepMotion { control, dt_s, noise }
+        let adapted = self.adapted_noise();
+        let noise = if remaining > 0.0 {
+            PoseSigma::new(
+                adapted.x_m.max(base.x_m * factor),
+                adapted.y_m.max(base.y_m * factor),
+                adapted.heading_rad.max(base.heading_rad * factor),
+            )
+        } else {
+            adapted
+        };
+        self.diagnostics.motion_noise = noise;
+        StepMotion { control: calibrated, dt_s, noise, heading_lead_s: self.calibration.heading_lead_s }
     }
 
     /// Moves the particles by the mixture motion model (the previous set stays in `spare`);
