@@ -234,7 +234,7 @@ fn trace(filter: &ParticleFilter, data: &KidnappedVehicleData, step: usize, esti
         let eyaw = angle_diff(best.heading_rad, truth.heading_rad).abs();
         let mean = estimate.pose;
         eprintln!(
-            "step {step}: error {error_m:.3} m yaw {eyaw:.4}; mean error {:.3} m; fit {:.2}; motion component {:?}; injected {}; ess {:.0}; noise {:.4} m {:.5} rad; clusters {}",
+            "step {step}: error {error_m:.3} m yaw {eyaw:.4}; mean error {:.3} m; fit {:.2}; motion component {:?}; injected {}; ess {:.0}; noise {:.4} m {:.5} rad; clusters {}; calibration {:.4} {:.3} {:.3} {:.5}",
             (mean.x_m - truth.x_m).hypot(mean.y_m - truth.y_m),
             d.best_fit,
             d.motion_component,
@@ -242,7 +242,11 @@ fn trace(filter: &ParticleFilter, data: &KidnappedVehicleData, step: usize, esti
             d.effective_sample_size,
             d.motion_noise.x_m,
             d.motion_noise.heading_rad,
-            d.clusters
+            d.clusters,
+            d.calibration.odometry_scale,
+            d.calibration.speed_lookahead_steps,
+            d.calibration.heading_lead_s,
+            d.calibration.yaw_rate_bias_radps
         );
     }
 }

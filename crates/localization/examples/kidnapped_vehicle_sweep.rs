@@ -6,7 +6,8 @@
 //! `cargo run --release -p drive-stack-localization --example kidnapped_vehicle_sweep -- --data DIR
 //! [--seeds 40] [--particles N]`
 //!
-//! The filter runs with [`localization::evaluation::log_config`], as in the tests.
+//! The filter runs with the default configuration (self-calibrating motion model), as in the
+//! tests; `--log-config` uses [`localization::evaluation::log_config`] instead.
 
 use clap::Parser;
 use localization::ParticleFilterConfig;
@@ -32,6 +33,9 @@ struct Args {
     /// Number of particles (default: the filter's default).
     #[arg(long)]
     particles: Option<usize>,
+    /// Start from the log's hand-set motion model (`evaluation::log_config`).
+    #[arg(long)]
+    log_config: bool,
 }
 
 /// One run: its summary and the steps after step 100 where either estimate was at least
@@ -80,8 +84,9 @@ fn main() -> ExitCode {
 fn sweep(args: &Args) -> Result<(), String> {
     let data = load_kidnapped_vehicle(&args.data).map_err(|e| e.to_string())?;
     let particles = args.particles.unwrap_or(ParticleFilterConfig::default().particles);
-    let gps = log_config(ParticleFilterConfig { particles, ..ParticleFilterConfig::default() });
-    let global = log_config(ParticleFilterConfig::global(particles));
+    let by_hand = |config: ParticleFilterConfig| if args.log_config { log_config(config) } else { config };
+    let gps = by_hand(ParticleFilterConfig { particles, ..ParticleFilterConfig::default() });
+    let global = by_hand(ParticleFilterConfig::global(particles));
     let modes = [
         ("GPS start", gps, false, None),
         ("global start", global, true, None),

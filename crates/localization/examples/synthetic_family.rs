@@ -71,6 +71,11 @@ fn run(args: &Args) -> Result<(), String> {
             let log = generate(&spec, seed);
             if let Some(dir) = &args.write {
                 write_kidnapped_vehicle(&dir.join(format!("{name}-{seed}")), &log.data).map_err(|e| e.to_string())?;
+                let slips = log.slip_steps.first().zip(log.slip_steps.last());
+                println!(
+                    "{name}-{seed}: glitch rows {:?}, slip steps {slips:?}, truth {:?}",
+                    log.glitch_rows, log.truth
+                );
             }
             let options = ProtocolOptions { seed, global: args.global, kidnap_at: args.kidnap_at };
             let mut last_calibration = None;

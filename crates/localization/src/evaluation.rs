@@ -7,7 +7,8 @@
 //! wrapped |dyaw|; a run passes when from step 100 on those means stay under 1 m, 1 m and 0.05
 //! rad. The protocol's noise has its own RNG stream, so the filter's draws do not change it. The
 //! runner steps the filter through a caller-supplied closure (the example times it there).
-//! [`log_config`] adds the measured properties of the log to a filter configuration.
+//! [`log_config`] sets the measured properties of the log by hand (an offline-calibrated
+//! vehicle, for comparison; the default configuration calibrates itself).
 //!
 //! Estimates: the upstream score (`mean_error_*`, `passed`) and `max_error_m` are of the
 //! highest-weight particle; `rmse_*` and `max_mean_error_m` of the weighted mean, which is what
@@ -55,8 +56,12 @@ pub const LOG_MOTION_SIGMA_XY_M: f64 = 0.005;
 /// Per-step motion noise for the log in heading, radians (see [`log_config`]).
 pub const LOG_MOTION_SIGMA_HEADING_RAD: f64 = 0.0002;
 
-/// `config` with the measured properties of the kidnapped-vehicle log, for the runner, the tests
-/// and the benches. Measured on `gt_data.txt` and `control_data.txt` over the 2439 steps whose
+/// `config` with the measured properties of the kidnapped-vehicle log set by hand, and the
+/// online calibration and adaptive noise switched off: an example of a vehicle calibrated
+/// offline, kept for comparison (`kidnapped_vehicle --log-config`) and for the tests that pin the
+/// figures of that fixed model. The default configuration finds these values itself (its
+/// [`MotionCalibration`](crate::MotionCalibration) reaches a speed lookahead of about 1 and a
+/// heading lead of about 0.145 s on this log). Measured on `gt_data.txt` and `control_data.txt` over the 2439 steps whose
 /// ground truth moves as commanded (predicting each step from the true pose), and with the
 /// filter on seeds 1..=10 (GPS start, 200 particles; "error" is the largest best-particle /
 /// weighted-mean error after step 100):
@@ -86,6 +91,8 @@ pub fn log_config(config: ParticleFilterConfig) -> ParticleFilterConfig {
         heading_lead_s: LOG_HEADING_LEAD_S,
         speed_lookahead_steps: LOG_SPEED_LOOKAHEAD_STEPS,
         motion_noise: PoseSigma::new(LOG_MOTION_SIGMA_XY_M, LOG_MOTION_SIGMA_XY_M, LOG_MOTION_SIGMA_HEADING_RAD),
+        calibration: None,
+        adaptive_noise: None,
         ..config
     }
 }

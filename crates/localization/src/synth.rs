@@ -229,6 +229,9 @@ fn distinct_rows(rng: &mut ChaCha8Rng, count: usize, from: usize, to: usize) -> 
     rows
 }
 
+/// Every fifth pose of the trajectory has at least this many landmarks within 90% of the range.
+pub const MIN_VISIBLE: usize = 3;
+
 /// Generates a log from `spec` and `seed` (see the module docs).
 #[must_use]
 pub fn generate(spec: &SynthSpec, seed: u64) -> SynthLog {
@@ -310,7 +313,9 @@ pub fn generate(spec: &SynthSpec, seed: u64) -> SynthLog {
 }
 
 /// Landmarks uniform over the trajectory's extent plus the observation range, at the spec's
-/// density (at least 3).
+/// density (at least 3); then, wherever the vehicle would see fewer than [`MIN_VISIBLE`], one
+/// more within range of it (a map is made for localising along its roads: a sparse map has few
+/// landmarks in view, not none).
 fn landmark_map(rng: &mut ChaCha8Rng, truth: &[Pose2], spec: &SynthSpec) -> LandmarkMap {
     let margin_m = spec.observation_range_m;
     let (mut lo, mut hi) = (Vec2::new(f64::INFINITY, f64::INFINITY), Vec2::new(f64::NEG_INFINITY, f64::NEG_INFINITY));
@@ -323,13 +328,27 @@ fn landmark_map(rng: &mut ChaCha8Rng, truth: &[Pose2], spec: &SynthSpec) -> Land
     let count = ((spec.landmarks_per_km2 * area_km2).round() as usize).max(3);
     // Round to the centimetre, as the Udacity map is written.
     let round = |v: f64| (v * 100.0).round() / 100.0;
-    let landmarks = (0..count)
+    let mut landmarks: Vec<Landmark> = (0..count)
         .map(|i| Landmark {
             id: i as u32 + 1,
             x_m: round(rng.random_range(lo.x..hi.x)),
             y_m: round(rng.random_range(lo.y..hi.y)),
         })
         .collect();
+    let range_m = spec.observation_range_m;
+    for pose in truth.iter().step_by(5) {
+        let visible = |landmarks: &[Landmark]| {
+            landmarks.iter().filter(|l| (l.x_m - pose.x_m).hypot(l.y_m - pose.y_m) <= range_m * 0.9).count()
+        };
+        while visible(&landmarks) < MIN_VISIBLE {
+            let (angle, distance) = (rng.random_range(-PI..PI), range_m * 0.9 * rng.random::<f64>().sqrt());
+            landmarks.push(Landmark {
+                id: landmarks.len() as u32 + 1,
+                x_m: round(pose.x_m + distance * angle.cos()),
+                y_m: round(pose.y_m + distance * angle.sin()),
+            });
+        }
+    }
     LandmarkMap::new(landmarks)
 }
 

@@ -245,8 +245,9 @@ fn solve4(mut matrix: [[f64; 4]; 4], mut rhs: [f64; 4]) -> Option<[f64; 4]> {
         rhs.swap(col, pivot);
         for row in col + 1..4 {
             let factor = matrix[row][col] / matrix[col][col];
-            for k in col..4 {
-                matrix[row][k] -= factor * matrix[col][k];
+            let pivot_row = matrix[col];
+            for (value, above) in matrix[row].iter_mut().zip(pivot_row).skip(col) {
+                *value -= factor * above;
             }
             rhs[row] -= factor * rhs[col];
         }

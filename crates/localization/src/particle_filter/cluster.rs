@@ -35,7 +35,7 @@ impl ClusterScratch {
         self.cell_of_particle.clear();
         self.parent.clear();
         self.cell_weight.clear();
-        for i in 0..n {
+        for (i, &weight) in weights.iter().enumerate().take(n) {
             let (x, y) = (particles.x[i], particles.y[i]);
             if !(x.is_finite() && y.is_finite()) {
                 self.cell_of_particle.push(usize::MAX);
@@ -48,7 +48,7 @@ impl ClusterScratch {
                 self.parent.push(cell);
                 self.cell_weight.push(0.0);
             }
-            self.cell_weight[cell] += weights[i];
+            self.cell_weight[cell] += weight;
             self.cell_of_particle.push(cell);
         }
         for (&(cx, cy), &cell) in &self.cells {

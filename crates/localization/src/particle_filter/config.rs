@@ -159,7 +159,7 @@ pub struct AdaptiveNoiseConfig {
 
 impl Default for AdaptiveNoiseConfig {
     fn default() -> Self {
-        Self { gain: 3.0, smoothing: 0.1, min_factor: 0.5, max_factor: 20.0 }
+        Self { gain: 2.0, smoothing: 0.1, min_factor: 0.5, max_factor: 10.0 }
     }
 }
 

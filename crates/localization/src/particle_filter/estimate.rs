@@ -16,8 +16,8 @@ fn weighted_statistics(p: &Particles, weights: &[f64], member: Option<&[bool]>) 
     let n = p.len();
     let selected = |i: usize| member.is_none_or(|m| m[i]);
     let (mut sw, mut sx, mut sy, mut sc, mut ss) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for i in 0..n {
-        let w = if selected(i) { weights[i] } else { 0.0 };
+    for (i, &weight) in weights.iter().enumerate().take(n) {
+        let w = if selected(i) { weight } else { 0.0 };
         sw += w;
         sx += w * p.x[i];
         sy += w * p.y[i];
@@ -30,8 +30,8 @@ fn weighted_statistics(p: &Particles, weights: &[f64], member: Option<&[bool]>) 
     let inv = 1.0 / sw;
     let (mx, my, heading) = (sx * inv, sy * inv, ss.atan2(sc));
     let (mut cxx, mut cxy, mut cxh, mut cyy, mut cyh, mut chh) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    for i in 0..n {
-        let w = if selected(i) { weights[i] * inv } else { 0.0 };
+    for (i, &weight) in weights.iter().enumerate().take(n) {
+        let w = if selected(i) { weight * inv } else { 0.0 };
         let (dx, dy) = (p.x[i] - mx, p.y[i] - my);
         let mut dh = p.heading[i] - heading;
         if dh > PI {
