@@ -1,16 +1,21 @@
 //! Property tests: beliefs sum to 1, particle weights stay finite and normalised for any finite
 //! observations, systematic resampling keeps the count and is unbiased, and the map-frame
-//! transform of observations inverts, and a generated log written in the Udacity files reads
-//! back as generated.
+//! transform of observations inverts, a generated log written in the Udacity files reads back as
+//! generated, the motion calibration stays within its bounds, and the estimate's covariance (of
+//! the dominant cluster) is symmetric positive semi-definite.
 
 use common::geometry::{Pose2, Vec2};
 use common::maps::{Landmark, LandmarkMap};
 use common::strategies::{landmark_map, point, pose};
 use localization::data::{load_kidnapped_vehicle, write_kidnapped_vehicle};
+use localization::evaluation::{ProtocolOptions, run_protocol};
 use localization::markov::{Grid2dConfig, Markov1dConfig, MarkovGrid2d, MarkovLocalizer1d};
 use localization::resample::systematic_resample;
 use localization::synth::{FAMILY, SynthSpec, family, generate};
-use localization::{Control, GpsFix, ParticleFilter, ParticleFilterConfig, PoseSigma, StepInput, observation_in_map};
+use localization::{
+    CalibrationConfig, Control, GpsFix, KldConfig, ParticleFilter, ParticleFilterConfig, PoseSigma, StepInput,
+    observation_in_map,
+};
 use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -81,6 +86,7 @@ proptest! {
             let estimate = filter.step(&input);
             prop_assert!(estimate.pose.is_finite(), "{estimate:?}");
             prop_assert!(estimate.covariance.iter().flatten().all(|v| v.is_finite()));
+            prop_assert!(is_symmetric_psd(&estimate.covariance), "{:?}", estimate.covariance);
             let weights: Vec<f64> = filter.particles().map(|(_, w)| w).collect();
             prop_assert!(weights.iter().all(|w| w.is_finite() && *w >= 0.0));
             let sum: f64 = weights.iter().sum();
@@ -151,6 +157,76 @@ proptest! {
         prop_assert_eq!(&back.controls, &log.data.controls);
         prop_assert_eq!(&back.ground_truth, &log.data.ground_truth);
         prop_assert_eq!(&back.observations, &log.data.observations);
+    }
+}
+
+/// Symmetric and positive semi-definite (its leading principal minors, with a tolerance
+/// relative to its scale).
+fn is_symmetric_psd(c: &[[f64; 3]; 3]) -> bool {
+    let scale = c.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+    let tolerance = 1e-9 * scale;
+    let symmetric = (0..3).all(|i| (0..3).all(|j| (c[i][j] - c[j][i]).abs() <= tolerance));
+    let minor2 = c[0][0] * c[1][1] - c[0][1] * c[1][0];
+    let det = c[0][0] * (c[1][1] * c[2][2] - c[1][2] * c[2][1]) - c[0][1] * (c[1][0] * c[2][2] - c[1][2] * c[2][0])
+        + c[0][2] * (c[1][0] * c[2][1] - c[1][1] * c[2][0]);
+    let diagonal = (0..3).all(|i| c[i][i] >= -tolerance);
+    symmetric && diagonal && minor2 >= -tolerance * scale && det >= -tolerance * scale * scale
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 16, ..ProptestConfig::default() })]
+
+    /// Whatever the vehicle (odometry far off, a large gyro bias, the speed row late or not),
+    /// every step's calibration is finite and within the configured bounds.
+    #[test]
+    fn the_calibration_stays_within_its_bounds(
+        variant in 0..FAMILY.len(),
+        scale in 0.5f64..1.6,
+        bias_radps in 0.0f64..0.3,
+        seed in any::<u64>(),
+    ) {
+        let spec = SynthSpec {
+            steps: 300,
+            odometry_scale_range: (scale, scale),
+            yaw_rate_bias_range_radps: (bias_radps, bias_radps),
+            ..family(FAMILY[variant]).expect("a family name")
+        };
+        let log = generate(&spec, seed);
+        let bounds = CalibrationConfig::default();
+        let mut inside = true;
+        run_protocol(&log.data, ParticleFilterConfig::default(), ProtocolOptions { seed, global: false, kidnap_at: None },
+            |filter, input| {
+                let estimate = filter.step(input);
+                let c = filter.motion_calibration();
+                let values = [c.odometry_scale, c.speed_lookahead_steps, c.heading_lead_s, c.yaw_rate_bias_radps];
+                inside &= values.iter().enumerate().all(|(k, v)| v.is_finite() && *v >= bounds.lower[k] && *v <= bounds.upper[k]);
+                estimate
+            }).expect("valid configuration");
+        prop_assert!(inside);
+    }
+
+    /// From a global start (a multimodal cloud) and under arbitrary observations, the reported
+    /// covariance is symmetric positive semi-definite and the cluster weight a probability.
+    #[test]
+    fn the_cluster_covariance_is_symmetric_psd(
+        map in landmark_map(20, 60.0),
+        steps in prop::collection::vec((0.0f64..10.0, -0.5f64..0.5, prop::collection::vec(point(40.0), 0..8)), 1..5),
+        seed in any::<u64>(),
+    ) {
+        let config = ParticleFilterConfig {
+            particles: 50,
+            kld: Some(KldConfig { min_particles: 50, max_particles: 400, ..KldConfig::default() }),
+            ..ParticleFilterConfig::default()
+        };
+        let mut filter = ParticleFilter::new(config, map, seed).unwrap();
+        for (speed_mps, yaw_rate_radps, observations) in steps {
+            let input = StepInput { dt_s: 0.1, control: Control { speed_mps, yaw_rate_radps }, observations, ..StepInput::default() };
+            let estimate = filter.step(&input);
+            prop_assert!(estimate.pose.is_finite());
+            prop_assert!(is_symmetric_psd(&estimate.covariance), "{:?}", estimate.covariance);
+            let d = filter.diagnostics();
+            prop_assert!(d.clusters >= 1 && d.cluster_weight > 0.0 && d.cluster_weight <= 1.0 + 1e-9, "{d:?}");
+        }
     }
 }
 
