@@ -7,19 +7,46 @@
 //! resample). It never fails and never returns NaN: bad input is dropped or replaced, and the
 //! returned [`PoseEstimate`](common::messages::PoseEstimate) says so in its `health`.
 //!
-//! Design notes. The defaults of [`ParticleFilterConfig`] describe a generic vehicle; the
-//! measured properties of the Udacity kidnapped-vehicle log are set by
-//! [`crate::evaluation::log_config`], which documents each of them. The figures below are on that
-//! log with [`crate::evaluation`]'s protocol, seeds 1..=10, GPS and global start, 200 particles,
-//! unless they say otherwise.
+//! Design notes. [`ParticleFilterConfig::default`] is the configuration for any vehicle: no
+//! per-log constants. [`crate::evaluation::log_config`] is an example of a vehicle calibrated
+//! offline (the Udacity kidnapped-vehicle log's measured timing, set by hand), kept for
+//! comparison. Figures below without another source are on that log with
+//! [`crate::evaluation`]'s protocol; "the family" is [`crate::synth::FAMILY`], 6 variants x 10
+//! seeds of generated logs (`examples/synthetic_family.rs`).
+//! - Self-calibrating motion model ([`MotionCalibration`], `calibration`): the speed over a step
+//!   is `scale * (v + lookahead * dt * a)`, the yaw rate the control's plus a bias, and the
+//!   direction of motion leads the heading by `yaw_rate * heading_lead`; the four parameters are
+//!   fitted online by recursive least squares over 20-step windows of the filter's own estimates
+//!   (dead reckoning between them), every 5 steps, with forgetting (60 windows), Huber weights,
+//!   a weak prior around the configured values and bounds ([`CalibrationConfig`]). Measured:
+//!   on the Udacity log it reaches lookahead 1.0-1.1 and lead 0.140-0.146 s (hand-measured: 1 and
+//!   0.15 s); on the family, after 2000 steps, |error| at most 0.0007 in scale, 0.007 s in lead,
+//!   0.0001 rad/s in bias and 0.19 steps in lookahead (identifiable only while accelerating).
+//!   Converged: scale and bias within ~100 steps of a GPS start (the first 20 windows), the lead
+//!   after the first sustained turns (on the Udacity log 0.086 s at step 250, 0.14 s by 290).
+//!   `speed_lookahead_steps` and `heading_lead_s` of the configuration are the starting values.
+//! - Adaptive process noise ([`AdaptiveNoiseConfig`], `adaptive`): the noise is twice the
+//!   magnitude of the mean signed correction of the predicted estimate (average over ~10 steps),
+//!   bounded to 0.5-10x `motion_noise`: a model error of `d` per step shows as a steady correction
+//!   `d` once the cloud lags, so the spread grows; random corrections average out, so it shrinks
+//!   back when the model fits (on the Udacity log mostly at the lower bound, 5 mm / 0.00015 rad).
+//!   The magnitude of the corrections would grow with the noise itself and ran away (a gain of 3
+//!   on it put the noise at its cap and the cumulative mean error at 0.10 m).
+//! - Estimate of the dominant cluster (`cluster`, `estimate`): while the cloud is compact
+//!   (position standard deviation at most `cluster_cell_m`, 1 m) the weighted mean and
+//!   covariance of all particles; otherwise particles fall into 1 m cells, touching occupied
+//!   cells form clusters, and the estimate is the heaviest cluster's mean and covariance (as
+//!   AMCL reports), never the mean of a multimodal cloud. [`StepDiagnostics`] reports the
+//!   clusters and the dominant one's weight. The covariance is conservative: average NEES 1.9
+//!   (3 would be consistent) on generated logs (`tests/synthetic_logs.rs`).
 //! - Motion model: CTRV of a reference point `reference_offset_m` ahead of the centre of
-//!   rotation (default 0: the rear axle or centre, what the pose is usually given for), whose
-//!   velocity leads the heading by `atan(offset * yaw_rate / speed) + yaw_rate * heading_lead_s`.
-//!   The speed over a step can be extrapolated `speed_lookahead_steps` ahead with the last speed
-//!   change (default 0: the control's speed is held over the step).
-//! - Motion noise: additive Gaussian on (x, y, heading) after the CTRV step, default sigma
-//!   (0.01 m, 0.01 m, 0.0003 rad) per step, five times larger right after an initialisation
-//!   (decaying over 50 steps, so a cloud that collapsed on a biased first update can still move).
+//!   rotation (default 0, not calibrated), whose velocity leads the heading by
+//!   `atan(offset * yaw_rate / speed)` plus the calibrated heading lead; the speed extrapolated
+//!   with the last speed change by the calibrated lookahead (0: held over the step).
+//! - Motion noise: additive Gaussian on (x, y, heading) after the CTRV step, nominal sigma
+//!   (0.01 m, 0.01 m, 0.0003 rad) per step scaled by the adaptation above, and at least five times
+//!   the nominal right after an initialisation (decaying over 50 steps, so a cloud that collapsed
+//!   on a biased first update can still move).
 //! - Robust motion model (Probabilistic Robotics' mixture models applied to motion): with prior
 //!   probability `motion_outlier_prior` (default 0.001 per step; the log has 4 wrong controls in
 //!   2443 steps, 0.0016) the control is wrong, and then either the translation did not happen
@@ -50,7 +77,7 @@
 //!   a fixed lag, without a threshold on residuals. It cannot change the estimate *at* the
 //!   ambiguous step, where that step's observations are all there is; it ends the excursion at
 //!   the next step instead of letting the cloud drift back over many (seed 13: 12 steps at
-//!   0.21-0.63 m before, one after). Measured on seeds 1..=40 (GPS and global start, 200
+//!   0.21-0.63 m before, one after). Measured with `log_config` on seeds 1..=40 (GPS and global start, 200
 //!   particles): every step with either estimate 0.2 m or more off (after step 100) is a single
 //!   step, at one of two kinds of steps: one of the log's two shortest wrong moves (step 1870,
 //!   0.59 m with 9 observations; step 2443, 0.77 m with 5), or a step with a right control whose
@@ -70,6 +97,8 @@
 //!   keeps every weight finite.
 //!
 //! Code map: [`config`] (parameters and their validation), [`input`] (what a step consumes),
+//! `calibration` (the online fit of the motion model), `adaptive` (what a step teaches the noise
+//! and the calibration), `cluster` (the particle clusters),
 //! `particles` (the structure-of-arrays particle set), `init` (GPS, global and kidnap
 //! initialisation), `motion` (CTRV prediction and the outlier components), `likelihood`
 //! (association and the gated weights), `hypotheses` (the motion-component decision and the
