@@ -1,6 +1,7 @@
 //! Runs the kidnapped-vehicle protocol with the default filter on the generated log family
 //! ([`localization::synth::FAMILY`], seeds 1..=N) and prints per variant the worst figures of the
-//! runs and the motion calibration the filter reached against the generator's truth.
+//! runs, the motion calibration the filter reached against the generator's truth, and the step
+//! after which each parameter stayed within its tolerance ([`TOLERANCE`]; worst seed).
 //!
 //! `cargo run --release -p drive-stack-localization --example synthetic_family -- [--seeds 10]
 //! [--variant NAME] [--global] [--kidnap-at STEP] [--write DIR]`
@@ -15,6 +16,9 @@ use localization::evaluation::{CHECK_FROM_STEP, ProtocolOptions, run_protocol};
 use localization::synth::{FAMILY, family, generate};
 use std::path::PathBuf;
 use std::process::ExitCode;
+
+/// Tolerances of the convergence columns: scale, lookahead (steps), lead (s), bias (rad/s).
+const TOLERANCE: [f64; 4] = [0.005, 0.25, 0.02, 0.001];
 
 #[derive(Parser, Debug)]
 #[command(about = "The default particle filter on the generated log family")]
@@ -59,7 +63,8 @@ fn run(args: &Args) -> Result<(), String> {
     };
     println!(
         "variant               runs pass  worst-cum-mean-m  worst-cum-yaw-rad  worst-max-mean-m(>{CHECK_FROM_STEP})  \
-         worst-max-best-m  worst-recovery  calibration |est - true| max: scale lookahead lead-s bias-radps"
+         worst-max-best-m  worst-recovery  calibration |est - true| max: scale lookahead lead-s bias-radps; \
+         converged by step: scale lookahead lead bias"
     );
     for name in names {
         let spec = family(name).ok_or_else(|| format!("no variant {name}; one of {FAMILY:?}"))?;
@@ -67,6 +72,7 @@ fn run(args: &Args) -> Result<(), String> {
         let mut recovery = 0usize;
         let mut passed = 0;
         let mut calibration_error = [0.0f64; 4];
+        let mut converged_by = [0usize; 4];
         for seed in 1..=args.seeds {
             let log = generate(&spec, seed);
             if let Some(dir) = &args.write {
@@ -79,9 +85,20 @@ fn run(args: &Args) -> Result<(), String> {
             }
             let options = ProtocolOptions { seed, global: args.global, kidnap_at: args.kidnap_at };
             let mut last_calibration = None;
+            let t = log.truth;
+            let truth = [t.odometry_scale, t.speed_lookahead_steps, t.heading_lead_s, t.yaw_rate_bias_radps];
+            let mut step = 0usize;
             let s = run_protocol(&log.data, config, options, |filter, input| {
                 let estimate = filter.step(input);
-                last_calibration = Some(filter.motion_calibration());
+                let c = filter.motion_calibration();
+                let values = [c.odometry_scale, c.speed_lookahead_steps, c.heading_lead_s, c.yaw_rate_bias_radps];
+                for k in 0..4 {
+                    if (values[k] - truth[k]).abs() > TOLERANCE[k] {
+                        converged_by[k] = converged_by[k].max(step + 1);
+                    }
+                }
+                step += 1;
+                last_calibration = Some(c);
                 estimate
             })
             .map_err(|e| e.to_string())?;
@@ -113,7 +130,7 @@ fn run(args: &Args) -> Result<(), String> {
         }
         println!(
             "{name:<20} {:>5} {passed:>4}  {:.4} (seed {:>2})  {:.5} (seed {:>2})  {:.3} (seed {:>2})  {:.3} (seed {:>2})  \
-             {}  {:.4} {:.3} {:.3} {:.4}",
+             {}  {:.4} {:.3} {:.3} {:.4}; {:?}",
             args.seeds,
             cum.0,
             cum.1,
@@ -128,6 +145,7 @@ fn run(args: &Args) -> Result<(), String> {
             calibration_error[1],
             calibration_error[2],
             calibration_error[3],
+            converged_by,
         );
     }
     Ok(())

@@ -148,3 +148,29 @@ fn global_start_and_kidnap_recovery_hold_on_every_variant() {
         assert!(kidnapped.recovery_steps.is_some_and(|steps| steps <= 50), "{name}: {kidnapped:?}");
     }
 }
+
+/// The process noise follows the fit: while the odometry reads 10% high for 40 steps (the
+/// observations stop fitting the prediction) the noise grows, within its bound; when the
+/// odometry is right again it shrinks back to its lower bound.
+#[test]
+fn the_process_noise_grows_while_the_model_misfits_and_shrinks_back() {
+    let mut log = generate(&SynthSpec { steps: 700, ..family("documented").expect("a family name") }, 4);
+    for control in &mut log.data.controls[300..340] {
+        control.speed_mps *= 1.1;
+    }
+    let config = ParticleFilterConfig::default();
+    let adaptive = config.adaptive_noise.expect("on by default");
+    let (base_m, max_m) = (config.motion_noise.x_m, config.motion_noise.x_m * adaptive.max_factor);
+    let mut noise_m = Vec::new();
+    run_protocol(&log.data, config, ProtocolOptions { seed: 4, global: false, kidnap_at: None }, |filter, input| {
+        let estimate = filter.step(input);
+        noise_m.push(filter.diagnostics().motion_noise.x_m);
+        estimate
+    })
+    .expect("valid configuration");
+    let fitting = noise_m[250..300].iter().copied().fold(0.0f64, f64::max);
+    let misfit = noise_m[300..345].iter().copied().fold(0.0f64, f64::max);
+    let after = noise_m[600..].iter().copied().fold(0.0f64, f64::max);
+    assert!(misfit > 3.0 * fitting && misfit <= max_m + 1e-12, "fitting {fitting}, misfit {misfit}, cap {max_m}");
+    assert!(after <= base_m, "after {after}");
+}

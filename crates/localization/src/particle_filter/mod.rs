@@ -22,8 +22,12 @@
 //!   on the Udacity log it reaches lookahead 1.0-1.1 and lead 0.140-0.146 s (hand-measured: 1 and
 //!   0.15 s); on the family, after 2000 steps, |error| at most 0.0007 in scale, 0.007 s in lead,
 //!   0.0001 rad/s in bias and 0.19 steps in lookahead (identifiable only while accelerating).
-//!   Converged: scale and bias within ~100 steps of a GPS start (the first 20 windows), the lead
-//!   after the first sustained turns (on the Udacity log 0.086 s at step 250, 0.14 s by 290).
+//!   Convergence on the family (worst of 60 GPS-start runs, the step after which the estimate
+//!   stays within 0.005 in scale, 0.001 rad/s in bias, 0.02 s in lead, 0.25 steps in
+//!   lookahead): scale by step 180, bias by 110, lead by 400, lookahead by 900 (it is only seen
+//!   while the speed changes). On the Udacity log the lead is 0.086 s at step 250 and 0.14 s by
+//!   step 290 (its first sustained turn), which leaves 0.2-0.27 m errors around steps 250-270 on
+//!   some seeds (see `tests/real_data.rs`).
 //!   `speed_lookahead_steps` and `heading_lead_s` of the configuration are the starting values.
 //! - Adaptive process noise ([`AdaptiveNoiseConfig`], `adaptive`): the noise is twice the
 //!   magnitude of the mean signed correction of the predicted estimate (average over ~10 steps),

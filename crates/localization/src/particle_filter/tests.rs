@@ -207,3 +207,25 @@ fn empty_map_is_a_configuration_error() {
     let error = ParticleFilter::new(ParticleFilterConfig::default(), LandmarkMap::new(Vec::new()), 1).unwrap_err();
     assert!(error.to_string().contains("map is empty"), "{error}");
 }
+
+/// Regression: the output of a cloud split 70/30 between two places 50 m apart was their
+/// weighted mean, 15 m from both; it must be the heavier cluster's mean and covariance.
+#[test]
+fn the_estimate_of_a_split_cloud_is_its_dominant_cluster() {
+    let mut filter = ParticleFilter::new(ParticleFilterConfig::default(), square_map(), 2).unwrap();
+    let here = Pose2::new(5.0, 5.0, 0.3);
+    filter.replace_particles_around(here, PoseSigma::new(0.2, 0.2, 0.01), 100);
+    for i in 0..30 {
+        filter.particles.x[i] += 50.0;
+    }
+    filter.compute_estimates();
+    let mean = filter.weighted_mean();
+    assert!(mean.position().distance(here.position()) < 0.1, "{mean:?}");
+    assert!(filter.covariance[0][0] < 0.1 && filter.covariance[1][1] < 0.1, "{:?}", filter.covariance);
+    assert_eq!(filter.diagnostics.clusters, 2);
+    assert!((filter.diagnostics.cluster_weight - 0.7).abs() < 1e-9, "{:?}", filter.diagnostics);
+    // A compact cloud is its own single cluster.
+    filter.replace_particles_around(here, PoseSigma::new(0.2, 0.2, 0.01), 100);
+    filter.compute_estimates();
+    assert_eq!(filter.diagnostics.clusters, 1);
+}
