@@ -13,8 +13,9 @@
 //!   evaluation protocol on them; [`synth`]: generated logs in the same format with
 //!   controllable dynamics.
 //!
-//! Architecture invariant: no IO besides the loaders in [`data`], no threads, no clocks; all
-//! randomness comes from RNGs seeded by the caller, so a seed reproduces a run bit for bit.
+//! Architecture invariant: no IO besides the loaders and the writer in [`data`], no threads, no
+//! clocks; all randomness comes from RNGs seeded by the caller, so a seed reproduces a run bit for
+//! bit.
 
 pub mod association;
 pub mod data;
