@@ -7,19 +7,50 @@
 //! resample). It never fails and never returns NaN: bad input is dropped or replaced, and the
 //! returned [`PoseEstimate`](common::messages::PoseEstimate) says so in its `health`.
 //!
-//! Design notes. The defaults of [`ParticleFilterConfig`] describe a generic vehicle; the
-//! measured properties of the Udacity kidnapped-vehicle log are set by
-//! [`crate::evaluation::log_config`], which documents each of them. The figures below are on that
-//! log with [`crate::evaluation`]'s protocol, seeds 1..=10, GPS and global start, 200 particles,
-//! unless they say otherwise.
+//! Design notes. [`ParticleFilterConfig::default`] is the configuration for any vehicle: no
+//! per-log constants. [`crate::evaluation::log_config`] is an example of a vehicle calibrated
+//! offline (the Udacity kidnapped-vehicle log's measured timing, set by hand), kept for
+//! comparison. Figures below without another source are on that log with
+//! [`crate::evaluation`]'s protocol; "the family" is [`crate::synth::FAMILY`], 6 variants x 10
+//! seeds of generated logs (`examples/synthetic_family.rs`).
+//! - Self-calibrating motion model ([`MotionCalibration`], `calibration`): the speed over a step
+//!   is `scale * (v + lookahead * dt * a)`, the yaw rate the control's plus a bias, and the
+//!   direction of motion leads the heading by `yaw_rate * heading_lead`; the four parameters are
+//!   fitted online by recursive least squares over 20-step windows of the filter's own estimates
+//!   (dead reckoning between them), every 5 steps, with forgetting (60 windows), Huber weights,
+//!   a weak prior around the configured values and bounds ([`CalibrationConfig`]). Measured:
+//!   on the Udacity log it reaches lookahead 1.0-1.1 and lead 0.140-0.146 s (hand-measured: 1 and
+//!   0.15 s); on the family, after 2000 steps, |error| at most 0.0007 in scale, 0.007 s in lead,
+//!   0.0001 rad/s in bias and 0.19 steps in lookahead (identifiable only while accelerating).
+//!   Convergence on the family (worst of 60 GPS-start runs, the step after which the estimate
+//!   stays within 0.005 in scale, 0.001 rad/s in bias, 0.02 s in lead, 0.25 steps in
+//!   lookahead): scale by step 180, bias by 110, lead by 400, lookahead by 900 (it is only seen
+//!   while the speed changes). On the Udacity log the lead is 0.086 s at step 250 and 0.14 s by
+//!   step 290 (its first sustained turn), which leaves 0.2-0.27 m errors around steps 250-270 on
+//!   some seeds (see `tests/real_data.rs`).
+//!   `speed_lookahead_steps` and `heading_lead_s` of the configuration are the starting values.
+//! - Adaptive process noise ([`AdaptiveNoiseConfig`], `adaptive`): the noise is twice the
+//!   magnitude of the mean signed correction of the predicted estimate (average over ~10 steps),
+//!   bounded to 0.5-10x `motion_noise`: a model error of `d` per step shows as a steady correction
+//!   `d` once the cloud lags, so the spread grows; random corrections average out, so it shrinks
+//!   back when the model fits (on the Udacity log mostly at the lower bound, 5 mm / 0.00015 rad).
+//!   The magnitude of the corrections would grow with the noise itself and ran away (a gain of 3
+//!   on it put the noise at its cap and the cumulative mean error at 0.10 m).
+//! - Estimate of the dominant cluster (`cluster`, `estimate`): while the cloud is compact
+//!   (position standard deviation at most `cluster_cell_m`, 1 m) the weighted mean and
+//!   covariance of all particles; otherwise particles fall into 1 m cells, touching occupied
+//!   cells form clusters, and the estimate is the heaviest cluster's mean and covariance (as
+//!   AMCL reports), never the mean of a multimodal cloud. [`StepDiagnostics`] reports the
+//!   clusters and the dominant one's weight. The covariance is conservative: average NEES 1.9
+//!   (3 would be consistent) on generated logs (`tests/synthetic_logs.rs`).
 //! - Motion model: CTRV of a reference point `reference_offset_m` ahead of the centre of
-//!   rotation (default 0: the rear axle or centre, what the pose is usually given for), whose
-//!   velocity leads the heading by `atan(offset * yaw_rate / speed) + yaw_rate * heading_lead_s`.
-//!   The speed over a step can be extrapolated `speed_lookahead_steps` ahead with the last speed
-//!   change (default 0: the control's speed is held over the step).
-//! - Motion noise: additive Gaussian on (x, y, heading) after the CTRV step, default sigma
-//!   (0.01 m, 0.01 m, 0.0003 rad) per step, five times larger right after an initialisation
-//!   (decaying over 50 steps, so a cloud that collapsed on a biased first update can still move).
+//!   rotation (default 0, not calibrated), whose velocity leads the heading by
+//!   `atan(offset * yaw_rate / speed)` plus the calibrated heading lead; the speed extrapolated
+//!   with the last speed change by the calibrated lookahead (0: held over the step).
+//! - Motion noise: additive Gaussian on (x, y, heading) after the CTRV step, nominal sigma
+//!   (0.01 m, 0.01 m, 0.0003 rad) per step scaled by the adaptation above, and at least five times
+//!   the nominal right after an initialisation (decaying over 50 steps, so a cloud that collapsed
+//!   on a biased first update can still move).
 //! - Robust motion model (Probabilistic Robotics' mixture models applied to motion): with prior
 //!   probability `motion_outlier_prior` (default 0.001 per step; the log has 4 wrong controls in
 //!   2443 steps, 0.0016) the control is wrong, and then either the translation did not happen
@@ -50,7 +81,7 @@
 //!   a fixed lag, without a threshold on residuals. It cannot change the estimate *at* the
 //!   ambiguous step, where that step's observations are all there is; it ends the excursion at
 //!   the next step instead of letting the cloud drift back over many (seed 13: 12 steps at
-//!   0.21-0.63 m before, one after). Measured on seeds 1..=40 (GPS and global start, 200
+//!   0.21-0.63 m before, one after). Measured with `log_config` on seeds 1..=40 (GPS and global start, 200
 //!   particles): every step with either estimate 0.2 m or more off (after step 100) is a single
 //!   step, at one of two kinds of steps: one of the log's two shortest wrong moves (step 1870,
 //!   0.59 m with 9 observations; step 2443, 0.77 m with 5), or a step with a right control whose
@@ -70,6 +101,8 @@
 //!   keeps every weight finite.
 //!
 //! Code map: [`config`] (parameters and their validation), [`input`] (what a step consumes),
+//! `calibration` (the online fit of the motion model), `adaptive` (what a step teaches the noise
+//! and the calibration), `cluster` (the particle clusters),
 //! `particles` (the structure-of-arrays particle set), `init` (GPS, global and kidnap
 //! initialisation), `motion` (CTRV prediction and the outlier components), `likelihood`
 //! (association and the gated weights), `hypotheses` (the motion-component decision and the
@@ -77,6 +110,9 @@
 //! weighted mean and covariance), `resampling` (ESS-triggered, KLD-adaptive), `step` (one
 //! cycle, in named phases) and `math` (log-sum-exp and the fast exponential).
 
+mod adaptive;
+mod calibration;
+mod cluster;
 mod config;
 mod estimate;
 mod hypotheses;
@@ -92,7 +128,10 @@ mod step;
 #[cfg(test)]
 mod tests;
 
-pub use config::{ConfigError, KldConfig, ParticleFilterConfig, PoseSigma, RecoveryConfig};
+pub use calibration::MotionCalibration;
+pub use config::{
+    AdaptiveNoiseConfig, CalibrationConfig, ConfigError, KldConfig, ParticleFilterConfig, PoseSigma, RecoveryConfig,
+};
 pub use input::{Control, GpsFix, StepInput};
 pub use motion::MotionComponent;
 pub use particles::observation_in_map;
@@ -100,6 +139,7 @@ pub use step::StepDiagnostics;
 
 use crate::association::NearestLandmarkLookup;
 use crate::noise::NormalTable;
+use calibration::Calibrator;
 use common::geometry::{Pose2, Vec2};
 use common::maps::LandmarkMap;
 use hypotheses::Alternative;
@@ -149,6 +189,14 @@ pub struct ParticleFilter {
     alternative_log_likelihoods: Vec<f64>,
     /// Scratch buffers of the prediction's noise.
     noise_draws: motion::NoiseDraws,
+    /// The motion model's current calibration (the configured values without a calibrator).
+    calibration: MotionCalibration,
+    calibrator: Option<Calibrator>,
+    /// Average signed correction of the predicted estimate by the observations: along track and
+    /// lateral (m) and heading (rad), for the adaptive noise.
+    mean_correction: [f64; 3],
+    /// Scratch buffers of the clustering.
+    clusters: cluster::ClusterScratch,
 }
 
 impl ParticleFilter {
@@ -173,7 +221,14 @@ impl ParticleFilter {
             }
         }
         landmark_pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
-        Ok(Self {
+        let start = MotionCalibration {
+            speed_lookahead_steps: config.speed_lookahead_steps,
+            heading_lead_s: config.heading_lead_s,
+            ..MotionCalibration::default()
+        };
+        let calibrator = config.calibration.map(|c| Calibrator::new(c, start, config.reference_offset_m));
+        let calibration = calibrator.as_ref().map_or(start, Calibrator::estimate);
+        let mut filter = Self {
             config,
             lookup,
             landmark_pairs,
@@ -205,7 +260,19 @@ impl ParticleFilter {
             alternative_spare: Particles::default(),
             alternative_log_likelihoods: Vec::new(),
             noise_draws: motion::NoiseDraws::default(),
-        })
+            calibration,
+            calibrator,
+            mean_correction: [0.0; 3],
+            clusters: cluster::ClusterScratch::default(),
+        };
+        filter.reset_noise_adaptation();
+        Ok(filter)
+    }
+
+    /// The motion model's current calibration (see [`MotionCalibration`]).
+    #[must_use]
+    pub fn motion_calibration(&self) -> MotionCalibration {
+        self.calibration
     }
 
     /// The configuration.
@@ -243,7 +310,8 @@ impl ParticleFilter {
         self.best
     }
 
-    /// The weighted mean of the last update (circular mean for the heading).
+    /// The estimate of the last update: the weighted mean (circular for the heading) of the
+    /// dominant cluster of particles, which is the whole set when it is compact.
     #[must_use]
     pub fn weighted_mean(&self) -> Pose2 {
         self.mean
