@@ -2,7 +2,7 @@
 //! tracking errors in constant memory.
 
 /// A histogram with buckets 1% wide on a log scale, for percentiles in constant memory.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct LogHistogram {
     counts: Vec<u64>,
     total: u64,

@@ -96,7 +96,13 @@ fn print_summary(report: &Report) {
         report.lane_changes,
         report.longest_lane_change_s
     );
-    println!("  localization rmse {:.3} m, max {:.3} m", report.localization_rmse_m, report.localization_max_error_m);
+    println!(
+        "  localization rmse {:.3} m, p99 {:.3} m, max {:.3} m ({:.3} m after 10 s)",
+        report.localization_rmse_m,
+        report.localization_p99_m,
+        report.localization_max_error_m,
+        report.localization_max_after_10s_m
+    );
     if !report.kidnaps.is_empty() {
         let recoveries: Vec<String> = report
             .kidnaps

@@ -80,6 +80,12 @@ pub struct Report {
     pub localization_settled_max_error_m: f64,
     /// Root-mean-square localization error while localized (as the settled maximum), metres.
     pub localization_settled_rmse_m: f64,
+    /// 99th percentile of the localization error over every estimate while localized (within
+    /// 1%: a log-bucket histogram), metres.
+    pub localization_p99_m: f64,
+    /// Largest localization error while localized after the first 10 s (the filter's start-up),
+    /// metres.
+    pub localization_max_after_10s_m: f64,
     /// Each kidnapping and how long localization needed to be within 1 m again.
     pub kidnaps: Vec<KidnapReport>,
     /// Ticks on which the ego had no planned point.
@@ -109,6 +115,8 @@ pub struct Report {
     settled_squared_sum: f64,
     #[serde(skip)]
     settled_samples: u64,
+    #[serde(skip)]
+    settled_errors: common::histogram::LogHistogram,
 }
 
 /// A kidnapping of the ego and the recovery of localization.
@@ -167,6 +175,8 @@ impl Report {
             localization_max_error_m: 0.0,
             localization_settled_max_error_m: 0.0,
             localization_settled_rmse_m: 0.0,
+            localization_p99_m: 0.0,
+            localization_max_after_10s_m: 0.0,
             kidnaps: Vec::new(),
             starved_ticks: 0,
             behavior_states: Vec::new(),
@@ -180,6 +190,7 @@ impl Report {
             localization_samples: 0,
             settled_squared_sum: 0.0,
             settled_samples: 0,
+            settled_errors: common::histogram::LogHistogram::default(),
         }
     }
 
@@ -200,6 +211,10 @@ impl Report {
                 self.localization_settled_max_error_m = self.localization_settled_max_error_m.max(error_m);
                 self.settled_squared_sum += error_m * error_m;
                 self.settled_samples += 1;
+                self.settled_errors.record(error_m);
+                if at_s > 10.0 {
+                    self.localization_max_after_10s_m = self.localization_max_after_10s_m.max(error_m);
+                }
             }
         }
     }
@@ -263,6 +278,7 @@ impl Report {
         }
         if self.settled_samples > 0 {
             self.localization_settled_rmse_m = (self.settled_squared_sum / self.settled_samples as f64).sqrt();
+            self.localization_p99_m = self.settled_errors.quantile(0.99);
         }
     }
 }
