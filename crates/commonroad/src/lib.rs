@@ -8,11 +8,14 @@
 //! line, column and element ([`Error`]). Set-based content (occupancy sets, interval states,
 //! `_S-` benchmarks) is [`Error::Unsupported`], never a panic.
 //!
+//! [`route`] finds a route through the lanelet network and its reference line.
+//!
 //! Read next: `model.rs` (the types), `read/` (the scenario reader), `solution.rs`.
 
 mod error;
 mod model;
 mod read;
+pub mod route;
 mod solution;
 pub mod vehicle;
 mod xml;
@@ -25,6 +28,7 @@ pub use model::{
     Intersection, Interval, Lanelet, LaneletType, LineMarking, ObstacleType, PlanningProblem, Scenario, Shape, State,
     StaticObstacle, StopLine, TrafficLight, TrafficLightPhase, TrafficSign, TrafficSignElement, max_speed_sign_id,
 };
+pub use route::{Route, RouteError, plan_route};
 pub use solution::{CostFunction, KsState, Solution, VehicleModel, load_solution, parse_solution, write_solution};
 pub use vehicle::{VehicleParameters, VehicleType};
 
