@@ -1,7 +1,8 @@
 //! `sim`: the simulated worlds the stack drives in: the highway (a Frenet road with IDM/MOBIL
 //! traffic and scripted events), with the ego following its plan point by point or as a
 //! kinematic bicycle under a tracking controller, and the sensor models that produce the
-//! stages' inputs (odometry, landmark observations, GPS, the object list).
+//! stages' inputs (odometry, landmark observations, GPS, the object list); and [`ks`], the
+//! kinematic single-track model as the CommonRoad solution checker integrates it.
 //!
 //! Architecture invariant: like the stage crates, no threads, no clocks and no file reading
 //! (the scenario loader in `pipeline` hands the worlds parsed data, roads and maps); every
@@ -11,6 +12,7 @@
 pub mod bicycle;
 pub mod highway;
 pub mod intersection;
+pub mod ks;
 pub mod parking;
 pub mod sensors;
 pub mod spec;
