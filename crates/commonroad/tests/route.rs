@@ -228,3 +228,18 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn of_overlapping_lanelets_the_start_is_the_one_heading_the_vehicles_way() {
+    let forward = straight(1, 0.0, 50.0, 0.0, 3.5, 3);
+    let mut backward = straight(2, 0.0, 50.0, 0.0, 3.5, 3);
+    // The same strip driven the other way: bounds reversed and swapped.
+    let left: Vec<[f64; 2]> = backward.right_bound.iter().rev().copied().collect();
+    let right: Vec<[f64; 2]> = backward.left_bound.iter().rev().copied().collect();
+    (backward.left_bound, backward.right_bound) = (left, right);
+    let lanelets = vec![forward, backward];
+    let at = [20.0, 1.75];
+    assert_eq!(commonroad::route::start_lanelet(&lanelets, at, 0.1), Some(1));
+    assert_eq!(commonroad::route::start_lanelet(&lanelets, at, 3.0), Some(2));
+    assert_eq!(commonroad::route::start_lanelet(&lanelets, [20.0, 5.0], 0.0), None);
+}
