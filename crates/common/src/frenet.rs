@@ -75,6 +75,14 @@ impl Lanes {
         (index >= 0.0 && index < self.count as f64).then_some(index as usize)
     }
 
+    /// The lane containing lateral offset `d`, or the nearest one off the carriageway (lane 0
+    /// for NaN).
+    #[must_use]
+    pub fn nearest_lane(&self, d_m: f64) -> usize {
+        let index = (d_m / self.width_m).floor();
+        if index.is_nan() { 0 } else { index.clamp(0.0, self.count.saturating_sub(1) as f64) as usize }
+    }
+
     /// The lane to the left, if there is one.
     #[must_use]
     pub fn left_of(&self, lane: usize) -> Option<usize> {
@@ -370,13 +378,7 @@ impl FrenetRoad {
     /// round (in (-L/2, L/2]), on an open road the plain difference.
     #[must_use]
     pub fn s_delta(&self, from_s_m: f64, to_s_m: f64) -> f64 {
-        let delta = to_s_m - from_s_m;
-        if !self.closed {
-            return delta;
-        }
-        let length = self.length_m();
-        let wrapped = delta.rem_euclid(length);
-        if wrapped > 0.5 * length { wrapped - length } else { wrapped }
+        s_delta_on(from_s_m, to_s_m, self.closed.then(|| self.length_m()))
     }
 
     fn piece_index(&self, s: f64) -> usize {
@@ -633,6 +635,21 @@ fn build_pieces(knots: &[f64], xs: &[f64], ys: &[f64], mx: &[f64], my: &[f64]) -
     (0..knots.len() - 1).map(|i| Piece { x: coefficients(xs, mx, i), y: coefficients(ys, my, i) }).collect()
 }
 
+/// The signed distance along a road from `from_s_m` to `to_s_m`: on a loop of `loop_length_m`
+/// the shorter way round (in (-L/2, L/2]), on an open road (`None`) the plain difference. What
+/// [`FrenetRoad::s_delta`] computes, for code that knows only the loop's length.
+#[must_use]
+pub fn s_delta_on(from_s_m: f64, to_s_m: f64, loop_length_m: Option<f64>) -> f64 {
+    let delta = to_s_m - from_s_m;
+    match loop_length_m {
+        Some(length) => {
+            let wrapped = delta.rem_euclid(length);
+            if wrapped > 0.5 * length { wrapped - length } else { wrapped }
+        }
+        None => delta,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -686,6 +703,14 @@ mod tests {
         assert_eq!(lanes.lane_of(3.6), Some(1));
         assert_eq!(lanes.lane_of(7.1), None);
         assert_eq!(lanes.lane_of(-0.1), None);
+        assert_eq!(lanes.nearest_lane(-0.1), 0);
+        assert_eq!(lanes.nearest_lane(3.6), 1);
+        assert_eq!(lanes.nearest_lane(f64::NAN), 0);
+        assert_eq!(lanes.nearest_lane(1e9), lanes.count - 1);
+        assert_eq!(Lanes { count: 0, width_m: 4.0 }.nearest_lane(5.0), 0, "no lanes: lane 0, no panic");
+        assert_eq!(s_delta_on(990.0, 10.0, Some(1000.0)), 20.0);
+        assert_eq!(s_delta_on(10.0, 990.0, Some(1000.0)), -20.0);
+        assert_eq!(s_delta_on(10.0, 990.0, None), 980.0);
         assert_eq!(lanes.left_of(0), None);
         assert_eq!(lanes.right_of(0), Some(1));
         assert_eq!(lanes.right_of(1), None);

@@ -6,16 +6,10 @@ use common::frenet::Lanes;
 /// The most lanes the planner handles (lanes are a bit mask); wider roads use the first 64.
 pub const MAX_LANES: usize = 64;
 
-/// Signed distance along the road from `from` to `to` (shortest way round on a loop).
+/// Signed distance along the road from `from` to `to` (shortest way round on a loop):
+/// `common::frenet::s_delta_on`.
 pub(super) fn s_delta(from_m: f64, to_m: f64, loop_length_m: Option<f64>) -> f64 {
-    let delta = to_m - from_m;
-    match loop_length_m {
-        Some(length) => {
-            let wrapped = delta.rem_euclid(length);
-            if wrapped > 0.5 * length { wrapped - length } else { wrapped }
-        }
-        None => delta,
-    }
+    common::frenet::s_delta_on(from_m, to_m, loop_length_m)
 }
 
 pub(super) fn lane_mask(lane: usize) -> u64 {

@@ -60,8 +60,7 @@ impl LaneTable {
     }
 }
 
-/// The lane containing `d`, or the nearest one off the carriageway.
+/// The lane containing `d`, or the nearest one off the carriageway ([`Lanes::nearest_lane`]).
 pub(super) fn nearest_lane(lanes: Lanes, d_m: f64) -> usize {
-    let index = (d_m / lanes.width_m).floor();
-    if index.is_nan() { 0 } else { index.clamp(0.0, (lanes.count - 1) as f64) as usize }
+    lanes.nearest_lane(d_m)
 }
