@@ -9,11 +9,11 @@
 
 use commonroad::route::ReferencePoint;
 use commonroad::{CostFunction, Solution, VehicleModel, VehicleType, load_scenario, plan_route, write_solution};
-use sim::ks::{KsInput, KsParameters, KsState, input_admissible, step_ks};
+use sim::ks::{KsInput, KsState, input_admissible, step_ks};
 
 /// Pure pursuit from the rear axle: the steering angle that puts the axle on an arc through the
 /// reference-line point `lookahead_m` ahead of the point nearest to it.
-fn pure_pursuit_steering_rad(state: &KsState, line: &[ReferencePoint], params: &KsParameters) -> f64 {
+fn pure_pursuit_steering_rad(state: &KsState, line: &[ReferencePoint], params: &commonroad::VehicleParameters) -> f64 {
     let nearest = line
         .iter()
         .enumerate()
@@ -34,7 +34,7 @@ fn pure_pursuit_steering_rad(state: &KsState, line: &[ReferencePoint], params: &
     let (dx, dy) = (target[0] - state.x_m, target[1] - state.y_m);
     let distance_m = dx.hypot(dy).max(1e-3);
     let alpha = dy.atan2(dx) - state.orientation_rad;
-    (2.0 * params.wheelbase_m * alpha.sin() / distance_m).atan()
+    (2.0 * params.wheelbase_m() * alpha.sin() / distance_m).atan()
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -53,7 +53,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         line.last().map_or(0.0, |p| p.arc_length_m)
     );
     let vehicle_type = VehicleType::Bmw320i;
-    let params = KsParameters::from(vehicle_type.parameters());
+    let params = vehicle_type.parameters();
     let start = problem.initial_state;
     let dt_s = scenario.time_step_s;
     let mut state = KsState::from_centre(start.position_m, 0.0, start.velocity_mps, start.orientation_rad, &params);

@@ -26,48 +26,6 @@
 
 use commonroad::{KsState as SolutionState, VehicleParameters};
 
-/// The parameters of the KS model and its constraints.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct KsParameters {
-    /// Wheelbase `a + b`.
-    pub wheelbase_m: f64,
-    /// Centre of gravity to rear axle `b`: the solution's position is this far ahead of the axle.
-    pub cog_to_rear_axle_m: f64,
-    /// Steering angle limits.
-    pub steering_angle_min_rad: f64,
-    /// Upper steering angle limit.
-    pub steering_angle_max_rad: f64,
-    /// Steering rate limits.
-    pub steering_rate_min_radps: f64,
-    /// Upper steering rate limit.
-    pub steering_rate_max_radps: f64,
-    /// Velocity limits (the lower one negative: reversing).
-    pub velocity_min_mps: f64,
-    /// Upper velocity limit.
-    pub velocity_max_mps: f64,
-    /// Above this speed the acceleration limit falls as `a_max·v_switch/v`.
-    pub switching_velocity_mps: f64,
-    /// The largest acceleration (and deceleration), and the friction circle's radius.
-    pub acceleration_max_mps2: f64,
-}
-
-impl From<VehicleParameters> for KsParameters {
-    fn from(p: VehicleParameters) -> Self {
-        Self {
-            wheelbase_m: p.wheelbase_m(),
-            cog_to_rear_axle_m: p.cog_to_rear_axle_m,
-            steering_angle_min_rad: p.steering_angle_min_rad,
-            steering_angle_max_rad: p.steering_angle_max_rad,
-            steering_rate_min_radps: p.steering_rate_min_radps,
-            steering_rate_max_radps: p.steering_rate_max_radps,
-            velocity_min_mps: p.velocity_min_mps,
-            velocity_max_mps: p.velocity_max_mps,
-            switching_velocity_mps: p.switching_velocity_mps,
-            acceleration_max_mps2: p.acceleration_max_mps2,
-        }
-    }
-}
-
 /// A KS state; the position is the rear axle's.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct KsState {
@@ -100,7 +58,7 @@ impl KsState {
         steering_angle_rad: f64,
         velocity_mps: f64,
         orientation_rad: f64,
-        params: &KsParameters,
+        params: &VehicleParameters,
     ) -> Self {
         let b = params.cog_to_rear_axle_m;
         Self {
@@ -114,14 +72,14 @@ impl KsState {
 
     /// The solution's position: the centre of gravity, `b` ahead of the rear axle.
     #[must_use]
-    pub fn centre(&self, params: &KsParameters) -> [f64; 2] {
+    pub fn centre(&self, params: &VehicleParameters) -> [f64; 2] {
         let b = params.cog_to_rear_axle_m;
         [self.x_m + b * self.orientation_rad.cos(), self.y_m + b * self.orientation_rad.sin()]
     }
 
     /// The state as a solution state at `time_step`.
     #[must_use]
-    pub fn to_solution(&self, time_step: u32, params: &KsParameters) -> SolutionState {
+    pub fn to_solution(&self, time_step: u32, params: &VehicleParameters) -> SolutionState {
         let [x_m, y_m] = self.centre(params);
         SolutionState {
             time_step,
@@ -135,7 +93,7 @@ impl KsState {
 
     /// The KS state of a solution state.
     #[must_use]
-    pub fn from_solution(state: &SolutionState, params: &KsParameters) -> Self {
+    pub fn from_solution(state: &SolutionState, params: &VehicleParameters) -> Self {
         Self::from_centre(
             [state.x_m, state.y_m],
             state.steering_angle_rad,
@@ -149,7 +107,7 @@ impl KsState {
 /// The input clipped to the checker's input bounds (`[v_min, v_max]` steering rate,
 /// `[-a_max, a_max]` acceleration); non-finite parts become 0.
 #[must_use]
-pub fn clip_input(input: KsInput, params: &KsParameters) -> KsInput {
+pub fn clip_input(input: KsInput, params: &VehicleParameters) -> KsInput {
     let finite = |value: f64| if value.is_finite() { value } else { 0.0 };
     KsInput {
         steering_rate_radps: finite(input.steering_rate_radps)
@@ -163,20 +121,20 @@ pub fn clip_input(input: KsInput, params: &KsParameters) -> KsInput {
 /// (rounded to 4 decimals, as it does) and inside the friction circle `a² + (v·ψ̇)² ≤ a_max²`
 /// with `ψ̇ = v tan δ / l`.
 #[must_use]
-pub fn input_admissible(state: &KsState, input: KsInput, params: &KsParameters) -> bool {
+pub fn input_admissible(state: &KsState, input: KsInput, params: &VehicleParameters) -> bool {
     let round4 = |value: f64| (value * 1e4).round() / 1e4;
     let rate = round4(input.steering_rate_radps);
     let accel = round4(input.acceleration_mps2);
     let in_bounds = (params.steering_rate_min_radps..=params.steering_rate_max_radps).contains(&rate)
         && (-params.acceleration_max_mps2..=params.acceleration_max_mps2).contains(&accel);
-    let yaw_rate = state.velocity_mps * state.steering_angle_rad.tan() / params.wheelbase_m;
+    let yaw_rate = state.velocity_mps * state.steering_angle_rad.tan() / params.wheelbase_m();
     let lateral = state.velocity_mps * yaw_rate;
     in_bounds && input.acceleration_mps2.powi(2) + lateral.powi(2) <= params.acceleration_max_mps2.powi(2)
 }
 
 /// The steering angle `t` seconds into a step, and the instant (if inside `(0, dt)`) a limit
 /// stops it.
-fn steering_at(delta0_rad: f64, rate_radps: f64, t_s: f64, params: &KsParameters) -> f64 {
+fn steering_at(delta0_rad: f64, rate_radps: f64, t_s: f64, params: &VehicleParameters) -> f64 {
     let (min, max) = (params.steering_angle_min_rad, params.steering_angle_max_rad);
     if rate_radps > 0.0 {
         if delta0_rad >= max { delta0_rad } else { (delta0_rad + rate_radps * t_s).min(max) }
@@ -188,7 +146,7 @@ fn steering_at(delta0_rad: f64, rate_radps: f64, t_s: f64, params: &KsParameters
 }
 
 /// The steering limit's instant, if the rate reaches one.
-fn steering_switch_s(delta0_rad: f64, rate_radps: f64, params: &KsParameters) -> Option<f64> {
+fn steering_switch_s(delta0_rad: f64, rate_radps: f64, params: &VehicleParameters) -> Option<f64> {
     if rate_radps > 0.0 && delta0_rad < params.steering_angle_max_rad {
         Some((params.steering_angle_max_rad - delta0_rad) / rate_radps)
     } else if rate_radps < 0.0 && delta0_rad > params.steering_angle_min_rad {
@@ -216,7 +174,7 @@ struct SpeedProfile {
 }
 
 impl SpeedProfile {
-    fn new(v0_mps: f64, accel_mps2: f64, params: &KsParameters) -> Self {
+    fn new(v0_mps: f64, accel_mps2: f64, params: &VehicleParameters) -> Self {
         let power_m2ps3 = params.acceleration_max_mps2 * params.switching_velocity_mps;
         let held = accel_mps2 == 0.0
             || (accel_mps2 > 0.0 && v0_mps >= params.velocity_max_mps)
@@ -280,7 +238,7 @@ const SUB_STEPS_PER_100MS: f64 = 20.0;
 /// for `dt_s`, the model's state constraints applied as it applies them. A non-finite or
 /// negative `dt_s` or a non-finite state returns the state unchanged.
 #[must_use]
-pub fn step_ks(state: KsState, input: KsInput, dt_s: f64, params: &KsParameters) -> KsState {
+pub fn step_ks(state: KsState, input: KsInput, dt_s: f64, params: &VehicleParameters) -> KsState {
     let finite = [state.x_m, state.y_m, state.steering_angle_rad, state.velocity_mps, state.orientation_rad]
         .iter()
         .all(|value| value.is_finite());
@@ -298,7 +256,7 @@ pub fn step_ks(state: KsState, input: KsInput, dt_s: f64, params: &KsParameters)
         .collect();
     breaks.push(dt_s);
     breaks.sort_by(f64::total_cmp);
-    let wheelbase_m = params.wheelbase_m;
+    let wheelbase_m = params.wheelbase_m();
     let derivative = |t: f64, heading: f64| {
         let v = speed.at(t);
         let delta = steering_at(delta0, rate, t, params);

@@ -4,10 +4,10 @@
 
 use commonroad::VehicleType;
 use proptest::prelude::*;
-use sim::ks::{KsInput, KsParameters, KsState, input_admissible, step_ks};
+use sim::ks::{KsInput, KsState, input_admissible, step_ks};
 
-fn bmw() -> KsParameters {
-    VehicleType::Bmw320i.parameters().into()
+fn bmw() -> commonroad::VehicleParameters {
+    VehicleType::Bmw320i.parameters()
 }
 
 fn state(values: [f64; 5]) -> KsState {
@@ -125,7 +125,7 @@ fn above_the_switching_velocity_the_power_limit_holds() {
 fn constant_steering_drives_a_circle_about_the_rear_axle_centre() {
     let params = bmw();
     let delta: f64 = 0.1;
-    let radius_m = params.wheelbase_m / delta.tan();
+    let radius_m = params.wheelbase_m() / delta.tan();
     let speed_mps = 5.0;
     let mut current = state([0.0, 0.0, delta, speed_mps, 0.0]);
     let steps = 50;
