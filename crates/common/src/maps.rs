@@ -279,6 +279,19 @@ impl OccupancyGrid {
         }
     }
 
+    /// Occupies the outermost ring of cells (a walled lot or maze).
+    pub fn occupy_border(&mut self) {
+        let (columns, rows) = (self.columns, self.rows);
+        for column in 0..columns {
+            self.set_occupied(column, 0, true);
+            self.set_occupied(column, rows.saturating_sub(1), true);
+        }
+        for row in 0..rows {
+            self.set_occupied(0, row, true);
+            self.set_occupied(columns.saturating_sub(1), row, true);
+        }
+    }
+
     /// The occupancy of every cell, row-major from row 0.
     #[must_use]
     pub fn cells(&self) -> &[bool] {

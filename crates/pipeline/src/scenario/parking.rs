@@ -257,15 +257,7 @@ pub fn build_lot(lot: &LotSpec, loaded: &LoadedScenario) -> Result<OccupancyGrid
             }
             let mut grid = OccupancyGrid::new_free(columns, rows, cell_m, Vec2::ZERO)
                 .ok_or_else(|| format!("cannot build a {columns} x {rows} grid of {cell_m} m cells"))?;
-            let (columns, rows) = (grid.columns(), grid.rows());
-            for column in 0..columns {
-                grid.set_occupied(column, 0, true);
-                grid.set_occupied(column, rows - 1, true);
-            }
-            for row in 0..rows {
-                grid.set_occupied(0, row, true);
-                grid.set_occupied(columns - 1, row, true);
-            }
+            grid.occupy_border();
             let upper_y_m = LOT_EDGE_M + car_length_m + aisle_width_m.get();
             for slot in 0..*slots_per_row {
                 let x_m = west_margin_m.get() + (slot as f64 + 0.5) * pitch_m;

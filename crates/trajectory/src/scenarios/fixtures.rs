@@ -40,19 +40,6 @@ fn fill(grid: &mut OccupancyGrid, (x0, y0): (f64, f64), (x1, y1): (f64, f64)) {
     }
 }
 
-/// Occupies the outermost ring of cells.
-fn border(grid: &mut OccupancyGrid) {
-    let (columns, rows) = (grid.columns(), grid.rows());
-    for column in 0..columns {
-        grid.set_occupied(column, 0, true);
-        grid.set_occupied(column, rows - 1, true);
-    }
-    for row in 0..rows {
-        grid.set_occupied(0, row, true);
-        grid.set_occupied(columns - 1, row, true);
-    }
-}
-
 /// The Python reference demo: a 60 m x 60 m square with walls at x = 20 m (y 0..40 m) and
 /// x = 40 m (y 20..60 m), start (10, 10, 90 deg), goal (50, 50, -90 deg), 2 m cells, 15 degree
 /// headings, the demo car (wheelbase 3.0 m, 3.3 m ahead of the rear axle, 1.0 m behind, 2.0 m
@@ -60,7 +47,7 @@ fn border(grid: &mut OccupancyGrid) {
 #[must_use]
 pub fn reference_demo() -> Scenario {
     let mut grid = OccupancyGrid::new_free(30, 30, 2.0, Vec2::ZERO).expect("a valid grid size");
-    border(&mut grid);
+    grid.occupy_border();
     // Columns 10 and 20 cover x in [20, 22) and [40, 42).
     for row in 0..20 {
         grid.set_occupied(10, row, true);
@@ -84,7 +71,7 @@ pub fn reference_demo() -> Scenario {
 #[must_use]
 pub fn parking_lot() -> Scenario {
     let mut grid = OccupancyGrid::new_free(120, 70, 0.25, Vec2::ZERO).expect("a valid grid size");
-    border(&mut grid);
+    grid.occupy_border();
     let empty_slot_x_m = 4.5 + 2.6 * 4.0;
     for slot in 0..8 {
         let x = 4.5 + 2.6 * f64::from(slot);
@@ -115,7 +102,7 @@ pub fn parking_lot() -> Scenario {
 #[must_use]
 pub fn parallel_parking() -> Scenario {
     let mut grid = OccupancyGrid::new_free(120, 40, 0.25, Vec2::ZERO).expect("a valid grid size");
-    border(&mut grid);
+    grid.occupy_border();
     fill(&mut grid, (0.0, 0.0), (30.0, 0.5));
     for x0 in [-2.4, 3.0, 15.0, 21.0] {
         fill(&mut grid, (x0, 0.75), (x0 + 4.8, 2.75));
