@@ -18,6 +18,7 @@ pub mod config;
 pub mod cost;
 pub mod cost_terms;
 pub mod crossing;
+pub mod goal;
 pub mod planner;
 #[cfg(feature = "fixtures")]
 pub mod road_exercise;

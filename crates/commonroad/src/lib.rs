@@ -28,7 +28,7 @@ pub use model::{
     Intersection, Interval, Lanelet, LaneletType, LineMarking, ObstacleType, PlanningProblem, Scenario, Shape, State,
     StaticObstacle, StopLine, TrafficLight, TrafficLightPhase, TrafficSign, TrafficSignElement, max_speed_sign_id,
 };
-pub use route::{Route, RouteError, plan_route};
+pub use route::{Route, RouteError, plan_route, shape_contains};
 pub use solution::{CostFunction, KsState, Solution, VehicleModel, load_solution, parse_solution, write_solution};
 pub use vehicle::{VehicleParameters, VehicleType};
 

@@ -153,6 +153,22 @@ fn polygon_contains(polygon: &[[f64; 2]], point: [f64; 2]) -> bool {
     inside || polyline_distance_m(point, &closed) < 1e-3
 }
 
+/// Whether `shape` (in absolute coordinates, as a goal's) holds `point` (its boundary included).
+#[must_use]
+pub fn shape_contains(shape: &Shape, point: [f64; 2]) -> bool {
+    match shape {
+        Shape::Rectangle { length_m, width_m, center_m, orientation_rad } => {
+            let (dx, dy) = (point[0] - center_m[0], point[1] - center_m[1]);
+            let (sin, cos) = orientation_rad.sin_cos();
+            let along = dx * cos + dy * sin;
+            let across = -dx * sin + dy * cos;
+            along.abs() <= 0.5 * length_m + 1e-9 && across.abs() <= 0.5 * width_m + 1e-9
+        }
+        Shape::Circle { radius_m, center_m } => distance_m(point, *center_m) <= *radius_m + 1e-9,
+        Shape::Polygon { vertices_m } => polygon_contains(vertices_m, point),
+    }
+}
+
 /// Whether the lanelet's area holds `point` (bounds included).
 #[must_use]
 pub fn lanelet_contains(lanelet: &Lanelet, point: [f64; 2]) -> bool {

@@ -71,6 +71,33 @@ enum Command {
         #[arg(long)]
         report: PathBuf,
     },
+    /// Solve a CommonRoad planning problem (2018b or 2020a XML) with the stack; exit code 1 when
+    /// the goal was not reached or the ego collided or left the road.
+    Commonroad {
+        /// Scenario file (XML).
+        file: PathBuf,
+        /// Write the solution (KS states) to this XML file.
+        #[arg(long)]
+        solution: Option<PathBuf>,
+        /// Vehicle type: 1 Ford Escort, 2 BMW 320i, 3 VW Vanagon.
+        #[arg(long, default_value_t = 2)]
+        vehicle: u8,
+        /// Planning problem id (default: the file's first).
+        #[arg(long)]
+        problem: Option<u64>,
+        /// Seed of the object-list noise.
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Write report.json, report.html and its SVG plots into this folder.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Write an MCAP recording to this file.
+        #[arg(long)]
+        record: Option<PathBuf>,
+        /// Print the report as one JSON line at the end.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn load_or_default(path: Option<&Path>) -> Result<LoadedScenario, ExitCode> {
@@ -112,6 +139,27 @@ fn main() -> ExitCode {
                     ExitCode::from(2)
                 }
             }
+        }
+        Some(Command::Commonroad { file, solution, vehicle, problem, seed, report, record, json }) => {
+            let mut loaded = match scenario::commonroad::scenario_for(&file, vehicle, problem) {
+                Ok(loaded) => loaded,
+                Err(errors) => {
+                    for error in errors {
+                        eprintln!("error: {error}");
+                    }
+                    return ExitCode::from(2);
+                }
+            };
+            if let Some(seed) = seed {
+                loaded.scenario.seed = seed;
+            }
+            let outputs = pipeline::cli::Outputs {
+                report_dir: report.as_deref(),
+                record: record.as_deref(),
+                solution: solution.as_deref(),
+                json,
+            };
+            pipeline::cli::run_with_outputs(&loaded, outputs)
         }
         None => {
             let mut loaded = match load_or_default(cli.run.scenario.as_deref()) {

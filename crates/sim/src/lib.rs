@@ -10,6 +10,7 @@
 //! tick, so a run is reproducible.
 
 pub mod bicycle;
+pub mod commonroad;
 pub mod highway;
 pub mod intersection;
 pub mod ks;

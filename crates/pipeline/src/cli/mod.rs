@@ -4,4 +4,4 @@
 pub mod run;
 pub mod sweep;
 
-pub use run::run_once;
+pub use run::{Outputs, run_once, run_with_outputs};

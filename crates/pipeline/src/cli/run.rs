@@ -8,8 +8,27 @@ use std::path::Path;
 use std::process::ExitCode;
 use std::sync::atomic::Ordering;
 
+/// Where a run writes its files.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Outputs<'a> {
+    /// report.json, report.html and the plots go into this folder.
+    pub report_dir: Option<&'a Path>,
+    /// The MCAP recording.
+    pub record: Option<&'a Path>,
+    /// The CommonRoad solution XML (CommonRoad runs only).
+    pub solution: Option<&'a Path>,
+    /// Print the report as one JSON line.
+    pub json: bool,
+}
+
 /// Runs one scenario with the full stack, prints a summary and writes the report.
 pub fn run_once(loaded: &LoadedScenario, report_dir: Option<&Path>, record: Option<&Path>, json: bool) -> ExitCode {
+    run_with_outputs(loaded, Outputs { report_dir, record, solution: None, json })
+}
+
+/// [`run_once`] with every output file, the CommonRoad solution included.
+pub fn run_with_outputs(loaded: &LoadedScenario, outputs: Outputs<'_>) -> ExitCode {
+    let Outputs { report_dir, record, solution, json } = outputs;
     let options = RunOptions {
         record: record.map(Path::to_path_buf),
         report_dir: report_dir.map(Path::to_path_buf),
@@ -27,6 +46,22 @@ pub fn run_once(loaded: &LoadedScenario, report_dir: Option<&Path>, record: Opti
         }
     };
     print_summary(&outcome.report);
+    if let Some(path) = solution {
+        let Some(states) = &outcome.report.commonroad_solution else {
+            eprintln!("error: --solution: this run is not a CommonRoad run");
+            return ExitCode::from(2);
+        };
+        let written = commonroad::write_solution(states)
+            .map_err(|e| e.to_string())
+            .and_then(|text| std::fs::write(path, text).map_err(|e| e.to_string()));
+        match written {
+            Ok(()) => println!("solution: {} ({})", path.display(), states.benchmark_id()),
+            Err(error) => {
+                eprintln!("error: cannot write the solution to {}: {error}", path.display());
+                return ExitCode::from(2);
+            }
+        }
+    }
     if let Some(dir) = report_dir {
         match crate::output::write_report(dir, &outcome.report) {
             Ok(true) => println!(
@@ -120,6 +155,23 @@ fn print_summary(report: &Report) {
     }
     if let Some(section) = &report.intersection {
         print_intersection_summary(section);
+    }
+    if let Some(section) = &report.commonroad {
+        let outcome = match (&section.message, section.goal_reached_step) {
+            (None, Some(step)) => format!("GOAL REACHED at step {step}"),
+            (Some(message), _) => format!("FAILED: {message}"),
+            (None, None) => "FAILED".to_owned(),
+        };
+        println!(
+            "  {}: {outcome}; route {:?}, {} lane(s) of {:.2} m ({:.2} to {:.2}), {} states",
+            section.benchmark_id,
+            section.route,
+            section.lanes,
+            section.lane_width_m,
+            section.lane_width_range_m.0,
+            section.lane_width_range_m.1,
+            section.solution_states
+        );
     }
     if let Some(parking) = &report.parking {
         match parking.time_to_park_s {

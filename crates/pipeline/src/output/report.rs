@@ -105,6 +105,12 @@ pub struct Report {
     /// The intersection outcome, in intersection runs only (left out of other reports).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub intersection: Option<crate::output::sections::IntersectionReport>,
+    /// The CommonRoad outcome, in CommonRoad runs only (left out of other reports).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub commonroad: Option<crate::output::sections::CommonRoadReport>,
+    /// The CommonRoad solution (the ego's states), written by `pipeline commonroad --solution`.
+    #[serde(skip)]
+    pub commonroad_solution: Option<commonroad::Solution>,
     #[serde(skip)]
     localization_squared_sum: f64,
     #[serde(skip)]
@@ -139,6 +145,11 @@ impl Report {
     pub fn task_failure(&self) -> Option<String> {
         if let Some(parking) = self.parking.as_ref().filter(|parking| !parking.reached) {
             return Some(format!("did not park: {}", parking.message.as_deref().unwrap_or("unknown reason")));
+        }
+        if let Some(section) = &self.commonroad
+            && let Some(message) = &section.message
+        {
+            return Some(message.clone());
         }
         let section = self.intersection.as_ref().filter(|section| !section.completed)?;
         Some(section.message.clone().unwrap_or_else(|| {
@@ -185,6 +196,8 @@ impl Report {
             parking: None,
             tracking: None,
             intersection: None,
+            commonroad: None,
+            commonroad_solution: None,
             localization_squared_sum: 0.0,
             traffic_allowed_sum: (0.0, 0),
             localization_samples: 0,

@@ -77,3 +77,32 @@ pub struct IntersectionReport {
     /// Wall time of the training simulation and the clustering, seconds (not deterministic).
     pub training_wall_s: f64,
 }
+
+/// The CommonRoad part of the report.
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+pub struct CommonRoadReport {
+    /// The solution's benchmark id, e.g. "KS2:SM1:DEU_Test-1_1_T-1:2020a".
+    pub benchmark_id: String,
+    /// The route's lanelets.
+    pub route: Vec<u64>,
+    /// Lanes on the stack's road and their width (the mean), metres.
+    pub lanes: usize,
+    /// The road's lane width, metres.
+    pub lane_width_m: f64,
+    /// The narrowest and widest lane on the route's cross-sections, metres.
+    pub lane_width_range_m: (f64, f64),
+    /// True when a goal state held at some step (by the world's own check of the judge's rule).
+    pub goal_reached: bool,
+    /// The first step at which it held.
+    pub goal_reached_step: Option<u32>,
+    /// Why the run failed its task (goal not reached or not reachable, a collision, off road).
+    pub message: Option<String>,
+    /// Steps at which the ego overlapped an obstacle.
+    pub collision_steps: Vec<u32>,
+    /// Steps at which a corner of the ego was on no lanelet.
+    pub off_road_steps: Vec<u32>,
+    /// States in the solution.
+    pub solution_states: usize,
+    /// Steps at which the goal speed law said the goal was not reachable by speed alone.
+    pub unreachable_steps: u64,
+}

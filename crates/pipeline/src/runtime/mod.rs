@@ -15,6 +15,7 @@
 //! and takes whatever output is ready (latest value, never blocking), so latencies are real and
 //! the run is not reproducible.
 
+pub mod commonroad;
 mod drive;
 pub mod highway;
 pub mod intersection;

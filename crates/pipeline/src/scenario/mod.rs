@@ -13,6 +13,7 @@ pub use sim::spec::{
 };
 use std::path::{Path, PathBuf};
 
+pub mod commonroad;
 pub mod intersection;
 pub mod parking;
 
@@ -63,6 +64,9 @@ pub struct Scenario {
     /// An intersection run instead of a highway run (see `intersection.rs`); `None` for the highway.
     #[serde(default)]
     pub intersection: Option<sim::intersection::IntersectionSpec>,
+    /// A CommonRoad planning problem instead of a highway run (see `commonroad.rs`).
+    #[serde(default)]
+    pub commonroad: Option<crate::scenario::commonroad::CommonRoadSpec>,
 }
 
 fn default_seed() -> u64 {
@@ -437,6 +441,7 @@ fn check(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioError> 
     errors.extend(crate::scenario::parking::check(loaded, text, file));
     errors.extend(check_bicycle(loaded, text, file));
     errors.extend(crate::scenario::intersection::check(loaded, text, file));
+    errors.extend(crate::scenario::commonroad::check(loaded, text, file));
     errors
 }
 

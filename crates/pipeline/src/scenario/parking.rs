@@ -363,10 +363,14 @@ fn has_top_level_field(text: &str, field: &str) -> bool {
 /// located at its field inside the `parking` section.
 pub fn check(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioError> {
     let Some(spec) = &loaded.scenario.parking else {
-        if has_top_level_field(text, "road") || loaded.scenario.intersection.is_some() {
+        if has_top_level_field(text, "road")
+            || loaded.scenario.intersection.is_some()
+            || loaded.scenario.commonroad.is_some()
+        {
             return Vec::new();
         }
-        let message = "missing field `road` (only a parking scenario may leave it out)".to_owned();
+        let message =
+            "missing field `road` (only parking, intersection and CommonRoad scenarios may leave it out)".to_owned();
         return vec![ScenarioError { file: file.to_owned(), line: 1, column: 1, message }];
     };
     let mut errors = Vec::new();
@@ -514,7 +518,10 @@ mod tests {
         let section = without_road.find("    parking: Some(").unwrap();
         let highway_without_road = format!("{})", &without_road[..section]);
         let found = errors(&highway_without_road);
-        assert_eq!(found, ["p.ron:1:1: missing field `road` (only a parking scenario may leave it out)"]);
+        assert_eq!(
+            found,
+            ["p.ron:1:1: missing field `road` (only parking, intersection and CommonRoad scenarios may leave it out)"]
+        );
     }
 
     #[test]

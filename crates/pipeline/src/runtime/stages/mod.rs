@@ -17,6 +17,7 @@ use sim::highway::World;
 use sim::sensors::LocalizationInput;
 use std::sync::Arc;
 
+pub mod commonroad;
 pub mod intersection;
 pub mod parking;
 
@@ -144,6 +145,9 @@ pub enum StackError {
     /// The world could not be built.
     #[error(transparent)]
     World(#[from] WorldError),
+    /// The run's input data is unusable (a CommonRoad file that does not load, no route).
+    #[error("{0}")]
+    Input(String),
     /// A stage rejected its configuration.
     #[error("{stage}: {message}")]
     Config {
@@ -223,6 +227,9 @@ pub fn build_stack(
 pub fn run_with_stack(loaded: &LoadedScenario, options: &RunOptions) -> Result<RunOutcome, StackError> {
     if loaded.scenario.parking.is_some() {
         return super::parking::run_parking_with_stack(loaded, options);
+    }
+    if loaded.scenario.commonroad.is_some() {
+        return super::commonroad::run_commonroad_with_stack(loaded, options);
     }
     if loaded.scenario.intersection.is_some() {
         return super::intersection::run_intersection_with_stack(loaded, options);

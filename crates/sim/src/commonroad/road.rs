@@ -1,0 +1,241 @@
+//! From a CommonRoad route to the stack's road: the reference line along the left edge of the
+//! route's carriageway (the outermost same-direction neighbour's left bound), lanes from the
+//! same-direction adjacency, and where each route lanelet and each goal lies in Frenet
+//! coordinates.
+//!
+//! The stack's [`Lanes`] have one width; CommonRoad lanes vary (US-101: 3.1 to 4.0 m). The width
+//! used is the mean over every lane of the route's cross-sections, and [`RouteRoad`] keeps the
+//! smallest and largest it saw, so a caller can tell how far the lane centres the planner aims
+//! at may sit off the real ones (half the spread, times the lane's index from the left).
+
+use common::frenet::{Closure, FrenetRoad, Lanes, Waypoint};
+use common::geometry::Vec2;
+use commonroad::{GoalPosition, Lanelet, PlanningProblem, Route, Scenario, Shape};
+
+/// One lanelet of the route on the stack's road.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RouteSection {
+    /// The lanelet.
+    pub lanelet_id: u64,
+    /// Its lane on the road (0 = leftmost).
+    pub lane: usize,
+    /// Where it starts along the road, metres.
+    pub s_start_m: f64,
+    /// Where it ends, metres.
+    pub s_end_m: f64,
+}
+
+/// Where one goal state lies on the road.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GoalSpan {
+    /// The goal state's index in the planning problem.
+    pub goal_index: usize,
+    /// The lane it is in (the lane of its centre).
+    pub lane: usize,
+    /// From here along the road, metres.
+    pub s_start_m: f64,
+    /// To here, metres.
+    pub s_end_m: f64,
+}
+
+/// The route as the stack's road.
+#[derive(Debug, Clone)]
+pub struct RouteRoad {
+    /// The reference line (the left edge) with its lanes.
+    pub road: FrenetRoad,
+    /// The route's lanelets in driving order.
+    pub sections: Vec<RouteSection>,
+    /// Each positioned goal state's span; a goal state without a position has none.
+    pub goals: Vec<GoalSpan>,
+    /// The narrowest lane width seen on the route's cross-sections, metres.
+    pub min_lane_width_m: f64,
+    /// The widest, metres.
+    pub max_lane_width_m: f64,
+}
+
+/// Why a route cannot become a road.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RoadError {
+    /// The route names a lanelet the scenario does not have.
+    #[error("the route names lanelet {0}, which the scenario does not have")]
+    UnknownLanelet(u64),
+    /// The reference line could not be fitted.
+    #[error("the route's reference line: {0}")]
+    Reference(String),
+}
+
+/// The outermost same-direction neighbour of `lanelet` on the left (or right), and how many
+/// lanes lie between (0: the lanelet itself).
+fn outermost<'a>(scenario: &'a Scenario, lanelet: &'a Lanelet, left: bool) -> (&'a Lanelet, usize) {
+    let mut current = lanelet;
+    let mut count = 0;
+    for _ in 0..scenario.lanelets.len() {
+        let adjacent = if left { current.adjacent_left } else { current.adjacent_right };
+        match adjacent.filter(|a| a.same_direction).and_then(|a| scenario.lanelet(a.id)) {
+            Some(next) if next.id != lanelet.id => {
+                current = next;
+                count += 1;
+            }
+            _ => break,
+        }
+    }
+    (current, count)
+}
+
+/// Mean distance between a lanelet's paired bound points, metres.
+fn mean_width_m(lanelet: &Lanelet) -> f64 {
+    let pairs = lanelet.left_bound.iter().zip(&lanelet.right_bound);
+    let (sum, count) =
+        pairs.fold((0.0, 0usize), |(sum, count), (l, r)| (sum + (l[0] - r[0]).hypot(l[1] - r[1]), count + 1));
+    if count == 0 { 0.0 } else { sum / count as f64 }
+}
+
+/// Every lanelet of `lanelet`'s cross-section, left to right.
+fn cross_section<'a>(scenario: &'a Scenario, lanelet: &'a Lanelet) -> Vec<&'a Lanelet> {
+    let (mut current, _) = outermost(scenario, lanelet, true);
+    let mut lanes = vec![current];
+    for _ in 0..scenario.lanelets.len() {
+        match current.adjacent_right.filter(|a| a.same_direction).and_then(|a| scenario.lanelet(a.id)) {
+            Some(next) if lanes.iter().all(|l| l.id != next.id) => {
+                lanes.push(next);
+                current = next;
+            }
+            _ => break,
+        }
+    }
+    lanes
+}
+
+/// Projects `point` on the road; `None` when it has no projection.
+fn project(road: &FrenetRoad, point: [f64; 2]) -> Option<(f64, f64)> {
+    road.to_frenet(Vec2::new(point[0], point[1]), None).map(|f| (f.s_m, f.d_m))
+}
+
+/// The s-span of a set of points on the road and the lane of their mean's projection.
+fn span_of(road: &FrenetRoad, lanes: Lanes, points: &[[f64; 2]]) -> Option<(usize, f64, f64)> {
+    let projected: Vec<(f64, f64)> = points.iter().filter_map(|&p| project(road, p)).collect();
+    if projected.is_empty() {
+        return None;
+    }
+    let s_start = projected.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+    let s_end = projected.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
+    let mean_d = projected.iter().map(|p| p.1).sum::<f64>() / projected.len() as f64;
+    Some((lanes.nearest_lane(mean_d), s_start, s_end))
+}
+
+/// The points that outline a goal shape (a rectangle's corners, a circle's compass points, a
+/// polygon's vertices).
+fn shape_points(shape: &Shape) -> Vec<[f64; 2]> {
+    match shape {
+        Shape::Rectangle { length_m, width_m, center_m, orientation_rad } => {
+            let (sin, cos) = orientation_rad.sin_cos();
+            let (a, b) = (0.5 * length_m, 0.5 * width_m);
+            [(a, b), (a, -b), (-a, -b), (-a, b)]
+                .iter()
+                .map(|(u, v)| [center_m[0] + u * cos - v * sin, center_m[1] + u * sin + v * cos])
+                .collect()
+        }
+        Shape::Circle { radius_m, center_m } => {
+            let r = *radius_m;
+            vec![
+                [center_m[0] + r, center_m[1]],
+                [center_m[0] - r, center_m[1]],
+                [center_m[0], center_m[1] + r],
+                [center_m[0], center_m[1] - r],
+            ]
+        }
+        Shape::Polygon { vertices_m } => vertices_m.clone(),
+    }
+}
+
+impl RouteRoad {
+    /// The road of `route` in `scenario`, with the spans of `problem`'s goals.
+    ///
+    /// # Errors
+    /// [`RoadError`] when the route names a missing lanelet or its left edge cannot be fitted.
+    pub fn new(scenario: &Scenario, route: &Route<'_>, problem: &PlanningProblem) -> Result<Self, RoadError> {
+        let mut lanelets = Vec::new();
+        for id in route.lanelet_ids() {
+            lanelets.push(scenario.lanelet(id).ok_or(RoadError::UnknownLanelet(id))?);
+        }
+        // The left edge, once per stretch of road: lanelets reached by a lane change share
+        // their neighbour's edge.
+        let mut edge: Vec<[f64; 2]> = Vec::new();
+        let mut edge_owners: Vec<u64> = Vec::new();
+        let (mut width_sum, mut width_count) = (0.0, 0usize);
+        let (mut min_width, mut max_width) = (f64::INFINITY, 0.0f64);
+        let mut lane_count = 1;
+        for lanelet in &lanelets {
+            let (leftmost, _) = outermost(scenario, lanelet, true);
+            let section = cross_section(scenario, lanelet);
+            lane_count = lane_count.max(section.len());
+            for lane in &section {
+                let width = mean_width_m(lane);
+                width_sum += width;
+                width_count += 1;
+                min_width = min_width.min(width);
+                max_width = max_width.max(width);
+            }
+            if edge_owners.contains(&leftmost.id) {
+                continue;
+            }
+            edge_owners.push(leftmost.id);
+            for &point in &leftmost.left_bound {
+                if edge.last().is_some_and(|last| (last[0] - point[0]).hypot(last[1] - point[1]) < 1e-3) {
+                    continue;
+                }
+                edge.push(point);
+            }
+        }
+        let width_m = if width_count > 0 && width_sum > 0.0 { width_sum / width_count as f64 } else { 3.5 };
+        let lanes = Lanes { count: lane_count, width_m };
+        let mut s_m = 0.0;
+        let waypoints: Vec<Waypoint> = edge
+            .iter()
+            .enumerate()
+            .map(|(at, point)| {
+                if at > 0 {
+                    s_m += (point[0] - edge[at - 1][0]).hypot(point[1] - edge[at - 1][1]);
+                }
+                Waypoint { x_m: point[0], y_m: point[1], s_m }
+            })
+            .collect();
+        let road = FrenetRoad::from_waypoints(&waypoints, Closure::Open, lanes)
+            .map_err(|error| RoadError::Reference(error.to_string()))?;
+        let sections = lanelets
+            .iter()
+            .map(|lanelet| {
+                let (_, lanes_left) = outermost(scenario, lanelet, true);
+                let centre = lanelet.centre_line();
+                let (_, s_start_m, s_end_m) = span_of(&road, lanes, &centre).unwrap_or((0, 0.0, 0.0));
+                RouteSection { lanelet_id: lanelet.id, lane: lanes_left.min(lane_count - 1), s_start_m, s_end_m }
+            })
+            .collect();
+        let mut goals = Vec::new();
+        for (goal_index, goal) in problem.goal_states.iter().enumerate() {
+            let points: Vec<[f64; 2]> = match &goal.position {
+                Some(GoalPosition::Lanelets(ids)) => {
+                    ids.iter().filter_map(|id| scenario.lanelet(*id)).flat_map(Lanelet::centre_line).collect()
+                }
+                Some(GoalPosition::Shapes(shapes)) => shapes.iter().flat_map(shape_points).collect(),
+                None => continue,
+            };
+            if let Some((lane, s_start_m, s_end_m)) = span_of(&road, lanes, &points) {
+                goals.push(GoalSpan { goal_index, lane, s_start_m, s_end_m });
+            }
+        }
+        Ok(Self { road, sections, goals, min_lane_width_m: min_width.min(width_m), max_lane_width_m: max_width })
+    }
+
+    /// The lanes.
+    #[must_use]
+    pub fn lanes(&self) -> Lanes {
+        self.road.lanes()
+    }
+
+    /// The route lanelet at `s_m` (the last one starting before it).
+    #[must_use]
+    pub fn section_at(&self, s_m: f64) -> Option<&RouteSection> {
+        self.sections.iter().rev().find(|section| section.s_start_m <= s_m + 1e-6).or(self.sections.first())
+    }
+}
