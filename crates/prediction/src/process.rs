@@ -59,6 +59,9 @@ pub enum ProcessModel {
     Stopping,
 }
 
+/// Below this `ds/dt` (m/s, negative: against the road) an object is oncoming.
+const ONCOMING_MPS: f64 = 0.5;
+
 impl ProcessModel {
     /// Every model, in the default bank's order.
     pub const ALL: [ProcessModel; 6] = [
@@ -87,10 +90,13 @@ impl ProcessModel {
     }
 
     /// The plan of this model from `start`, or `None` where the model does not apply: lane models
-    /// for an object off the carriageway, a lane change towards a lane that does not exist.
+    /// for an object off the carriageway or driving against the road (the lanes are the road's
+    /// direction of travel: oncoming traffic keeps to its own lane, which is not one of them), a
+    /// lane change towards a lane that does not exist.
     #[must_use]
     pub fn plan(self, start: &FrenetState, lanes: Lanes, parameters: &ModelParameters) -> Option<Plan> {
-        let lane = near_lane(lanes, start.d_m);
+        let oncoming = start.s_dot_mps < -ONCOMING_MPS;
+        let lane = near_lane(lanes, start.d_m).filter(|_| !oncoming);
         let keep_lateral = |center_d_m: f64| Lateral::Damped {
             center_d_m,
             offset_m: start.d_m - center_d_m,

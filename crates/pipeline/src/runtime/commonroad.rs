@@ -267,10 +267,8 @@ impl Drive for CommonRoadRun {
             } else {
                 format!("goal not reached: no goal state held up to step {}", world.time_step)
             })
-        } else if let Some(step) = world.off_road_steps.first() {
-            Some(format!("off the road at step {step}"))
         } else {
-            None
+            world.off_road_steps.first().map(|step| format!("off the road at step {step}"))
         };
         report.commonroad = Some(CommonRoadReport {
             benchmark_id: self.solution().benchmark_id(),

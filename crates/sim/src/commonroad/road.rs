@@ -4,7 +4,7 @@
 //! coordinates.
 //!
 //! The stack's [`Lanes`] have one width; CommonRoad lanes vary (US-101: 3.1 to 4.0 m). The width
-//! used is the mean over every lane of the route's cross-sections, and [`RouteRoad`] keeps the
+//! used is the median over every lane of the route's cross-sections, and [`RouteRoad`] keeps the
 //! smallest and largest it saw, so a caller can tell how far the lane centres the planner aims
 //! at may sit off the real ones (half the spread, times the lane's index from the left).
 
@@ -82,12 +82,29 @@ fn outermost<'a>(scenario: &'a Scenario, lanelet: &'a Lanelet, left: bool) -> (&
     (current, count)
 }
 
-/// Mean distance between a lanelet's paired bound points, metres.
-fn mean_width_m(lanelet: &Lanelet) -> f64 {
-    let pairs = lanelet.left_bound.iter().zip(&lanelet.right_bound);
-    let (sum, count) =
-        pairs.fold((0.0, 0usize), |(sum, count), (l, r)| (sum + (l[0] - r[0]).hypot(l[1] - r[1]), count + 1));
-    if count == 0 { 0.0 } else { sum / count as f64 }
+/// The lanelet's widths: from each left-bound point to the right bound (the nearest point of
+/// its polyline; bounds of real maps are not always paired point by point), metres.
+fn widths_m(lanelet: &Lanelet) -> impl Iterator<Item = f64> + '_ {
+    lanelet.left_bound.iter().map(|&point| {
+        let right = &lanelet.right_bound;
+        match right.as_slice() {
+            [] => 0.0,
+            [only] => (point[0] - only[0]).hypot(point[1] - only[1]),
+            _ => right.windows(2).map(|pair| segment_distance_m(point, pair[0], pair[1])).fold(f64::INFINITY, f64::min),
+        }
+    })
+}
+
+/// Distance from `point` to the segment `a`-`b`, metres.
+fn segment_distance_m(point: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let length_sq = dx * dx + dy * dy;
+    let t = if length_sq > 0.0 {
+        (((point[0] - a[0]) * dx + (point[1] - a[1]) * dy) / length_sq).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (point[0] - a[0] - t * dx).hypot(point[1] - a[1] - t * dy)
 }
 
 /// Every lanelet of `lanelet`'s cross-section, left to right.
@@ -162,19 +179,14 @@ impl RouteRoad {
         // their neighbour's edge.
         let mut edge: Vec<[f64; 2]> = Vec::new();
         let mut edge_owners: Vec<u64> = Vec::new();
-        let (mut width_sum, mut width_count) = (0.0, 0usize);
-        let (mut min_width, mut max_width) = (f64::INFINITY, 0.0f64);
+        let mut widths: Vec<f64> = Vec::new();
         let mut lane_count = 1;
         for lanelet in &lanelets {
             let (leftmost, _) = outermost(scenario, lanelet, true);
             let section = cross_section(scenario, lanelet);
             lane_count = lane_count.max(section.len());
             for lane in &section {
-                let width = mean_width_m(lane);
-                width_sum += width;
-                width_count += 1;
-                min_width = min_width.min(width);
-                max_width = max_width.max(width);
+                widths.extend(widths_m(lane).filter(|w| w.is_finite() && *w > 0.0));
             }
             if edge_owners.contains(&leftmost.id) {
                 continue;
@@ -187,7 +199,11 @@ impl RouteRoad {
                 edge.push(point);
             }
         }
-        let width_m = if width_count > 0 && width_sum > 0.0 { width_sum / width_count as f64 } else { 3.5 };
+        widths.sort_by(f64::total_cmp);
+        // The median: a junction's flared ends do not widen every lane.
+        let width_m = widths.get(widths.len() / 2).copied().unwrap_or(3.5);
+        let (min_width, max_width) =
+            (widths.first().copied().unwrap_or(width_m), widths.last().copied().unwrap_or(width_m));
         let lanes = Lanes { count: lane_count, width_m };
         let mut s_m = 0.0;
         let waypoints: Vec<Waypoint> = edge
@@ -224,7 +240,7 @@ impl RouteRoad {
                 goals.push(GoalSpan { goal_index, lane, s_start_m, s_end_m });
             }
         }
-        Ok(Self { road, sections, goals, min_lane_width_m: min_width.min(width_m), max_lane_width_m: max_width })
+        Ok(Self { road, sections, goals, min_lane_width_m: min_width, max_lane_width_m: max_width })
     }
 
     /// The lanes.

@@ -286,7 +286,7 @@ impl FrenetPlanner {
         let half_lengths = 0.5 * (track.length_m + config.vehicle_length_m);
         let lateral_overlap = (sample.d_m - ego.d_m).abs()
             < 0.5 * (track.width_m + config.vehicle_width_m) + config.collision_margin_lat_m;
-        if !lateral_overlap {
+        if !lateral_overlap || self.crosses_the_road(road, index, k, sample) {
             (0.0, f64::INFINITY)
         } else if ahead > 0.0 {
             let gap_m = ahead - half_lengths;
@@ -305,6 +305,27 @@ impl FrenetPlanner {
         } else {
             (0.0, f64::INFINITY)
         }
+    }
+}
+
+/// Above this angle between a moving object's course and the road, the object is crossing or
+/// oncoming: it has no headway to keep (a time gap is a same-direction notion, and its Frenet
+/// `s` on a curve says little about where it goes), only its box to avoid.
+const CROSSING_RAD: f64 = std::f64::consts::FRAC_PI_3;
+
+impl FrenetPlanner {
+    /// Whether the track's motion from step `k` to the next runs across or against the road.
+    /// A standing or slow object (below 0.5 m/s) never does.
+    fn crosses_the_road(&self, road: &FrenetRoad, index: usize, k: usize, sample: ObjectSample) -> bool {
+        if k >= self.steps {
+            return false;
+        }
+        let motion = self.sample(index, k + 1).center - sample.center;
+        if motion.length() <= 0.5 * self.config.dt_s {
+            return false;
+        }
+        let course_rad = motion.y.atan2(motion.x);
+        common::units::angle_diff(course_rad, road.heading_at(sample.s_m)).abs() > CROSSING_RAD
     }
 }
 

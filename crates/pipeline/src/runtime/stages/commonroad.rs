@@ -71,6 +71,9 @@ impl Stage for GoalBehaviorStage {
             goal,
         };
         let mut decision = self.planner.step(&behavior_input);
+        // The state machine's reference speed may exceed the law's (it adds the lane's own
+        // margin); the goal law and the planner's limit bound it.
+        decision.target_speed_mps = decision.target_speed_mps.min(speed_limit_mps).min(self.max_speed_mps);
         if let Some((_, speed)) = chosen.filter(|(_, speed)| !speed.reachable) {
             decision.health = Health::degraded(format!(
                 "{UNREACHABLE} by speed alone at {now_s:.1} s (aiming at {:.1} m/s)",
