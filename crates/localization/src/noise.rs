@@ -97,18 +97,22 @@ impl NormalTable {
     }
 
     /// One standard-normal draw from the low 21 bits of `bits`.
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn draw(&self, bits: u64) -> f64 {
+        // 2^52 + m, minus 2^52, is exactly `m as f64` for m < 2^52; unlike the u64 -> f64
+        // conversion it has a vector form without AVX-512.
+        const TWO_52: f64 = 4_503_599_627_370_496.0;
         let interval = ((bits >> 9) & 0xfff) as usize;
-        let fraction = (bits & 0x1ff) as f64 * (1.0 / 512.0) + 1.0 / 1024.0;
+        let low_bits = f64::from_bits(TWO_52.to_bits() | (bits & 0x1ff)) - TWO_52;
+        let fraction = low_bits * (1.0 / 512.0) + 1.0 / 1024.0;
         let low = self.knots[interval];
         let high = self.knots[interval + 1];
         low + fraction * (high - low)
     }
 
     /// Three independent standard-normal draws from one 64-bit word.
-    #[inline]
+    #[inline(always)]
     #[must_use]
     pub fn draw3(&self, word: u64) -> [f64; 3] {
         [self.draw(word), self.draw(word >> 21), self.draw(word >> 42)]

@@ -5,6 +5,7 @@
 use super::ParticleFilter;
 use super::math::exp_nonpositive;
 use super::particles::{Particles, transform_observation};
+use super::simd::{Kernel, vectorised};
 use common::geometry::{Pose2, Vec2};
 
 /// The gated squared Mahalanobis residual of an observation: `min(d^2, gate^2)`, and the range
@@ -41,27 +42,96 @@ impl GatedResidual {
         (landmark.x - x) * (landmark.x - x) + (landmark.y - y) * (landmark.y - y) <= self.range2
     }
 
-    /// Adds observation `o`'s gated residual against `landmark` to every particle's sum (an
-    /// observation closer than the range minus the gate: no range test).
-    fn add(&self, sums: &mut [f64], particles: &Particles, o: Vec2, landmark: Vec2) {
+    /// Adds the gated residuals of the `K` observations `obs` against their `landmarks` to
+    /// every particle's sum, in order (with the range test when `RANGE_TEST`: out of range
+    /// counts as the gate). One pass over the particles for all `K`, with the sum in a
+    /// register; the additions per particle are the same, in the same order, as `K` passes.
+    #[inline(always)]
+    fn add_fixed<const K: usize, const RANGE_TEST: bool>(
+        &self,
+        sums: &mut [f64],
+        particles: &Particles,
+        obs: &[Vec2; K],
+        landmarks: &[Vec2; K],
+    ) {
         let n = sums.len();
         let (xs, ys, coss, sins) = (&particles.x[..n], &particles.y[..n], &particles.cos[..n], &particles.sin[..n]);
         for i in 0..n {
-            let point = transform_observation(xs[i], ys[i], coss[i], sins[i], o);
-            sums[i] += self.gated(point, landmark);
+            let (x, y, cos, sin) = (xs[i], ys[i], coss[i], sins[i]);
+            let mut sum = sums[i];
+            for k in 0..K {
+                let point = transform_observation(x, y, cos, sin, obs[k]);
+                let term = self.gated(point, landmarks[k]);
+                sum += if RANGE_TEST && !self.in_range(x, y, landmarks[k]) { self.gate2 } else { term };
+            }
+            sums[i] = sum;
         }
     }
 
-    /// [`add`](Self::add) with the range test: out of range counts as the gate.
-    fn add_in_range(&self, sums: &mut [f64], particles: &Particles, o: Vec2, landmark: Vec2) {
-        let n = sums.len();
-        let (xs, ys, coss, sins) = (&particles.x[..n], &particles.y[..n], &particles.cos[..n], &particles.sin[..n]);
-        for i in 0..n {
-            let (x, y) = (xs[i], ys[i]);
-            let point = transform_observation(x, y, coss[i], sins[i], o);
-            let term = self.gated(point, landmark);
-            sums[i] += if self.in_range(x, y, landmark) { term } else { self.gate2 };
+    /// Adds `group` (if any) and empties it.
+    #[inline(always)]
+    fn flush(&self, group: &mut Group, sums: &mut [f64], particles: &Particles) {
+        if group.len > 0 {
+            if group.range_test {
+                self.add_group::<true>(sums, particles, group);
+            } else {
+                self.add_group::<false>(sums, particles, group);
+            }
         }
+        *group = Group::new(group.range_test);
+    }
+
+    /// [`add_fixed`](Self::add_fixed) for up to [`GROUP`] observations.
+    #[inline(always)]
+    fn add_group<const RANGE_TEST: bool>(&self, sums: &mut [f64], particles: &Particles, group: &Group) {
+        let (o, l) = (&group.obs, &group.landmarks);
+        match group.len {
+            1 => self.add_fixed::<1, RANGE_TEST>(sums, particles, &[o[0]], &[l[0]]),
+            2 => self.add_fixed::<2, RANGE_TEST>(sums, particles, &[o[0], o[1]], &[l[0], l[1]]),
+            3 => self.add_fixed::<3, RANGE_TEST>(sums, particles, &[o[0], o[1], o[2]], &[l[0], l[1], l[2]]),
+            _ => self.add_fixed::<GROUP, RANGE_TEST>(sums, particles, o, l),
+        }
+    }
+}
+
+/// [`ParticleFilter::log_likelihoods_kernel`] as a [`Kernel`].
+struct LogLikelihoods<'a> {
+    filter: &'a ParticleFilter,
+    particles: &'a Particles,
+    sums: &'a mut [f64],
+}
+
+impl Kernel for LogLikelihoods<'_> {
+    type Output = f64;
+
+    #[inline(always)]
+    fn run(self) -> f64 {
+        self.filter.log_likelihoods_kernel(self.particles, self.sums)
+    }
+}
+
+/// Most observations one pass over the particles adds.
+const GROUP: usize = 4;
+
+/// Consecutive observations whose landmark is the same for the whole cloud, all with or all
+/// without the range test, added in one pass.
+#[derive(Debug, Clone, Copy)]
+struct Group {
+    len: usize,
+    range_test: bool,
+    obs: [Vec2; GROUP],
+    landmarks: [Vec2; GROUP],
+}
+
+impl Group {
+    fn new(range_test: bool) -> Self {
+        Self { len: 0, range_test, obs: [Vec2::new(0.0, 0.0); GROUP], landmarks: [Vec2::new(0.0, 0.0); GROUP] }
+    }
+
+    fn push(&mut self, o: Vec2, landmark: Vec2) {
+        self.obs[self.len] = o;
+        self.landmarks[self.len] = landmark;
+        self.len += 1;
     }
 }
 
@@ -82,14 +152,29 @@ struct CloudBounds {
 }
 
 impl CloudBounds {
+    /// Four lanes of minima and maxima, combined at the end: the bounds do not depend on the
+    /// order (non-finite values are skipped; a tie of 0.0 and -0.0 picks either, and both give
+    /// the same lookup).
+    #[inline(always)]
     fn of(particles: &Particles) -> Self {
         let range = |values: &[f64]| {
-            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-            for &v in values {
-                lo = if v < lo { v } else { lo };
-                hi = if v > hi { v } else { hi };
+            let (mut lo, mut hi) = ([f64::INFINITY; 4], [f64::NEG_INFINITY; 4]);
+            let chunks = values.chunks_exact(4);
+            let tail = chunks.remainder();
+            for chunk in chunks {
+                for lane in 0..4 {
+                    let v = chunk[lane];
+                    lo[lane] = if v < lo[lane] { v } else { lo[lane] };
+                    hi[lane] = if v > hi[lane] { v } else { hi[lane] };
+                }
             }
-            (lo, hi)
+            for (lane, &v) in tail.iter().enumerate() {
+                lo[lane] = if v < lo[lane] { v } else { lo[lane] };
+                hi[lane] = if v > hi[lane] { v } else { hi[lane] };
+            }
+            let low = lo[0].min(lo[1]).min(lo[2].min(lo[3]));
+            let high = hi[0].max(hi[1]).max(hi[2].max(hi[3]));
+            (low, high)
         };
         Self { x: range(&particles.x), y: range(&particles.y), cos: range(&particles.cos), sin: range(&particles.sin) }
     }
@@ -123,34 +208,63 @@ impl ParticleFilter {
     /// (the common case: the cloud is much smaller than the spacing of the landmarks), that
     /// landmark serves all particles without a lookup each, in a loop the compiler vectorises;
     /// the results are the same bits either way (a point farther than the margin, which covers
-    /// the gate, from every landmark is gated against any of them). The box of those points is bounded from the cloud's bounds (see
-    /// [`CloudBounds`]), so finding the landmark costs no pass over the particles.
+    /// the gate, from every landmark is gated against any of them). The box of those points is
+    /// bounded from the cloud's bounds (see [`CloudBounds`]), so finding the landmark costs no
+    /// pass over the particles.
     pub(super) fn log_likelihoods_of(&self, particles: &Particles, out: &mut Vec<f64>) -> f64 {
+        let n = particles.len();
+        out.clear();
+        out.resize(n, 0.0);
+        vectorised(LogLikelihoods { filter: self, particles, sums: &mut out[..n] })
+    }
+
+    /// [`log_likelihoods_of`](Self::log_likelihoods_of) into `sums` (zeros, one per particle),
+    /// inlined into the vectorised dispatch. Observations served by one landmark are added in
+    /// groups of up to [`GROUP`] per pass; an observation that needs a lookup per particle
+    /// ends the group before it, so every particle's sum is added in observation order.
+    #[inline(always)]
+    fn log_likelihoods_kernel(&self, particles: &Particles, sums: &mut [f64]) -> f64 {
         let model = GatedResidual::of(self);
         let positions = self.lookup.positions();
         // A landmark within the gate of an observation closer than `range - gate` is always in
         // range, so only the far observations need the range test.
         let (near, far) = (&self.near_observations[..], &self.far_observations[..]);
-        let n = particles.len();
-        out.clear();
-        out.resize(n, 0.0);
         let cloud = CloudBounds::of(particles);
+        let mut group = Group::new(false);
         for (k, o) in near.iter().chain(far).enumerate() {
             let in_range_test = k >= near.len();
+            if in_range_test != group.range_test {
+                model.flush(&mut group, sums, particles);
+                group.range_test = in_range_test;
+            }
             let (lo, hi) = cloud.observation_box(*o);
-            let sums = &mut out[..n];
             match self.lookup.nearest_in_box_within_margin(lo, hi).and_then(|index| positions.get(index as usize)) {
-                Some(&landmark) if in_range_test => model.add_in_range(sums, particles, *o, landmark),
-                Some(&landmark) => model.add(sums, particles, *o, landmark),
-                None => self.add_looked_up(&model, sums, particles, *o, in_range_test),
+                Some(&landmark) => {
+                    group.push(*o, landmark);
+                    if group.len == GROUP {
+                        model.flush(&mut group, sums, particles);
+                    }
+                }
+                None => {
+                    model.flush(&mut group, sums, particles);
+                    self.add_looked_up(&model, sums, particles, *o, in_range_test);
+                }
             }
         }
-        let mut best = f64::NEG_INFINITY;
-        for value in out.iter_mut() {
-            *value *= -0.5;
-            best = best.max(*value);
+        model.flush(&mut group, sums, particles);
+        let mut best = [f64::NEG_INFINITY; 4];
+        let mut chunks = sums.chunks_exact_mut(4);
+        for chunk in chunks.by_ref() {
+            for lane in 0..4 {
+                chunk[lane] *= -0.5;
+                best[lane] = best[lane].max(chunk[lane]);
+            }
         }
-        best
+        for value in chunks.into_remainder() {
+            *value *= -0.5;
+            best[0] = best[0].max(*value);
+        }
+        best[0].max(best[1]).max(best[2].max(best[3]))
     }
 
     /// Adds observation `o`'s gated residual to every particle's sum, each with its own

@@ -124,6 +124,7 @@ mod motion;
 mod particles;
 mod recovery;
 mod resampling;
+mod simd;
 mod step;
 #[cfg(test)]
 mod tests;

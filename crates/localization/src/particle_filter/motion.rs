@@ -6,6 +6,7 @@ use super::ParticleFilter;
 use super::config::PoseSigma;
 use super::input::Control;
 use super::particles::Particles;
+use super::simd::{Kernel, vectorised};
 use crate::noise::NormalTable;
 use common::geometry::Pose2;
 use common::motion::CTRV_MIN_YAW_RATE_RADPS;
@@ -198,18 +199,19 @@ impl ParticleFilter {
     }
 
     /// The hot loop: every particle of `source` moved by `ctrv` plus Gaussian noise into
-    /// `target` (already of the same length). The noise is drawn first (one RNG word per
-    /// particle, in particle order), so the motion itself is a loop the compiler vectorises.
+    /// `target` (already of the same length). The RNG words are drawn first (one per particle,
+    /// in particle order, in one bulk fill), so the noise and the motion are one loop the
+    /// compiler vectorises (under [`vectorised`]).
     fn move_nominal(&mut self, source: &Particles, target: &mut Particles, ctrv: &CtrvStep, noise: PoseSigma) {
-        let n = source.len();
         let mut draws = std::mem::take(&mut self.noise_draws);
-        draws.fill(n, &mut self.rng, &self.normal_table);
+        draws.fill(source.len(), &mut self.rng, &self.normal_table);
+        let kernel = MoveNominal { source, target, ctrv, noise, draws: &draws };
         // Small heading noise rotates the cached (cos, sin) by a Taylor series instead of a
         // sin_cos per particle (error below 1e-13 for |noise| < 0.05 rad, ~5 sigma at 0.01).
         if noise.heading_rad <= 0.01 {
-            move_with_taylor_rotation(source, target, ctrv, noise, &draws);
+            vectorised(kernel);
         } else {
-            move_with_sin_cos(source, target, ctrv, noise, &draws);
+            kernel.with_sin_cos();
         }
         self.noise_draws = draws;
     }
@@ -241,9 +243,16 @@ impl ParticleFilter {
     }
 }
 
-/// Standard-normal draws for one prediction: three per particle from one RNG word each.
+/// Standard-normal draws for one prediction: three per particle from one RNG word each (see
+/// [`NormalTable::draw3`]).
+///
+/// The words come from one bulk `fill_bytes` of the ChaCha8 stream, which gives the same words
+/// as a `next_u64` per particle: both take consecutive 32-bit words of the stream, the first as
+/// the low half (rand_core's `BlockRng`). The table lookups do not vectorise (no gathers on
+/// the baseline or AVX2 tuning), so the draws are their own loop, before the motion's.
 #[derive(Debug, Clone, Default)]
 pub(super) struct NoiseDraws {
+    bytes: Vec<u8>,
     x: Vec<f64>,
     y: Vec<f64>,
     heading: Vec<f64>,
@@ -251,13 +260,26 @@ pub(super) struct NoiseDraws {
 
 impl NoiseDraws {
     fn fill(&mut self, n: usize, rng: &mut ChaCha8Rng, table: &NormalTable) {
+        self.bytes.resize(8 * n, 0);
+        rng.fill_bytes(&mut self.bytes);
         self.x.resize(n, 0.0);
         self.y.resize(n, 0.0);
         self.heading.resize(n, 0.0);
-        for ((x, y), heading) in self.x.iter_mut().zip(&mut self.y).zip(&mut self.heading) {
-            [*x, *y, *heading] = table.draw3(rng.next_u64());
+        let words = &self.bytes.as_chunks::<8>().0[..n];
+        let (x, y, heading) = (&mut self.x[..n], &mut self.y[..n], &mut self.heading[..n]);
+        for i in 0..n {
+            [x[i], y[i], heading[i]] = table.draw3(u64::from_le_bytes(words[i]));
         }
     }
+}
+
+/// [`ParticleFilter::move_nominal`]'s loop over the particles, as a [`Kernel`].
+struct MoveNominal<'a> {
+    source: &'a Particles,
+    target: &'a mut Particles,
+    ctrv: &'a CtrvStep,
+    noise: PoseSigma,
+    draws: &'a NoiseDraws,
 }
 
 /// The CTRV position of particle `i` plus its noise, and its heading plus `dtheta` and the
@@ -284,28 +306,41 @@ fn moved_position_and_heading(
     (x + noise.x_m * n1, y + noise.y_m * n2, heading)
 }
 
-/// [`ParticleFilter::move_nominal`] for a heading noise of at most 0.01 rad: the cached
-/// (cos, sin) are rotated by `dtheta` (exactly) and by the noise (Taylor), then renormalised
-/// (one Newton step).
+impl Kernel for MoveNominal<'_> {
+    type Output = ();
+
+    /// For a heading noise of at most 0.01 rad: the cached (cos, sin) are rotated by `dtheta`
+    /// (exactly) and by the noise (Taylor), then renormalised (one Newton step).
+    #[inline(always)]
+    fn run(self) {
+        // A function of its own: its reference arguments do not alias (the struct's fields
+        // are not known to), which the vectoriser needs.
+        let Self { source, target, ctrv, noise, draws } = self;
+        move_with_taylor_rotation(source, target, *ctrv, noise, draws);
+    }
+}
+
+/// [`MoveNominal::run`].
+#[inline(always)]
 fn move_with_taylor_rotation(
     source: &Particles,
     target: &mut Particles,
-    ctrv: &CtrvStep,
+    ctrv: CtrvStep,
     noise: PoseSigma,
     draws: &NoiseDraws,
 ) {
     let n = source.len();
+    let (nx, ny, nh) = (&draws.x[..n], &draws.y[..n], &draws.heading[..n]);
     let (cos_d, sin_d) = (ctrv.cos_d, ctrv.sin_d);
     let (sx, sy, sh, sc, ss) =
         (&source.x[..n], &source.y[..n], &source.heading[..n], &source.cos[..n], &source.sin[..n]);
-    let (nx, ny, nh) = (&draws.x[..n], &draws.y[..n], &draws.heading[..n]);
     let (tx, ty, th, tc, ts) =
         (&mut target.x[..n], &mut target.y[..n], &mut target.heading[..n], &mut target.cos[..n], &mut target.sin[..n]);
     for i in 0..n {
         let (c0, s0) = (sc[i], ss[i]);
         let epsilon = noise.heading_rad * nh[i];
         let (x, y, heading) =
-            moved_position_and_heading(ctrv, noise, (sx[i], sy[i], sh[i], c0, s0), (nx[i], ny[i], epsilon));
+            moved_position_and_heading(&ctrv, noise, (sx[i], sy[i], sh[i], c0, s0), (nx[i], ny[i], epsilon));
         tx[i] = x;
         ty[i] = y;
         th[i] = heading;
@@ -320,22 +355,18 @@ fn move_with_taylor_rotation(
     }
 }
 
-/// [`ParticleFilter::move_nominal`] for a larger heading noise: the heading is wrapped exactly
-/// and its (cos, sin) recomputed.
-fn move_with_sin_cos(
-    source: &Particles,
-    target: &mut Particles,
-    ctrv: &CtrvStep,
-    noise: PoseSigma,
-    draws: &NoiseDraws,
-) {
-    let n = source.len();
-    for i in 0..n {
-        let epsilon = noise.heading_rad * draws.heading[i];
-        let state = (source.x[i], source.y[i], source.heading[i], source.cos[i], source.sin[i]);
-        let (x, y, heading) = moved_position_and_heading(ctrv, noise, state, (draws.x[i], draws.y[i], epsilon));
-        let heading = wrap_angle(heading);
-        let (sn, cn) = heading.sin_cos();
-        (target.x[i], target.y[i], target.heading[i], target.cos[i], target.sin[i]) = (x, y, heading, cn, sn);
+impl MoveNominal<'_> {
+    /// For a larger heading noise: the heading is wrapped exactly and its (cos, sin) recomputed.
+    fn with_sin_cos(self) {
+        let Self { source, target, ctrv, noise, draws } = self;
+        let n = source.len();
+        for i in 0..n {
+            let epsilon = noise.heading_rad * draws.heading[i];
+            let state = (source.x[i], source.y[i], source.heading[i], source.cos[i], source.sin[i]);
+            let (x, y, heading) = moved_position_and_heading(ctrv, noise, state, (draws.x[i], draws.y[i], epsilon));
+            let heading = wrap_angle(heading);
+            let (sn, cn) = heading.sin_cos();
+            (target.x[i], target.y[i], target.heading[i], target.cos[i], target.sin[i]) = (x, y, heading, cn, sn);
+        }
     }
 }
