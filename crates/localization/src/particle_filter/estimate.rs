@@ -6,6 +6,7 @@
 
 use super::ParticleFilter;
 use super::particles::Particles;
+use super::simd::{Kernel, vectorised};
 use common::geometry::Pose2;
 use std::f64::consts::PI;
 
@@ -13,27 +14,76 @@ use std::f64::consts::PI;
 /// `None`); weights are renormalised over the selection. `None` when the selection has no
 /// weight or the result is not finite.
 fn weighted_statistics(p: &Particles, weights: &[f64], member: Option<&[bool]>) -> Option<(Pose2, [[f64; 3]; 3])> {
-    let n = p.len();
-    let selected = |i: usize| member.is_none_or(|m| m[i]);
+    let n = p.len().min(weights.len());
+    let (x, y, heading, cos, sin) = (&p.x[..n], &p.y[..n], &p.heading[..n], &p.cos[..n], &p.sin[..n]);
+    let weights = &weights[..n];
+    match member {
+        None => vectorised(Statistics { x, y, heading, cos, sin, weights, member: None }),
+        Some(member) => {
+            let member = &member[..n];
+            vectorised(Statistics { x, y, heading, cos, sin, weights, member: Some(member) })
+        }
+    }
+}
+
+/// [`weighted_statistics`] as a [`Kernel`], on slices of one length.
+struct Statistics<'a> {
+    x: &'a [f64],
+    y: &'a [f64],
+    heading: &'a [f64],
+    cos: &'a [f64],
+    sin: &'a [f64],
+    weights: &'a [f64],
+    member: Option<&'a [bool]>,
+}
+
+impl Kernel for Statistics<'_> {
+    type Output = Option<(Pose2, [[f64; 3]; 3])>;
+
+    #[inline(always)]
+    fn run(self) -> Self::Output {
+        let Self { x, y, heading, cos, sin, weights, member } = self;
+        match member {
+            None => statistics::<false>(x, y, heading, cos, sin, weights, &[]),
+            Some(member) => statistics::<true>(x, y, heading, cos, sin, weights, member),
+        }
+    }
+}
+
+/// The loops of [`weighted_statistics`]; `SELECT`: only the particles `member` marks. The sums
+/// are in particle order.
+#[inline(always)]
+fn statistics<const SELECT: bool>(
+    x: &[f64],
+    y: &[f64],
+    heading: &[f64],
+    cos: &[f64],
+    sin: &[f64],
+    weights: &[f64],
+    member: &[bool],
+) -> Option<(Pose2, [[f64; 3]; 3])> {
+    let n = weights.len();
+    let (x, y, heading, cos, sin) = (&x[..n], &y[..n], &heading[..n], &cos[..n], &sin[..n]);
+    let member = if SELECT { &member[..n] } else { member };
     let (mut sw, mut sx, mut sy, mut sc, mut ss) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for (i, &weight) in weights.iter().enumerate().take(n) {
-        let w = if selected(i) { weight } else { 0.0 };
+    for i in 0..n {
+        let w = if !SELECT || member[i] { weights[i] } else { 0.0 };
         sw += w;
-        sx += w * p.x[i];
-        sy += w * p.y[i];
-        sc += w * p.cos[i];
-        ss += w * p.sin[i];
+        sx += w * x[i];
+        sy += w * y[i];
+        sc += w * cos[i];
+        ss += w * sin[i];
     }
     if !(sw > 0.0 && sw.is_finite()) || sc == 0.0 && ss == 0.0 {
         return None;
     }
     let inv = 1.0 / sw;
-    let (mx, my, heading) = (sx * inv, sy * inv, ss.atan2(sc));
+    let (mx, my, mean_heading) = (sx * inv, sy * inv, ss.atan2(sc));
     let (mut cxx, mut cxy, mut cxh, mut cyy, mut cyh, mut chh) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    for (i, &weight) in weights.iter().enumerate().take(n) {
-        let w = if selected(i) { weight * inv } else { 0.0 };
-        let (dx, dy) = (p.x[i] - mx, p.y[i] - my);
-        let mut dh = p.heading[i] - heading;
+    for i in 0..n {
+        let w = if !SELECT || member[i] { weights[i] * inv } else { 0.0 };
+        let (dx, dy) = (x[i] - mx, y[i] - my);
+        let mut dh = heading[i] - mean_heading;
         if dh > PI {
             dh -= 2.0 * PI;
         } else if dh < -PI {
@@ -47,7 +97,7 @@ fn weighted_statistics(p: &Particles, weights: &[f64], member: Option<&[bool]>) 
         cyh += wy * dh;
         chh += w * dh * dh;
     }
-    let mean = Pose2 { x_m: mx, y_m: my, heading_rad: heading };
+    let mean = Pose2 { x_m: mx, y_m: my, heading_rad: mean_heading };
     let cov = [[cxx, cxy, cxh], [cxy, cyy, cyh], [cxh, cyh, chh]];
     (mean.is_finite() && cov.iter().flatten().all(|v| v.is_finite())).then_some((mean, cov))
 }

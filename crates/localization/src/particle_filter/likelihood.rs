@@ -110,6 +110,77 @@ impl Kernel for LogLikelihoods<'_> {
     }
 }
 
+/// [`ParticleFilter::apply_log_likelihoods`]'s loops, as a [`Kernel`].
+struct ApplyLikelihoods<'a> {
+    log_weights: &'a mut [f64],
+    weights: &'a mut [f64],
+    log_likelihoods: &'a [f64],
+}
+
+impl Kernel for ApplyLikelihoods<'_> {
+    type Output = Option<f64>;
+
+    #[inline(always)]
+    fn run(self) -> Option<f64> {
+        apply_likelihoods(self.log_weights, self.weights, self.log_likelihoods)
+    }
+}
+
+/// `ln w_i += ln L_i`, the weights `exp` of that, normalised; returns the log of the
+/// normaliser, `None` when it is not finite or the weights are degenerate (then the weights
+/// are left to be reset). The slices are of the same length.
+///
+/// The maximum is taken in four lanes: the same value as a scan in particle order (NaN
+/// skipped), except that a scan keeps the first of 0.0 and -0.0, which the lanes would not
+/// know; that case is resolved by a scan. The sum of the weights is in particle order.
+#[inline(always)]
+fn apply_likelihoods(log_weights: &mut [f64], weights: &mut [f64], log_likelihoods: &[f64]) -> Option<f64> {
+    let n = log_weights.len();
+    let (log_likelihoods, weights) = (&log_likelihoods[..n], &mut weights[..n]);
+    let mut lanes = [f64::NEG_INFINITY; 4];
+    for chunk in 0..n / 4 {
+        for (lane, max) in lanes.iter_mut().enumerate() {
+            let i = 4 * chunk + lane;
+            let lw = log_weights[i] + log_likelihoods[i];
+            log_weights[i] = lw;
+            *max = if lw > *max { lw } else { *max };
+        }
+    }
+    for i in n / 4 * 4..n {
+        let lw = log_weights[i] + log_likelihoods[i];
+        log_weights[i] = lw;
+        lanes[0] = if lw > lanes[0] { lw } else { lanes[0] };
+    }
+    let mut max = f64::NEG_INFINITY;
+    for lane in lanes {
+        max = if lane > max { lane } else { max };
+    }
+    if max == 0.0 {
+        max = log_weights.iter().copied().find(|&lw| lw == 0.0).unwrap_or(max);
+    }
+    if !max.is_finite() {
+        return None;
+    }
+    for i in 0..n {
+        weights[i] = exp_nonpositive(log_weights[i] - max);
+    }
+    let mut sum = 0.0;
+    for &w in weights.iter() {
+        sum += w;
+    }
+    if !(sum.is_finite() && sum >= 1.0) {
+        return None;
+    }
+    let inv_sum = 1.0 / sum;
+    let log_norm = max + sum.ln();
+    for i in 0..n {
+        weights[i] *= inv_sum;
+        log_weights[i] -= log_norm;
+    }
+    // The previous log-weights were normalised, so log_norm = ln(sum_i w_prev_i L_i).
+    Some(log_norm)
+}
+
 /// Most observations one pass over the particles adds.
 const GROUP: usize = 4;
 
@@ -299,37 +370,19 @@ impl ParticleFilter {
     /// Multiplies the weights by the likelihoods and normalises. Returns the log of the
     /// weighted mean likelihood, or `None` when the weights were degenerate (then uniform).
     pub(super) fn apply_log_likelihoods(&mut self) -> Option<f64> {
-        let mut max = f64::NEG_INFINITY;
-        for (lw, ll) in self.log_weights.iter_mut().zip(&self.log_likelihoods) {
-            *lw += ll;
-            if *lw > max {
-                max = *lw;
-            }
-        }
-        if !max.is_finite() {
+        debug_assert_eq!(self.log_weights.len(), self.log_likelihoods.len());
+        debug_assert_eq!(self.log_weights.len(), self.weights.len());
+        let n = self.log_weights.len().min(self.log_likelihoods.len()).min(self.weights.len());
+        let kernel = ApplyLikelihoods {
+            log_weights: &mut self.log_weights[..n],
+            weights: &mut self.weights[..n],
+            log_likelihoods: &self.log_likelihoods[..n],
+        };
+        let log_norm = vectorised(kernel);
+        if log_norm.is_none() {
             self.reset_weights();
-            return None;
         }
-        for (w, lw) in self.weights.iter_mut().zip(&self.log_weights) {
-            *w = exp_nonpositive(lw - max);
-        }
-        // Summed in particle order, apart from the (vectorised) exponentials.
-        let mut sum = 0.0;
-        for w in &self.weights {
-            sum += *w;
-        }
-        if !(sum.is_finite() && sum >= 1.0) {
-            self.reset_weights();
-            return None;
-        }
-        let inv_sum = 1.0 / sum;
-        let log_norm = max + sum.ln();
-        for (w, lw) in self.weights.iter_mut().zip(self.log_weights.iter_mut()) {
-            *w *= inv_sum;
-            *lw -= log_norm;
-        }
-        // The previous log-weights were normalised, so log_norm = ln(sum_i w_prev_i L_i).
-        Some(log_norm)
+        log_norm
     }
 
     /// Mean squared Mahalanobis residual per observation of `pose`, gated and range-checked

@@ -28,7 +28,7 @@ pub(super) fn log_sum_exp(log_values: &[f64]) -> f64 {
 /// Taylor polynomial for `exp(r)` on |r| <= ln 2 / 2 (truncation below 2e-16), and `2^n` from
 /// the exponent bits. Below -708 (where the result would be subnormal) it returns 0; NaN gives NaN.
 /// Branch-free (the out-of-range cases are selected at the end), so a loop over it vectorises.
-#[inline]
+#[inline(always)]
 pub(super) fn exp_nonpositive(x: f64) -> f64 {
     const LOG2_E: f64 = std::f64::consts::LOG2_E;
     // ln 2 split so that n * LN2_HI is exact (fdlibm's constants).
