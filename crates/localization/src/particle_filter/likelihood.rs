@@ -222,32 +222,46 @@ struct CloudBounds {
     sin: (f64, f64),
 }
 
+/// The smallest and largest finite-or-infinite (not NaN) value of `values`, see
+/// [`CloudBounds::of`].
+#[inline(always)]
+fn value_range(values: &[f64]) -> (f64, f64) {
+    const LANES: usize = 16;
+    let (mut lo, mut hi) = ([f64::INFINITY; LANES], [f64::NEG_INFINITY; LANES]);
+    let chunks = values.chunks_exact(LANES);
+    let tail = chunks.remainder();
+    for chunk in chunks {
+        for lane in 0..LANES {
+            let v = chunk[lane];
+            lo[lane] = if v < lo[lane] { v } else { lo[lane] };
+            hi[lane] = if v > hi[lane] { v } else { hi[lane] };
+        }
+    }
+    for (lane, &v) in tail.iter().enumerate() {
+        lo[lane] = if v < lo[lane] { v } else { lo[lane] };
+        hi[lane] = if v > hi[lane] { v } else { hi[lane] };
+    }
+    let (mut low, mut high) = (f64::INFINITY, f64::NEG_INFINITY);
+    for lane in 0..LANES {
+        low = low.min(lo[lane]);
+        high = high.max(hi[lane]);
+    }
+    (low, high)
+}
+
 impl CloudBounds {
-    /// Four lanes of minima and maxima, combined at the end: the bounds do not depend on the
-    /// order (non-finite values are skipped; a tie of 0.0 and -0.0 picks either, and both give
-    /// the same lookup).
+    /// Sixteen lanes of minima and maxima (four vectors, so the comparisons of one chunk do
+    /// not wait for the previous chunk's), combined at the end: the bounds do not depend on
+    /// the order (non-finite values are skipped; a tie of 0.0 and -0.0 picks either, and both
+    /// give the same lookup).
     #[inline(always)]
     fn of(particles: &Particles) -> Self {
-        let range = |values: &[f64]| {
-            let (mut lo, mut hi) = ([f64::INFINITY; 4], [f64::NEG_INFINITY; 4]);
-            let chunks = values.chunks_exact(4);
-            let tail = chunks.remainder();
-            for chunk in chunks {
-                for lane in 0..4 {
-                    let v = chunk[lane];
-                    lo[lane] = if v < lo[lane] { v } else { lo[lane] };
-                    hi[lane] = if v > hi[lane] { v } else { hi[lane] };
-                }
-            }
-            for (lane, &v) in tail.iter().enumerate() {
-                lo[lane] = if v < lo[lane] { v } else { lo[lane] };
-                hi[lane] = if v > hi[lane] { v } else { hi[lane] };
-            }
-            let low = lo[0].min(lo[1]).min(lo[2].min(lo[3]));
-            let high = hi[0].max(hi[1]).max(hi[2].max(hi[3]));
-            (low, high)
-        };
-        Self { x: range(&particles.x), y: range(&particles.y), cos: range(&particles.cos), sin: range(&particles.sin) }
+        Self {
+            x: value_range(&particles.x),
+            y: value_range(&particles.y),
+            cos: value_range(&particles.cos),
+            sin: value_range(&particles.sin),
+        }
     }
 
     /// The box `[lo, hi]` that holds every particle's transformed observation `o` (inverted or

@@ -266,10 +266,36 @@ impl NoiseDraws {
         self.y.resize(n, 0.0);
         self.heading.resize(n, 0.0);
         let words = &self.bytes.as_chunks::<8>().0[..n];
-        let (x, y, heading) = (&mut self.x[..n], &mut self.y[..n], &mut self.heading[..n]);
-        for i in 0..n {
-            [x[i], y[i], heading[i]] = table.draw3(u64::from_le_bytes(words[i]));
-        }
+        vectorised(Draw { words, table, x: &mut self.x[..n], y: &mut self.y[..n], heading: &mut self.heading[..n] });
+    }
+}
+
+/// [`NoiseDraws::fill`]'s table lookups, as a [`Kernel`] (scalar, but with the shorter
+/// encodings and BMI of the dispatched instruction set).
+struct Draw<'a> {
+    words: &'a [[u8; 8]],
+    table: &'a NormalTable,
+    x: &'a mut [f64],
+    y: &'a mut [f64],
+    heading: &'a mut [f64],
+}
+
+impl Kernel for Draw<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self) {
+        draw_all(self.words, self.table, self.x, self.y, self.heading);
+    }
+}
+
+/// [`Draw::run`].
+#[inline(always)]
+fn draw_all(words: &[[u8; 8]], table: &NormalTable, x: &mut [f64], y: &mut [f64], heading: &mut [f64]) {
+    let n = words.len();
+    let (x, y, heading) = (&mut x[..n], &mut y[..n], &mut heading[..n]);
+    for i in 0..n {
+        [x[i], y[i], heading[i]] = table.draw3(u64::from_le_bytes(words[i]));
     }
 }
 
