@@ -108,7 +108,8 @@
 //! (association and the gated weights), `hypotheses` (the motion-component decision and the
 //! fixed-lag alternative), `recovery` (augmented MCL and pose hypotheses), `estimate` (the
 //! weighted mean and covariance), `resampling` (ESS-triggered, KLD-adaptive), `step` (one
-//! cycle, in named phases) and `math` (log-sum-exp and the fast exponential).
+//! cycle, in named phases), `math` (log-sum-exp and the fast exponential) and `simd` (the
+//! runtime dispatch of the hot loops to AVX2 where the CPU has it, with the same results).
 
 mod adaptive;
 mod calibration;
