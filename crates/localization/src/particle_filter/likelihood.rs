@@ -5,6 +5,7 @@
 use super::ParticleFilter;
 use super::math::exp_nonpositive;
 use super::particles::{Particles, transform_observation};
+use super::simd::{Kernel, vectorised};
 use common::geometry::{Pose2, Vec2};
 
 /// The gated squared Mahalanobis residual of an observation: `min(d^2, gate^2)`, and the range
@@ -41,27 +42,167 @@ impl GatedResidual {
         (landmark.x - x) * (landmark.x - x) + (landmark.y - y) * (landmark.y - y) <= self.range2
     }
 
-    /// Adds observation `o`'s gated residual against `landmark` to every particle's sum (an
-    /// observation closer than the range minus the gate: no range test).
-    fn add(&self, sums: &mut [f64], particles: &Particles, o: Vec2, landmark: Vec2) {
+    /// Adds the gated residuals of the `K` observations `obs` against their `landmarks` to
+    /// every particle's sum, in order (with the range test when `RANGE_TEST`: out of range
+    /// counts as the gate). One pass over the particles for all `K`, with the sum in a
+    /// register; the additions per particle are the same, in the same order, as `K` passes.
+    #[inline(always)]
+    fn add_fixed<const K: usize, const RANGE_TEST: bool>(
+        &self,
+        sums: &mut [f64],
+        particles: &Particles,
+        obs: &[Vec2; K],
+        landmarks: &[Vec2; K],
+    ) {
         let n = sums.len();
         let (xs, ys, coss, sins) = (&particles.x[..n], &particles.y[..n], &particles.cos[..n], &particles.sin[..n]);
         for i in 0..n {
-            let point = transform_observation(xs[i], ys[i], coss[i], sins[i], o);
-            sums[i] += self.gated(point, landmark);
+            let (x, y, cos, sin) = (xs[i], ys[i], coss[i], sins[i]);
+            let mut sum = sums[i];
+            for k in 0..K {
+                let point = transform_observation(x, y, cos, sin, obs[k]);
+                let term = self.gated(point, landmarks[k]);
+                sum += if RANGE_TEST && !self.in_range(x, y, landmarks[k]) { self.gate2 } else { term };
+            }
+            sums[i] = sum;
         }
     }
 
-    /// [`add`](Self::add) with the range test: out of range counts as the gate.
-    fn add_in_range(&self, sums: &mut [f64], particles: &Particles, o: Vec2, landmark: Vec2) {
-        let n = sums.len();
-        let (xs, ys, coss, sins) = (&particles.x[..n], &particles.y[..n], &particles.cos[..n], &particles.sin[..n]);
-        for i in 0..n {
-            let (x, y) = (xs[i], ys[i]);
-            let point = transform_observation(x, y, coss[i], sins[i], o);
-            let term = self.gated(point, landmark);
-            sums[i] += if self.in_range(x, y, landmark) { term } else { self.gate2 };
+    /// Adds `group` (if any) and empties it.
+    #[inline(always)]
+    fn flush(&self, group: &mut Group, sums: &mut [f64], particles: &Particles) {
+        if group.len > 0 {
+            if group.range_test {
+                self.add_group::<true>(sums, particles, group);
+            } else {
+                self.add_group::<false>(sums, particles, group);
+            }
         }
+        *group = Group::new(group.range_test);
+    }
+
+    /// [`add_fixed`](Self::add_fixed) for up to [`GROUP`] observations.
+    #[inline(always)]
+    fn add_group<const RANGE_TEST: bool>(&self, sums: &mut [f64], particles: &Particles, group: &Group) {
+        let (o, l) = (&group.obs, &group.landmarks);
+        match group.len {
+            1 => self.add_fixed::<1, RANGE_TEST>(sums, particles, &[o[0]], &[l[0]]),
+            2 => self.add_fixed::<2, RANGE_TEST>(sums, particles, &[o[0], o[1]], &[l[0], l[1]]),
+            3 => self.add_fixed::<3, RANGE_TEST>(sums, particles, &[o[0], o[1], o[2]], &[l[0], l[1], l[2]]),
+            _ => self.add_fixed::<GROUP, RANGE_TEST>(sums, particles, o, l),
+        }
+    }
+}
+
+/// [`ParticleFilter::log_likelihoods_kernel`] as a [`Kernel`].
+struct LogLikelihoods<'a> {
+    filter: &'a ParticleFilter,
+    particles: &'a Particles,
+    sums: &'a mut [f64],
+}
+
+impl Kernel for LogLikelihoods<'_> {
+    type Output = f64;
+
+    #[inline(always)]
+    fn run(self) -> f64 {
+        self.filter.log_likelihoods_kernel(self.particles, self.sums)
+    }
+}
+
+/// [`ParticleFilter::apply_log_likelihoods`]'s loops, as a [`Kernel`].
+struct ApplyLikelihoods<'a> {
+    log_weights: &'a mut [f64],
+    weights: &'a mut [f64],
+    log_likelihoods: &'a [f64],
+}
+
+impl Kernel for ApplyLikelihoods<'_> {
+    type Output = Option<f64>;
+
+    #[inline(always)]
+    fn run(self) -> Option<f64> {
+        apply_likelihoods(self.log_weights, self.weights, self.log_likelihoods)
+    }
+}
+
+/// `ln w_i += ln L_i`, the weights `exp` of that, normalised; returns the log of the
+/// normaliser, `None` when it is not finite or the weights are degenerate (then the weights
+/// are left to be reset). The slices are of the same length.
+///
+/// The maximum is taken in four lanes: the same value as a scan in particle order (NaN
+/// skipped), except that a scan keeps the first of 0.0 and -0.0, which the lanes would not
+/// know; that case is resolved by a scan. The sum of the weights is in particle order.
+#[inline(always)]
+fn apply_likelihoods(log_weights: &mut [f64], weights: &mut [f64], log_likelihoods: &[f64]) -> Option<f64> {
+    let n = log_weights.len();
+    let (log_likelihoods, weights) = (&log_likelihoods[..n], &mut weights[..n]);
+    let mut lanes = [f64::NEG_INFINITY; 4];
+    for chunk in 0..n / 4 {
+        for (lane, max) in lanes.iter_mut().enumerate() {
+            let i = 4 * chunk + lane;
+            let lw = log_weights[i] + log_likelihoods[i];
+            log_weights[i] = lw;
+            *max = if lw > *max { lw } else { *max };
+        }
+    }
+    for i in n / 4 * 4..n {
+        let lw = log_weights[i] + log_likelihoods[i];
+        log_weights[i] = lw;
+        lanes[0] = if lw > lanes[0] { lw } else { lanes[0] };
+    }
+    let mut max = f64::NEG_INFINITY;
+    for lane in lanes {
+        max = if lane > max { lane } else { max };
+    }
+    if max == 0.0 {
+        max = log_weights.iter().copied().find(|&lw| lw == 0.0).unwrap_or(max);
+    }
+    if !max.is_finite() {
+        return None;
+    }
+    for i in 0..n {
+        weights[i] = exp_nonpositive(log_weights[i] - max);
+    }
+    let mut sum = 0.0;
+    for &w in weights.iter() {
+        sum += w;
+    }
+    if !(sum.is_finite() && sum >= 1.0) {
+        return None;
+    }
+    let inv_sum = 1.0 / sum;
+    let log_norm = max + sum.ln();
+    for i in 0..n {
+        weights[i] *= inv_sum;
+        log_weights[i] -= log_norm;
+    }
+    // The previous log-weights were normalised, so log_norm = ln(sum_i w_prev_i L_i).
+    Some(log_norm)
+}
+
+/// Most observations one pass over the particles adds.
+const GROUP: usize = 4;
+
+/// Consecutive observations whose landmark is the same for the whole cloud, all with or all
+/// without the range test, added in one pass.
+#[derive(Debug, Clone, Copy)]
+struct Group {
+    len: usize,
+    range_test: bool,
+    obs: [Vec2; GROUP],
+    landmarks: [Vec2; GROUP],
+}
+
+impl Group {
+    fn new(range_test: bool) -> Self {
+        Self { len: 0, range_test, obs: [Vec2::new(0.0, 0.0); GROUP], landmarks: [Vec2::new(0.0, 0.0); GROUP] }
+    }
+
+    fn push(&mut self, o: Vec2, landmark: Vec2) {
+        self.obs[self.len] = o;
+        self.landmarks[self.len] = landmark;
+        self.len += 1;
     }
 }
 
@@ -81,17 +222,46 @@ struct CloudBounds {
     sin: (f64, f64),
 }
 
+/// The smallest and largest finite-or-infinite (not NaN) value of `values`, see
+/// [`CloudBounds::of`].
+#[inline(always)]
+fn value_range(values: &[f64]) -> (f64, f64) {
+    const LANES: usize = 16;
+    let (mut lo, mut hi) = ([f64::INFINITY; LANES], [f64::NEG_INFINITY; LANES]);
+    let chunks = values.chunks_exact(LANES);
+    let tail = chunks.remainder();
+    for chunk in chunks {
+        for lane in 0..LANES {
+            let v = chunk[lane];
+            lo[lane] = if v < lo[lane] { v } else { lo[lane] };
+            hi[lane] = if v > hi[lane] { v } else { hi[lane] };
+        }
+    }
+    for (lane, &v) in tail.iter().enumerate() {
+        lo[lane] = if v < lo[lane] { v } else { lo[lane] };
+        hi[lane] = if v > hi[lane] { v } else { hi[lane] };
+    }
+    let (mut low, mut high) = (f64::INFINITY, f64::NEG_INFINITY);
+    for lane in 0..LANES {
+        low = low.min(lo[lane]);
+        high = high.max(hi[lane]);
+    }
+    (low, high)
+}
+
 impl CloudBounds {
+    /// Sixteen lanes of minima and maxima (four vectors, so the comparisons of one chunk do
+    /// not wait for the previous chunk's), combined at the end: the bounds do not depend on
+    /// the order (non-finite values are skipped; a tie of 0.0 and -0.0 picks either, and both
+    /// give the same lookup).
+    #[inline(always)]
     fn of(particles: &Particles) -> Self {
-        let range = |values: &[f64]| {
-            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-            for &v in values {
-                lo = if v < lo { v } else { lo };
-                hi = if v > hi { v } else { hi };
-            }
-            (lo, hi)
-        };
-        Self { x: range(&particles.x), y: range(&particles.y), cos: range(&particles.cos), sin: range(&particles.sin) }
+        Self {
+            x: value_range(&particles.x),
+            y: value_range(&particles.y),
+            cos: value_range(&particles.cos),
+            sin: value_range(&particles.sin),
+        }
     }
 
     /// The box `[lo, hi]` that holds every particle's transformed observation `o` (inverted or
@@ -123,34 +293,63 @@ impl ParticleFilter {
     /// (the common case: the cloud is much smaller than the spacing of the landmarks), that
     /// landmark serves all particles without a lookup each, in a loop the compiler vectorises;
     /// the results are the same bits either way (a point farther than the margin, which covers
-    /// the gate, from every landmark is gated against any of them). The box of those points is bounded from the cloud's bounds (see
-    /// [`CloudBounds`]), so finding the landmark costs no pass over the particles.
+    /// the gate, from every landmark is gated against any of them). The box of those points is
+    /// bounded from the cloud's bounds (see [`CloudBounds`]), so finding the landmark costs no
+    /// pass over the particles.
     pub(super) fn log_likelihoods_of(&self, particles: &Particles, out: &mut Vec<f64>) -> f64 {
+        let n = particles.len();
+        out.clear();
+        out.resize(n, 0.0);
+        vectorised(LogLikelihoods { filter: self, particles, sums: &mut out[..n] })
+    }
+
+    /// [`log_likelihoods_of`](Self::log_likelihoods_of) into `sums` (zeros, one per particle),
+    /// inlined into the vectorised dispatch. Observations served by one landmark are added in
+    /// groups of up to [`GROUP`] per pass; an observation that needs a lookup per particle
+    /// ends the group before it, so every particle's sum is added in observation order.
+    #[inline(always)]
+    fn log_likelihoods_kernel(&self, particles: &Particles, sums: &mut [f64]) -> f64 {
         let model = GatedResidual::of(self);
         let positions = self.lookup.positions();
         // A landmark within the gate of an observation closer than `range - gate` is always in
         // range, so only the far observations need the range test.
         let (near, far) = (&self.near_observations[..], &self.far_observations[..]);
-        let n = particles.len();
-        out.clear();
-        out.resize(n, 0.0);
         let cloud = CloudBounds::of(particles);
+        let mut group = Group::new(false);
         for (k, o) in near.iter().chain(far).enumerate() {
             let in_range_test = k >= near.len();
+            if in_range_test != group.range_test {
+                model.flush(&mut group, sums, particles);
+                group.range_test = in_range_test;
+            }
             let (lo, hi) = cloud.observation_box(*o);
-            let sums = &mut out[..n];
             match self.lookup.nearest_in_box_within_margin(lo, hi).and_then(|index| positions.get(index as usize)) {
-                Some(&landmark) if in_range_test => model.add_in_range(sums, particles, *o, landmark),
-                Some(&landmark) => model.add(sums, particles, *o, landmark),
-                None => self.add_looked_up(&model, sums, particles, *o, in_range_test),
+                Some(&landmark) => {
+                    group.push(*o, landmark);
+                    if group.len == GROUP {
+                        model.flush(&mut group, sums, particles);
+                    }
+                }
+                None => {
+                    model.flush(&mut group, sums, particles);
+                    self.add_looked_up(&model, sums, particles, *o, in_range_test);
+                }
             }
         }
-        let mut best = f64::NEG_INFINITY;
-        for value in out.iter_mut() {
-            *value *= -0.5;
-            best = best.max(*value);
+        model.flush(&mut group, sums, particles);
+        let mut best = [f64::NEG_INFINITY; 4];
+        let mut chunks = sums.chunks_exact_mut(4);
+        for chunk in chunks.by_ref() {
+            for lane in 0..4 {
+                chunk[lane] *= -0.5;
+                best[lane] = best[lane].max(chunk[lane]);
+            }
         }
-        best
+        for value in chunks.into_remainder() {
+            *value *= -0.5;
+            best[0] = best[0].max(*value);
+        }
+        best[0].max(best[1]).max(best[2].max(best[3]))
     }
 
     /// Adds observation `o`'s gated residual to every particle's sum, each with its own
@@ -185,37 +384,19 @@ impl ParticleFilter {
     /// Multiplies the weights by the likelihoods and normalises. Returns the log of the
     /// weighted mean likelihood, or `None` when the weights were degenerate (then uniform).
     pub(super) fn apply_log_likelihoods(&mut self) -> Option<f64> {
-        let mut max = f64::NEG_INFINITY;
-        for (lw, ll) in self.log_weights.iter_mut().zip(&self.log_likelihoods) {
-            *lw += ll;
-            if *lw > max {
-                max = *lw;
-            }
-        }
-        if !max.is_finite() {
+        debug_assert_eq!(self.log_weights.len(), self.log_likelihoods.len());
+        debug_assert_eq!(self.log_weights.len(), self.weights.len());
+        let n = self.log_weights.len().min(self.log_likelihoods.len()).min(self.weights.len());
+        let kernel = ApplyLikelihoods {
+            log_weights: &mut self.log_weights[..n],
+            weights: &mut self.weights[..n],
+            log_likelihoods: &self.log_likelihoods[..n],
+        };
+        let log_norm = vectorised(kernel);
+        if log_norm.is_none() {
             self.reset_weights();
-            return None;
         }
-        for (w, lw) in self.weights.iter_mut().zip(&self.log_weights) {
-            *w = exp_nonpositive(lw - max);
-        }
-        // Summed in particle order, apart from the (vectorised) exponentials.
-        let mut sum = 0.0;
-        for w in &self.weights {
-            sum += *w;
-        }
-        if !(sum.is_finite() && sum >= 1.0) {
-            self.reset_weights();
-            return None;
-        }
-        let inv_sum = 1.0 / sum;
-        let log_norm = max + sum.ln();
-        for (w, lw) in self.weights.iter_mut().zip(self.log_weights.iter_mut()) {
-            *w *= inv_sum;
-            *lw -= log_norm;
-        }
-        // The previous log-weights were normalised, so log_norm = ln(sum_i w_prev_i L_i).
-        Some(log_norm)
+        log_norm
     }
 
     /// Mean squared Mahalanobis residual per observation of `pose`, gated and range-checked
