@@ -13,6 +13,7 @@
 //! before the window opened, the goal is not reachable by speed alone: the result says so and
 //! holds the speed that comes closest.
 
+use common::frenet::FrenetRoad;
 use serde::{Deserialize, Serialize};
 
 /// A goal as a stretch of road and a time window.
@@ -75,6 +76,40 @@ pub fn goal_speed(window: &GoalWindow, now_s: f64, ego_s_m: f64, cruise_mps: f64
     let reachable = low <= high && !passed && now_s <= window.closes_s;
     let target = if reachable { cruise.clamp(low, high) } else { low.min(max_speed) };
     GoalSpeed { target_mps: finite(target, 0.0).clamp(0.0, max_speed), reachable }
+}
+
+/// The highest speed from which the lane at `d_m` can be driven from `s_m` over the next
+/// `distance_m` with at most `lateral_accel_mps2` of lateral acceleration, braking at
+/// `braking_mps2` before each curve: the least over the samples (every metre, at distance
+/// `x` ahead) of `sqrt(a / kappa + 2 b x)`, with the lane's curvature `kappa / (1 - kappa d)`
+/// (the reference's `kappa`, d to the right). Infinite on a straight and for non-finite input.
+#[must_use]
+pub fn curve_speed_mps(
+    road: &FrenetRoad,
+    s_m: f64,
+    d_m: f64,
+    distance_m: f64,
+    lateral_accel_mps2: f64,
+    braking_mps2: f64,
+) -> f64 {
+    let finite = [s_m, d_m, distance_m, lateral_accel_mps2, braking_mps2].iter().all(|v| v.is_finite());
+    if !(finite && lateral_accel_mps2 > 0.0 && braking_mps2 >= 0.0) {
+        return f64::INFINITY;
+    }
+    let steps = distance_m.clamp(0.0, 500.0).ceil() as usize;
+    (0..=steps)
+        .map(|k| {
+            let ahead_m = k as f64;
+            let kappa = road.curvature_at(s_m + ahead_m);
+            let scale = 1.0 - kappa * d_m;
+            let lane_kappa = if scale > 0.05 { (kappa / scale).abs() } else { f64::INFINITY };
+            if lane_kappa > 0.0 {
+                (lateral_accel_mps2 / lane_kappa + 2.0 * braking_mps2 * ahead_m).sqrt()
+            } else {
+                f64::INFINITY
+            }
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 #[cfg(test)]

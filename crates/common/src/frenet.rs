@@ -208,6 +208,8 @@ pub struct FrenetRoad {
     sample_tree: ImmutableKdTree<f64, 2>,
     sample_s: Vec<f64>,
     max_piece_m: f64,
+    /// Half the chord of the frame's tangent ([`NORMAL_CHORD_HALF_M`] unless set).
+    chord_half_m: f64,
 }
 
 impl std::fmt::Debug for FrenetRoad {
@@ -296,9 +298,20 @@ impl FrenetRoad {
             sample_tree: ImmutableKdTree::new_from_slice(&[]),
             sample_s: Vec::new(),
             max_piece_m,
+            chord_half_m: NORMAL_CHORD_HALF_M,
         };
         road.build_samples();
         Ok(road)
+    }
+
+    /// The same road with the frame's tangent taken over a chord of `2 * half_m` (clamped to
+    /// 0.1-50 m) instead of [`NORMAL_CHORD_HALF_M`]. A shorter chord follows tight curves (a
+    /// junction's 5-10 m radii, where a 10 m chord turns the frame early and bends the offset
+    /// lanes); the default's smoothing suits highway radii with unevenly spaced knots.
+    #[must_use]
+    pub fn with_chord_half_m(mut self, half_m: f64) -> Self {
+        self.chord_half_m = if half_m.is_finite() { half_m.clamp(0.1, 50.0) } else { NORMAL_CHORD_HALF_M };
+        self
     }
 
     /// Loads a waypoint file in the Udacity `highway_map.csv` format (`x y s dx dy`, whitespace
@@ -429,8 +442,8 @@ impl FrenetRoad {
     /// s + h. Returns (point, point_rate, tangent, tangent_rate).
     fn chord_frame(&self, s_m: f64) -> (Vec2, Vec2, Vec2, Vec2) {
         let (point, point_rate, _) = self.eval_extended(s_m);
-        let (ahead, ahead_rate, _) = self.eval_extended(s_m + NORMAL_CHORD_HALF_M);
-        let (behind, behind_rate, _) = self.eval_extended(s_m - NORMAL_CHORD_HALF_M);
+        let (ahead, ahead_rate, _) = self.eval_extended(s_m + self.chord_half_m);
+        let (behind, behind_rate, _) = self.eval_extended(s_m - self.chord_half_m);
         let chord = ahead - behind;
         let length = chord.length();
         if !(length > 1e-9) {

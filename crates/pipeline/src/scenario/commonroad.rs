@@ -43,7 +43,7 @@ const TEMPLATE: &str = r#"Scenario(
     sensors: SensorSpec(object_range_m: 200.0, object_sigma_m: 0.05),
     rates: RateSpec(prediction_hz: 10.0, behavior_hz: 10.0, trajectory_hz: 10.0),
     latency: LatencySpec(prediction_ms: 10.0, behavior_ms: 10.0, trajectory_ms: 20.0),
-    planner: PlannerSpec(max_accel_mps2: 8.0, max_jerk_mps3: 40.0, max_curvature_1pm: 0.35),
+    planner: PlannerSpec(max_jerk_mps3: 40.0, max_curvature_1pm: 0.35),
     clock: Sim,
     commonroad: Some(CommonRoadSpec(file: "")),
 )"#;

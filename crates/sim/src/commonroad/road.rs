@@ -12,6 +12,10 @@ use common::frenet::{Closure, FrenetRoad, Lanes, Waypoint};
 use common::geometry::Vec2;
 use commonroad::{GoalPosition, Lanelet, PlanningProblem, Route, Scenario, Shape};
 
+/// Half the chord of the road frame's tangent: junction turns have 5-10 m radii, which the
+/// highway's 5 m half chord would smooth into bent offset lanes.
+const CHORD_HALF_M: f64 = 1.0;
+
 /// One lanelet of the route on the stack's road.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RouteSection {
@@ -123,6 +127,59 @@ fn cross_section<'a>(scenario: &'a Scenario, lanelet: &'a Lanelet) -> Vec<&'a La
     lanes
 }
 
+/// Spacing of the reference line's knots, metres.
+const RESAMPLE_M: f64 = 1.0;
+/// Half-width of the moving average over the knots, in knots.
+const SMOOTHING_KNOTS: usize = 2;
+/// Passes of the moving average.
+const SMOOTHING_PASSES: usize = 2;
+
+/// The polyline resampled every `spacing_m` along its length (its ends kept). Real maps space
+/// their bound points anywhere from centimetres to tens of metres apart; a spline through them as
+/// they are swings between close knots.
+fn resampled(line: &[[f64; 2]], spacing_m: f64) -> Vec<[f64; 2]> {
+    let Some(&first) = line.first() else { return Vec::new() };
+    let mut out = vec![first];
+    let mut carried_m = 0.0;
+    for pair in line.windows(2) {
+        let (a, b) = (pair[0], pair[1]);
+        let length = (b[0] - a[0]).hypot(b[1] - a[1]);
+        let mut at_m = spacing_m - carried_m;
+        while at_m < length {
+            let t = at_m / length;
+            out.push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
+            at_m += spacing_m;
+        }
+        carried_m = length - (at_m - spacing_m);
+    }
+    if let Some(&last) = line.last()
+        && out.last().is_some_and(|p| (p[0] - last[0]).hypot(p[1] - last[1]) > 0.25 * spacing_m)
+    {
+        out.push(last);
+    }
+    out
+}
+
+/// A moving average over `SMOOTHING_KNOTS` knots either side, `SMOOTHING_PASSES` times; the
+/// ends stay (the window shrinks towards them). It rounds a corner by a few centimetres and
+/// leaves straights and arcs wider than the window where they are.
+fn smoothed(line: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut current = line.to_vec();
+    for _ in 0..SMOOTHING_PASSES {
+        let next: Vec<[f64; 2]> = (0..current.len())
+            .map(|at| {
+                let reach = SMOOTHING_KNOTS.min(at).min(current.len() - 1 - at);
+                let window = &current[at - reach..=at + reach];
+                let count = window.len() as f64;
+                let sum = window.iter().fold([0.0, 0.0], |acc, p| [acc[0] + p[0], acc[1] + p[1]]);
+                [sum[0] / count, sum[1] / count]
+            })
+            .collect();
+        current = next;
+    }
+    current
+}
+
 /// Projects `point` on the road; `None` when it has no projection.
 fn project(road: &FrenetRoad, point: [f64; 2]) -> Option<(f64, f64)> {
     road.to_frenet(Vec2::new(point[0], point[1]), None).map(|f| (f.s_m, f.d_m))
@@ -205,6 +262,7 @@ impl RouteRoad {
         let (min_width, max_width) =
             (widths.first().copied().unwrap_or(width_m), widths.last().copied().unwrap_or(width_m));
         let lanes = Lanes { count: lane_count, width_m };
+        let edge = smoothed(&resampled(&edge, RESAMPLE_M));
         let mut s_m = 0.0;
         let waypoints: Vec<Waypoint> = edge
             .iter()
@@ -217,7 +275,8 @@ impl RouteRoad {
             })
             .collect();
         let road = FrenetRoad::from_waypoints(&waypoints, Closure::Open, lanes)
-            .map_err(|error| RoadError::Reference(error.to_string()))?;
+            .map_err(|error| RoadError::Reference(error.to_string()))?
+            .with_chord_half_m(CHORD_HALF_M);
         let sections = lanelets
             .iter()
             .map(|lanelet| {

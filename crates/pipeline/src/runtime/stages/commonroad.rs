@@ -7,7 +7,7 @@ use crate::ports::{BehaviorOutput, BehaviorStageInput, TrajectoryStageInput};
 use crate::runtime::Stages;
 use crate::runtime::stage_thread::Stage;
 use crate::scenario::Scenario;
-use behavior::goal::{GoalSpeed, GoalWindow, goal_speed};
+use behavior::goal::{GoalSpeed, GoalWindow, curve_speed_mps, goal_speed};
 use behavior::planner::{BehaviorInput, BehaviorPlanner, Goal};
 use common::frenet::FrenetRoad;
 use common::messages::{Health, Trajectory};
@@ -16,6 +16,14 @@ use std::sync::Arc;
 
 /// Why a decision carries a degraded health: the goal cannot be reached by speed alone.
 pub const UNREACHABLE: &str = "goal not reachable";
+
+/// The planner's total acceleration limit as a fraction of the vehicle's `a_max` (the rest is
+/// the tracking controller's).
+const VEHICLE_ACCEL_FRACTION: f64 = 0.85;
+/// The curve speed's lateral acceleration as a fraction of the planner's limit.
+const CURVE_ACCEL_FRACTION: f64 = 0.6;
+/// The braking the curve speed allows for before a curve, m/s^2.
+const CURVE_BRAKING_MPS2: f64 = 1.5;
 
 /// A goal window and the lane it is in.
 #[derive(Debug, Clone, Copy)]
@@ -31,6 +39,8 @@ pub struct GoalBehaviorStage {
     windows: Vec<LaneWindow>,
     cruise_mps: f64,
     max_speed_mps: f64,
+    /// The lateral acceleration the curve speed allows, m/s^2.
+    lateral_accel_mps2: f64,
 }
 
 impl GoalBehaviorStage {
@@ -59,7 +69,13 @@ impl Stage for GoalBehaviorStage {
     fn step(&mut self, input: BehaviorStageInput) -> BehaviorOutput {
         let now_s = input.ego.stamp.as_secs_f64();
         let chosen = self.speed(now_s, input.ego.s_m);
-        let speed_limit_mps = chosen.map_or(self.cruise_mps, |(_, speed)| speed.target_mps).max(0.1);
+        // Slow enough for the curves of the next four seconds, braking gently before each.
+        let ego = &input.ego;
+        let lookahead_m = 4.0 * ego.speed_mps.max(self.cruise_mps) + 10.0;
+        let lane_d_m = self.road.lanes().center_d(self.road.lanes().nearest_lane(ego.d_m));
+        let curve_mps =
+            curve_speed_mps(&self.road, ego.s_m, lane_d_m, lookahead_m, self.lateral_accel_mps2, CURVE_BRAKING_MPS2);
+        let speed_limit_mps = chosen.map_or(self.cruise_mps, |(_, speed)| speed.target_mps).min(curve_mps).max(0.1);
         let goal = chosen.map(|(w, _)| Goal { lane: w.lane, s_m: 0.5 * (w.window.s_start_m + w.window.s_end_m) });
         let behavior_input = BehaviorInput {
             stamp: input.ego.stamp,
@@ -143,11 +159,13 @@ pub fn build_commonroad_stack(
     };
     let planner = BehaviorPlanner::try_new(behavior_config).map_err(|e| config_error("behavior")(&e))?;
     let limits = &scenario.planner;
+    // The vehicle's friction circle (the checker's `a_max`), less a margin for the tracking.
+    let max_accel_mps2 = VEHICLE_ACCEL_FRACTION * vehicle.acceleration_max_mps2;
     let trajectory_config = trajectory::frenet_planner::FrenetPlannerConfig {
         speed_limit_mps: max_speed_mps,
         vehicle_length_m: vehicle.length_m,
         vehicle_width_m: vehicle.width_m,
-        max_accel_mps2: limits.max_accel_mps2.get(),
+        max_accel_mps2,
         max_jerk_mps3: limits.max_jerk_mps3.get(),
         max_curvature_1pm: limits.max_curvature_1pm.get(),
         limit_safety_factor: limits.limit_safety_factor.get(),
@@ -161,7 +179,15 @@ pub fn build_commonroad_stack(
         .map_err(|e| config_error("trajectory")(&e))?;
     Ok(Stages::none()
         .prediction(PredictionStage { predictor, road: Arc::clone(&road) })
-        .behavior(GoalBehaviorStage { planner, road: Arc::clone(&road), windows, cruise_mps, max_speed_mps })
+        .behavior(GoalBehaviorStage {
+            planner,
+            road: Arc::clone(&road),
+            windows,
+            cruise_mps,
+            max_speed_mps,
+            // Room left in the curve to brake.
+            lateral_accel_mps2: CURVE_ACCEL_FRACTION * max_accel_mps2,
+        })
         .trajectory(TrajectoryStage {
             planner: frenet_planner,
             road,
