@@ -172,6 +172,12 @@ fn print_summary(report: &Report) {
             section.lane_width_range_m.1,
             section.solution_states
         );
+        for h in &section.prediction_errors {
+            println!(
+                "  prediction at {:.0} s over {} predictions: ADE/FDE {:.2}/{:.2} m (constant velocity {:.2}/{:.2} m)",
+                h.horizon_s, h.samples, h.ade_m, h.fde_m, h.cv_ade_m, h.cv_fde_m
+            );
+        }
     }
     if let Some(parking) = &report.parking {
         match parking.time_to_park_s {

@@ -105,4 +105,24 @@ pub struct CommonRoadReport {
     pub solution_states: usize,
     /// Steps at which the goal speed law said the goal was not reachable by speed alone.
     pub unreachable_steps: u64,
+    /// The predictor against constant velocity on the recorded obstacles, per horizon.
+    pub prediction_errors: Vec<HorizonErrors>,
+}
+
+/// ADE and FDE at one horizon of the stack's most probable prediction and of constant velocity
+/// from the same (noisy) object state, over every prediction the recording covers.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct HorizonErrors {
+    /// The horizon, seconds.
+    pub horizon_s: f64,
+    /// Predictions scored.
+    pub samples: u64,
+    /// The predictor's mean ADE, metres.
+    pub ade_m: f64,
+    /// The predictor's mean FDE, metres.
+    pub fde_m: f64,
+    /// Constant velocity's mean ADE, metres.
+    pub cv_ade_m: f64,
+    /// Constant velocity's mean FDE, metres.
+    pub cv_fde_m: f64,
 }

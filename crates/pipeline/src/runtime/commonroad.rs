@@ -12,7 +12,7 @@ use crate::output::metrics::MotionMetrics;
 use crate::output::recording::StaticMap;
 use crate::output::report::Report;
 use crate::output::run_log::OwnedFrame;
-use crate::output::sections::CommonRoadReport;
+use crate::output::sections::{CommonRoadReport, HorizonErrors};
 use crate::ports::{BehaviorOutput, BehaviorStageInput, TrajectoryStageInput};
 use crate::scenario::LoadedScenario;
 use common::geometry::{Pose2, Vec2};
@@ -20,6 +20,8 @@ use common::maps::{LandmarkMap, MapLine};
 use common::messages::{BehaviorDecision, Health, Predictions, Trajectory};
 use common::time::{Duration, Stamp};
 use commonroad::{CostFunction, Solution, VehicleModel, VehicleType};
+use prediction::evaluation::{TruthPoint, displacement_error};
+use prediction::predictor::most_likely;
 use sim::TICK_S;
 use sim::commonroad::{ReplaySetup, ReplayWorld, RouteRoad};
 use sim::ks::KsInput;
@@ -43,6 +45,85 @@ pub struct CommonRoadRun {
     unreachable_steps: u64,
     distance_m: f64,
     last_position: Option<Vec2>,
+    scores: PredictionScores,
+}
+
+/// The horizons of the prediction scores, seconds.
+const SCORE_HORIZONS_S: [f64; 3] = [1.0, 2.0, 3.0];
+
+/// The predictor and constant velocity scored against the recorded obstacles.
+#[derive(Debug, Default)]
+struct PredictionScores {
+    /// Each dynamic obstacle's recorded positions.
+    truth: std::collections::BTreeMap<u32, Vec<TruthPoint>>,
+    /// Per horizon: samples, then the sums of ADE, FDE, CV ADE, CV FDE.
+    sums: [(u64, [f64; 4]); 3],
+}
+
+impl PredictionScores {
+    fn new(scenario: &commonroad::Scenario) -> Self {
+        let dt_s = scenario.time_step_s;
+        let truth = scenario
+            .dynamic_obstacles
+            .iter()
+            .map(|obstacle| {
+                let states = std::iter::once(&obstacle.initial_state).chain(&obstacle.trajectory);
+                let points = states
+                    .map(|state| TruthPoint {
+                        stamp: Stamp::from_secs_f64(f64::from(state.time_step) * dt_s),
+                        position: Vec2::new(state.position_m[0], state.position_m[1]),
+                        d_m: 0.0,
+                    })
+                    .collect();
+                (u32::try_from(obstacle.id).unwrap_or(u32::MAX), points)
+            })
+            .collect();
+        Self { truth, sums: [(0, [0.0; 4]); 3] }
+    }
+
+    /// Scores every object's most probable trajectory, and constant velocity from the object's
+    /// state at the same stamps.
+    fn add(&mut self, predictions: &Predictions) {
+        for prediction in &predictions.objects {
+            let Some(truth) = self.truth.get(&prediction.object.id) else { continue };
+            let Some(trajectory) = most_likely(prediction) else { continue };
+            let object = prediction.object;
+            let mut constant_velocity = trajectory.clone();
+            for point in &mut constant_velocity.points {
+                let t_s = point.stamp.since(predictions.stamp).as_secs_f64();
+                point.x_m = object.x_m + object.vx_mps * t_s;
+                point.y_m = object.y_m + object.vy_mps * t_s;
+            }
+            for (slot, horizon_s) in self.sums.iter_mut().zip(SCORE_HORIZONS_S) {
+                let stack = displacement_error(trajectory, predictions.stamp, truth, horizon_s);
+                let baseline = displacement_error(&constant_velocity, predictions.stamp, truth, horizon_s);
+                if let (Some((ade, fde)), Some((cv_ade, cv_fde))) = (stack, baseline) {
+                    slot.0 += 1;
+                    for (sum, value) in slot.1.iter_mut().zip([ade, fde, cv_ade, cv_fde]) {
+                        *sum += value;
+                    }
+                }
+            }
+        }
+    }
+
+    fn report(&self) -> Vec<HorizonErrors> {
+        self.sums
+            .iter()
+            .zip(SCORE_HORIZONS_S)
+            .map(|((samples, sums), horizon_s)| {
+                let mean = |sum: f64| if *samples > 0 { sum / *samples as f64 } else { 0.0 };
+                HorizonErrors {
+                    horizon_s,
+                    samples: *samples,
+                    ade_m: mean(sums[0]),
+                    fde_m: mean(sums[1]),
+                    cv_ade_m: mean(sums[2]),
+                    cv_fde_m: mean(sums[3]),
+                }
+            })
+            .collect()
+    }
 }
 
 /// The lanelets' bounds as map lines.
@@ -71,6 +152,7 @@ impl CommonRoadRun {
         let speed_limit_mps = world.vehicle().velocity_max_mps;
         Ok(Self {
             map_lines: lanelet_lines(world.scenario()),
+            scores: PredictionScores::new(world.scenario()),
             tracking: TrackingState::default(),
             world,
             vehicle_type,
@@ -182,6 +264,7 @@ impl Drive for CommonRoadRun {
 
     fn on_predictions(&mut self, now: Stamp, predictions: Arc<Predictions>, sinks: &mut Sinks<'_>) -> Flow {
         sinks.log.prediction(now, &predictions);
+        self.scores.add(&predictions);
         self.predictions = predictions;
         Flow::Continue
     }
@@ -283,6 +366,7 @@ impl Drive for CommonRoadRun {
             off_road_steps: world.off_road_steps.clone(),
             solution_states: world.states.len(),
             unreachable_steps: self.unreachable_steps,
+            prediction_errors: self.scores.report(),
         });
         report.commonroad_solution = Some(self.solution());
     }
