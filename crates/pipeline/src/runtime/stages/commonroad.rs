@@ -158,23 +158,8 @@ pub fn build_commonroad_stack(
         ..behavior::config::PlannerConfig::default()
     };
     let planner = BehaviorPlanner::try_new(behavior_config).map_err(|e| config_error("behavior")(&e))?;
-    let limits = &scenario.planner;
-    // The vehicle's friction circle (the checker's `a_max`), less a margin for the tracking.
-    let max_accel_mps2 = VEHICLE_ACCEL_FRACTION * vehicle.acceleration_max_mps2;
-    let trajectory_config = trajectory::frenet_planner::FrenetPlannerConfig {
-        speed_limit_mps: max_speed_mps,
-        vehicle_length_m: vehicle.length_m,
-        vehicle_width_m: vehicle.width_m,
-        max_accel_mps2,
-        max_jerk_mps3: limits.max_jerk_mps3.get(),
-        max_curvature_1pm: limits.max_curvature_1pm.get(),
-        limit_safety_factor: limits.limit_safety_factor.get(),
-        min_gap_m: limits.min_gap_m.get(),
-        min_time_gap_s: limits.min_time_gap_s.get(),
-        min_stationary_gap_m: limits.min_stationary_gap_m.get(),
-        follow_time_gap_s: limits.follow_time_gap_s.get(),
-        ..trajectory::frenet_planner::FrenetPlannerConfig::default()
-    };
+    let trajectory_config = planner_config(scenario, world);
+    let max_accel_mps2 = trajectory_config.max_accel_mps2;
     let frenet_planner = trajectory::frenet_planner::FrenetPlanner::new(trajectory_config)
         .map_err(|e| config_error("trajectory")(&e))?;
     Ok(Stages::none()
@@ -193,4 +178,30 @@ pub fn build_commonroad_stack(
             road,
             handover: common::time::Duration::from_secs_f64(scenario.latency.trajectory_ms.get() / 1000.0),
         }))
+}
+
+/// The Frenet planner's configuration for a CommonRoad run on `world`: the scenario's jerk,
+/// curvature and gap settings, the vehicle's size, [`VEHICLE_ACCEL_FRACTION`] of its `a_max`
+/// and the run's top speed.
+#[must_use]
+pub fn planner_config(scenario: &Scenario, world: &ReplayWorld) -> trajectory::frenet_planner::FrenetPlannerConfig {
+    let vehicle = world.vehicle();
+    let (_, max_speed_mps) = speeds(world);
+    let limits = &scenario.planner;
+    // The vehicle's friction circle (the checker's `a_max`), less a margin for the tracking.
+    let max_accel_mps2 = VEHICLE_ACCEL_FRACTION * vehicle.acceleration_max_mps2;
+    trajectory::frenet_planner::FrenetPlannerConfig {
+        speed_limit_mps: max_speed_mps,
+        vehicle_length_m: vehicle.length_m,
+        vehicle_width_m: vehicle.width_m,
+        max_accel_mps2,
+        max_jerk_mps3: limits.max_jerk_mps3.get(),
+        max_curvature_1pm: limits.max_curvature_1pm.get(),
+        limit_safety_factor: limits.limit_safety_factor.get(),
+        min_gap_m: limits.min_gap_m.get(),
+        min_time_gap_s: limits.min_time_gap_s.get(),
+        min_stationary_gap_m: limits.min_stationary_gap_m.get(),
+        follow_time_gap_s: limits.follow_time_gap_s.get(),
+        ..trajectory::frenet_planner::FrenetPlannerConfig::default()
+    }
 }
