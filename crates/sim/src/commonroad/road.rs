@@ -1,7 +1,8 @@
 //! From a CommonRoad route to the stack's road: the reference line along the left edge of the
-//! route's carriageway (the outermost same-direction neighbour's left bound), lanes from the
-//! same-direction adjacency, and where each route lanelet and each goal lies in Frenet
-//! coordinates.
+//! route's carriageway (the outermost same-direction neighbour's left bound, or on a road with
+//! one lane per direction the oncoming lane's outer bound), lanes from the same-direction
+//! adjacency (plus that oncoming lane), and where each route lanelet and each goal lies in
+//! Frenet coordinates.
 //!
 //! The stack's [`Lanes`] have one width; CommonRoad lanes vary (US-101: 3.1 to 4.0 m). The width
 //! used is the median over every lane of the route's cross-sections, and [`RouteRoad`] keeps the
@@ -232,6 +233,15 @@ impl RouteRoad {
         for id in route.lanelet_ids() {
             lanelets.push(scenario.lanelet(id).ok_or(RoadError::UnknownLanelet(id))?);
         }
+        // A road with one lane per direction (every route lanelet's leftmost same-direction lane
+        // has an oncoming neighbour): the oncoming lane is part of the carriageway, lane 0, so
+        // a standing obstacle can be passed on it (the planner checks the oncoming traffic).
+        let oncoming_of = |lanelet: &Lanelet| {
+            let (leftmost, _) = outermost(scenario, lanelet, true);
+            leftmost.adjacent_left.filter(|a| !a.same_direction).and_then(|a| scenario.lanelet(a.id))
+        };
+        let oncoming = lanelets.iter().all(|lanelet| oncoming_of(lanelet).is_some());
+        let extra_lane = usize::from(oncoming);
         // The left edge, once per stretch of road: lanelets reached by a lane change share
         // their neighbour's edge.
         let mut edge: Vec<[f64; 2]> = Vec::new();
@@ -241,15 +251,20 @@ impl RouteRoad {
         for lanelet in &lanelets {
             let (leftmost, _) = outermost(scenario, lanelet, true);
             let section = cross_section(scenario, lanelet);
-            lane_count = lane_count.max(section.len());
-            for lane in &section {
+            lane_count = lane_count.max(section.len() + extra_lane);
+            for lane in section.iter().copied().chain(oncoming_of(lanelet).filter(|_| oncoming)) {
                 widths.extend(widths_m(lane).filter(|w| w.is_finite() && *w > 0.0));
             }
             if edge_owners.contains(&leftmost.id) {
                 continue;
             }
             edge_owners.push(leftmost.id);
-            for &point in &leftmost.left_bound {
+            // The oncoming lane's right bound runs against the route: reversed, it is the edge.
+            let bound: Vec<[f64; 2]> = match oncoming_of(lanelet).filter(|_| oncoming) {
+                Some(other) => other.right_bound.iter().rev().copied().collect(),
+                None => leftmost.left_bound.clone(),
+            };
+            for &point in &bound {
                 if edge.last().is_some_and(|last| (last[0] - point[0]).hypot(last[1] - point[1]) < 1e-3) {
                     continue;
                 }
@@ -283,7 +298,8 @@ impl RouteRoad {
                 let (_, lanes_left) = outermost(scenario, lanelet, true);
                 let centre = lanelet.centre_line();
                 let (_, s_start_m, s_end_m) = span_of(&road, lanes, &centre).unwrap_or((0, 0.0, 0.0));
-                RouteSection { lanelet_id: lanelet.id, lane: lanes_left.min(lane_count - 1), s_start_m, s_end_m }
+                let lane = (lanes_left + extra_lane).min(lane_count - 1);
+                RouteSection { lanelet_id: lanelet.id, lane, s_start_m, s_end_m }
             })
             .collect();
         let mut goals = Vec::new();

@@ -161,7 +161,12 @@ impl FrenetPlanner {
         ];
         let excess = ratios.iter().fold(if reverse { 1.0_f64 } else { 0.0 }, |worst, r| worst.max(r - 1.0));
         let excess = nan_to_inf(excess).max(0.0);
-        match self.collision(context, self.lateral[pair.lateral as usize].lane) {
+        // The lane the candidate ends in (an offset around the target lane may end in the next
+        // one: passing a standing vehicle without changing lanes).
+        let planned_lane = self.lateral[pair.lateral as usize].lane;
+        let end_lane =
+            self.frenet.get(self.steps + 1).map_or(planned_lane, |&(_, d_m)| context.road.lanes().nearest_lane(d_m));
+        match self.collision(context, end_lane) {
             Some(Failure::Headway { step, object_id, deficit_m_s, closest_m, .. }) => {
                 Some(Failure::Headway { step, object_id, deficit_m_s, closest_m, excess })
             }

@@ -186,8 +186,16 @@ impl FrenetPlanner {
             return None;
         }
         let centre = lanes.center_d(lane);
+        // An offset never ends with the body beyond the carriageway's outer lane lines.
+        let half_width_m = 0.5 * config.vehicle_width_m + config.collision_margin_lat_m;
+        let inside = half_width_m..=(lanes.total_width_m() - half_width_m);
         let mut ends: Vec<f64> = if lane == goal.target_lane && !low_speed {
-            config.lateral_offsets_m.iter().map(|offset| centre + offset).collect()
+            config
+                .lateral_offsets_m
+                .iter()
+                .map(|offset| centre + offset)
+                .filter(|d| *d == centre || inside.contains(d))
+                .collect()
         } else {
             vec![centre]
         };

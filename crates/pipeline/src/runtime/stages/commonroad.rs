@@ -10,7 +10,7 @@ use crate::scenario::Scenario;
 use behavior::goal::{GoalSpeed, GoalWindow, curve_speed_mps, goal_speed};
 use behavior::planner::{BehaviorInput, BehaviorPlanner, Goal};
 use common::frenet::FrenetRoad;
-use common::messages::{Health, Trajectory};
+use common::messages::{BehaviorState, Health, Trajectory};
 use sim::commonroad::ReplayWorld;
 use std::sync::Arc;
 
@@ -24,6 +24,11 @@ const VEHICLE_ACCEL_FRACTION: f64 = 0.85;
 const CURVE_ACCEL_FRACTION: f64 = 0.6;
 /// The braking the curve speed allows for before a curve, m/s^2.
 const CURVE_BRAKING_MPS2: f64 = 1.5;
+
+/// The lateral ends the planner tries around the goal's lane centre, metres (negative: left):
+/// up to a lane's width either way (within the carriageway), so a standing obstacle is passed
+/// without a lane change.
+const EVASION_OFFSETS_M: [f64; 13] = [-3.5, -3.0, -2.5, -2.0, -1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0, 2.5];
 
 /// A goal window and the lane it is in.
 #[derive(Debug, Clone, Copy)]
@@ -87,6 +92,17 @@ impl Stage for GoalBehaviorStage {
             goal,
         };
         let mut decision = self.planner.step(&behavior_input);
+        // The goal's lane is the lane to be in: a lane change the state machine wants (to pass a
+        // standing or slow vehicle) becomes an evasion within the planner's lateral offsets
+        // around it, from which the ego comes back in time for the goal's window.
+        if let Some(goal) = goal
+            && (decision.target_lane != goal.lane || decision.state != BehaviorState::KeepLane)
+        {
+            decision.target_lane = goal.lane;
+            decision.state = BehaviorState::KeepLane;
+            decision.follow = None;
+            decision.target_speed_mps = speed_limit_mps;
+        }
         // The state machine's reference speed may exceed the law's (it adds the lane's own
         // margin); the goal law and the planner's limit bound it.
         decision.target_speed_mps = decision.target_speed_mps.min(speed_limit_mps).min(self.max_speed_mps);
@@ -202,6 +218,10 @@ pub fn planner_config(scenario: &Scenario, world: &ReplayWorld) -> trajectory::f
         min_time_gap_s: limits.min_time_gap_s.get(),
         min_stationary_gap_m: limits.min_stationary_gap_m.get(),
         follow_time_gap_s: limits.follow_time_gap_s.get(),
+        lateral_offsets_m: EVASION_OFFSETS_M.to_vec(),
+        lateral_horizons_s: vec![2.0, 3.0, 4.0],
+        // Evasions cost more than braking and are checked after it: a larger budget reaches them.
+        max_checked: 3000,
         ..trajectory::frenet_planner::FrenetPlannerConfig::default()
     }
 }
