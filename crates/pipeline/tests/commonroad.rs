@@ -33,6 +33,33 @@ fn us101_reaches_its_goal_without_collision_and_the_solution_reads_back() {
 }
 
 #[test]
+fn the_t_junction_turn_and_the_parked_car_reach_their_goals_without_collision() {
+    for file in ["commonroad/ZAM_Tjunction-1_42_T-1.xml", "commonroad/DEU_Test-1_1_T-1.xml"] {
+        let Some(path) = common::testdata::data_path(file) else { return };
+        let outcome = run(&path, 2).expect("the run starts");
+        let section = outcome.report.commonroad.as_ref().expect("a CommonRoad section");
+        assert_eq!(section.message, None, "{file}: {section:?}");
+        assert!(section.goal_reached && section.collision_steps.is_empty(), "{file}: {section:?}");
+    }
+}
+
+#[test]
+fn a_failed_problem_says_why_and_still_writes_its_states() {
+    // ZAM_Over-1_1 needs a swerve at the friction limit that the quintic lattice does not
+    // produce (issue 14): the run ends with a reason, the states up to then are a solution.
+    let Some(path) = common::testdata::data_path("commonroad/ZAM_Over-1_1.xml") else { return };
+    let outcome = run(&path, 2).expect("the run starts");
+    let section = outcome.report.commonroad.as_ref().expect("a CommonRoad section");
+    if let Some(message) = &section.message {
+        assert!(message.contains("collision") || message.contains("goal"), "{message}");
+        assert!(outcome.report.task_failure().is_some());
+    }
+    let solution = outcome.report.commonroad_solution.as_ref().expect("a solution");
+    assert_eq!(solution.states.len(), section.solution_states);
+    assert!(solution.states.iter().all(|s| s.x_m.is_finite() && s.velocity_mps.is_finite()));
+}
+
+#[test]
 fn the_same_seed_gives_the_same_solution() {
     let Some(path) = common::testdata::data_path("commonroad/USA_US101-3_3_T-1.xml") else { return };
     let first = run(&path, 2).expect("runs").report.commonroad_solution;
