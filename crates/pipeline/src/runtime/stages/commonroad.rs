@@ -220,8 +220,9 @@ pub fn planner_config(scenario: &Scenario, world: &ReplayWorld) -> trajectory::f
         follow_time_gap_s: limits.follow_time_gap_s.get(),
         lateral_offsets_m: EVASION_OFFSETS_M.to_vec(),
         lateral_horizons_s: vec![2.0, 3.0, 4.0],
-        // Evasions cost more than braking and are checked after it: a larger budget reaches them.
-        max_checked: 3000,
+        // Evasions cost more than braking and are checked after it: a larger budget reaches them
+        // (DEU_Test needs more than 64, 600 keeps the worst cycle bounded).
+        max_checked: 600,
         ..trajectory::frenet_planner::FrenetPlannerConfig::default()
     }
 }
