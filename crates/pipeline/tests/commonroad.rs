@@ -95,6 +95,27 @@ fn bad_files_are_input_errors_naming_the_file() {
 }
 
 #[test]
+fn an_unreachable_goal_is_reported_as_such() {
+    let Some(path) = common::testdata::data_path("commonroad/DEU_Test-1_1_T-1.xml") else { return };
+    let text = std::fs::read_to_string(&path).expect("reads");
+    let window = "<intervalStart>35</intervalStart>\n        <intervalEnd>40</intervalEnd>";
+    assert!(text.contains(window), "the goal window of the shared file");
+    // 40 m to the goal lanelet in 0.3 s: no speed of the vehicle gets there.
+    let early = text.replace(window, "<intervalStart>2</intervalStart>\n        <intervalEnd>3</intervalEnd>");
+    let dir = std::env::temp_dir().join(format!("commonroad-unreachable-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("a temp folder");
+    let file = dir.join("DEU_Test-early.xml");
+    std::fs::write(&file, early).expect("writes");
+    let outcome = run(&file, 2).expect("the run starts");
+    let section = outcome.report.commonroad.as_ref().expect("a CommonRoad section");
+    let message = section.message.as_deref().expect("a failure");
+    assert!(message.starts_with("goal not reachable"), "{message}");
+    assert!(!section.goal_reached && section.unreachable_steps > 0, "{section:?}");
+    assert_eq!(outcome.report.task_failure().as_deref(), Some(message));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn an_unknown_vehicle_type_is_a_scenario_error() {
     let errors = scenario_for(Path::new("x.xml"), 4, None).expect_err("type 4 does not exist");
     assert!(errors.iter().any(|e| e.to_string().contains("vehicle_type")), "{errors:?}");
