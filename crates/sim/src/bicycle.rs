@@ -21,13 +21,13 @@ use common::geometry::Pose2;
 use common::histogram::LogHistogram;
 use common::messages::Trajectory;
 use common::time::{Duration, Stamp};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use trajectory::tracking::{
     BicycleParams, BicycleState, PathTracker, TrackingInput, TrackingState, path_error, step_bicycle,
 };
 
 /// The tracking errors of a bicycle run, in `report.json` (left out of other runs).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TrackingReport {
     /// Median distance of the vehicle centre from its plan's path, metres (within 1%).
     pub cross_track_p50_m: f64,

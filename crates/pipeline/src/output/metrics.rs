@@ -4,7 +4,7 @@
 
 use common::geometry::Vec2;
 pub use common::histogram::LogHistogram;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Step-time and input-age statistics of one stage.
 #[derive(Debug, Clone, Default)]
@@ -22,7 +22,7 @@ pub struct StageStats {
 }
 
 /// The per-stage part of the report.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StageReport {
     /// Configured rate, Hz.
     pub rate_hz: f64,

@@ -6,10 +6,10 @@
 use crate::output::metrics::{MotionMetrics, StageReport};
 use crate::scenario::Scenario;
 use common::messages::{BehaviorDecision, BehaviorState};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Per-stage statistics.
-#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct StagesReport {
     /// Localization.
     pub localization: Option<StageReport>,
@@ -22,7 +22,7 @@ pub struct StagesReport {
 }
 
 /// The report of one run.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Report {
     /// Scenario name.
     pub scenario: String,
@@ -126,7 +126,7 @@ pub struct Report {
 }
 
 /// A kidnapping of the ego and the recovery of localization.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct KidnapReport {
     /// When, seconds of simulated time.
     pub at_s: f64,

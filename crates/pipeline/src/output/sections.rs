@@ -1,9 +1,9 @@
 //! The report's sections of the kinds of run that have one: parking and intersection outcomes.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The parking part of the report.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ParkingReport {
     /// True when the car stopped in the slot within the tolerances.
     pub reached: bool,
@@ -28,7 +28,7 @@ pub struct ParkingReport {
 }
 
 /// The intersection part of the report.
-#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct IntersectionReport {
     /// True when the ego completed all its crossings.
     pub completed: bool,
@@ -79,7 +79,7 @@ pub struct IntersectionReport {
 }
 
 /// The CommonRoad part of the report.
-#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct CommonRoadReport {
     /// The solution's benchmark id, e.g. "KS2:SM1:DEU_Test-1_1_T-1:2020a".
     pub benchmark_id: String,
@@ -111,7 +111,7 @@ pub struct CommonRoadReport {
 
 /// ADE and FDE at one horizon of the stack's most probable prediction and of constant velocity
 /// from the same (noisy) object state, over every prediction the recording covers.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct HorizonErrors {
     /// The horizon, seconds.
     pub horizon_s: f64,
