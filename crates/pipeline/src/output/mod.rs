@@ -1,10 +1,12 @@
 //! What a run leaves behind: the report (`report.json`) and the metrics behind it, the run log
 //! that streams a run's events to the MCAP recording and the report's replay files on their own
-//! thread, `report.html` with its SVG plots, and a sweep's `index.html`.
+//! thread, `report.html` with its SVG plots, and the sweeps' files (a seed sweep's `index.html`;
+//! a CommonRoad folder sweep's rows, summary and index).
 //!
 //! Output reads the stage ports and the report's inputs; it never imports the runtime or the
 //! command line.
 
+pub mod commonroad_sweep;
 pub mod html_report;
 pub mod json_text;
 pub mod metrics;

@@ -14,6 +14,16 @@ use std::cmp::Ordering;
 use std::fmt::Write as _;
 use std::path::Path;
 
+/// The style of the sweeps' tables (inlined: the index needs no network).
+pub const TABLE_STYLE: &str = "
+body { font-family: system-ui, sans-serif; margin: 16px; color: #222; }
+table { border-collapse: collapse; font-size: 13px; }
+th, td { border: 1px solid #ddd; padding: 3px 8px; text-align: right; white-space: nowrap; }
+th { background: #f3f3f3; }
+td.bad { color: #b00; font-weight: bold; }
+td.text { text-align: left; }
+";
+
 /// Seeds re-run with a full report.
 pub const REPORTED_SEEDS: usize = 5;
 
@@ -137,18 +147,12 @@ fn index_html(scenario: &str, rows: &[SweepRow], linked: &[u64], limits: (f64, f
         html,
         r#"<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>Sweep: {name}</title>
-<style>
-body {{ font-family: system-ui, sans-serif; margin: 16px; color: #222; }}
-table {{ border-collapse: collapse; font-size: 13px; }}
-th, td {{ border: 1px solid #ddd; padding: 3px 8px; text-align: right; white-space: nowrap; }}
-th {{ background: #f3f3f3; }}
-td.bad {{ color: #b00; font-weight: bold; }}
-td.text {{ text-align: left; }}
-</style></head><body>
+<style>{style}</style></head><body>
 <h1>Sweep: {name}</h1>
 <p>{runs} runs, worst first: failed runs, then collisions, time outside the road or above the speed limit, acceleration or jerk against their limits ({accel} m/s², {jerk} m/s³), largest localization error. The worst {reported} seeds were run again with a full report (runs are deterministic per seed).</p>
 <table><tr><th>rank</th><th>seed</th><th>status</th><th>collisions</th><th>outside road, s</th><th>above limit, s</th><th>max accel, m/s²</th><th>max jerk, m/s³</th><th>max loc. error, m</th><th>mean speed, m/s</th><th>lane changes</th><th>distance, m</th><th>report</th></tr>
 "#,
+        style = TABLE_STYLE,
         name = escape(scenario),
         runs = rows.len(),
         accel = limits.0,
