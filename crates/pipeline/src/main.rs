@@ -1,5 +1,6 @@
 //! The `pipeline` command line: run a scenario (the built-in default when none is given), check
-//! one (`validate`), or run many seeds (`sweep`).
+//! one (`validate`), run many seeds (`sweep`), solve a CommonRoad problem (`commonroad`) or a
+//! folder of them (`commonroad-sweep`), and join a sweep's shards (`sweep-merge`).
 //!
 //! Exit codes: 0 success; 1 the run ended early (a stage failed, interrupted); 2 bad input.
 
@@ -98,6 +99,36 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Solve every CommonRoad scenario (`*.xml`, by file name) of a folder; exit code 1 when
+    /// some did not reach its goal or could not be run.
+    CommonroadSweep {
+        /// The folder.
+        folder: PathBuf,
+        /// Folder for runs.jsonl, summary.json and index.html.
+        #[arg(long)]
+        report: PathBuf,
+        /// Parallel runs.
+        #[arg(long, default_value_t = 2)]
+        jobs: usize,
+        /// Run only shard I of N (I in 0..N): the files whose index in name order is I modulo N.
+        #[arg(long)]
+        shard: Option<String>,
+        /// Vehicle type: 1 Ford Escort, 2 BMW 320i, 3 VW Vanagon.
+        #[arg(long, default_value_t = 2)]
+        vehicle: u8,
+        /// Write each solution to REPORT/solutions/<scenario id>.xml.
+        #[arg(long)]
+        solutions: bool,
+    },
+    /// Join the runs.jsonl of a sweep's shard folders (seed or CommonRoad sweeps) into OUT_DIR,
+    /// with summary.json and index.html recomputed; exit code 1 when some merged run failed.
+    SweepMerge {
+        /// The merged sweep's folder.
+        out_dir: PathBuf,
+        /// The shards' folders.
+        #[arg(required = true)]
+        shard_dirs: Vec<PathBuf>,
+    },
 }
 
 fn load_or_default(path: Option<&Path>) -> Result<LoadedScenario, ExitCode> {
@@ -160,6 +191,19 @@ fn main() -> ExitCode {
                 json,
             };
             pipeline::cli::run_with_outputs(&loaded, outputs)
+        }
+        Some(Command::CommonroadSweep { folder, report, jobs, shard, vehicle, solutions }) => {
+            use pipeline::cli::commonroad_sweep::{CommonRoadSweepPlan, run_commonroad_sweep};
+            match CommonRoadSweepPlan::new(&folder, shard.as_deref(), vehicle, jobs) {
+                Ok(plan) => run_commonroad_sweep(&plan, &report, solutions),
+                Err(message) => {
+                    eprintln!("error: {message}");
+                    ExitCode::from(2)
+                }
+            }
+        }
+        Some(Command::SweepMerge { out_dir, shard_dirs }) => {
+            pipeline::cli::sweep_merge::run_merge(&out_dir, &shard_dirs)
         }
         None => {
             let mut loaded = match load_or_default(cli.run.scenario.as_deref()) {

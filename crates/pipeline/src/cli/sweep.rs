@@ -37,21 +37,25 @@ impl SweepPlan {
         if jobs == 0 {
             return Err("--jobs must be at least 1".into());
         }
-        let (index, count) = match shard {
-            None => (0, 1),
-            Some(text) => {
-                let (i, n) = text.split_once('/').ok_or_else(|| format!("--shard: expected I/N, found '{text}'"))?;
-                let i: u64 = i.parse().map_err(|_| format!("--shard: '{i}' is not a number"))?;
-                let n: u64 = n.parse().map_err(|_| format!("--shard: '{n}' is not a number"))?;
-                if n == 0 || i >= n {
-                    return Err(format!("--shard: need 0 <= I < N, found {i}/{n}"));
-                }
-                (i, n)
-            }
-        };
+        let (index, count) = parse_shard(shard)?;
         let seeds = (start..=end).filter(|seed| (seed - start) % count == index).collect();
         Ok(Self { seeds, jobs })
     }
+}
+
+/// Parses a shard `I/N` (`None`: everything, `0/1`).
+///
+/// # Errors
+/// Not `I/N` with `0 <= I < N`.
+pub fn parse_shard(shard: Option<&str>) -> Result<(u64, u64), String> {
+    let Some(text) = shard else { return Ok((0, 1)) };
+    let (i, n) = text.split_once('/').ok_or_else(|| format!("--shard: expected I/N, found '{text}'"))?;
+    let i: u64 = i.parse().map_err(|_| format!("--shard: '{i}' is not a number"))?;
+    let n: u64 = n.parse().map_err(|_| format!("--shard: '{n}' is not a number"))?;
+    if n == 0 || i >= n {
+        return Err(format!("--shard: need 0 <= I < N, found {i}/{n}"));
+    }
+    Ok((i, n))
 }
 
 /// The worst value of one metric and its seed.
@@ -106,53 +110,34 @@ pub fn run_sweep(loaded: &LoadedScenario, plan: &SweepPlan, dir: &Path) -> ExitC
         ProgressStyle::with_template("{bar:40} {pos}/{len} seeds, {elapsed} elapsed, eta {eta}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let mut worst: Vec<Worst> = Vec::new();
-    // One small row per seed for index.html (the reports themselves are not kept).
-    let mut rows: Vec<SweepRow> = Vec::with_capacity(plan.seeds.len());
-    let mut failures = 0;
+    let mut tally = SeedTally::default();
     crate::runtime::sweep_pool::run_seeds(loaded, &plan.seeds, plan.jobs, |seed, result| {
         progress.inc(1);
-        match result {
-            Ok(report) => {
-                if let Ok(line) = serde_json::to_string(&report) {
-                    let _ = writeln!(runs_file, "{line}");
-                }
-                update_worst(&mut worst, &report, seed);
-                let mut row = SweepRow::from_report(seed, &report);
-                // A run that completed but failed its task (did not park, did not complete
-                // its crossings) is a failure too; its report line is kept.
-                if let Some(reason) = report.task_failure() {
-                    failures += 1;
-                    row.error = Some(reason);
-                }
-                rows.push(row);
-            }
-            Err(reason) => {
-                failures += 1;
-                rows.push(SweepRow::failed(seed, reason.clone()));
-                let _ = writeln!(runs_file, "{}", serde_json::json!({ "seed": seed, "error": reason }));
-            }
+        let line = match &result {
+            Ok(report) => serde_json::to_string(report).ok(),
+            Err(reason) => Some(serde_json::json!({ "seed": seed, "error": reason }).to_string()),
+        };
+        if let Some(line) = line {
+            let _ = writeln!(runs_file, "{line}");
         }
+        tally.add(seed, result);
     });
     progress.finish();
     let _ = runs_file.flush();
-    println!("{:<28} {:>12} {:>6}", "metric", "worst", "seed");
-    for w in &worst {
-        println!("{:<28} {:>12.3} {:>6}", w.metric, w.value, w.seed);
-    }
-    let summary = serde_json::json!({ "runs": plan.seeds.len(), "failures": failures, "worst": worst });
+    tally.print_worst();
+    let summary = tally.summary(&loaded.scenario.name, sweep_report::limits(loaded));
     if let Err(error) = std::fs::write(dir.join("summary.json"), summary.to_string() + "\n") {
         eprintln!("error: cannot write summary.json: {error}");
         return ExitCode::from(2);
     }
-    match write_index(loaded, dir, &mut rows) {
+    match write_index(loaded, dir, &mut tally.rows) {
         Ok(()) => println!("index: {}", dir.join("index.html").display()),
         Err(error) => {
             eprintln!("error: cannot write index.html: {error}");
             return ExitCode::from(2);
         }
     }
-    if failures > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS }
+    if tally.failures > 0 { ExitCode::from(1) } else { ExitCode::SUCCESS }
 }
 
 /// Sorts `rows` worst first, re-runs the worst [`REPORTED_SEEDS`] with a full report in
@@ -175,6 +160,62 @@ fn write_index(loaded: &LoadedScenario, dir: &Path, rows: &mut [SweepRow]) -> st
         }
     }
     sweep_report::write_index(dir, &loaded.scenario.name, rows, &linked, limits)
+}
+
+/// What a seed sweep's summary and index are made of, gathered one run at a time (by the
+/// sweep, and by `sweep-merge` from the shards' `runs.jsonl`).
+#[derive(Debug, Default)]
+pub struct SeedTally {
+    /// The worst value per metric.
+    pub worst: Vec<Worst>,
+    /// One row per run for `index.html`.
+    pub rows: Vec<SweepRow>,
+    /// Runs that did not complete or failed their task.
+    pub failures: usize,
+}
+
+impl SeedTally {
+    /// Adds the run of `seed`: its report, or why it did not complete.
+    pub fn add(&mut self, seed: u64, result: Result<Report, String>) {
+        match result {
+            Ok(report) => {
+                update_worst(&mut self.worst, &report, seed);
+                let mut row = SweepRow::from_report(seed, &report);
+                // A run that completed but failed its task (did not park, did not complete
+                // its crossings) is a failure too; its report line is kept.
+                if let Some(reason) = report.task_failure() {
+                    self.failures += 1;
+                    row.error = Some(reason);
+                }
+                self.rows.push(row);
+            }
+            Err(reason) => {
+                self.failures += 1;
+                self.rows.push(SweepRow::failed(seed, reason));
+            }
+        }
+    }
+
+    /// Prints the worst value per metric.
+    pub fn print_worst(&self) {
+        println!("{:<28} {:>12} {:>6}", "metric", "worst", "seed");
+        for w in &self.worst {
+            println!("{:<28} {:>12.3} {:>6}", w.metric, w.value, w.seed);
+        }
+    }
+
+    /// `summary.json`: the runs, the failures, the worst value per metric, and the scenario's
+    /// name and acceleration and jerk limits (which `sweep-merge` needs for the index).
+    #[must_use]
+    pub fn summary(&self, scenario: &str, limits: (f64, f64)) -> serde_json::Value {
+        serde_json::json!({
+            "runs": self.rows.len(),
+            "failures": self.failures,
+            "worst": self.worst,
+            "scenario": scenario,
+            "limits": { "max_accel_mps2": limits.0, "max_jerk_mps3": limits.1 },
+        })
+    }
 }
 
 fn update_worst(worst: &mut Vec<Worst>, report: &Report, seed: u64) {
