@@ -36,6 +36,9 @@ impl CommonRoadSweepPlan {
         if !::commonroad::VehicleType::ALL.iter().any(|vehicle| vehicle.id() == vehicle_type) {
             return Err(format!("--vehicle: {vehicle_type} is not 1, 2 or 3"));
         }
+        if !folder.is_dir() {
+            return Err(format!("{}: no such folder", folder.display()));
+        }
         let entries = std::fs::read_dir(folder).map_err(|e| format!("{}: {e}", folder.display()))?;
         let mut files: Vec<PathBuf> = entries
             .filter_map(|entry| entry.ok().map(|entry| entry.path()))
