@@ -126,11 +126,63 @@ impl PredictionScores {
     }
 }
 
-/// The lanelets' bounds as map lines.
-fn lanelet_lines(scenario: &commonroad::Scenario) -> Vec<MapLine> {
-    let line =
-        |points: &[[f64; 2]]| MapLine { points: points.iter().map(|p| Vec2::new(p[0], p[1])).collect(), edge: true };
-    scenario.lanelets.iter().flat_map(|l| [line(&l.left_bound), line(&l.right_bound)]).collect()
+/// The lanelets' bounds as map lines (edges), then each goal region's outline (a marking): a
+/// goal shape's outline, a goal lanelet's closed outline.
+fn map_lines(scenario: &commonroad::Scenario, problem: &commonroad::PlanningProblem) -> Vec<MapLine> {
+    let to_vec = |points: &[[f64; 2]]| points.iter().map(|p| Vec2::new(p[0], p[1])).collect::<Vec<Vec2>>();
+    let mut lines: Vec<MapLine> = scenario
+        .lanelets
+        .iter()
+        .flat_map(|l| {
+            [
+                MapLine { points: to_vec(&l.left_bound), edge: true },
+                MapLine { points: to_vec(&l.right_bound), edge: true },
+            ]
+        })
+        .collect();
+    let closed = |mut points: Vec<Vec2>| {
+        if let Some(&first) = points.first() {
+            points.push(first);
+        }
+        MapLine { points, edge: false }
+    };
+    for goal in &problem.goal_states {
+        match &goal.position {
+            Some(commonroad::GoalPosition::Shapes(shapes)) => {
+                lines.extend(shapes.iter().map(|shape| closed(to_vec(&shape_outline(shape)))));
+            }
+            Some(commonroad::GoalPosition::Lanelets(ids)) => {
+                for lanelet in ids.iter().filter_map(|id| scenario.lanelet(*id)) {
+                    let outline: Vec<[f64; 2]> =
+                        lanelet.left_bound.iter().chain(lanelet.right_bound.iter().rev()).copied().collect();
+                    lines.push(closed(to_vec(&outline)));
+                }
+            }
+            None => {}
+        }
+    }
+    lines
+}
+
+/// A goal shape's outline: a rectangle's corners, a circle as 24 points, a polygon's vertices.
+fn shape_outline(shape: &commonroad::Shape) -> Vec<[f64; 2]> {
+    match shape {
+        commonroad::Shape::Rectangle { length_m, width_m, center_m, orientation_rad } => {
+            let (sin, cos) = orientation_rad.sin_cos();
+            let (a, b) = (0.5 * length_m, 0.5 * width_m);
+            [(a, b), (-a, b), (-a, -b), (a, -b)]
+                .iter()
+                .map(|(u, v)| [center_m[0] + u * cos - v * sin, center_m[1] + u * sin + v * cos])
+                .collect()
+        }
+        commonroad::Shape::Circle { radius_m, center_m } => (0..24)
+            .map(|k| {
+                let angle = std::f64::consts::TAU * f64::from(k) / 24.0;
+                [center_m[0] + radius_m * angle.cos(), center_m[1] + radius_m * angle.sin()]
+            })
+            .collect(),
+        commonroad::Shape::Polygon { vertices_m } => vertices_m.clone(),
+    }
 }
 
 impl CommonRoadRun {
@@ -151,7 +203,7 @@ impl CommonRoadRun {
             .map_err(|e| StackError::Config { stage: "tracking", message: e.to_string() })?;
         let speed_limit_mps = world.vehicle().velocity_max_mps;
         Ok(Self {
-            map_lines: lanelet_lines(world.scenario()),
+            map_lines: map_lines(world.scenario(), world.problem()),
             scores: PredictionScores::new(world.scenario()),
             tracking: TrackingState::default(),
             world,
