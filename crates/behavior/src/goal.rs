@@ -158,6 +158,21 @@ mod tests {
     }
 
     #[test]
+    fn curve_speed_is_the_lateral_limit_on_the_arc_and_grows_with_the_braking_distance() {
+        use common::frenet::Lanes;
+        use common::road_geometry::RoadGeometry;
+        // A stadium: 200 m straights, 50 m radius (turning left), the lane centre 2 m right.
+        let road = RoadGeometry::stadium(200.0, 50.0).build(Lanes { count: 1, width_m: 4.0 }).expect("builds");
+        let on_arc_mps = (4.0_f64 * 52.0).sqrt();
+        let arc_s_m = (0..4000).map(|k| f64::from(k) * 0.1).find(|s| road.curvature_at(*s) > 0.019).expect("an arc");
+        let at_arc = curve_speed_mps(&road, arc_s_m + 10.0, 2.0, 5.0, 4.0, 1.5);
+        assert!((at_arc - on_arc_mps).abs() < 0.05 * on_arc_mps, "{at_arc} vs {on_arc_mps}");
+        let before = curve_speed_mps(&road, arc_s_m - 20.0, 2.0, 40.0, 4.0, 1.5);
+        assert!(before > at_arc && before <= (on_arc_mps.powi(2) + 2.0 * 1.5 * 21.0).sqrt() + 0.5, "{before}");
+        assert_eq!(curve_speed_mps(&road, arc_s_m, 2.0, 5.0, f64::NAN, 1.5), f64::INFINITY);
+    }
+
+    #[test]
     fn non_finite_input_is_unreachable_and_finite() {
         let speed = goal_speed(&window(), f64::NAN, 0.0, 10.0, 15.0);
         assert!(!speed.reachable);

@@ -440,6 +440,34 @@ pub enum Shape {
     },
 }
 
+impl Shape {
+    /// The outline as a polygon: a rectangle's four corners, a circle as `circle_points`
+    /// points (at least 4), a polygon's vertices.
+    #[must_use]
+    pub fn outline(&self, circle_points: usize) -> Vec<[f64; 2]> {
+        match self {
+            Shape::Rectangle { length_m, width_m, center_m, orientation_rad } => {
+                let (sin, cos) = orientation_rad.sin_cos();
+                let (a, b) = (0.5 * length_m, 0.5 * width_m);
+                [(a, b), (-a, b), (-a, -b), (a, -b)]
+                    .iter()
+                    .map(|(u, v)| [center_m[0] + u * cos - v * sin, center_m[1] + u * sin + v * cos])
+                    .collect()
+            }
+            Shape::Circle { radius_m, center_m } => {
+                let count = circle_points.max(4);
+                (0..count)
+                    .map(|k| {
+                        let angle = std::f64::consts::TAU * k as f64 / count as f64;
+                        [center_m[0] + radius_m * angle.cos(), center_m[1] + radius_m * angle.sin()]
+                    })
+                    .collect()
+            }
+            Shape::Polygon { vertices_m } => vertices_m.clone(),
+        }
+    }
+}
+
 /// An exact state of an obstacle at a time step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct State {

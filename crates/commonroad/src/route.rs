@@ -119,7 +119,8 @@ fn segment_distance_m(point: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
 }
 
 /// Distance from `point` to a polyline (infinite for an empty one).
-fn polyline_distance_m(point: [f64; 2], line: &[[f64; 2]]) -> f64 {
+#[must_use]
+pub fn polyline_distance_m(point: [f64; 2], line: &[[f64; 2]]) -> f64 {
     match line {
         [] => f64::INFINITY,
         [only] => distance_m(point, *only),

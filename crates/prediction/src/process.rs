@@ -417,6 +417,17 @@ mod tests {
     }
 
     #[test]
+    fn oncoming_objects_have_no_lane_models() {
+        let oncoming = state(6.0, -10.0, 0.0);
+        for model in [ProcessModel::LaneKeeping, ProcessModel::LaneChangeLeft, ProcessModel::LaneChangeRight] {
+            assert!(plan(model, &oncoming).is_none(), "{model:?}");
+        }
+        assert!(plan(ProcessModel::ConstantVelocity, &oncoming).is_some());
+        // Creeping backwards within the threshold is not oncoming.
+        assert!(plan(ProcessModel::LaneKeeping, &state(6.0, -0.4, 0.0)).is_some());
+    }
+
+    #[test]
     fn lane_change_reaches_the_adjacent_centre_and_only_where_it_exists() {
         let left = plan(ProcessModel::LaneChangeLeft, &state(6.0, 20.0, 0.0)).unwrap();
         assert!((left.at(4.0).d_m - 2.0).abs() < 1e-6);

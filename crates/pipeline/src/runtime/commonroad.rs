@@ -149,7 +149,7 @@ fn map_lines(scenario: &commonroad::Scenario, problem: &commonroad::PlanningProb
     for goal in &problem.goal_states {
         match &goal.position {
             Some(commonroad::GoalPosition::Shapes(shapes)) => {
-                lines.extend(shapes.iter().map(|shape| closed(to_vec(&shape_outline(shape)))));
+                lines.extend(shapes.iter().map(|shape| closed(to_vec(&shape.outline(24)))));
             }
             Some(commonroad::GoalPosition::Lanelets(ids)) => {
                 for lanelet in ids.iter().filter_map(|id| scenario.lanelet(*id)) {
@@ -162,27 +162,6 @@ fn map_lines(scenario: &commonroad::Scenario, problem: &commonroad::PlanningProb
         }
     }
     lines
-}
-
-/// A goal shape's outline: a rectangle's corners, a circle as 24 points, a polygon's vertices.
-fn shape_outline(shape: &commonroad::Shape) -> Vec<[f64; 2]> {
-    match shape {
-        commonroad::Shape::Rectangle { length_m, width_m, center_m, orientation_rad } => {
-            let (sin, cos) = orientation_rad.sin_cos();
-            let (a, b) = (0.5 * length_m, 0.5 * width_m);
-            [(a, b), (-a, b), (-a, -b), (a, -b)]
-                .iter()
-                .map(|(u, v)| [center_m[0] + u * cos - v * sin, center_m[1] + u * sin + v * cos])
-                .collect()
-        }
-        commonroad::Shape::Circle { radius_m, center_m } => (0..24)
-            .map(|k| {
-                let angle = std::f64::consts::TAU * f64::from(k) / 24.0;
-                [center_m[0] + radius_m * angle.cos(), center_m[1] + radius_m * angle.sin()]
-            })
-            .collect(),
-        commonroad::Shape::Polygon { vertices_m } => vertices_m.clone(),
-    }
 }
 
 impl CommonRoadRun {
@@ -205,6 +184,8 @@ impl CommonRoadRun {
         Ok(Self {
             map_lines: map_lines(world.scenario(), world.problem()),
             scores: PredictionScores::new(world.scenario()),
+            // The problem gives no wheel angle: the ego starts with straight wheels, for which
+            // the controller's state is its default (no integral, the smoother at 0).
             tracking: TrackingState::default(),
             world,
             vehicle_type,
@@ -243,9 +224,6 @@ impl CommonRoadRun {
             speed_mps: ks.velocity_mps.max(0.0),
             steer_rad: ks.steering_angle_rad,
         };
-        if self.tracking == TrackingState::default() {
-            self.tracking = TrackingState::for_vehicle(&state);
-        }
         let input = TrackingInput { now: self.world.now(), dt_s, plan, vehicle: state };
         let (output, next) = self.tracker.step(self.tracking, &input);
         self.tracking = next;

@@ -11,7 +11,8 @@
 
 use common::frenet::{Closure, FrenetRoad, Lanes, Waypoint};
 use common::geometry::Vec2;
-use commonroad::{GoalPosition, Lanelet, PlanningProblem, Route, Scenario, Shape};
+use commonroad::route::polyline_distance_m;
+use commonroad::{GoalPosition, Lanelet, PlanningProblem, Route, Scenario};
 
 /// Half the chord of the road frame's tangent: junction turns have 5-10 m radii, which the
 /// highway's 5 m half chord would smooth into bent offset lanes.
@@ -90,26 +91,7 @@ fn outermost<'a>(scenario: &'a Scenario, lanelet: &'a Lanelet, left: bool) -> (&
 /// The lanelet's widths: from each left-bound point to the right bound (the nearest point of
 /// its polyline; bounds of real maps are not always paired point by point), metres.
 fn widths_m(lanelet: &Lanelet) -> impl Iterator<Item = f64> + '_ {
-    lanelet.left_bound.iter().map(|&point| {
-        let right = &lanelet.right_bound;
-        match right.as_slice() {
-            [] => 0.0,
-            [only] => (point[0] - only[0]).hypot(point[1] - only[1]),
-            _ => right.windows(2).map(|pair| segment_distance_m(point, pair[0], pair[1])).fold(f64::INFINITY, f64::min),
-        }
-    })
-}
-
-/// Distance from `point` to the segment `a`-`b`, metres.
-fn segment_distance_m(point: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let length_sq = dx * dx + dy * dy;
-    let t = if length_sq > 0.0 {
-        (((point[0] - a[0]) * dx + (point[1] - a[1]) * dy) / length_sq).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (point[0] - a[0] - t * dx).hypot(point[1] - a[1] - t * dy)
+    lanelet.left_bound.iter().map(|&point| polyline_distance_m(point, &lanelet.right_bound))
 }
 
 /// Every lanelet of `lanelet`'s cross-section, left to right.
@@ -198,31 +180,6 @@ fn span_of(road: &FrenetRoad, lanes: Lanes, points: &[[f64; 2]]) -> Option<(usiz
     Some((lanes.nearest_lane(mean_d), s_start, s_end))
 }
 
-/// The points that outline a goal shape (a rectangle's corners, a circle's compass points, a
-/// polygon's vertices).
-fn shape_points(shape: &Shape) -> Vec<[f64; 2]> {
-    match shape {
-        Shape::Rectangle { length_m, width_m, center_m, orientation_rad } => {
-            let (sin, cos) = orientation_rad.sin_cos();
-            let (a, b) = (0.5 * length_m, 0.5 * width_m);
-            [(a, b), (a, -b), (-a, -b), (-a, b)]
-                .iter()
-                .map(|(u, v)| [center_m[0] + u * cos - v * sin, center_m[1] + u * sin + v * cos])
-                .collect()
-        }
-        Shape::Circle { radius_m, center_m } => {
-            let r = *radius_m;
-            vec![
-                [center_m[0] + r, center_m[1]],
-                [center_m[0] - r, center_m[1]],
-                [center_m[0], center_m[1] + r],
-                [center_m[0], center_m[1] - r],
-            ]
-        }
-        Shape::Polygon { vertices_m } => vertices_m.clone(),
-    }
-}
-
 impl RouteRoad {
     /// The road of `route` in `scenario`, with the spans of `problem`'s goals.
     ///
@@ -308,7 +265,7 @@ impl RouteRoad {
                 Some(GoalPosition::Lanelets(ids)) => {
                     ids.iter().filter_map(|id| scenario.lanelet(*id)).flat_map(Lanelet::centre_line).collect()
                 }
-                Some(GoalPosition::Shapes(shapes)) => shapes.iter().flat_map(shape_points).collect(),
+                Some(GoalPosition::Shapes(shapes)) => shapes.iter().flat_map(|shape| shape.outline(4)).collect(),
                 None => continue,
             };
             if let Some((lane, s_start_m, s_end_m)) = span_of(&road, lanes, &points) {

@@ -203,26 +203,23 @@ pub fn build_commonroad_stack(
 pub fn planner_config(scenario: &Scenario, world: &ReplayWorld) -> trajectory::frenet_planner::FrenetPlannerConfig {
     let vehicle = world.vehicle();
     let (_, max_speed_mps) = speeds(world);
-    let limits = &scenario.planner;
+    let scenario_limits = super::with_planner_spec(
+        &scenario.planner,
+        trajectory::frenet_planner::FrenetPlannerConfig {
+            speed_limit_mps: max_speed_mps,
+            vehicle_length_m: vehicle.length_m,
+            vehicle_width_m: vehicle.width_m,
+            lateral_offsets_m: EVASION_OFFSETS_M.to_vec(),
+            lateral_horizons_s: vec![2.0, 3.0, 4.0],
+            // Evasions cost more than braking and are checked after it: a larger budget reaches
+            // them (DEU_Test needs more than 64, 600 keeps the worst cycle bounded).
+            max_checked: 600,
+            ..trajectory::frenet_planner::FrenetPlannerConfig::default()
+        },
+    );
     // The vehicle's friction circle (the checker's `a_max`), less a margin for the tracking.
-    let max_accel_mps2 = VEHICLE_ACCEL_FRACTION * vehicle.acceleration_max_mps2;
     trajectory::frenet_planner::FrenetPlannerConfig {
-        speed_limit_mps: max_speed_mps,
-        vehicle_length_m: vehicle.length_m,
-        vehicle_width_m: vehicle.width_m,
-        max_accel_mps2,
-        max_jerk_mps3: limits.max_jerk_mps3.get(),
-        max_curvature_1pm: limits.max_curvature_1pm.get(),
-        limit_safety_factor: limits.limit_safety_factor.get(),
-        min_gap_m: limits.min_gap_m.get(),
-        min_time_gap_s: limits.min_time_gap_s.get(),
-        min_stationary_gap_m: limits.min_stationary_gap_m.get(),
-        follow_time_gap_s: limits.follow_time_gap_s.get(),
-        lateral_offsets_m: EVASION_OFFSETS_M.to_vec(),
-        lateral_horizons_s: vec![2.0, 3.0, 4.0],
-        // Evasions cost more than braking and are checked after it: a larger budget reaches them
-        // (DEU_Test needs more than 64, 600 keeps the worst cycle bounded).
-        max_checked: 600,
-        ..trajectory::frenet_planner::FrenetPlannerConfig::default()
+        max_accel_mps2: VEHICLE_ACCEL_FRACTION * vehicle.acceleration_max_mps2,
+        ..scenario_limits
     }
 }
