@@ -19,7 +19,10 @@
 //! Hysteresis: a lane change back against the last completed one pays the decaying `reversal`
 //! cost, and turning back from a lane change under way pays it in full (commitment). A prepare
 //! state is abandoned when it is no longer the cheapest (typically because its gap closed) or
-//! after `max_prepare_s`; [`Explanation::abort`] records why.
+//! after `max_prepare_s`; a lane change the trajectory planner refused (no lateral progress for
+//! `states::REFUSED_AFTER_S` at a standstill: no pull-out it could check) is abandoned, and its
+//! side is not prepared again for `states::REFUSED_SIDE_REST_S`, so the other side is tried;
+//! [`Explanation::abort`] records why.
 //!
 //! Predictions are advanced from their stamp to the input's stamp (interpolating the predicted
 //! points by their stamps, constant speed beyond them); the ego state is advanced from its own
@@ -102,6 +105,10 @@ pub struct BehaviorPlanner {
     state: BehaviorState,
     change_target: Option<usize>,
     prepare_since: Option<Stamp>,
+    /// Since when the lane change under way has stood in its lane (`states::standing_since`).
+    change_standing_since: Option<Stamp>,
+    /// The side of the last lane change the trajectory planner refused, and when.
+    refused: Option<(Side, Stamp)>,
     last_change: Option<(Side, Stamp)>,
     scene: Scene,
     rough: Rough,
@@ -117,6 +124,8 @@ impl BehaviorPlanner {
             state: BehaviorState::KeepLane,
             change_target: None,
             prepare_since: None,
+            change_standing_since: None,
+            refused: None,
             last_change: None,
             scene: Scene::default(),
             rough: Rough::default(),
@@ -168,6 +177,7 @@ impl BehaviorPlanner {
         self.state = BehaviorState::KeepLane;
         self.change_target = None;
         self.prepare_since = None;
+        self.change_standing_since = None;
         BehaviorDecision {
             stamp,
             state: BehaviorState::KeepLane,
@@ -202,7 +212,13 @@ impl BehaviorPlanner {
         }
         let frame = Frame::new(config, &checked, grid, since_last_change, &change);
         let mut successors = successor_states(previous, ego_lane, checked.lanes, change.complete);
-        let forced_abort = states::forced_abort(config, &checked, previous, self.prepare_since);
+        self.change_standing_since = states::standing_since(&checked, previous, self.change_standing_since);
+        let refused = states::refused_change(&checked, self.change_standing_since);
+        if refused.is_some() {
+            self.refused = side_of(previous).map(|side| (side, stamp));
+        }
+        states::rest_refused_side(&mut successors, self.refused, stamp);
+        let forced_abort = refused.or_else(|| states::forced_abort(config, &checked, previous, self.prepare_since));
         if forced_abort.is_some() {
             successors.retain(|state| *state == BehaviorState::KeepLane);
         }
@@ -224,7 +240,7 @@ impl BehaviorPlanner {
         let candidates = &self.explanation.candidates;
         let abort = explain::abort_of(candidates, &chosen, previous, change.complete, target_lane, forced, &weights);
         self.explanation.abort = abort;
-        self.enter(chosen.state, chosen.intended_lane, previous, stamp);
+        self.enter(chosen.state, chosen.intended_lane, previous, &checked);
         if let Some(reason) = forced_abort.filter(|_| checked.stale) {
             problems.push(reason);
         }

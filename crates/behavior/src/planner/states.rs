@@ -179,6 +179,46 @@ pub(super) fn forced_abort(
     }
 }
 
+/// A lane change whose ego has stood (below [`REFUSED_SPEED_MPS`]) within [`REFUSED_OFF_CENTRE_M`]
+/// of its lane's centre this long has been refused by the trajectory planner (it found no
+/// pull-out that keeps its checks), seconds. Behavior then abandons it instead of asking for it
+/// forever: stopped-vehicle seed 111 stood 9 m behind the stopped car for the rest of the run in
+/// `LaneChangeRight` while the planner held still. (A pull-out waits at most 2 s before it rolls
+/// sideways.)
+pub(super) const REFUSED_AFTER_S: f64 = 4.0;
+/// See [`REFUSED_AFTER_S`], metres.
+pub(super) const REFUSED_OFF_CENTRE_M: f64 = 0.5;
+/// See [`REFUSED_AFTER_S`], m/s.
+pub(super) const REFUSED_SPEED_MPS: f64 = 0.5;
+/// After a refused lane change its side is not prepared again for this long, seconds: the other
+/// side (or keeping the lane) is tried first, so no prepare/change cycle on one side can hold
+/// the car still while the other lane is free.
+pub(super) const REFUSED_SIDE_REST_S: f64 = 6.0;
+
+/// Since when a lane change under way has stood in its lane (`None`: it is not standing, or
+/// `previous` is no lane change), given when it did so before.
+pub(super) fn standing_since(checked: &CheckedInput, previous: BehaviorState, before: Option<Stamp>) -> Option<Stamp> {
+    let off_centre_m = (checked.ego.d_m - checked.lanes.center_d(checked.ego_lane)).abs();
+    let standing = checked.ego.speed_mps < REFUSED_SPEED_MPS && off_centre_m < REFUSED_OFF_CENTRE_M;
+    (is_change(previous) && standing).then(|| before.unwrap_or(checked.stamp))
+}
+
+/// Why a lane change under way counts as refused by the planner (see [`REFUSED_AFTER_S`]).
+pub(super) fn refused_change(checked: &CheckedInput, standing_since: Option<Stamp>) -> Option<String> {
+    let standing_s = checked.stamp.since(standing_since?).as_secs_f64();
+    (standing_s >= REFUSED_AFTER_S)
+        .then(|| format!("lane change refused: standing in lane {} for {standing_s:.1} s", checked.ego_lane))
+}
+
+/// Drops the prepare state of a side refused less than [`REFUSED_SIDE_REST_S`] ago.
+pub(super) fn rest_refused_side(successors: &mut Vec<BehaviorState>, refused: Option<(Side, Stamp)>, stamp: Stamp) {
+    if let Some((side, at)) = refused
+        && stamp.since(at).as_secs_f64() < REFUSED_SIDE_REST_S
+    {
+        successors.retain(|state| !(is_prepare(*state) && side_of(*state) == Some(side)));
+    }
+}
+
 /// A lane change under way that is still safe, feasible and legal is carried on, whatever its
 /// comfort and efficiency costs: turning back half-way only for those leaves the car straddling
 /// the line (seen as a 5.1 s straddle on a highway sweep). Past the point of no return only a
@@ -198,7 +238,17 @@ pub(super) fn turn_signal(state: BehaviorState) -> TurnSignal {
 
 impl BehaviorPlanner {
     /// Enters the chosen state: remembers the lane aimed at and when a prepare state began.
-    pub(super) fn enter(&mut self, chosen: BehaviorState, intended_lane: usize, previous: BehaviorState, stamp: Stamp) {
+    pub(super) fn enter(
+        &mut self,
+        chosen: BehaviorState,
+        intended_lane: usize,
+        previous: BehaviorState,
+        checked: &CheckedInput,
+    ) {
+        let stamp = checked.stamp;
+        if previous != chosen {
+            self.change_standing_since = None;
+        }
         match chosen {
             BehaviorState::KeepLane => {
                 self.change_target = None;

@@ -45,3 +45,47 @@ fn footprints_and_wrapping() {
     assert_eq!(s_delta(10.0, 990.0, Some(1000.0)), -20.0);
     assert_eq!(s_delta(10.0, 990.0, None), 980.0);
 }
+
+/// Regression (stopped-vehicle seed 111): the planner refused both pull-outs and behavior held
+/// `LaneChange*` for the rest of the run. A lane change standing in its lane for
+/// `REFUSED_AFTER_S` is refused, and its side rests while the other is tried.
+#[test]
+fn a_lane_change_standing_in_its_lane_is_refused_and_its_side_rests() {
+    use super::frame::CheckedInput;
+    use super::states::{
+        REFUSED_AFTER_S, REFUSED_SIDE_REST_S, Side, refused_change, rest_refused_side, standing_since,
+    };
+    use common::messages::EgoState;
+    use common::time::Stamp;
+    let lanes = Lanes { count: 3, width_m: 4.0 };
+    let at = |t_s: f64, speed_mps: f64, d_m: f64| CheckedInput {
+        stamp: Stamp::from_secs_f64(t_s),
+        lanes,
+        loop_length_m: None,
+        ego: EgoState { speed_mps, d_m, ..EgoState::default() },
+        ego_lane: 1,
+        speed_limit_mps: 22.35,
+        goal: None,
+        prediction_age_s: 0.0,
+        stale: false,
+    };
+    let mut since = None;
+    for tick in 0..=8 {
+        let t_s = 10.0 + 0.5 * f64::from(tick);
+        since = standing_since(&at(t_s, 0.0, 6.0), LaneChangeRight, since);
+        let refused = refused_change(&at(t_s, 0.0, 6.0), since);
+        assert_eq!(refused.is_some(), t_s - 10.0 >= REFUSED_AFTER_S, "{t_s}: {refused:?}");
+    }
+    // Rolling, moving out of the lane, or keeping the lane is no refusal.
+    assert_eq!(standing_since(&at(20.0, 1.0, 6.0), LaneChangeRight, since), None);
+    assert_eq!(standing_since(&at(20.0, 0.0, 7.0), LaneChangeRight, since), None);
+    assert_eq!(standing_since(&at(20.0, 0.0, 6.0), KeepLane, since), None);
+    // The refused side is not prepared again for a while; the other side is.
+    let refused = Some((Side::Right, Stamp::from_secs_f64(14.0)));
+    let mut successors = successor_states(KeepLane, 1, lanes, false);
+    rest_refused_side(&mut successors, refused, Stamp::from_secs_f64(15.0));
+    assert_eq!(successors, vec![KeepLane, PrepareLaneChangeLeft]);
+    let mut later = successor_states(KeepLane, 1, lanes, false);
+    rest_refused_side(&mut later, refused, Stamp::from_secs_f64(14.0 + REFUSED_SIDE_REST_S));
+    assert_eq!(later.len(), 3);
+}

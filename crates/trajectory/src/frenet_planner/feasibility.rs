@@ -299,7 +299,7 @@ impl FrenetPlanner {
             let stationary = k < self.steps && (later.s_m - sample.s_m).abs() < 0.5 * config.dt_s;
             let mut wanted_m = config.min_gap_m + config.min_time_gap_s * ego.speed_mps.max(0.0);
             if stationary && lanes.lane_of(sample.d_m) == Some(ego.candidate_lane) {
-                wanted_m = wanted_m.max(config.min_stationary_gap_m);
+                wanted_m = wanted_m.max(config.min_stationary_gap_m.min(self.room_to_stop_m(index, half_lengths)));
             }
             (wanted_m - gap_m, gap_m)
         } else if !ego.in_start_lane {
@@ -310,6 +310,27 @@ impl FrenetPlanner {
         } else {
             (0.0, f64::INFINITY)
         }
+    }
+}
+
+impl FrenetPlanner {
+    /// The bumper gap to track `index` that stopping from the start state still keeps: the gap
+    /// at the start less the shortest lattice stop's distance (`v0 * T / 2 + a0 * T^2 / 12` over
+    /// the shortest longitudinal horizon) and 0.1 m. A car already inside `min_stationary_gap_m`
+    /// of a standing vehicle cannot win that room back (it never reverses): demanding it made
+    /// every candidate fail, and the least bad of them crept on towards the standing vehicle
+    /// until no pull-out fitted (stopped-vehicle seeds 22, 58, 90, 99, 111, 117 stood for the
+    /// rest of the run 2 to 7 m behind it). Capped at this room, stopping passes and rolling on
+    /// does not.
+    fn room_to_stop_m(&self, index: usize, half_lengths_m: f64) -> f64 {
+        let dt = self.config.dt_s;
+        let start_s = self.frenet[1].0;
+        let speed_mps = ((self.frenet[2].0 - self.frenet[0].0) / (2.0 * dt)).max(0.0);
+        let accel_mps2 = ((self.frenet[2].0 - 2.0 * start_s + self.frenet[0].0) / (dt * dt)).max(0.0);
+        let shortest_s = self.config.longitudinal_horizons_s.iter().copied().fold(f64::INFINITY, f64::min);
+        let shortest_s = if shortest_s.is_finite() { shortest_s } else { 0.0 };
+        let stop_m = speed_mps * shortest_s / 2.0 + accel_mps2 * shortest_s * shortest_s / 12.0;
+        self.sample(index, 0).s_m - start_s - half_lengths_m - stop_m - 0.1
     }
 }
 

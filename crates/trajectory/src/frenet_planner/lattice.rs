@@ -21,6 +21,12 @@ use common::frenet::{FrenetRoad, Lanes};
 const PULL_OUT_DELAYS_S: [f64; 2] = [1.0, 2.0];
 /// A pull-out rolls to the low speed plus this, m/s.
 const PULL_OUT_EXTRA_MPS: f64 = 2.0;
+/// A pull-out (held lateral position, then a quintic from rest) starts only when the lateral
+/// velocity is at most this, m/s: the hold drops it, and a step of `dv` in one 0.02 s tick is a
+/// jerk of `dv / 0.02^2` (0.2 m/s, the old bound, was 500 m/s^3 at walking speed).
+pub(super) const PULL_OUT_REST_MPS: f64 = 1e-3;
+/// ... and the lateral acceleration at most this, m/s^2 (a step of `da` is `da / 0.02` m/s^3).
+pub(super) const PULL_OUT_REST_MPS2: f64 = 1e-2;
 /// Fractions of the checked limits the emergency braking profiles use.
 const EMERGENCY_STRENGTHS: [f64; 2] = [0.95, 0.75];
 
@@ -177,12 +183,15 @@ impl FrenetPlanner {
         let config = &self.config;
         let start = goal.start;
         let low_speed = start.s.velocity < config.low_speed_mps;
-        let pull_out = low_speed
-            && lane == goal.target_lane
-            && lane != goal.start_lane
-            && start.d.velocity.abs() < 0.2
-            && start.d.acceleration.abs() < 0.5;
-        if low_speed && lane != goal.start_lane && !pull_out {
+        let into_target = lane == goal.target_lane && lane != goal.start_lane;
+        // A delayed pull-out holds the lateral position with no lateral velocity or
+        // acceleration: only a car at rest sideways can start one without a seam (stitching
+        // invariant). One still moving sideways carries on with ordinary quintics from its state.
+        let at_rest_sideways =
+            start.d.velocity.abs() <= PULL_OUT_REST_MPS && start.d.acceleration.abs() <= PULL_OUT_REST_MPS2;
+        let pull_out = low_speed && into_target && at_rest_sideways;
+        let moving_into_target = low_speed && into_target && !at_rest_sideways;
+        if low_speed && lane != goal.start_lane && !pull_out && !moving_into_target {
             return None;
         }
         let centre = lanes.center_d(lane);
@@ -199,7 +208,7 @@ impl FrenetPlanner {
         } else {
             vec![centre]
         };
-        if low_speed && !pull_out {
+        if low_speed && lane == goal.start_lane {
             ends.push(start.d.position);
         }
         // The previous manoeuvre to this lane: its remaining time is one more horizon, and
@@ -238,6 +247,7 @@ impl FrenetPlanner {
     /// A pull-out from rest: to the lane centre after each delay, over each lateral horizon.
     fn push_pull_outs(&mut self, start: FrenetState, setup: &LaneSetup) {
         let config = &self.config;
+        // `lane_setup` admits a pull-out only at rest sideways (within `PULL_OUT_REST_*`).
         let at_rest = AxisState::new(start.d.position, 0.0, 0.0);
         for delay_s in PULL_OUT_DELAYS_S {
             for &duration in &config.lateral_horizons_s {

@@ -49,6 +49,8 @@ mod plan;
 mod search;
 mod stitching;
 #[cfg(test)]
+mod stitching_tests;
+#[cfg(test)]
 mod tests;
 
 pub use config::{ConfigError, CostWeights, FrenetPlannerConfig};
@@ -119,6 +121,8 @@ pub struct FrenetPlanner {
     lane_table: LaneTable,
     /// When stitched: the time left in the previous plan's lateral manoeuvre and its end lane.
     lateral_commitment: Option<(f64, usize)>,
+    /// The last plan's [`stitching::Plan::start_mismatch`] (position, velocity, acceleration).
+    last_start_mismatch: (f64, f64, f64),
 }
 
 impl FrenetPlanner {
@@ -147,6 +151,7 @@ impl FrenetPlanner {
             frenet: Vec::with_capacity(steps + 3),
             lane_table: LaneTable::default(),
             lateral_commitment: None,
+            last_start_mismatch: (0.0, 0.0, 0.0),
         })
     }
 
@@ -160,6 +165,15 @@ impl FrenetPlanner {
     #[must_use]
     pub fn last_stats(&self) -> PlanStats {
         self.stats
+    }
+
+    /// How far the last plan's own start state was from the state it started from (the previous
+    /// plan's at `now`, or the ego's): the largest position (m), velocity (m/s) and acceleration
+    /// (m/s^2) difference over both Frenet axes; zero (within 1e-6 m, 1e-3 m/s, 1e-2 m/s^2) by
+    /// the stitching invariant, which debug builds assert on every plan.
+    #[must_use]
+    pub fn last_start_mismatch(&self) -> (f64, f64, f64) {
+        self.last_start_mismatch
     }
 
     /// Forgets the previous plan (the next plan starts from the ego state).

@@ -92,7 +92,7 @@ impl FrenetPlanner {
 
         // 5. Lazy checks in cost order, then the braking fallback.
         let (chosen, least_bad) = self.search(&Context { road, start_lane });
-        self.finish(input, chosen, least_bad, reasons)
+        self.finish(input, start, chosen, least_bad, reasons)
     }
 
     /// The previous plan's state at `now` if the ego still follows it (and `true`), else the
@@ -152,6 +152,7 @@ impl FrenetPlanner {
     fn finish(
         &mut self,
         input: &PlannerInput<'_>,
+        start: FrenetState,
         chosen: Option<usize>,
         least_bad: Option<(f64, usize, Failure)>,
         mut reasons: Vec<String>,
@@ -182,6 +183,15 @@ impl FrenetPlanner {
             s: self.longitudinal[pair.longitudinal as usize].path,
             d: self.lateral[pair.lateral as usize].path,
         };
+        // The stitching invariant: the plan starts from the start state (the previous plan's
+        // state at `now`, or the ego's), in position, velocity and acceleration, at any speed and
+        // whichever kind of candidate it is (lattice, pull-out or emergency profile).
+        let mismatch = plan.start_mismatch(start);
+        debug_assert!(
+            super::stitching::within_stitch_tolerance(mismatch),
+            "the plan does not start from its start state: mismatch {mismatch:?} (m, m/s, m/s^2), start {start:?}"
+        );
+        self.last_start_mismatch = mismatch;
         self.previous = Some(plan);
         self.output(input.road, &plan, input.now, &reasons)
     }

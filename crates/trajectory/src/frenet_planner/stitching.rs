@@ -40,6 +40,31 @@ impl Plan {
     pub(super) fn state(&self, t_s: f64) -> FrenetState {
         FrenetState { s: self.s.state(t_s), d: self.d.state(t_s) }
     }
+
+    /// How far the plan's own state at its start is from `start`, the state it replaces the
+    /// previous plan at: the largest difference of either axis in position (m), velocity (m/s)
+    /// and acceleration (m/s^2). The stitching invariant is that all three are (nearly) zero;
+    /// see [`STITCH_TOLERANCE`].
+    pub(super) fn start_mismatch(&self, start: FrenetState) -> (f64, f64, f64) {
+        let own = self.state(0.0);
+        let gap = |a: AxisState, b: AxisState| {
+            ((a.position - b.position).abs(), (a.velocity - b.velocity).abs(), (a.acceleration - b.acceleration).abs())
+        };
+        let (s, d) = (gap(own.s, start.s), gap(own.d, start.d));
+        (s.0.max(d.0), s.1.max(d.1), s.2.max(d.2))
+    }
+}
+
+/// The stitching invariant's tolerance (position m, velocity m/s, acceleration m/s^2): a new
+/// plan starts where the ego is, as fast and accelerating as it is. The velocity and
+/// acceleration allow only the pull-out's "at rest sideways" bound; a step that size in one
+/// 0.02 s tick is at most 2.5 + 0.5 m/s^3 of jerk.
+pub(super) const STITCH_TOLERANCE: (f64, f64, f64) =
+    (1e-6, super::lattice::PULL_OUT_REST_MPS + 1e-9, super::lattice::PULL_OUT_REST_MPS2 + 1e-9);
+
+/// Whether a mismatch from [`Plan::start_mismatch`] is within [`STITCH_TOLERANCE`].
+pub(super) fn within_stitch_tolerance(mismatch: (f64, f64, f64)) -> bool {
+    mismatch.0 <= STITCH_TOLERANCE.0 && mismatch.1 <= STITCH_TOLERANCE.1 && mismatch.2 <= STITCH_TOLERANCE.2
 }
 
 impl FrenetPlanner {

@@ -1,0 +1,157 @@
+//! Tests of the stitching invariant (a plan that replaces another starts from the ego's position,
+//! velocity and acceleration) in a small closed loop: the ego follows each plan point by point and
+//! replans every 0.1 s, through a lane change that slows below the low speed, a pull-out from
+//! standstill, and the switch into and out of the emergency profile. Every plan's own start must
+//! match its start state (the planner also debug-asserts it), and the driven points keep 10 m/s^2
+//! and 10 m/s^3 over 0.02 s.
+
+use super::stitching::within_stitch_tolerance;
+use super::{FrenetPlanner, FrenetPlannerConfig, MeasuredLimits, PlannerInput};
+use common::frenet::{FrenetRoad, Lanes};
+use common::geometry::{Pose2, Vec2};
+use common::messages::{
+    BehaviorDecision, BehaviorState, EgoState, Health, Maneuver, ObjectPrediction, PredictedPoint, PredictedTrajectory,
+    Predictions, TrackedObject, TurnSignal,
+};
+use common::road_geometry::RoadGeometry;
+use common::time::{Duration, Stamp};
+
+fn road() -> FrenetRoad {
+    RoadGeometry::stadium(400.0, 150.0).build(Lanes::default()).expect("a valid stadium")
+}
+
+/// A standing vehicle at `s_m` in lane `lane`, predicted to stay (5 s).
+fn standing(road: &FrenetRoad, id: u32, s_m: f64, lane: usize, stamp: Stamp) -> ObjectPrediction {
+    let d_m = road.lanes().center_d(lane);
+    let p = road.to_cartesian(s_m, d_m);
+    let object =
+        TrackedObject { id, x_m: p.x, y_m: p.y, vx_mps: 0.0, vy_mps: 0.0, s_m, d_m, length_m: 4.5, width_m: 2.0 };
+    let points = (0..=50)
+        .map(|i| PredictedPoint {
+            stamp: stamp + Duration::from_millis(100 * i),
+            x_m: p.x,
+            y_m: p.y,
+            s_m,
+            d_m,
+            speed_mps: 0.0,
+            sigma_m: 0.1,
+        })
+        .collect();
+    ObjectPrediction {
+        object,
+        trajectories: vec![PredictedTrajectory { maneuver: Maneuver::KeepLane, probability: 1.0, points }],
+    }
+}
+
+fn decision(state: BehaviorState, lane: usize, speed_mps: f64) -> BehaviorDecision {
+    BehaviorDecision {
+        stamp: Stamp::ZERO,
+        state,
+        target_lane: lane,
+        target_speed_mps: speed_mps,
+        follow: None,
+        horizon_s: 5.0,
+        turn_signal: TurnSignal::Off,
+        health: Health::Nominal,
+    }
+}
+
+/// What a closed-loop drive did.
+struct Drive {
+    limits: MeasuredLimits,
+    worst_mismatch: (f64, f64, f64),
+    final_d_m: f64,
+    final_s_m: f64,
+}
+
+/// Follows the plans for `duration_s` from `(s, d)` at `speed`; `world(t)` gives the decision
+/// and the standing vehicles at time `t`.
+fn drive(
+    start: (f64, f64, f64),
+    duration_s: f64,
+    mut world: impl FnMut(f64) -> (BehaviorDecision, Vec<(u32, f64, usize)>),
+) -> Drive {
+    let road = road();
+    let (start_s, start_d, start_speed) = start;
+    let mut planner = FrenetPlanner::new(FrenetPlannerConfig::default()).expect("the default config is valid");
+    let p = road.to_cartesian(start_s, start_d);
+    let mut ego = EgoState {
+        stamp: Stamp::ZERO,
+        pose: Pose2::new(p.x, p.y, road.heading_at(start_s)),
+        speed_mps: start_speed,
+        s_m: start_s,
+        s_dot_mps: start_speed,
+        d_m: start_d,
+        ..EgoState::default()
+    };
+    let mut driven: Vec<Vec2> = Vec::new();
+    let mut worst = (0.0_f64, 0.0_f64, 0.0_f64);
+    let mut last_s = start_s;
+    let mut final_d_m = start_d;
+    for cycle in 0..(duration_s / 0.1).round() as i64 {
+        let t_s = 0.1 * cycle as f64;
+        let now = Stamp::from_nanos(100_000_000 * cycle);
+        let (decision, standing_vehicles) = world(t_s);
+        let objects = standing_vehicles.iter().map(|&(id, s, lane)| standing(&road, id, s, lane, now)).collect();
+        let predictions = Predictions { stamp: now, objects, health: Health::Nominal };
+        let input = PlannerInput { now, ego: &ego, decision: &decision, predictions: &predictions, road: &road };
+        let trajectory = planner.plan(&input);
+        let mismatch = planner.last_start_mismatch();
+        assert!(within_stitch_tolerance(mismatch), "t = {t_s:.1} s: mismatch {mismatch:?}");
+        worst = (worst.0.max(mismatch.0), worst.1.max(mismatch.1), worst.2.max(mismatch.2));
+        driven.extend(trajectory.points.iter().take(5).map(|point| Vec2::new(point.x_m, point.y_m)));
+        let next = trajectory.points[5];
+        let frenet = road.to_frenet(Vec2::new(next.x_m, next.y_m), Some(last_s)).expect("a finite point projects");
+        last_s = frenet.s_m;
+        final_d_m = frenet.d_m;
+        ego = EgoState {
+            stamp: next.stamp,
+            pose: next.pose(),
+            speed_mps: next.speed_mps,
+            accel_mps2: next.accel_mps2,
+            s_m: frenet.s_m,
+            s_dot_mps: next.speed_mps,
+            d_m: frenet.d_m,
+            ..EgoState::default()
+        };
+    }
+    Drive { limits: MeasuredLimits::measure(&driven, 0.02), worst_mismatch: worst, final_d_m, final_s_m: last_s }
+}
+
+fn assert_within_limits(name: &str, drive: &Drive) {
+    let limits = drive.limits;
+    assert!(limits.max_accel_mps2 <= 10.0, "{name}: {limits:?}, mismatch {:?}", drive.worst_mismatch);
+    assert!(limits.max_jerk_mps3 <= 10.0, "{name}: {limits:?}, mismatch {:?}", drive.worst_mismatch);
+}
+
+/// Regression (stopped-vehicle seeds 36, 64 and cut-in seed 30): a lane change slowed below the
+/// low speed while still moving sideways; the pull-out that replaced it started at rest sideways,
+/// dropping 0.19 m/s of lateral velocity in one tick (483 m/s^3 at 0.2 m/s).
+#[test]
+fn a_lane_change_that_slows_below_the_low_speed_keeps_its_lateral_motion() {
+    // From 4 m/s in lane 1 towards lane 0, asked to stop: the ego passes below 3 m/s mid-change.
+    let drive = drive((50.0, 6.0, 4.0), 8.0, |_| (decision(BehaviorState::LaneChangeLeft, 0, 0.0), Vec::new()));
+    assert_within_limits("slowing lane change", &drive);
+}
+
+#[test]
+fn a_pull_out_from_standstill_starts_where_the_ego_stands() {
+    // Standing 20 m behind a stopped vehicle in lane 1, asked into the free lane 0.
+    let drive =
+        drive((50.0, 6.0, 0.0), 12.0, |_| (decision(BehaviorState::LaneChangeLeft, 0, 10.0), vec![(7, 74.65, 1)]));
+    assert_within_limits("pull-out", &drive);
+    assert!((drive.final_d_m - 2.0).abs() < 0.3, "in lane 0: d = {}", drive.final_d_m);
+    assert!(drive.final_s_m > 80.0, "past the stopped vehicle: s = {}", drive.final_s_m);
+}
+
+#[test]
+fn switching_into_and_out_of_the_emergency_profile_is_seamless() {
+    // At 20 m/s a standing vehicle appears 45 m ahead in the ego's lane at 1 s, with lane 0
+    // blocked beside it, and disappears again at 3 s: the planner brakes hard, then speeds up.
+    let drive = drive((50.0, 6.0, 20.0), 7.0, |t_s| {
+        let ahead =
+            if (1.0..3.0).contains(&t_s) { vec![(7, 120.0, 1), (8, 118.0, 0), (9, 118.0, 2)] } else { Vec::new() };
+        (decision(BehaviorState::KeepLane, 1, 20.0), ahead)
+    });
+    assert!(within_stitch_tolerance(drive.worst_mismatch), "{:?}", drive.worst_mismatch);
+}
