@@ -7,6 +7,7 @@
 //! command line.
 
 pub mod commonroad_sweep;
+pub mod deadlock;
 pub mod html_report;
 pub mod json_text;
 pub mod metrics;

@@ -108,6 +108,10 @@ pub struct Report {
     /// The CommonRoad outcome, in CommonRoad runs only (left out of other reports).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub commonroad: Option<crate::output::sections::CommonRoadReport>,
+    /// A highway run's deadlock: it stood for more than 10 s while a neighbouring lane was free
+    /// for a pull-out (`output::deadlock`); left out when there was none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deadlock: Option<crate::output::deadlock::DeadlockReport>,
     /// The CommonRoad solution (the ego's states), written by `pipeline commonroad --solution`.
     #[serde(skip)]
     pub commonroad_solution: Option<commonroad::Solution>,
@@ -139,7 +143,8 @@ pub const RECOVERED_M: f64 = 1.0;
 
 impl Report {
     /// Why a run that completed still failed its task, if it did: a parking run that did not
-    /// park, an intersection run that did not complete its crossings. The command line exits
+    /// park, an intersection run that did not complete its crossings, a highway run that
+    /// deadlocked. The command line exits
     /// with 1 and a sweep counts the seed as failed (keeping its report line).
     #[must_use]
     pub fn task_failure(&self) -> Option<String> {
@@ -150,6 +155,12 @@ impl Report {
             && let Some(message) = &section.message
         {
             return Some(message.clone());
+        }
+        if let Some(deadlock) = self.deadlock {
+            return Some(format!(
+                "deadlock: stood {:.1} s from {:.1} s while a neighbouring lane was free",
+                deadlock.standing_s, deadlock.from_s
+            ));
         }
         let section = self.intersection.as_ref().filter(|section| !section.completed)?;
         Some(section.message.clone().unwrap_or_else(|| {
@@ -197,6 +208,7 @@ impl Report {
             tracking: None,
             intersection: None,
             commonroad: None,
+            deadlock: None,
             commonroad_solution: None,
             localization_squared_sum: 0.0,
             traffic_allowed_sum: (0.0, 0),

@@ -38,6 +38,7 @@ pub struct Highway {
     /// Ground truth at the latest localization input, to score the estimate when it arrives.
     truth_at_localization: Option<Pose2>,
     in_collision: bool,
+    deadlock: crate::output::deadlock::DeadlockDetector,
     stop_distance_m: Option<f64>,
     /// Whether the stack drives (`driver: Planner`) or the world does (`LaneFollow`).
     planning: bool,
@@ -64,6 +65,7 @@ impl Highway {
             plan: None,
             truth_at_localization: None,
             in_collision: false,
+            deadlock: crate::output::deadlock::DeadlockDetector::default(),
         })
     }
 
@@ -194,6 +196,10 @@ impl Drive for Highway {
         let world = &self.world;
         self.motion.record(world.ego.pose.position(), TICK_S, world.speed_limit_mps, world.ego.d_m, world.road.lanes());
         sinks.report.record_traffic_allowed_speed(world.traffic_allowed_speed_mps());
+        if self.planning {
+            let neighbour_free = neighbour_lane_free(world);
+            self.deadlock.record(world.now.as_secs_f64(), world.ego.speed_mps, neighbour_free);
+        }
         self.record_collisions(sinks.report);
         for &at_s in &self.world.kidnap_times_s[sinks.report.kidnaps.len()..] {
             sinks.report.record_kidnap(at_s);
@@ -211,6 +217,7 @@ impl Drive for Highway {
     fn finish(self, _ending: &Ending, report: &mut Report) {
         report.finish_motion(&self.motion, self.world.distance_m, self.world.starved_ticks);
         report.tracking = self.world.tracking_report();
+        report.deadlock = self.deadlock.deadlock();
     }
 }
 
@@ -246,6 +253,26 @@ pub fn world_of(loaded: &LoadedScenario) -> Result<World, WorldError> {
         ego: scenario.ego,
         traffic: &scenario.traffic,
         sensors: scenario.sensors,
+    })
+}
+
+/// A pull-out needs this much of the neighbouring lane free behind the ego's centre, metres
+/// (a vehicle at the limit covers it in about 2 s), ...
+const PULL_OUT_FREE_BEHIND_M: f64 = 40.0;
+/// ... and this much ahead of it.
+const PULL_OUT_FREE_AHEAD_M: f64 = 20.0;
+
+/// Whether a lane beside the ego's has no vehicle from [`PULL_OUT_FREE_BEHIND_M`] behind the
+/// ego to [`PULL_OUT_FREE_AHEAD_M`] ahead (the deadlock detector's "free for a pull-out").
+fn neighbour_lane_free(world: &World) -> bool {
+    let lanes = world.road.lanes();
+    let Some(ego_lane) = lanes.lane_of(world.ego.d_m) else { return false };
+    [lanes.left_of(ego_lane), lanes.right_of(ego_lane)].into_iter().flatten().any(|lane| {
+        !world.traffic.vehicles.iter().any(|vehicle| {
+            let ahead_m = world.road.s_delta(world.ego.s_m, vehicle.s_m);
+            let in_lane = vehicle.lane == lane || lanes.lane_of(vehicle.d_m) == Some(lane);
+            in_lane && (-PULL_OUT_FREE_BEHIND_M..=PULL_OUT_FREE_AHEAD_M).contains(&ahead_m)
+        })
     })
 }
 

@@ -1,0 +1,162 @@
+//! Seed sweeps as tests: every shipped highway scenario on a few seeds that no other test names,
+//! chosen per commit (so the range moves from one CI run to the next), each asserting what a
+//! car must always do whatever the traffic draws: no collision, every limit (10 m/s^2, 10 m/s^3,
+//! the speed limit, lane changes under 3 s, on the carriageway), no deadlock and a full lap.
+//! Then the worst seeds found by sweeps (`tools/seed-sweep.sh`) as named regression tests.
+//!
+//! The seeds: `STACK_SWEEP_SEED` if set (a number: the first seed), else a hash of the commit
+//! (`GITHUB_SHA` or `CI_COMMIT_SHA`, else `git rev-parse HEAD`), else a fixed seed when there is no
+//! git; always at or above [`FIRST_SWEEP_SEED`], far from the seeds the other tests use. A failure
+//! names the scenario and seed: `pipeline scenarios/X.ron --seed N --report DIR` reproduces it.
+
+use pipeline::runtime::{Ending, RunOptions};
+use std::path::Path;
+
+/// Seeds per scenario per CI run (a debug-profile run of a lap takes 1 to 4 s).
+const SEEDS_PER_SCENARIO: u64 = 2;
+/// The swept seeds start at or above this (the other tests and the notes use 1..=120).
+const FIRST_SWEEP_SEED: u64 = 1000;
+/// Used when neither the variable nor git gives a commit.
+const FALLBACK_SEED: u64 = 424_242;
+
+/// The first seed of this run's range (see the module documentation).
+fn first_seed() -> u64 {
+    if let Some(seed) = std::env::var("STACK_SWEEP_SEED").ok().and_then(|text| text.trim().parse().ok()) {
+        return seed;
+    }
+    let commit = ["GITHUB_SHA", "CI_COMMIT_SHA"]
+        .iter()
+        .find_map(|name| std::env::var(name).ok().filter(|value| !value.trim().is_empty()))
+        .or_else(|| {
+            let output = std::process::Command::new("git")
+                .args(["rev-parse", "HEAD"])
+                .current_dir(env!("CARGO_MANIFEST_DIR"))
+                .output()
+                .ok()?;
+            output.status.success().then(|| String::from_utf8_lossy(&output.stdout).trim().to_owned())
+        });
+    match commit {
+        // FNV-1a: specified, so the same commit gives the same seeds everywhere.
+        Some(commit) => {
+            let hash = commit.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |hash, byte| {
+                (hash ^ u64::from(byte)).wrapping_mul(0x0000_0100_0000_01b3)
+            });
+            FIRST_SWEEP_SEED + hash % 1_000_000
+        }
+        None => FALLBACK_SEED,
+    }
+}
+
+fn scenario_path(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios").join(format!("{name}.ron"))
+}
+
+/// Runs `name` on `seed` and asserts the always-limits; the lap is `lap_m`.
+fn assert_seed_keeps_the_limits(name: &str, seed: u64, lap_m: f64) {
+    let mut loaded = pipeline::scenario::load(&scenario_path(name)).expect("the shipped scenario is valid");
+    loaded.scenario.seed = seed;
+    let outcome = pipeline::runtime::stages::run_with_stack(&loaded, &RunOptions::default()).expect("the stack builds");
+    let run = format!("{name} seed {seed} (pipeline scenarios/{name}.ron --seed {seed})");
+    assert_eq!(outcome.ending, Ending::Completed, "{run}");
+    let r = &outcome.report;
+    assert_eq!(r.collisions, 0, "{run}: collisions {:?}", r.collision_events);
+    assert!(r.max_accel_mps2 <= 10.0, "{run}: accel {} at {} s", r.max_accel_mps2, r.max_accel_at_s);
+    assert!(r.max_jerk_mps3 <= 10.0, "{run}: jerk {} at {} s", r.max_jerk_mps3, r.max_jerk_at_s);
+    assert_eq!(r.speed_limit_exceeded_s, 0.0, "{run}: above the limit");
+    assert!(r.longest_lane_change_s <= 3.0, "{run}: lane change of {} s", r.longest_lane_change_s);
+    assert_eq!(r.outside_lane_s, 0.0, "{run}: off the carriageway");
+    assert_eq!(r.deadlock, None, "{run}: deadlock");
+    assert!(r.distance_m >= lap_m, "{run}: drove {} of {lap_m} m", r.distance_m);
+}
+
+fn sweep(name: &str, lap_m: f64) {
+    let first = first_seed();
+    for seed in first..first + SEEDS_PER_SCENARIO {
+        assert_seed_keeps_the_limits(name, seed, lap_m);
+    }
+}
+
+#[test]
+fn swept_seeds_of_cut_in_keep_the_limits() {
+    sweep("cut-in", 4400.0);
+}
+
+#[test]
+fn swept_seeds_of_stopped_vehicle_keep_the_limits() {
+    sweep("stopped-vehicle", 4400.0);
+}
+
+#[test]
+fn swept_seeds_of_highway_dense_keep_the_limits() {
+    sweep("highway-dense", 4400.0);
+}
+
+#[test]
+fn swept_seeds_of_slow_truck_keep_the_limits() {
+    sweep("slow-truck", 4400.0);
+}
+
+#[test]
+fn swept_seeds_of_stale_prediction_keep_the_limits() {
+    sweep("stale-prediction", 4400.0);
+}
+
+#[test]
+fn swept_seeds_of_highway_bicycle_keep_the_limits() {
+    sweep("highway-bicycle", 4400.0);
+}
+
+#[test]
+fn swept_seeds_of_highway_keep_the_limits() {
+    sweep("highway", 4400.0);
+}
+
+#[test]
+fn swept_seeds_of_udacity_highway_keep_the_limits() {
+    if common::testdata::data_path("highway/highway_map.csv").is_none() {
+        return;
+    }
+    sweep("udacity-highway", 6945.0);
+}
+
+#[test]
+fn the_sweep_seed_moves_with_the_commit_and_is_far_from_the_named_seeds() {
+    assert!(first_seed() >= FIRST_SWEEP_SEED || std::env::var("STACK_SWEEP_SEED").is_ok());
+}
+
+/// Regression, stopped-vehicle seed 64 (483 m/s^3 at 47.66 s): a lane change slowed below the
+/// low speed while moving sideways at 0.2 m/s, and the pull-out that replaced it started at
+/// rest sideways (the stitching invariant broken). Only the motion limits: the seed still
+/// deadlocks 9 m behind the stopped car (a refused pull-out rolled into the room a pull-out
+/// needs; open, see the issue), which the deadlock detector reports.
+#[test]
+fn regression_stopped_vehicle_seed_64_pull_out_keeps_the_lateral_motion() {
+    let mut loaded =
+        pipeline::scenario::load(&scenario_path("stopped-vehicle")).expect("the shipped scenario is valid");
+    loaded.scenario.seed = 64;
+    loaded.scenario.stop.max_duration_s = common::checked::Positive::new(120.0).expect("positive");
+    let outcome = pipeline::runtime::stages::run_with_stack(&loaded, &RunOptions::default()).expect("the stack builds");
+    let r = &outcome.report;
+    assert!(r.max_jerk_mps3 <= 10.0 && r.max_accel_mps2 <= 10.0, "jerk {} at {} s", r.max_jerk_mps3, r.max_jerk_at_s);
+    assert_eq!(r.collisions, 0);
+}
+
+/// Regression, stopped-vehicle seed 36 (460 m/s^3 at 45.46 s): the same seam at 2 m/s.
+#[test]
+fn regression_stopped_vehicle_seed_36_pull_out_keeps_the_lateral_motion() {
+    assert_seed_keeps_the_limits("stopped-vehicle", 36, 4400.0);
+}
+
+/// Regression, stopped-vehicle seed 99 (stood 2.4 m behind the stopped car for 550 s): every
+/// candidate failed the stationary gap it had already lost, and the least bad crept on.
+#[test]
+fn regression_stopped_vehicle_seed_99_does_not_creep_into_a_deadlock() {
+    assert_seed_keeps_the_limits("stopped-vehicle", 99, 4400.0);
+}
+
+/// Regression, cut-in seed 30 (339 m/s^3 at 49.66 s): a pull-out after the emergency stop at
+/// 0.96 m/s dropped 0.14 m/s of lateral velocity.
+#[test]
+fn regression_cut_in_seed_30_pull_out_after_the_emergency_stop() {
+    assert_seed_keeps_the_limits("cut-in", 30, 4400.0);
+}
