@@ -126,19 +126,19 @@ fn the_sweep_seed_moves_with_the_commit_and_is_far_from_the_named_seeds() {
 
 /// Regression, stopped-vehicle seed 64 (483 m/s^3 at 47.66 s): a lane change slowed below the
 /// low speed while moving sideways at 0.2 m/s, and the pull-out that replaced it started at
-/// rest sideways (the stitching invariant broken). Only the motion limits: the seed still
-/// deadlocks 9 m behind the stopped car (a refused pull-out rolled into the room a pull-out
-/// needs; open, see the issue), which the deadlock detector reports.
+/// rest sideways (the stitching invariant broken). Then it deadlocked 9 m behind the stopped car:
+/// each cycle restarted the pull-out's hold, so the car rolled on without moving sideways.
 #[test]
 fn regression_stopped_vehicle_seed_64_pull_out_keeps_the_lateral_motion() {
-    let mut loaded =
-        pipeline::scenario::load(&scenario_path("stopped-vehicle")).expect("the shipped scenario is valid");
-    loaded.scenario.seed = 64;
-    loaded.scenario.stop.max_duration_s = common::checked::Positive::new(120.0).expect("positive");
-    let outcome = pipeline::runtime::stages::run_with_stack(&loaded, &RunOptions::default()).expect("the stack builds");
-    let r = &outcome.report;
-    assert!(r.max_jerk_mps3 <= 10.0 && r.max_accel_mps2 <= 10.0, "jerk {} at {} s", r.max_jerk_mps3, r.max_jerk_at_s);
-    assert_eq!(r.collisions, 0);
+    assert_seed_keeps_the_limits("stopped-vehicle", 64, 4400.0);
+}
+
+/// Regression, stopped-vehicle seed 111 (stood 9 m behind the stopped car for 550 s in
+/// `LaneChangeRight`): a restarted pull-out hold ate the room, the planner refused the change
+/// and behavior kept asking for it.
+#[test]
+fn regression_stopped_vehicle_seed_111_pull_out_keeps_its_timing() {
+    assert_seed_keeps_the_limits("stopped-vehicle", 111, 4400.0);
 }
 
 /// Regression, stopped-vehicle seed 36 (460 m/s^3 at 45.46 s): the same seam at 2 m/s.

@@ -126,6 +126,8 @@ struct LaneSetup {
     ends: Vec<f64>,
     /// The time left in the previous plan's manoeuvre to this lane, seconds.
     committed_left_s: Option<f64>,
+    /// A pull-out under way (stitched, still holding): the time left of its hold, seconds.
+    pull_out_hold_left_s: Option<f64>,
 }
 
 /// How a Cartesian speed maps to `s_dot` in one lane over the reachable stretch.
@@ -215,7 +217,16 @@ impl FrenetPlanner {
         // ending later than it costs.
         let committed_left_s = self.lateral_commitment.filter(|(_, end_lane)| *end_lane == lane).map(|(left, _)| left);
         let lane_gap = lane.abs_diff(goal.target_lane) as f64;
-        Some(LaneSetup { lane, centre, lane_gap, pull_out, ends, committed_left_s })
+        // The previous plan's pull-out keeps its timing: without it every cycle restarted the
+        // hold, the car rolled on without moving sideways until the pull-out no longer fitted,
+        // and stopped closer to the standing vehicle than a pull-out needs (a deadlock).
+        let pull_out_hold_left_s = match (pull_out, committed_left_s, self.previous) {
+            (true, Some(left_s), Some(previous)) if previous.d.delay_s > 0.0 => {
+                Some(left_s - previous.d.polynomial.duration_s).filter(|hold_s| *hold_s > 0.0)
+            }
+            _ => None,
+        };
+        Some(LaneSetup { lane, centre, lane_gap, pull_out, ends, committed_left_s, pull_out_hold_left_s })
     }
 
     /// The lane's lateral candidates: the delayed pull-outs, or quintics to each end.
@@ -249,7 +260,7 @@ impl FrenetPlanner {
         let config = &self.config;
         // `lane_setup` admits a pull-out only at rest sideways (within `PULL_OUT_REST_*`).
         let at_rest = AxisState::new(start.d.position, 0.0, 0.0);
-        for delay_s in PULL_OUT_DELAYS_S {
+        for delay_s in PULL_OUT_DELAYS_S.into_iter().chain(setup.pull_out_hold_left_s) {
             for &duration in &config.lateral_horizons_s {
                 let Ok(polynomial) = Polynomial::quintic(at_rest, AxisState::new(setup.centre, 0.0, 0.0), duration)
                 else {
