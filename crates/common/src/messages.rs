@@ -192,6 +192,34 @@ pub enum TurnSignal {
     Right,
 }
 
+/// What a vehicle does at a junction: the one name for a junction manoeuvre across the crates
+/// (the simulated junction's routes, the synthetic intersection traffic the clustering predictor
+/// learns from). The grid lesson's steering choice is `trajectory::dynamic_programming::GridTurn`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum JunctionTurn {
+    /// Turn left (crossing the oncoming lane).
+    Left,
+    /// Go straight through.
+    Straight,
+    /// Turn right.
+    Right,
+}
+
+impl JunctionTurn {
+    /// The three manoeuvres, left to right.
+    pub const ALL: [JunctionTurn; 3] = [JunctionTurn::Left, JunctionTurn::Straight, JunctionTurn::Right];
+
+    /// The manoeuvre's lower-case name: `left`, `straight` or `right`.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            JunctionTurn::Left => "left",
+            JunctionTurn::Straight => "straight",
+            JunctionTurn::Right => "right",
+        }
+    }
+}
+
 /// The vehicle to follow and the gap to keep to it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FollowTarget {

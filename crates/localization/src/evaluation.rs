@@ -190,7 +190,7 @@ pub fn run_protocol(
     mut step_filter: impl FnMut(&mut ParticleFilter, &StepInput) -> PoseEstimate,
 ) -> Result<ProtocolSummary, ConfigError> {
     if data.steps() == 0 {
-        return Err(ConfigError("the data set has no steps".into()));
+        return Err(ConfigError::new("steps", "is empty: the data set has no steps"));
     }
     let mut filter = ParticleFilter::new(config, data.map.clone(), options.seed)?;
     let mut protocol_rng = ChaCha8Rng::seed_from_u64(options.seed ^ 0x70c0_1d00_5eed_0001);

@@ -57,23 +57,28 @@ impl Markov1dConfig {
 /// The lesson's landmark positions, metres.
 pub const LESSON_MAP_M: [f64; 6] = [9.0, 15.0, 25.0, 31.0, 59.0, 77.0];
 
-/// Why a Markov filter could not be built.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct MarkovConfigError(pub String);
+/// Why a Markov filter could not be built: the offending field and what is wrong with it.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("invalid Markov localization configuration: `{field}` {problem}")]
+pub struct MarkovConfigError {
+    /// The offending field (`map` for the landmark map).
+    pub field: &'static str,
+    /// What is wrong with it.
+    pub problem: String,
+}
 
-impl std::fmt::Display for MarkovConfigError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "invalid Markov localization configuration: {}", self.0)
+impl MarkovConfigError {
+    /// An error for `field`.
+    pub fn new(field: &'static str, problem: impl Into<String>) -> Self {
+        Self { field, problem: problem.into() }
     }
 }
 
-impl std::error::Error for MarkovConfigError {}
-
-fn check_positive(value: f64, name: &str) -> Result<(), MarkovConfigError> {
+fn check_positive(value: f64, name: &'static str) -> Result<(), MarkovConfigError> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(MarkovConfigError(format!("{name} must be positive and finite, got {value}")))
+        Err(MarkovConfigError::new(name, format!("must be positive and finite, got {value}")))
     }
 }
 
@@ -112,14 +117,14 @@ impl MarkovLocalizer1d {
     /// A filter over `landmarks_m` (any order; non-finite entries are dropped) with a uniform belief.
     pub fn new(config: Markov1dConfig, landmarks_m: &[f64]) -> Result<Self, MarkovConfigError> {
         if config.cells == 0 {
-            return Err(MarkovConfigError("cells must be at least 1".into()));
+            return Err(MarkovConfigError::new("cells", "must be at least 1"));
         }
         check_positive(config.cell_m, "cell_m")?;
         check_positive(config.sigma_motion_m, "sigma_motion_m")?;
         check_positive(config.sigma_observation_m, "sigma_observation_m")?;
         check_positive(config.max_distance_m, "max_distance_m")?;
         if !config.origin_m.is_finite() {
-            return Err(MarkovConfigError("origin_m must be finite".into()));
+            return Err(MarkovConfigError::new("origin_m", "must be finite"));
         }
         let mut landmarks_m: Vec<f64> = landmarks_m.iter().copied().filter(|l| l.is_finite()).collect();
         landmarks_m.sort_by(f64::total_cmp);
@@ -359,17 +364,17 @@ impl MarkovGrid2d {
     /// A filter over `map` with a uniform belief.
     pub fn new(config: Grid2dConfig, map: LandmarkMap) -> Result<Self, MarkovConfigError> {
         if config.columns == 0 || config.rows == 0 {
-            return Err(MarkovConfigError("the grid needs at least one cell".into()));
+            return Err(MarkovConfigError::new("columns", "and rows must be at least 1"));
         }
         check_positive(config.cell_m, "cell_m")?;
         check_positive(config.sigma_motion_m, "sigma_motion_m")?;
         check_positive(config.sigma_observation_m, "sigma_observation_m")?;
         check_positive(config.gate_sigmas, "gate_sigmas")?;
         if !config.origin.is_finite() {
-            return Err(MarkovConfigError("origin must be finite".into()));
+            return Err(MarkovConfigError::new("origin", "must be finite"));
         }
         if map.is_empty() {
-            return Err(MarkovConfigError("the landmark map is empty".into()));
+            return Err(MarkovConfigError::new("map", "is empty: no landmarks"));
         }
         // The margin covers the gate, so points outside the lookup grid are gated anyway.
         let gate_m = config.gate_sigmas * config.sigma_observation_m;

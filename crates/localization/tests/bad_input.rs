@@ -47,7 +47,7 @@ fn missing_and_malformed_files_name_file_and_line() {
 #[test]
 fn empty_map_is_a_clear_error() {
     let error = ParticleFilter::new(ParticleFilterConfig::default(), LandmarkMap::new(Vec::new()), 1).unwrap_err();
-    assert_eq!(error.to_string(), "invalid particle filter configuration: the landmark map is empty");
+    assert_eq!(error.to_string(), "invalid particle filter configuration: `map` is empty: no landmarks");
     // The 1-D filter accepts an empty map: every observation is then compared with the maximum range.
     let mut filter = MarkovLocalizer1d::new(Markov1dConfig::lesson(), &[]).unwrap();
     assert!(filter.step(1.0, &[5.0]).is_nominal());

@@ -14,6 +14,7 @@ use crate::clustering::PrototypeMatcher;
 use crate::gnb::{Intent, LaneSample};
 use common::Vec2;
 use common::frenet::Lanes;
+use common::messages::JunctionTurn;
 use common::polynomial::{AxisState, Polynomial};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -32,31 +33,15 @@ pub const DT_S: f64 = 0.1;
 /// Number of maneuvers (4 approaches x 3 turns).
 pub const MANEUVERS: usize = 12;
 
-/// What a vehicle does at the intersection.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-pub enum Turn {
-    /// Straight across.
-    Forward,
-    /// Turn left (across the oncoming lane).
-    Left,
-    /// Turn right.
-    Right,
-}
-
 /// The three turns, in label order.
-pub const TURNS: [Turn; 3] = [Turn::Forward, Turn::Left, Turn::Right];
+pub const TURNS: [JunctionTurn; 3] = [JunctionTurn::Straight, JunctionTurn::Left, JunctionTurn::Right];
 /// The four approaches, in label order (a vehicle from the south drives north).
 pub const APPROACHES: [&str; 4] = ["south", "east", "north", "west"];
 
 /// A maneuver's label `approach * 3 + turn` as text, e.g. "south left".
 #[must_use]
 pub fn maneuver_name(label: usize) -> String {
-    let turn = match TURNS[label % 3] {
-        Turn::Forward => "forward",
-        Turn::Left => "left",
-        Turn::Right => "right",
-    };
-    format!("{} {turn}", APPROACHES[(label / 3) % 4])
+    format!("{} {}", APPROACHES[(label / 3) % 4], TURNS[label % 3].name())
 }
 
 /// One recorded trajectory and its true maneuver label (`approach * 3 + turn`).
@@ -71,7 +56,7 @@ pub struct LabelledTrajectory {
 /// The centre line of a maneuver, densely sampled (0.25 m): the south approach's path rotated by
 /// `approach * 90` degrees counter-clockwise.
 #[must_use]
-pub fn reference_path(approach: usize, turn: Turn) -> Vec<Vec2> {
+pub fn reference_path(approach: usize, turn: JunctionTurn) -> Vec<Vec2> {
     let lane = 0.5 * LANE_M;
     let mut points = Vec::new();
     let straight = |points: &mut Vec<Vec2>, from: Vec2, to: Vec2| {
@@ -81,13 +66,13 @@ pub fn reference_path(approach: usize, turn: Turn) -> Vec<Vec2> {
     let entry = Vec2::new(lane, -HALF_BOX_M);
     straight(&mut points, Vec2::new(lane, -HALF_BOX_M - LEG_M), entry);
     let end = match turn {
-        Turn::Forward => {
+        JunctionTurn::Straight => {
             let end = Vec2::new(lane, HALF_BOX_M + LEG_M);
             straight(&mut points, entry, end);
             end
         }
-        Turn::Right | Turn::Left => {
-            let (center, radius, from, to, end) = if turn == Turn::Right {
+        JunctionTurn::Right | JunctionTurn::Left => {
+            let (center, radius, from, to, end) = if turn == JunctionTurn::Right {
                 (
                     Vec2::new(HALF_BOX_M, -HALF_BOX_M),
                     HALF_BOX_M - lane,
@@ -119,7 +104,7 @@ pub fn reference_path(approach: usize, turn: Turn) -> Vec<Vec2> {
 }
 
 /// One vehicle following `reference`, recorded every [`DT_S`] with position noise.
-fn record(reference: &[Vec2], turn: Turn, rng: &mut ChaCha8Rng, noise: &Normal<f64>) -> Vec<Vec2> {
+fn record(reference: &[Vec2], turn: JunctionTurn, rng: &mut ChaCha8Rng, noise: &Normal<f64>) -> Vec<Vec2> {
     let mut cumulative = Vec::with_capacity(reference.len());
     cumulative.push(0.0);
     for w in reference.windows(2) {
@@ -129,7 +114,7 @@ fn record(reference: &[Vec2], turn: Turn, rng: &mut ChaCha8Rng, noise: &Normal<f
     let length = cumulative.last().copied().unwrap_or(0.0);
     let offset_m = rng.random_range(-0.4..0.4);
     let cruise_mps = rng.random_range(8.0..12.0);
-    let turn_mps = if turn == Turn::Forward { cruise_mps } else { rng.random_range(4.0..6.0) };
+    let turn_mps = if turn == JunctionTurn::Straight { cruise_mps } else { rng.random_range(4.0..6.0) };
     let mut points = Vec::new();
     let mut s = 0.0;
     while s <= length && reference.len() >= 2 {

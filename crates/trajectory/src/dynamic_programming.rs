@@ -356,26 +356,26 @@ impl StochasticPolicy {
 
 /// A steering choice of the lesson's car on the grid: turn, then move one cell forward.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-pub enum Turn {
-    /// Turn right (clockwise), then move.
+pub enum GridTurn {
+    /// GridTurn right (clockwise), then move.
     Right,
     /// Keep the heading and move.
     Straight,
-    /// Turn left (counter-clockwise), then move.
+    /// GridTurn left (counter-clockwise), then move.
     Left,
 }
 
-impl Turn {
+impl GridTurn {
     /// All turns, in the order ties are broken.
-    pub const ALL: [Turn; 3] = [Turn::Right, Turn::Straight, Turn::Left];
+    pub const ALL: [GridTurn; 3] = [GridTurn::Right, GridTurn::Straight, GridTurn::Left];
 
     /// The heading after the turn.
     #[must_use]
     pub fn apply(self, heading: Action) -> Action {
         match self {
-            Turn::Right => heading.right(),
-            Turn::Straight => heading,
-            Turn::Left => heading.left(),
+            GridTurn::Right => heading.right(),
+            GridTurn::Straight => heading,
+            GridTurn::Left => heading.left(),
         }
     }
 
@@ -383,9 +383,9 @@ impl Turn {
     #[must_use]
     pub fn symbol(self) -> char {
         match self {
-            Turn::Right => 'R',
-            Turn::Straight => '#',
-            Turn::Left => 'L',
+            GridTurn::Right => 'R',
+            GridTurn::Straight => '#',
+            GridTurn::Left => 'L',
         }
     }
 }
@@ -402,11 +402,11 @@ pub struct TurnCosts {
 }
 
 impl TurnCosts {
-    fn of(&self, turn: Turn) -> f64 {
+    fn of(&self, turn: GridTurn) -> f64 {
         match turn {
-            Turn::Right => self.right,
-            Turn::Straight => self.straight,
-            Turn::Left => self.left,
+            GridTurn::Right => self.right,
+            GridTurn::Straight => self.straight,
+            GridTurn::Left => self.left,
         }
     }
 }
@@ -417,7 +417,7 @@ pub struct TurnPlan {
     /// Total cost.
     pub cost: f64,
     /// Each state visited before the goal with the turn taken there, in order.
-    pub steps: Vec<(Cell, Action, Turn)>,
+    pub steps: Vec<(Cell, Action, GridTurn)>,
     /// The goal cell reached.
     pub goal: Cell,
 }
@@ -476,7 +476,7 @@ pub fn turn_policy(
     let mut value = vec![f64::INFINITY; grid.columns() * grid.rows() * 4];
     // The turn taken in each state and the state it leads to, set on strict improvement only, so
     // the pointers form a tree towards the goal (no zero-cost cycles).
-    let mut next_of: Vec<Option<(Turn, usize)>> = vec![None; value.len()];
+    let mut next_of: Vec<Option<(GridTurn, usize)>> = vec![None; value.len()];
     let mut heap = std::collections::BinaryHeap::new();
     for h in Action::ALL {
         value[state(goal, h)] = 0.0;
@@ -493,7 +493,7 @@ pub fn turn_policy(
         if grid.is_occupied(from.0, from.1) || from == goal {
             continue;
         }
-        for turn in Turn::ALL {
+        for turn in GridTurn::ALL {
             let previous = Action::ALL.into_iter().find(|p| turn.apply(*p) == arrived_heading);
             let Some(previous) = previous else { continue };
             let candidate = v + costs.of(turn);

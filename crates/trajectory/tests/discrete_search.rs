@@ -162,9 +162,9 @@ proptest! {
             let next = next_heading.apply(&grid, cell).expect("stays on the grid");
             prop_assert!(!grid.is_occupied(next.0, next.1));
             cost += match turn {
-                trajectory::dynamic_programming::Turn::Right => costs.right,
-                trajectory::dynamic_programming::Turn::Straight => costs.straight,
-                trajectory::dynamic_programming::Turn::Left => costs.left,
+                trajectory::dynamic_programming::GridTurn::Right => costs.right,
+                trajectory::dynamic_programming::GridTurn::Straight => costs.straight,
+                trajectory::dynamic_programming::GridTurn::Left => costs.left,
             };
             at = (next, next_heading);
         }

@@ -271,27 +271,32 @@ impl ParticleFilterConfig {
     }
 }
 
-/// Why a [`ParticleFilter`] could not be built.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct ConfigError(pub String);
-
-impl std::fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "invalid particle filter configuration: {}", self.0)
-    }
+/// Why a [`ParticleFilter`] could not be built: the offending field and what is wrong with it.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("invalid particle filter configuration: `{field}` {problem}")]
+pub struct ConfigError {
+    /// The offending field (`map` for the landmark map, `steps` for an empty data set).
+    pub field: &'static str,
+    /// What is wrong with it.
+    pub problem: String,
 }
 
-impl std::error::Error for ConfigError {}
+impl ConfigError {
+    /// An error for `field`.
+    pub fn new(field: &'static str, problem: impl Into<String>) -> Self {
+        Self { field, problem: problem.into() }
+    }
+}
 
 impl ParticleFilterConfig {
     /// Checks every parameter that [`ParticleFilter::new`](super::ParticleFilter::new) relies on.
     pub(super) fn validate(&self) -> Result<(), ConfigError> {
         let config = self;
-        let positive = |value: f64, name: &str| {
+        let positive = |value: f64, name: &'static str| {
             if value.is_finite() && value > 0.0 {
                 Ok(())
             } else {
-                Err(ConfigError(format!("{name} must be positive and finite, got {value}")))
+                Err(ConfigError::new(name, format!("must be positive and finite, got {value}")))
             }
         };
         positive(config.observation_sigma_x_m, "observation_sigma_x_m")?;
@@ -302,14 +307,15 @@ impl ParticleFilterConfig {
         positive(config.cluster_cell_m, "cluster_cell_m")?;
         if let Some(c) = config.calibration {
             if c.window_steps == 0 || c.stride_steps == 0 || !(c.memory_windows >= 1.0) {
-                return Err(ConfigError(
-                    "calibration needs window_steps, stride_steps >= 1 and memory_windows >= 1".into(),
+                return Err(ConfigError::new(
+                    "calibration",
+                    "needs window_steps, stride_steps >= 1 and memory_windows >= 1",
                 ));
             }
             for k in 0..4 {
                 positive(c.prior_sigma[k], "calibration.prior_sigma")?;
                 if !(c.lower[k].is_finite() && c.upper[k].is_finite() && c.lower[k] <= c.upper[k]) {
-                    return Err(ConfigError("calibration bounds must be finite with lower <= upper".into()));
+                    return Err(ConfigError::new("calibration", "bounds must be finite with lower <= upper"));
                 }
             }
         }
@@ -317,48 +323,51 @@ impl ParticleFilterConfig {
             positive(a.gain, "adaptive_noise.gain")?;
             positive(a.min_factor, "adaptive_noise.min_factor")?;
             if !(a.smoothing > 0.0 && a.smoothing <= 1.0 && a.max_factor >= a.min_factor && a.max_factor.is_finite()) {
-                return Err(ConfigError("adaptive_noise needs 0 < smoothing <= 1 and min_factor <= max_factor".into()));
+                return Err(ConfigError::new(
+                    "adaptive_noise",
+                    "needs 0 < smoothing <= 1 and min_factor <= max_factor",
+                ));
             }
         }
         if !config.warmup_noise_factor.is_finite() {
-            return Err(ConfigError("warmup_noise_factor must be finite".into()));
+            return Err(ConfigError::new("warmup_noise_factor", "must be finite"));
         }
         if !config.heading_lead_s.is_finite() {
-            return Err(ConfigError("heading_lead_s must be finite".into()));
+            return Err(ConfigError::new("heading_lead_s", "must be finite"));
         }
         if !config.speed_lookahead_steps.is_finite() {
-            return Err(ConfigError("speed_lookahead_steps must be finite".into()));
+            return Err(ConfigError::new("speed_lookahead_steps", "must be finite"));
         }
         if !config.reference_offset_m.is_finite() {
-            return Err(ConfigError("reference_offset_m must be finite".into()));
+            return Err(ConfigError::new("reference_offset_m", "must be finite"));
         }
         if config.particles == 0 {
-            return Err(ConfigError("particles must be at least 1".into()));
+            return Err(ConfigError::new("particles", "must be at least 1"));
         }
         if !(0.0..1.0).contains(&config.motion_outlier_fraction) {
-            return Err(ConfigError(format!(
-                "motion_outlier_fraction must be in [0, 1), got {}",
-                config.motion_outlier_fraction
-            )));
+            return Err(ConfigError::new(
+                "motion_outlier_fraction",
+                format!("must be in [0, 1), got {}", config.motion_outlier_fraction),
+            ));
         }
         if !(config.motion_outlier_prior > 0.0 && config.motion_outlier_prior < 1.0) {
-            return Err(ConfigError(format!(
-                "motion_outlier_prior must be in (0, 1), got {}",
-                config.motion_outlier_prior
-            )));
+            return Err(ConfigError::new(
+                "motion_outlier_prior",
+                format!("must be in (0, 1), got {}", config.motion_outlier_prior),
+            ));
         }
         if !(config.motion_hypothesis_min_probability > 0.0 && config.motion_hypothesis_min_probability < 1.0) {
-            return Err(ConfigError(format!(
-                "motion_hypothesis_min_probability must be in (0, 1), got {}",
-                config.motion_hypothesis_min_probability
-            )));
+            return Err(ConfigError::new(
+                "motion_hypothesis_min_probability",
+                format!("must be in (0, 1), got {}", config.motion_hypothesis_min_probability),
+            ));
         }
         if !config.motion_noise.is_valid() {
-            return Err(ConfigError("motion noise sigmas must be finite and non-negative".into()));
+            return Err(ConfigError::new("motion_noise", "sigmas must be finite and non-negative"));
         }
         if let Some(kld) = config.kld {
             if kld.min_particles == 0 || kld.max_particles < kld.min_particles {
-                return Err(ConfigError("kld needs 1 <= min_particles <= max_particles".into()));
+                return Err(ConfigError::new("kld", "needs 1 <= min_particles <= max_particles"));
             }
             positive(kld.bin_xy_m, "kld.bin_xy_m")?;
             positive(kld.bin_heading_rad, "kld.bin_heading_rad")?;

@@ -207,7 +207,7 @@ impl ParticleFilter {
     pub fn new(config: ParticleFilterConfig, map: LandmarkMap, seed: u64) -> Result<Self, ConfigError> {
         config.validate()?;
         let Some(bounds) = map.bounds() else {
-            return Err(ConfigError("the landmark map is empty".into()));
+            return Err(ConfigError::new("map", "is empty: no landmarks"));
         };
         let gate_m = config.gate_sigmas * config.observation_sigma_x_m.max(config.observation_sigma_y_m);
         // The margin covers the gate, so points outside the grid are gated anyway.

@@ -8,7 +8,6 @@
 use crate::output::commonroad_sweep::{self, CommonRoadRow};
 use crate::output::report::Report;
 use crate::output::sweep_report;
-use crate::scenario::PlannerSpec;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -144,7 +143,7 @@ fn read_shard(dir: &Path, rows: &mut Rows) -> Result<(), MergeError> {
 /// The scenario name and the limits a seed sweep's `summary.json` records (the first shard's
 /// that has them; else the planner's default limits).
 fn seed_sweep_context(shards: &[PathBuf]) -> (String, (f64, f64)) {
-    let defaults = PlannerSpec::default();
+    let defaults = trajectory::frenet_planner::FrenetPlannerConfig::default();
     let recorded = shards.iter().find_map(|dir| {
         let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
         let summary: serde_json::Value = serde_json::from_str(&text).ok()?;
@@ -154,8 +153,7 @@ fn seed_sweep_context(shards: &[PathBuf]) -> (String, (f64, f64)) {
             (limits["max_accel_mps2"].as_f64()?, limits["max_jerk_mps3"].as_f64()?),
         ))
     });
-    recorded
-        .unwrap_or_else(|| ("merged sweep".to_owned(), (defaults.max_accel_mps2.get(), defaults.max_jerk_mps3.get())))
+    recorded.unwrap_or_else(|| ("merged sweep".to_owned(), (defaults.max_accel_mps2, defaults.max_jerk_mps3)))
 }
 
 /// Merges `shards` into `out`; returns whether every merged run succeeded.

@@ -121,7 +121,7 @@ impl SweepRow {
 #[must_use]
 pub fn limits(loaded: &LoadedScenario) -> (f64, f64) {
     let planner = &loaded.scenario.planner;
-    (planner.max_accel_mps2.get(), planner.max_jerk_mps3.get())
+    (planner.max_accel_mps2, planner.max_jerk_mps3)
 }
 
 /// Sorts `rows` worst first under the acceleration and jerk `limits`.

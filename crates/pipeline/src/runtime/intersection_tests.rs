@@ -5,7 +5,7 @@ use crate::runtime::stage_thread::Stage;
 use crate::runtime::stages::intersection::{ClusterPrediction, simulate_profile, train};
 use crate::scenario::LoadedScenario;
 use sim::intersection::world::{EGO_LIMITS, STOP_MARGIN_M};
-use sim::intersection::{Approach, IntersectionSpec, JunctionGeometry, Turn};
+use sim::intersection::{Approach, IntersectionSpec, JunctionGeometry, JunctionTurn};
 use std::collections::BTreeSet;
 use std::path::Path;
 
@@ -91,7 +91,7 @@ fn predictions_are_normalised_per_object() {
 fn a_yielding_profile_stops_before_the_line_within_the_comfort_limits() {
     let spec: IntersectionSpec = ron::from_str("IntersectionSpec()").unwrap();
     let geometry = JunctionGeometry::new(&spec);
-    let path = geometry.path(PathKind { approach: Approach::South, turn: Turn::Left });
+    let path = geometry.path(PathKind { approach: Approach::South, turn: JunctionTurn::Left });
     let target = path.stop_line_s_m - STOP_MARGIN_M - 2.25;
     let profile = simulate_profile(path, (2.25, 11.0, 0.0), Some(target), None, 20.0);
     let last = *profile.s_m.last().unwrap();

@@ -149,8 +149,8 @@ pub fn run<D: Drive>(
         scenario: &scenario.name,
         seed: scenario.seed,
         speed_limit_mps: drive.speed_limit_mps(),
-        max_accel_mps2: scenario.planner.max_accel_mps2.get(),
-        max_jerk_mps3: scenario.planner.max_jerk_mps3.get(),
+        max_accel_mps2: scenario.planner.max_accel_mps2,
+        max_jerk_mps3: scenario.planner.max_jerk_mps3,
         behavior: has_behavior,
     };
     let (mut log, log_thread) = {

@@ -34,7 +34,10 @@ impl CommonRoadSpec {
 
 /// The scenario `pipeline commonroad` runs: the stack's stage rates and latencies for a CommonRoad
 /// problem (prediction, behavior and trajectory at 10 Hz, the scenario's 0.1 s step; the KS
-/// ego under the tracking controller). The run ends when the goal is reached or its last window
+/// ego under the tracking controller; the Frenet planner with the KS vehicle's jerk and curvature
+/// and a lattice that reaches evasive offsets of a lane and more: end offsets from -3.5 to 2.5 m,
+/// lateral moves of 2 to 4 s, and a budget of 600 checked candidates, since evasions cost more than
+/// braking and are checked after it; DEU_Test needs more than 64, 600 bounds the worst cycle). The run ends when the goal is reached or its last window
 /// closes; `max_duration_s` only bounds it.
 const TEMPLATE: &str = r#"Scenario(
     name: "commonroad",
@@ -43,7 +46,13 @@ const TEMPLATE: &str = r#"Scenario(
     sensors: SensorSpec(object_range_m: 200.0, object_sigma_m: 0.05),
     rates: RateSpec(prediction_hz: 10.0, behavior_hz: 10.0, trajectory_hz: 10.0),
     latency: LatencySpec(prediction_ms: 10.0, behavior_ms: 10.0, trajectory_ms: 20.0),
-    planner: PlannerSpec(max_jerk_mps3: 40.0, max_curvature_1pm: 0.35),
+    planner: FrenetPlannerConfig(
+        max_jerk_mps3: 40.0,
+        max_curvature_1pm: 0.35,
+        lateral_offsets_m: [-3.5, -3.0, -2.5, -2.0, -1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0, 2.5],
+        lateral_horizons_s: [2.0, 3.0, 4.0],
+        max_checked: 600,
+    ),
     clock: Sim,
     commonroad: Some(CommonRoadSpec(file: "")),
 )"#;

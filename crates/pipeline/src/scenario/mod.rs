@@ -4,7 +4,7 @@
 //! Numbers with constraints use the validated types of [`common::checked`], so the RON parser
 //! reports a negative rate or a NaN at its position. Paths are relative to the scenario file.
 
-use common::checked::{NonNegative, Positive, PositiveFraction};
+use common::checked::{NonNegative, Positive};
 use common::maps::Landmark;
 use common::road_geometry::RoadGeometry;
 use serde::{Deserialize, Serialize};
@@ -55,9 +55,11 @@ pub struct Scenario {
     /// Behavior's cost weights.
     #[serde(default)]
     pub behavior: BehaviorSpec,
-    /// The trajectory planner's hard limits and gaps.
+    /// The Frenet planner's own configuration (highway and CommonRoad runs): its limits, gaps,
+    /// lattice and weights, validated by the planner itself. The speed limit is the road's and
+    /// the vehicle size the ego's; the scenario check rejects a `planner` that sets them.
     #[serde(default)]
-    pub planner: PlannerSpec,
+    pub planner: trajectory::frenet_planner::FrenetPlannerConfig,
     /// A parking run instead of a highway run (see `parking.rs`); `None` for the highway.
     #[serde(default)]
     pub parking: Option<crate::scenario::parking::ParkingSpec>,
@@ -178,49 +180,6 @@ pub struct BehaviorSpec {
     /// degraded-input sets are derived from them as `behavior::config::WeightSets::from_cruise`
     /// does.
     pub weights: behavior::cost_terms::CostTerms<NonNegative>,
-}
-
-/// The trajectory planner's limits and hard gaps (see
-/// `trajectory::frenet_planner::FrenetPlannerConfig`); the speed limit is the road's.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PlannerSpec {
-    /// Largest total acceleration, m/s^2.
-    pub max_accel_mps2: Positive,
-    /// Largest jerk, m/s^3.
-    pub max_jerk_mps3: Positive,
-    /// Largest path curvature, 1/m.
-    pub max_curvature_1pm: Positive,
-    /// The planner aims at this fraction of the acceleration and jerk limits (margin for
-    /// replanning seams), in (0, 1].
-    pub limit_safety_factor: PositiveFraction,
-    /// Hard bumper gap to a vehicle ahead in the same lane: this plus `min_time_gap_s` times the
-    /// ego's speed, metres.
-    pub min_gap_m: NonNegative,
-    /// See `min_gap_m`, seconds.
-    pub min_time_gap_s: NonNegative,
-    /// Hard bumper gap to a standing vehicle ahead (room to pull out around it), metres.
-    pub min_stationary_gap_m: NonNegative,
-    /// Gap kept to a followed leader: `min_gap_m` plus this times the leader's speed, seconds.
-    pub follow_time_gap_s: NonNegative,
-}
-
-impl Default for PlannerSpec {
-    fn default() -> Self {
-        let c = trajectory::frenet_planner::FrenetPlannerConfig::default();
-        let p = |value: f64| Positive::new(value).expect("the default limits are positive");
-        let n = |value: f64| NonNegative::new(value).expect("the default gaps are non-negative");
-        Self {
-            max_accel_mps2: p(c.max_accel_mps2),
-            max_jerk_mps3: p(c.max_jerk_mps3),
-            max_curvature_1pm: p(c.max_curvature_1pm),
-            limit_safety_factor: PositiveFraction::new(c.limit_safety_factor).expect("the default factor is in (0, 1]"),
-            min_gap_m: n(c.min_gap_m),
-            min_time_gap_s: n(c.min_time_gap_s),
-            min_stationary_gap_m: n(c.min_stationary_gap_m),
-            follow_time_gap_s: n(c.follow_time_gap_s),
-        }
-    }
 }
 
 /// Stage rates, Hz.
@@ -381,7 +340,11 @@ pub fn load(path: &Path) -> Result<LoadedScenario, Vec<ScenarioError>> {
 
 /// The line and column of the first occurrence of `needle` in `text` (1-based), or (1, 1).
 pub(crate) fn position_of(text: &str, needle: &str) -> (usize, usize) {
-    let Some(offset) = text.find(needle) else { return (1, 1) };
+    text.find(needle).map_or((1, 1), |offset| line_column(text, offset))
+}
+
+/// The 1-based line and column of byte `offset` in `text`.
+fn line_column(text: &str, offset: usize) -> (usize, usize) {
     let before = &text[..offset];
     let line = before.matches('\n').count() + 1;
     let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
@@ -440,8 +403,46 @@ fn check(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioError> 
     }
     errors.extend(crate::scenario::parking::check(loaded, text, file));
     errors.extend(check_bicycle(loaded, text, file));
+    errors.extend(check_planner(loaded, text, file));
     errors.extend(crate::scenario::intersection::check(loaded, text, file));
     errors.extend(crate::scenario::commonroad::check(loaded, text, file));
+    errors
+}
+
+/// The `planner` section: the planner's own validation, located at the offending field, and the
+/// fields other sections own (the road's speed limit, the ego's size, and a bicycle ego's stitch
+/// tolerance) left at their defaults, since the stack sets them.
+fn check_planner(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioError> {
+    let planner = &loaded.scenario.planner;
+    let section = text.find("planner:").unwrap_or(0);
+    let mut errors = Vec::new();
+    let mut error_at = |field: &str, message: String| {
+        let offset = text[section..].find(field).map_or(section, |found| section + found);
+        let (line, column) = line_column(text, offset);
+        errors.push(ScenarioError { file: file.to_owned(), line, column, message });
+    };
+    if let Err(trajectory::frenet_planner::ConfigError { field, problem }) = planner.validate() {
+        error_at(field.split(['/', '.']).next().unwrap_or(field), format!("planner {field} {problem}"));
+    }
+    let defaults = trajectory::frenet_planner::FrenetPlannerConfig::default();
+    let bicycle = loaded.scenario.ego.motion.replan_error_m().is_some();
+    for (field, value, default, owner) in [
+        ("speed_limit_mps", planner.speed_limit_mps, defaults.speed_limit_mps, Some("road.speed_limit_mps")),
+        ("vehicle_length_m", planner.vehicle_length_m, defaults.vehicle_length_m, Some("ego.length_m")),
+        ("vehicle_width_m", planner.vehicle_width_m, defaults.vehicle_width_m, Some("ego.width_m")),
+        (
+            "stitch_tolerance_m",
+            planner.stitch_tolerance_m,
+            defaults.stitch_tolerance_m,
+            bicycle.then_some("ego.motion"),
+        ),
+    ] {
+        if let Some(owner) = owner
+            && value.to_bits() != default.to_bits()
+        {
+            error_at(field, format!("planner {field} is set by {owner}; leave it out of the planner section"));
+        }
+    }
     errors
 }
 
@@ -536,10 +537,10 @@ mod tests {
     fn behavior_weights_and_planner_limits_are_scenario_fields() {
         let defaults = parse(MINIMAL, "s.ron", Path::new(".")).unwrap().scenario;
         assert_eq!(defaults.behavior.weights.weights(), behavior::config::Weights::cruise());
-        assert_eq!(defaults.planner, PlannerSpec::default());
+        assert_eq!(defaults.planner, trajectory::frenet_planner::FrenetPlannerConfig::default());
         let text = MINIMAL.replace(
             "name: \"test\",",
-            "name: \"test\",\n    behavior: BehaviorSpec(weights: CostTerms(lane_change: 300.0)),\n    planner: PlannerSpec(max_jerk_mps3: 6.0, min_stationary_gap_m: 12.0),",
+            "name: \"test\",\n    behavior: BehaviorSpec(weights: CostTerms(lane_change: 300.0)),\n    planner: FrenetPlannerConfig(max_jerk_mps3: 6.0, min_stationary_gap_m: 12.0, max_checked: 80),",
         );
         let scenario = parse(&text, "s.ron", Path::new(".")).unwrap().scenario;
         assert_eq!(scenario.behavior.weights.lane_change.get(), 300.0);
@@ -547,24 +548,51 @@ mod tests {
             scenario.behavior.weights.collision,
             behavior::cost_terms::CostTerms::<NonNegative>::default().collision
         );
-        assert_eq!(scenario.planner.max_jerk_mps3.get(), 6.0);
-        assert_eq!(scenario.planner.min_stationary_gap_m.get(), 12.0);
-        assert_eq!(scenario.planner.max_accel_mps2, PlannerSpec::default().max_accel_mps2);
-        let bad = MINIMAL.replace(
-            "name: \"test\",",
-            "name: \"test\",\n    behavior: BehaviorSpec(weights: CostTerms(jerk: -1.0)),\n    planner: PlannerSpec(limit_safety_factor: 0.0, max_accel_mps2: inf, colour: 1),",
-        );
+        let defaults = trajectory::frenet_planner::FrenetPlannerConfig::default();
+        assert_eq!(scenario.planner.max_jerk_mps3, 6.0);
+        assert_eq!(scenario.planner.min_stationary_gap_m, 12.0);
+        assert_eq!(scenario.planner.max_checked, 80);
+        assert_eq!(scenario.planner.max_accel_mps2, defaults.max_accel_mps2);
+        assert_eq!(scenario.planner.weights, defaults.weights);
+        let bad = MINIMAL
+            .replace("name: \"test\",", "name: \"test\",\n    behavior: BehaviorSpec(weights: CostTerms(jerk: -1.0)),");
         let found = errors(&bad);
-        assert!(found.len() >= 3, "{found:?}");
+        assert_eq!(found.len(), 1, "{found:?}");
         assert!(
             found[0].starts_with("s.ron:3:") && found[0].contains("expected a finite number >= 0, found -1"),
             "{found:?}"
         );
+        let bad = MINIMAL.replace(
+            "name: \"test\",",
+            "name: \"test\",\n    planner: FrenetPlannerConfig(limit_safety_factor: 0.5, max_accel_mps2: inf),",
+        );
+        let found = errors(&bad);
+        assert_eq!(found.len(), 1, "{found:?}");
         assert!(
-            found[1].starts_with("s.ron:4:") && found[1].contains("expected a number in (0, 1], found 0"),
+            found[0].starts_with("s.ron:3:60:")
+                && found[0].contains("planner max_accel_mps2 must be positive and finite, got inf"),
             "{found:?}"
         );
-        assert!(found[2].starts_with("s.ron:4:") && found[2].contains("found inf"), "{found:?}");
+    }
+
+    #[test]
+    fn planner_fields_are_the_planners_and_other_sections_own_theirs() {
+        let with = |planner: &str| {
+            errors(&MINIMAL.replace("name: \"test\",", &format!("name: \"test\",\n    planner: {planner},")))
+        };
+        let unknown = with("FrenetPlannerConfig(colour: 1)");
+        assert_eq!(unknown.len(), 1, "{unknown:?}");
+        assert!(unknown[0].starts_with("s.ron:3:") && unknown[0].contains("colour"), "{unknown:?}");
+        let owned = with("(\n        speed_limit_mps: 30.0,\n        vehicle_width_m: 2.5,\n    )");
+        assert_eq!(owned.len(), 2, "{owned:?}");
+        assert!(owned[0].starts_with("s.ron:4:") && owned[0].contains("set by road.speed_limit_mps"), "{owned:?}");
+        assert!(owned[1].starts_with("s.ron:5:") && owned[1].contains("set by ego.width_m"), "{owned:?}");
+        let lattice = with("(lateral_offsets_m: [])");
+        assert_eq!(lattice.len(), 1, "{lattice:?}");
+        assert!(lattice[0].contains("planner lateral_offsets_m must not be empty"), "{lattice:?}");
+        let old_name = with("PlannerSpec(max_jerk_mps3: 6.0)");
+        assert_eq!(old_name.len(), 1, "{old_name:?}");
+        assert!(old_name[0].starts_with("s.ron:3:") && old_name[0].contains("PlannerSpec"), "{old_name:?}");
     }
 
     #[test]

@@ -2,7 +2,7 @@
 //! sampled every 0.2 m with headings and speed limits) and the conflict table between them
 //! ([`JunctionGeometry`]).
 
-use super::{Approach, IntersectionSpec, PathKind, Turn};
+use super::{Approach, IntersectionSpec, JunctionTurn, PathKind};
 use common::geometry::{Pose2, Vec2};
 use common::maps::MapLine;
 
@@ -136,7 +136,7 @@ impl JunctionGeometry {
         let half_size_m = lane_width_m + spec.corner_radius_m.get();
         let mut paths = Vec::with_capacity(12);
         for approach in Approach::ALL {
-            for turn in Turn::ALL {
+            for turn in JunctionTurn::ALL {
                 paths.push(build_path(PathKind { approach, turn }, spec, half_size_m));
             }
         }
@@ -216,9 +216,9 @@ fn build_path(kind: PathKind, spec: &IntersectionSpec, half_size_m: f64) -> Lane
     let drift_m = 0.15
         * w
         * match kind.turn {
-            Turn::Left => -1.0,
-            Turn::Straight => 0.0,
-            Turn::Right => 1.0,
+            JunctionTurn::Left => -1.0,
+            JunctionTurn::Straight => 0.0,
+            JunctionTurn::Right => 1.0,
         };
     let prepare_m = PREPARE_M.min(0.5 * length);
     let north = std::f64::consts::FRAC_PI_2;
@@ -237,16 +237,16 @@ fn build_path(kind: PathKind, spec: &IntersectionSpec, half_size_m: f64) -> Lane
     let start = Vec2::new(0.5 * w + drift_m, -half_size_m);
     let exit_end = half_size_m + length;
     match kind.turn {
-        Turn::Straight => {
+        JunctionTurn::Straight => {
             let steps = ((exit_end + half_size_m) / PATH_STEP_M).ceil() as usize;
             for k in 0..=steps {
                 let y = -half_size_m + (exit_end + half_size_m) * k as f64 / steps as f64;
                 local.push((Vec2::new(start.x, y), north));
             }
         }
-        Turn::Left | Turn::Right => {
+        JunctionTurn::Left | JunctionTurn::Right => {
             const SUBSTEPS: usize = 64;
-            let left = kind.turn == Turn::Left;
+            let left = kind.turn == JunctionTurn::Left;
             // Distance from the curve's start to the corner of the entry and exit centre lines.
             let corner_m = if left { half_size_m + 0.5 * w } else { half_size_m - 0.5 * w };
             let angle = if left { std::f64::consts::FRAC_PI_2 } else { -std::f64::consts::FRAC_PI_2 };
@@ -343,22 +343,22 @@ mod tests {
             let end = *path.points.last().unwrap();
             assert!((end.x.abs().max(end.y.abs()) - (h + 60.0)).abs() < 0.3, "{:?} ends at {end}", path.kind);
         }
-        let south_left = geometry.path(PathKind { approach: Approach::South, turn: Turn::Left });
+        let south_left = geometry.path(PathKind { approach: Approach::South, turn: JunctionTurn::Left });
         let end = *south_left.points.last().unwrap();
         assert!(end.x < 0.0 && (end.y - 1.75).abs() < 0.05, "exits west on the north lane: {end}");
-        let south_right = geometry.path(PathKind { approach: Approach::South, turn: Turn::Right });
+        let south_right = geometry.path(PathKind { approach: Approach::South, turn: JunctionTurn::Right });
         let end = *south_right.points.last().unwrap();
         assert!(end.x > 0.0 && (end.y + 1.75).abs() < 0.05, "exits east on the south lane: {end}");
         assert!(south_right.speed_limit_mps.iter().any(|v| *v < 6.0), "slows for the turn");
         let index = |approach, turn| PathKind { approach, turn }.index();
         let c = &geometry.conflicts;
-        assert!(c[index(Approach::South, Turn::Left)][index(Approach::North, Turn::Straight)]);
-        assert!(c[index(Approach::South, Turn::Straight)][index(Approach::West, Turn::Straight)]);
-        assert!(c[index(Approach::South, Turn::Right)][index(Approach::West, Turn::Straight)], "merge");
-        assert!(!c[index(Approach::South, Turn::Straight)][index(Approach::North, Turn::Straight)]);
-        assert!(!c[index(Approach::South, Turn::Right)][index(Approach::North, Turn::Right)]);
-        assert_eq!(PathKind { approach: Approach::South, turn: Turn::Left }.exit(), Approach::West);
-        assert_eq!(PathKind { approach: Approach::East, turn: Turn::Right }.exit(), Approach::North);
+        assert!(c[index(Approach::South, JunctionTurn::Left)][index(Approach::North, JunctionTurn::Straight)]);
+        assert!(c[index(Approach::South, JunctionTurn::Straight)][index(Approach::West, JunctionTurn::Straight)]);
+        assert!(c[index(Approach::South, JunctionTurn::Right)][index(Approach::West, JunctionTurn::Straight)], "merge");
+        assert!(!c[index(Approach::South, JunctionTurn::Straight)][index(Approach::North, JunctionTurn::Straight)]);
+        assert!(!c[index(Approach::South, JunctionTurn::Right)][index(Approach::North, JunctionTurn::Right)]);
+        assert_eq!(PathKind { approach: Approach::South, turn: JunctionTurn::Left }.exit(), Approach::West);
+        assert_eq!(PathKind { approach: Approach::East, turn: JunctionTurn::Right }.exit(), Approach::North);
     }
 
     #[test]

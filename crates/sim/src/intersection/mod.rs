@@ -18,6 +18,7 @@
 //! `trajectory::speed_profile`.
 
 use common::checked::{NonNegative, Positive, Probability};
+pub use common::messages::JunctionTurn;
 use serde::{Deserialize, Serialize};
 
 pub mod geometry;
@@ -61,36 +62,20 @@ impl Approach {
     }
 }
 
-/// What a vehicle does at the junction.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-pub enum Turn {
-    /// Turn left (crossing the oncoming lane).
-    Left,
-    /// Go straight through.
-    Straight,
-    /// Turn right.
-    Right,
-}
-
-impl Turn {
-    /// The three manoeuvres in path-table order.
-    pub const ALL: [Turn; 3] = [Turn::Left, Turn::Straight, Turn::Right];
-}
-
 /// One of the twelve lane paths: an approach and a manoeuvre.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub struct PathKind {
     /// Where it comes from.
     pub approach: Approach,
     /// What it does.
-    pub turn: Turn,
+    pub turn: JunctionTurn,
 }
 
 impl PathKind {
     /// Index into [`JunctionGeometry::paths`].
     #[must_use]
     pub fn index(self) -> usize {
-        self.approach.index() * 3 + Turn::ALL.iter().position(|t| *t == self.turn).unwrap_or(0)
+        self.approach.index() * 3 + JunctionTurn::ALL.iter().position(|t| *t == self.turn).unwrap_or(0)
     }
 
     /// The leg it leaves the junction on (named by where that leg lies).
@@ -100,9 +85,9 @@ impl PathKind {
         let from = self.approach.index();
         // Heading away from `from`: straight exits opposite, a left turn one leg clockwise further.
         let steps = match self.turn {
-            Turn::Straight => 2,
-            Turn::Left => 1,
-            Turn::Right => 3,
+            JunctionTurn::Straight => 2,
+            JunctionTurn::Left => 1,
+            JunctionTurn::Right => 3,
         };
         order[(from + steps) % 4]
     }
@@ -117,7 +102,7 @@ pub struct IntersectionEgoSpec {
     pub approach: Approach,
     /// The manoeuvre of each crossing, cycled when there are more crossings than entries.
     #[serde(default = "default_routes")]
-    pub routes: Vec<Turn>,
+    pub routes: Vec<JunctionTurn>,
     /// Speed at the start of the approach (each crossing), m/s.
     #[serde(default = "default_ego_start_speed")]
     pub start_speed_mps: NonNegative,
@@ -132,8 +117,8 @@ impl Default for IntersectionEgoSpec {
 fn default_ego_approach() -> Approach {
     Approach::South
 }
-fn default_routes() -> Vec<Turn> {
-    vec![Turn::Left, Turn::Straight, Turn::Right]
+fn default_routes() -> Vec<JunctionTurn> {
+    vec![JunctionTurn::Left, JunctionTurn::Straight, JunctionTurn::Right]
 }
 fn default_ego_start_speed() -> NonNegative {
     NonNegative::new(8.0).expect("a non-negative default")
@@ -306,6 +291,10 @@ fn default_margin() -> NonNegative {
 /// The ego's route of crossing `index` (0-based), cycling through `routes`.
 #[must_use]
 pub fn route_of(spec: &IntersectionSpec, index: usize) -> PathKind {
-    let turn = if spec.ego.routes.is_empty() { Turn::Straight } else { spec.ego.routes[index % spec.ego.routes.len()] };
+    let turn = if spec.ego.routes.is_empty() {
+        JunctionTurn::Straight
+    } else {
+        spec.ego.routes[index % spec.ego.routes.len()]
+    };
     PathKind { approach: spec.ego.approach, turn }
 }

@@ -16,7 +16,7 @@
 //! stop, or is inside the junction ([`IntersectionWorld::ego_holds`]). The ego's own decision is
 //! the stack's.
 
-use super::{Approach, IntersectionSpec, JunctionGeometry, LanePath, PathKind, Turn, route_of};
+use super::{Approach, IntersectionSpec, JunctionGeometry, JunctionTurn, LanePath, PathKind, route_of};
 use crate::TICK_S;
 use crate::spec::{IdmSpec, SensorSpec};
 use common::geometry::{OrientedBox, Pose2, Vec2};
@@ -323,11 +323,11 @@ impl IntersectionWorld {
             let mix = self.spec.mix;
             let u: f64 = self.rng.random_range(0.0..1.0);
             let turn = if u < mix.left.get() {
-                Turn::Left
+                JunctionTurn::Left
             } else if u < mix.left.get() + mix.straight.get() {
-                Turn::Straight
+                JunctionTurn::Straight
             } else {
-                Turn::Right
+                JunctionTurn::Right
             };
             let limit = self.spec.speed_limit_mps.get();
             let (low, high) =
@@ -732,7 +732,7 @@ mod tests {
             ego.speed_mps = 0.0;
             ego.pose = world.geometry.path(route).pose_at(ego.s_m);
         }
-        let behind = PathKind { approach: route.approach, turn: Turn::Straight };
+        let behind = PathKind { approach: route.approach, turn: JunctionTurn::Straight };
         world.cars.push(Car {
             id: 500,
             path: behind.index(),

@@ -25,11 +25,6 @@ const CURVE_ACCEL_FRACTION: f64 = 0.6;
 /// The braking the curve speed allows for before a curve, m/s^2.
 const CURVE_BRAKING_MPS2: f64 = 1.5;
 
-/// The lateral ends the planner tries around the goal's lane centre, metres (negative: left):
-/// up to a lane's width either way (within the carriageway), so a standing obstacle is passed
-/// without a lane change.
-const EVASION_OFFSETS_M: [f64; 13] = [-3.5, -3.0, -2.5, -2.0, -1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0, 2.5];
-
 /// A goal window and the lane it is in.
 #[derive(Debug, Clone, Copy)]
 struct LaneWindow {
@@ -196,30 +191,19 @@ pub fn build_commonroad_stack(
         }))
 }
 
-/// The Frenet planner's configuration for a CommonRoad run on `world`: the scenario's jerk,
-/// curvature and gap settings, the vehicle's size, [`VEHICLE_ACCEL_FRACTION`] of its `a_max`
+/// The Frenet planner's configuration for a CommonRoad run on `world`: the scenario's `planner`
+/// (the built-in one's evasive lattice, jerk and curvature), the vehicle's size, [`VEHICLE_ACCEL_FRACTION`] of its `a_max`
 /// and the run's top speed.
 #[must_use]
 pub fn planner_config(scenario: &Scenario, world: &ReplayWorld) -> trajectory::frenet_planner::FrenetPlannerConfig {
     let vehicle = world.vehicle();
     let (_, max_speed_mps) = speeds(world);
-    let scenario_limits = super::with_planner_spec(
-        &scenario.planner,
-        trajectory::frenet_planner::FrenetPlannerConfig {
-            speed_limit_mps: max_speed_mps,
-            vehicle_length_m: vehicle.length_m,
-            vehicle_width_m: vehicle.width_m,
-            lateral_offsets_m: EVASION_OFFSETS_M.to_vec(),
-            lateral_horizons_s: vec![2.0, 3.0, 4.0],
-            // Evasions cost more than braking and are checked after it: a larger budget reaches
-            // them (DEU_Test needs more than 64, 600 keeps the worst cycle bounded).
-            max_checked: 600,
-            ..trajectory::frenet_planner::FrenetPlannerConfig::default()
-        },
-    );
-    // The vehicle's friction circle (the checker's `a_max`), less a margin for the tracking.
     trajectory::frenet_planner::FrenetPlannerConfig {
+        speed_limit_mps: max_speed_mps,
+        vehicle_length_m: vehicle.length_m,
+        vehicle_width_m: vehicle.width_m,
+        // The vehicle's friction circle (the checker's `a_max`), less a margin for the tracking.
         max_accel_mps2: VEHICLE_ACCEL_FRACTION * vehicle.acceleration_max_mps2,
-        ..scenario_limits
+        ..scenario.planner.clone()
     }
 }

@@ -41,7 +41,7 @@ impl LocalizationStage {
             ..localization::particle_filter::ParticleFilterConfig::default()
         };
         let filter = localization::particle_filter::ParticleFilter::new(filter_config, landmarks, scenario.seed)
-            .map_err(|e| StackError::Config { stage: "localization", message: e.0 })?;
+            .map_err(|e| StackError::Config { stage: "localization", message: e.to_string() })?;
         let gps_sigma = localization::particle_filter::PoseSigma::new(
             scenario.sensors.gps_sigma_m.get().max(0.05),
             scenario.sensors.gps_sigma_m.get().max(0.05),
@@ -191,18 +191,13 @@ pub fn build_stack(
 
     // A bicycle ego is off its plan by its tracking error: past `replan_error_m` the planner
     // starts from the measured state instead of stitching (see `sim::bicycle`).
-    let default_planner = trajectory::frenet_planner::FrenetPlannerConfig::default();
-    let stitch_tolerance_m = scenario.ego.motion.replan_error_m().unwrap_or(default_planner.stitch_tolerance_m);
-    let trajectory_config = with_planner_spec(
-        &scenario.planner,
-        trajectory::frenet_planner::FrenetPlannerConfig {
-            speed_limit_mps,
-            stitch_tolerance_m,
-            vehicle_length_m: scenario.ego.length_m.get(),
-            vehicle_width_m: scenario.ego.width_m.get(),
-            ..default_planner
-        },
-    );
+    let trajectory_config = trajectory::frenet_planner::FrenetPlannerConfig {
+        speed_limit_mps,
+        stitch_tolerance_m: scenario.ego.motion.replan_error_m().unwrap_or(scenario.planner.stitch_tolerance_m),
+        vehicle_length_m: scenario.ego.length_m.get(),
+        vehicle_width_m: scenario.ego.width_m.get(),
+        ..scenario.planner.clone()
+    };
     let frenet_planner = trajectory::frenet_planner::FrenetPlanner::new(trajectory_config)
         .map_err(|e| config_error("trajectory")(&e))?;
 
@@ -215,24 +210,6 @@ pub fn build_stack(
             road,
             handover: common::time::Duration::from_secs_f64(scenario.latency.trajectory_ms.get() / 1000.0),
         }))
-}
-
-/// `config` with the scenario's planner limits and gaps (the `planner` section) in place.
-pub(crate) fn with_planner_spec(
-    limits: &crate::scenario::PlannerSpec,
-    config: trajectory::frenet_planner::FrenetPlannerConfig,
-) -> trajectory::frenet_planner::FrenetPlannerConfig {
-    trajectory::frenet_planner::FrenetPlannerConfig {
-        max_accel_mps2: limits.max_accel_mps2.get(),
-        max_jerk_mps3: limits.max_jerk_mps3.get(),
-        max_curvature_1pm: limits.max_curvature_1pm.get(),
-        limit_safety_factor: limits.limit_safety_factor.get(),
-        min_gap_m: limits.min_gap_m.get(),
-        min_time_gap_s: limits.min_time_gap_s.get(),
-        min_stationary_gap_m: limits.min_stationary_gap_m.get(),
-        follow_time_gap_s: limits.follow_time_gap_s.get(),
-        ..config
-    }
 }
 
 /// Runs a scenario with the real stack.
