@@ -178,18 +178,28 @@ fn find_cycle(graph: &std::collections::BTreeMap<String, std::collections::BTree
 #[test]
 fn pipeline_modules_import_each_other_without_a_cycle() {
     let graph = pipeline_module_graph(&workspace_root().join("crates/pipeline/src"));
-    for module in ["scenario", "runtime", "output", "cli", "ports"] {
+    for module in ["scenario", "runtime", "cli", "ports"] {
         assert!(graph.contains_key(module), "pipeline has no `{module}` module: {:?}", graph.keys());
     }
     assert_eq!(find_cycle(&graph), None, "an import cycle between pipeline's modules");
-    for forbidden in ["runtime", "cli"] {
-        assert!(!graph["output"].contains(forbidden), "output imports {forbidden}");
-    }
     assert!(
         graph["ports"].is_empty() || graph["ports"].iter().all(|m| m == "scenario"),
         "ports import {:?}",
         graph["ports"]
     );
+}
+
+#[test]
+fn output_is_a_crate_below_the_pipeline() {
+    // What a run leaves behind is read and written without the runtime, the scenario format or
+    // the command line: the output crate depends on no pipeline code, and pipeline has no output
+    // module of its own besides the re-export.
+    let root = workspace_root();
+    let manifest = fs::read_to_string(root.join("crates/output/Cargo.toml")).expect("crates/output/Cargo.toml");
+    assert!(!manifest.lines().any(|line| line.trim_start().starts_with("pipeline")), "output depends on pipeline");
+    assert!(!root.join("crates/pipeline/src/output").exists(), "pipeline has an output module again");
+    let found = offenders(&root.join("crates/output/src"), &["pipeline::", "crate::runtime", "crate::scenario"], &root);
+    assert!(found.is_empty(), "output names pipeline code: {found:#?}");
 }
 
 #[test]
@@ -264,10 +274,10 @@ fn threads_and_channels_are_created_only_in_pipelines_runtime() {
 }
 
 #[test]
-fn stage_crates_and_the_simulation_read_no_clock_and_start_no_thread() {
+fn stage_crates_the_simulation_and_output_read_no_clock_and_start_no_thread() {
     let root = workspace_root();
     let mut crates: Vec<&str> = STAGE_CRATES.to_vec();
-    crates.extend(["common", "sim", "commonroad"]);
+    crates.extend(["common", "sim", "commonroad", "output"]);
     let mut found = Vec::new();
     for name in crates {
         let src = root.join("crates").join(name).join("src");
@@ -275,7 +285,7 @@ fn stage_crates_and_the_simulation_read_no_clock_and_start_no_thread() {
         found.extend(offenders(&src, &CLOCKS_AND_THREADS, &root));
         found.extend(offenders(&src, &THREADS_AND_CHANNELS, &root));
     }
-    assert!(found.is_empty(), "clock reads or threads in a stage crate or the simulation: {found:#?}");
+    assert!(found.is_empty(), "clock reads or threads in a stage crate, the simulation or output: {found:#?}");
 }
 
 #[test]

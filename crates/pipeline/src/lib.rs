@@ -6,7 +6,8 @@
 //! - [`runtime`]: the stage threads, the one closed loop over [`runtime::Drive`] (one
 //!   implementation per kind of run), the stage adapters and the sweep's worker pool; the only
 //!   module that creates threads and channels.
-//! - [`output`]: the report, metrics, run log, MCAP recording, replay, HTML and SVG.
+//! - [`output`] (the `drive-stack-output` crate, re-exported): the report, metrics, run log, MCAP
+//!   recording, replay, HTML and SVG; it knows no runtime, scenario or command line.
 //! - [`cli`]: one run or a sweep from the command line.
 //!
 //! The simulated worlds (highway, parking lot, junction) are the `sim` crate's; every decision
@@ -15,7 +16,7 @@
 //! This is the only crate with threads, clocks, files and a command line.
 
 pub mod cli;
-pub mod output;
+pub use output;
 pub mod ports;
 pub mod runtime;
 pub mod scenario;

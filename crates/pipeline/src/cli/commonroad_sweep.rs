@@ -5,10 +5,10 @@
 //! a folder are the same on every machine and `sweep-merge` joins them into the unsharded sweep.
 //! The files it writes are `output::commonroad_sweep`'s.
 
-use crate::output::commonroad_sweep::{self, CommonRoadRow};
-use crate::output::report::Report;
 use crate::runtime::{Ending, RunOptions};
 use indicatif::{ProgressBar, ProgressStyle};
+use output::commonroad_sweep::{self, CommonRoadRow};
+use output::report::Report;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 

@@ -1,9 +1,9 @@
 //! Running one scenario from the command line: Ctrl-C handling, the summary on stdout and the
 //! report files.
 
-use crate::output::report::Report;
 use crate::runtime::{Ending, RunOptions};
 use crate::scenario::LoadedScenario;
+use output::report::Report;
 use std::path::Path;
 use std::process::ExitCode;
 use std::sync::atomic::Ordering;
@@ -63,11 +63,11 @@ pub fn run_with_outputs(loaded: &LoadedScenario, outputs: Outputs<'_>) -> ExitCo
         }
     }
     if let Some(dir) = report_dir {
-        match crate::output::write_report(dir, &outcome.report) {
+        match output::write_report(dir, &outcome.report) {
             Ok(true) => println!(
                 "report: {} and {}",
                 dir.join("report.json").display(),
-                dir.join(crate::output::html_report::REPORT_FILE).display()
+                dir.join(output::html_report::REPORT_FILE).display()
             ),
             Ok(false) => println!("report: {} (no replay streams: no report.html)", dir.join("report.json").display()),
             Err(error) => {
@@ -199,7 +199,7 @@ fn print_summary(report: &Report) {
     }
 }
 
-fn print_intersection_summary(section: &crate::output::sections::IntersectionReport) {
+fn print_intersection_summary(section: &output::sections::IntersectionReport) {
     let outcome = if section.completed { "CROSSED" } else { "NOT CROSSED" };
     println!(
         "  {outcome}: {} of {} crossings, waited {:.1} s, min gap {:.2} m, {} other vehicles ({} collisions among them)",

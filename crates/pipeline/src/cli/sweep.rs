@@ -5,11 +5,11 @@
 //! soon as it finishes and only the per-metric worst values are kept (and one small row per seed
 //! for `index.html`, see `sweep_report.rs`, which re-runs the worst seeds with full reports).
 
-use crate::output::report::Report;
-use crate::output::sweep_report::{self, REPORTED_SEEDS, SweepRow};
 use crate::runtime::RunOptions;
 use crate::scenario::LoadedScenario;
 use indicatif::{ProgressBar, ProgressStyle};
+use output::report::Report;
+use output::sweep_report::{self, REPORTED_SEEDS, SweepRow};
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;
@@ -125,7 +125,7 @@ pub fn run_sweep(loaded: &LoadedScenario, plan: &SweepPlan, dir: &Path) -> ExitC
     progress.finish();
     let _ = runs_file.flush();
     tally.print_worst();
-    let summary = tally.summary(&loaded.scenario.name, sweep_report::limits(loaded));
+    let summary = tally.summary(&loaded.scenario.name, scenario_limits(loaded));
     if let Err(error) = std::fs::write(dir.join("summary.json"), summary.to_string() + "\n") {
         eprintln!("error: cannot write summary.json: {error}");
         return ExitCode::from(2);
@@ -143,7 +143,7 @@ pub fn run_sweep(loaded: &LoadedScenario, plan: &SweepPlan, dir: &Path) -> ExitC
 /// Sorts `rows` worst first, re-runs the worst [`REPORTED_SEEDS`] with a full report in
 /// `dir/seed-N`, and writes `dir/index.html`.
 fn write_index(loaded: &LoadedScenario, dir: &Path, rows: &mut [SweepRow]) -> std::io::Result<()> {
-    let limits = sweep_report::limits(loaded);
+    let limits = scenario_limits(loaded);
     sweep_report::sort_worst_first(rows, limits);
     let mut linked = Vec::new();
     for row in rows.iter().take(REPORTED_SEEDS) {
@@ -153,7 +153,7 @@ fn write_index(loaded: &LoadedScenario, dir: &Path, rows: &mut [SweepRow]) -> st
         let options = RunOptions { report_dir: Some(report_dir.clone()), ..RunOptions::default() };
         match crate::runtime::stages::run_with_stack(&scenario, &options) {
             Ok(outcome) => {
-                crate::output::write_report(&report_dir, &outcome.report)?;
+                output::write_report(&report_dir, &outcome.report)?;
                 linked.push(row.seed);
             }
             Err(error) => tracing::error!("seed {}: cannot re-run for its report: {error}", row.seed),
@@ -270,4 +270,10 @@ mod tests {
         assert_eq!(runs.lines().filter(|line| line.contains("\"parking\"")).count(), 2, "reports kept: {runs}");
         let _ = std::fs::remove_dir_all(&dir);
     }
+}
+
+/// The scenario's acceleration and jerk limits (its planner's), m/s^2 and m/s^3: what the sweep's
+/// index judges a seed's peaks against.
+fn scenario_limits(loaded: &LoadedScenario) -> (f64, f64) {
+    (loaded.scenario.planner.max_accel_mps2, loaded.scenario.planner.max_jerk_mps3)
 }

@@ -5,9 +5,9 @@
 //! and recomputes `summary.json` and `index.html` with the same code the sweeps use. Bad input
 //! is a [`MergeError`] naming the file and line; nothing is written then.
 
-use crate::output::commonroad_sweep::{self, CommonRoadRow};
-use crate::output::report::Report;
-use crate::output::sweep_report;
+use output::commonroad_sweep::{self, CommonRoadRow};
+use output::report::Report;
+use output::sweep_report;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;

@@ -8,11 +8,6 @@
 use super::stages::StackError;
 use super::stages::commonroad::{UNREACHABLE, build_commonroad_stack};
 use super::{Drive, Ending, Flow, Inlets, RunOptions, RunOutcome, Sinks, run};
-use crate::output::metrics::MotionMetrics;
-use crate::output::recording::StaticMap;
-use crate::output::report::Report;
-use crate::output::run_log::OwnedFrame;
-use crate::output::sections::{CommonRoadReport, HorizonErrors};
 use crate::ports::{BehaviorOutput, BehaviorStageInput, TrajectoryStageInput};
 use crate::scenario::LoadedScenario;
 use common::geometry::{Pose2, Vec2};
@@ -20,6 +15,11 @@ use common::maps::{LandmarkMap, MapLine};
 use common::messages::{BehaviorDecision, Health, Predictions, Trajectory};
 use common::time::{Duration, Stamp};
 use commonroad::{CostFunction, Solution, VehicleModel, VehicleType};
+use output::metrics::MotionMetrics;
+use output::recording::StaticMap;
+use output::report::Report;
+use output::run_log::OwnedFrame;
+use output::sections::{CommonRoadReport, HorizonErrors};
 use prediction::evaluation::{TruthPoint, displacement_error};
 use prediction::predictor::most_likely;
 use sim::TICK_S;
@@ -306,7 +306,7 @@ impl Drive for CommonRoadRun {
             self.unreachable_steps += 1;
         }
         sinks.report.record_decision(&output.decision);
-        sinks.log.decision(now, &output);
+        sinks.log.decision(now, &output.decision, output.explanation.as_ref());
         self.decision = Some(output.decision);
         Flow::Continue
     }

@@ -4,14 +4,14 @@
 
 use super::Threads;
 use super::stage_thread::{Stage, StageFault, StageThread};
-use crate::output::metrics::StageStats;
-use crate::output::recording::StaticMap;
-use crate::output::report::Report;
-use crate::output::run_log::RunLog;
 use crate::ports::{BehaviorOutput, BehaviorStageInput, LocalizationOutput};
 use common::maps::LandmarkMap;
 use common::messages::{ObjectList, Predictions};
 use common::time::{Duration, Stamp};
+use output::metrics::StageStats;
+use output::recording::StaticMap;
+use output::report::Report;
+use output::run_log::RunLog;
 use sim::sensors::LocalizationInput;
 use std::sync::Arc;
 

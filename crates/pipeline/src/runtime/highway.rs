@@ -7,10 +7,6 @@
 //! ARCHITECTURE.md, "Which pose each stage sees").
 
 use super::{Drive, Ending, Flow, Inlets, Sinks};
-use crate::output::metrics::MotionMetrics;
-use crate::output::recording::StaticMap;
-use crate::output::report::Report;
-use crate::output::run_log::OwnedFrame;
 use crate::ports::{BehaviorOutput, BehaviorStageInput, LocalizationOutput, TrajectoryStageInput};
 use crate::scenario::LoadedScenario;
 use crate::scenario::{LandmarkSpec, Reference};
@@ -20,6 +16,10 @@ use common::maps::LandmarkMap;
 use common::messages::{BehaviorDecision, Health, PoseEstimate, Predictions, Trajectory};
 use common::time::{Duration, Stamp};
 use common::units::angle_diff;
+use output::metrics::MotionMetrics;
+use output::recording::StaticMap;
+use output::report::Report;
+use output::run_log::OwnedFrame;
 use sim::highway::{HighwaySetup, Landmarks, World};
 use sim::{TICK_S, WorldError};
 use std::sync::Arc;
@@ -125,7 +125,7 @@ impl Drive for Highway {
         if let Some((error_m, heading_error_rad)) = error {
             sinks.report.record_localization(pose.stamp.as_secs_f64(), error_m, heading_error_rad);
         }
-        sinks.log.localization(now, &output, error);
+        sinks.log.localization(now, &output.estimate, output.particles.len(), error);
         self.pose = Some(output.estimate);
         self.pose_truth = self.truth_at_localization;
         self.particles = output.particles;
@@ -140,7 +140,7 @@ impl Drive for Highway {
 
     fn on_decision(&mut self, now: Stamp, output: BehaviorOutput, sinks: &mut Sinks<'_>) -> Flow {
         sinks.report.record_decision(&output.decision);
-        sinks.log.decision(now, &output);
+        sinks.log.decision(now, &output.decision, output.explanation.as_ref());
         self.decision = Some(output.decision);
         Flow::Continue
     }

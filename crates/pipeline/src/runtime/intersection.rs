@@ -6,11 +6,6 @@
 use super::stages::StackError;
 use super::stages::intersection::{ClusterPrediction, IntersectionPlanner, train};
 use super::{Drive, Ending, Flow, Inlets, RunOptions, RunOutcome, Sinks, Stages, run};
-use crate::output::metrics::MotionMetrics;
-use crate::output::recording::{MapLine, StaticMap};
-use crate::output::report::Report;
-use crate::output::run_log::OwnedFrame;
-use crate::output::sections::IntersectionReport;
 use crate::ports::{IntersectionPlan, IntersectionPlanInput};
 use crate::scenario::LoadedScenario;
 use behavior::crossing::CrossingDecision;
@@ -19,6 +14,11 @@ use common::geometry::OrientedBox;
 use common::maps::LandmarkMap;
 use common::messages::{Health, Predictions, Trajectory};
 use common::time::{Duration, Stamp};
+use output::metrics::MotionMetrics;
+use output::recording::{MapLine, StaticMap};
+use output::report::Report;
+use output::run_log::OwnedFrame;
+use output::sections::IntersectionReport;
 use prediction::clustering::PredictionScorer;
 use sim::TICK_S;
 use sim::intersection::{IntersectionWorld, PathKind, route_of};
@@ -254,7 +254,3 @@ pub fn run_intersection_with_stack(loaded: &LoadedScenario, options: &RunOptions
     let intersection = Intersection::new(world, summary, labels);
     Ok(run(loaded, intersection, Stages::none().prediction(prediction).trajectory(planner), options)?)
 }
-
-#[cfg(test)]
-#[path = "intersection_tests.rs"]
-mod tests;

@@ -26,14 +26,14 @@ pub mod sweep_pool;
 
 pub use drive::{BoxedStage, Drive, Flow, Inlets, Sinks, Stages};
 
-use crate::output::metrics::StageStats;
-use crate::output::recording::StepTiming;
-use crate::output::report::{Report, StagesReport};
-use crate::output::run_log::{Batch, QUEUE_BATCHES, RunLog, RunLogSink};
 use crate::ports::{BehaviorOutput, LocalizationOutput};
 use crate::scenario::LoadedScenario;
 use common::messages::{ObjectList, Predictions};
 use common::time::{Duration, Stamp};
+use output::metrics::StageStats;
+use output::recording::StepTiming;
+use output::report::{Report, StagesReport};
+use output::run_log::{Batch, QUEUE_BATCHES, RunLog, RunLogSink};
 use sim::{TICK_S, WorldError};
 use stage_thread::{Collected, Stage, StageFault, StageThread};
 use std::sync::Arc;
@@ -141,11 +141,11 @@ pub fn run<D: Drive>(
         StageStats::new(rates.behavior_hz.get()),
         StageStats::new(rates.trajectory_hz.get()),
     ];
-    let mut report = Report::new(scenario);
+    let mut report = Report::new(&scenario.name, scenario.seed);
     // Age of the input each stage is working on, for the recording's timing topic.
     let mut input_ages_ms = [0.0f64; 4];
     let max_ticks = (scenario.stop.max_duration_s.get() / TICK_S).round() as u64;
-    let header = crate::output::replay::ReplayHeader {
+    let header = output::replay::ReplayHeader {
         scenario: &scenario.name,
         seed: scenario.seed,
         speed_limit_mps: drive.speed_limit_mps(),
@@ -222,7 +222,7 @@ pub fn run<D: Drive>(
     let wall_time_s = wall_seconds_since(wall_start);
     report.wall_time_s = wall_time_s;
     report.realtime_factor = if wall_time_s > 0.0 { report.sim_time_s / wall_time_s } else { 0.0 };
-    report.peak_rss_mb = crate::output::report::peak_rss_mb();
+    report.peak_rss_mb = output::report::peak_rss_mb();
     report.stages = StagesReport {
         localization: threads.localization.as_ref().map(|_| stats[0].report()),
         prediction: threads.prediction.as_ref().map(|_| stats[1].report()),
@@ -280,8 +280,8 @@ type RunLogThread = std::thread::JoinHandle<std::collections::BTreeMap<&'static 
 /// neither is asked for.
 fn start_run_log(
     options: &RunOptions,
-    header: &crate::output::replay::ReplayHeader<'_>,
-    map: crate::output::recording::StaticMap<'_>,
+    header: &output::replay::ReplayHeader<'_>,
+    map: output::recording::StaticMap<'_>,
     landmarks: &common::maps::LandmarkMap,
 ) -> Result<(RunLog, Option<RunLogThread>), WorldError> {
     let sink = RunLogSink::create(options.record.as_deref(), options.report_dir.as_deref(), header, map, landmarks)
@@ -331,25 +331,3 @@ pub(crate) fn wall_clock_now() -> std::time::Instant {
 pub fn tick_stamp(tick: u64) -> Stamp {
     Stamp::from_secs_f64(tick as f64 * TICK_S)
 }
-
-/// Run options for tests that record and report into a fresh temp folder named after `name`;
-/// returns the folder and the options (recording `run.mcap`, report folder `report`).
-#[cfg(test)]
-pub(crate) fn recording_options(name: &str) -> (std::path::PathBuf, RunOptions) {
-    let dir = std::env::temp_dir().join(format!("{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("a temp folder");
-    let options = RunOptions {
-        record: Some(dir.join("run.mcap")),
-        report_dir: Some(dir.join("report")),
-        ..RunOptions::default()
-    };
-    (dir, options)
-}
-
-#[cfg(test)]
-mod bicycle_tests;
-#[cfg(test)]
-mod highway_tests;
-#[cfg(test)]
-mod tests;

@@ -6,11 +6,6 @@
 use super::stages::StackError;
 use super::stages::parking::build_parking_stack;
 use super::{Drive, Ending, Flow, Inlets, RunOptions, RunOutcome, Sinks, Stages, run};
-use crate::output::metrics::MotionMetrics;
-use crate::output::recording::{MapLine, StaticMap};
-use crate::output::report::Report;
-use crate::output::run_log::OwnedFrame;
-use crate::output::sections::ParkingReport;
 use crate::ports::{LocalizationOutput, ParkingPlan, ParkingPlanInput};
 use crate::scenario::LoadedScenario;
 use common::frenet::Lanes;
@@ -19,6 +14,11 @@ use common::maps::LandmarkMap;
 use common::messages::{Health, PoseEstimate, Predictions, Trajectory};
 use common::time::{Duration, Stamp};
 use common::units::angle_diff;
+use output::metrics::MotionMetrics;
+use output::recording::{MapLine, StaticMap};
+use output::report::Report;
+use output::run_log::OwnedFrame;
+use output::sections::ParkingReport;
 use sim::parking::ParkingWorld;
 use sim::{TICK_S, WorldError};
 use std::sync::Arc;
@@ -144,7 +144,7 @@ impl Drive for Parking {
             sinks.report.record_localization(estimate.stamp.as_secs_f64(), error_m, heading_error_rad);
         }
         if sinks.log.is_active() {
-            sinks.log.localization(now, &output, error);
+            sinks.log.localization(now, &output.estimate, output.particles.len(), error);
             self.estimate = Some(output.estimate);
             self.particles = output.particles;
         }
@@ -226,7 +226,3 @@ pub fn run_parking_with_stack(loaded: &LoadedScenario, options: &RunOptions) -> 
     let parking = Parking::new(loaded, world)?;
     Ok(run(loaded, parking, Stages::none().localization(localization).trajectory(planner), options)?)
 }
-
-#[cfg(test)]
-#[path = "parking_tests.rs"]
-mod tests;

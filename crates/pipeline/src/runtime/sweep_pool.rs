@@ -4,8 +4,8 @@
 //! jobs (a CommonRoad folder sweep runs one file each); [`run_seeds`] is the seed sweep on it.
 
 use super::{Ending, RunOptions};
-use crate::output::report::Report;
 use crate::scenario::LoadedScenario;
+use output::report::Report;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Runs `work` on every item of `items` on `jobs` workers (named `sweep-N`) and calls

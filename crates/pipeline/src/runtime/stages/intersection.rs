@@ -75,7 +75,7 @@ impl Stage for ClusterPrediction {
 /// The ego's speed profile along `path` (`trajectory::speed_profile::simulate_profile` under the
 /// path's speed limits): from `start` (s, speed, acceleration), to a standing target at
 /// `stop_at_m` and behind a `leader` (gap, speed) if given, for `horizon_s`.
-pub(crate) fn simulate_profile(
+pub fn simulate_profile(
     path: &LanePath,
     start: (f64, f64, f64),
     stop_at_m: Option<f64>,

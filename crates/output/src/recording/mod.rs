@@ -6,11 +6,11 @@
 //!
 //! The JSON Schemas below are written from Foxglove's published message definitions and cover the
 //! fields this recorder writes. Messages are written as JSON text straight into one reused buffer
-//! ([`crate::output::json_text`]), positions rounded to centimetres, and streamed to disk in
+//! ([`crate::json_text`]), positions rounded to centimetres, and streamed to disk in
 //! zstd-compressed chunks, so memory does not grow with the drive. The static map (lane lines,
 //! landmarks) is written once on `/map`; the scene at 10 Hz (see `runtime::run`).
 
-use crate::output::json_text::{push_fixed, push_str};
+use crate::json_text::{push_fixed, push_str};
 use behavior::planner::Explanation;
 use common::frenet::FrenetRoad;
 use common::geometry::{OrientedBox, Pose2};
@@ -722,3 +722,25 @@ impl Recorder {
 
 #[cfg(test)]
 mod tests;
+
+/// What a recording at `path` holds, from its summary: the message count and the topics that
+/// have messages.
+///
+/// # Errors
+/// The file cannot be read, or it is not an MCAP file with a summary and statistics.
+pub fn recorded_topics(path: &std::path::Path) -> std::io::Result<(u64, std::collections::BTreeSet<String>)> {
+    let bytes = std::fs::read(path)?;
+    let invalid =
+        |what: String| std::io::Error::new(std::io::ErrorKind::InvalidData, format!("{}: {what}", path.display()));
+    let summary = mcap::Summary::read(&bytes)
+        .map_err(|e| invalid(e.to_string()))?
+        .ok_or_else(|| invalid("no summary section".into()))?;
+    let stats = summary.stats.ok_or_else(|| invalid("no statistics record".into()))?;
+    let topics = summary
+        .channels
+        .values()
+        .filter(|channel| stats.channel_message_counts.get(&channel.id).is_some_and(|count| *count > 0))
+        .map(|channel| channel.topic.clone())
+        .collect();
+    Ok((stats.message_count, topics))
+}

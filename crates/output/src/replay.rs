@@ -14,8 +14,8 @@
 //!   predictions, `m` estimate, `k` particles relative to the estimate, in centimetres);
 //! - series: `{"t":s,"v":mps,"a":mps2,"j":mps3,"le":m|null,"b":state,"s":[us|null;4],"g":[ms|null;4]}`.
 
-use crate::output::json_text::{push_fixed, push_str};
-use crate::output::recording::{Frame, MIN_DRAWN_PROBABILITY, StaticMap, StepTiming, decimated};
+use crate::json_text::{push_fixed, push_str};
+use crate::recording::{Frame, MIN_DRAWN_PROBABILITY, StaticMap, StepTiming, decimated};
 use common::geometry::Vec2;
 use common::maps::LandmarkMap;
 use common::messages::BehaviorState;

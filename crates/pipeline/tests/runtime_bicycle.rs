@@ -25,7 +25,7 @@ const MINIMAL: &str = r#"Scenario(
 
 fn parse(motion: &str) -> Result<EgoMotion, Vec<String>> {
     let text = MINIMAL.replace("MOTION", motion);
-    crate::scenario::parse(&text, "s.ron", Path::new("."))
+    pipeline::scenario::parse(&text, "s.ron", Path::new("."))
         .map(|loaded| loaded.scenario.ego.motion)
         .map_err(|errors| errors.iter().map(ToString::to_string).collect())
 }
@@ -56,16 +56,17 @@ fn the_motion_option_parses_with_defaults_and_is_checked() {
 }
 
 /// `highway-bicycle.ron` for a tenth of a lap with edits applied.
-fn short_bicycle_run(edits: &[(&str, &str)]) -> crate::output::report::Report {
+fn short_bicycle_run(edits: &[(&str, &str)]) -> output::report::Report {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
     let mut text = std::fs::read_to_string(dir.join("highway-bicycle.ron")).unwrap();
     for (from, to) in [("laps: Some(1.0)", "laps: Some(0.1)")].iter().chain(edits) {
         assert!(text.contains(from), "{from}");
         text = text.replace(from, to);
     }
-    let loaded = crate::scenario::parse(&text, "bicycle.ron", &dir).unwrap();
-    let outcome = crate::runtime::stages::run_with_stack(&loaded, &crate::runtime::RunOptions::default()).unwrap();
-    assert_eq!(outcome.ending, crate::runtime::Ending::Completed);
+    let loaded = pipeline::scenario::parse(&text, "bicycle.ron", &dir).unwrap();
+    let outcome =
+        pipeline::runtime::stages::run_with_stack(&loaded, &pipeline::runtime::RunOptions::default()).unwrap();
+    assert_eq!(outcome.ending, pipeline::runtime::Ending::Completed);
     outcome.report
 }
 
@@ -92,7 +93,8 @@ fn a_bicycle_that_cannot_keep_up_is_replanned_from_its_state() {
 #[test]
 fn only_a_bicycle_run_reports_tracking() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
-    let highway = super::highway::world_of(&crate::scenario::load(&dir.join("highway.ron")).unwrap()).unwrap();
+    let highway =
+        pipeline::runtime::highway::world_of(&pipeline::scenario::load(&dir.join("highway.ron")).unwrap()).unwrap();
     assert!(highway.tracking_report().is_none());
     let report = short_bicycle_run(&[]);
     let tracking = report.tracking.unwrap();

@@ -3,15 +3,15 @@
 
 #[cfg(test)]
 mod tests {
-    use super::super::highway::world_of;
     use common::messages::{TrackedObject, Trajectory};
     use common::time::Stamp;
+    use pipeline::runtime::highway::world_of;
     use sim::highway::World;
     use std::path::Path;
 
     fn highway() -> World {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/highway.ron");
-        world_of(&crate::scenario::load(&path).unwrap()).unwrap()
+        world_of(&pipeline::scenario::load(&path).unwrap()).unwrap()
     }
 
     #[test]
@@ -90,7 +90,7 @@ mod tests {
 
 #[cfg(test)]
 mod event_tests {
-    use super::super::highway::world_of;
+    use pipeline::runtime::highway::world_of;
     use std::path::Path;
 
     #[test]
@@ -101,7 +101,7 @@ mod event_tests {
                 "traffic: TrafficSpec(vehicles: 30, speed_min_mps: 14.0, speed_max_mps: 21.0),",
                 "traffic: TrafficSpec(vehicles: 0, events: [CutIn(at_s: 1.0, gap_m: 10.0, speed_mps: 8.0), HardBrake(at_s: 2.0, decel_mps2: 6.0, to_speed_mps: 0.0)]),",
             );
-        let loaded = crate::scenario::parse(&text, "events.ron", Path::new("scenarios")).unwrap();
+        let loaded = pipeline::scenario::parse(&text, "events.ron", Path::new("scenarios")).unwrap();
         let mut world = world_of(&loaded).unwrap();
         assert!(world.traffic.vehicles.is_empty());
         for _ in 0..60 {

@@ -1,16 +1,21 @@
 //! Tests of the parking run: the planner stage's retiming and replanning, a walled-off slot, the
 //! expansion limit, the recording and a panicking planner.
 
-use super::*;
-use crate::ports::{ParkingPlan, ParkingPlanInput};
-use crate::runtime::Ending;
-use crate::runtime::stage_thread::Stage;
-use crate::runtime::stages::parking::build_parking_stack;
-use crate::scenario::parking::{build_lot, world_of};
+mod support;
+
 use common::geometry::Pose2;
 use common::geometry::Vec2;
 use common::messages::Trajectory;
 use common::time::Stamp;
+use pipeline::ports::{ParkingPlan, ParkingPlanInput};
+use pipeline::runtime::Ending;
+use pipeline::runtime::parking::*;
+use pipeline::runtime::stage_thread::Stage;
+use pipeline::runtime::stages::parking::build_parking_stack;
+use pipeline::runtime::{RunOptions, Stages, run};
+use pipeline::scenario::LoadedScenario;
+use pipeline::scenario::parking::{build_lot, world_of};
+use sim::TICK_S;
 use std::path::Path;
 use std::sync::Arc;
 
@@ -19,7 +24,7 @@ fn shipped_text() -> String {
 }
 
 fn load(text: &str, base_dir: &Path) -> LoadedScenario {
-    crate::scenario::parse(text, "parking-test.ron", base_dir).unwrap()
+    pipeline::scenario::parse(text, "parking-test.ron", base_dir).unwrap()
 }
 
 /// The shipped scenario with its generated lot replaced by `lot` (RON).
@@ -120,10 +125,10 @@ fn the_expansion_limit_ends_the_run_without_parking() {
 
 #[test]
 fn a_recorded_run_writes_every_message_it_counts_and_the_report_streams() {
-    let (dir, options) = crate::runtime::recording_options("parking-record");
+    let (dir, options) = support::recording_options("parking-record");
     let outcome = run_parking_with_stack(&load(&shipped_text(), Path::new(".")), &options).unwrap();
     assert!(outcome.report.parking.as_ref().unwrap().reached);
-    let (messages, topics) = crate::output::run_log::recorded_topics(&dir.join("run.mcap"));
+    let (messages, topics) = output::recording::recorded_topics(&dir.join("run.mcap")).expect("a readable recording");
     assert!(messages > 0);
     assert_eq!(messages, outcome.report.recorded_messages, "the count printed is the count written");
     for topic in [
@@ -139,8 +144,8 @@ fn a_recorded_run_writes_every_message_it_counts_and_the_report_streams() {
     }
     // Stages that do not run in a lot have no topic.
     assert!(!topics.contains("/prediction/status") && !topics.contains("/behavior/decision"), "{topics:?}");
-    assert!(dir.join("report").join(crate::output::replay::REPLAY_FILE).is_file());
-    assert!(dir.join("report").join(crate::output::replay::SERIES_FILE).is_file());
+    assert!(dir.join("report").join(output::replay::REPLAY_FILE).is_file());
+    assert!(dir.join("report").join(output::replay::SERIES_FILE).is_file());
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -1,13 +1,21 @@
 //! Tests of the runtime with test-double stages: latency and staleness, determinism, and faults.
 
-use super::*;
-use crate::ports::{BehaviorStageInput, TrajectoryStageInput};
 use common::geometry::Pose2;
 use common::messages::{
     BehaviorDecision, BehaviorState, Health, PoseEstimate, Trajectory, TrajectoryPoint, TurnSignal,
 };
+use common::messages::{ObjectList, Predictions};
+use common::time::Duration;
+use output::report::Report;
+use pipeline::ports::{BehaviorStageInput, TrajectoryStageInput};
+use pipeline::runtime::stage_thread::Stage;
+use pipeline::runtime::*;
+use pipeline::scenario::LoadedScenario;
 use sim::sensors::LocalizationInput;
+use sim::{TICK_S, WorldError};
 use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
 
 const SCENARIO: &str = r#"Scenario(
     name: "runtime-test",
@@ -106,11 +114,11 @@ impl Stage for LaneFollower {
 }
 
 fn loaded() -> LoadedScenario {
-    crate::scenario::parse(SCENARIO, "runtime-test.ron", Path::new(".")).unwrap()
+    pipeline::scenario::parse(SCENARIO, "runtime-test.ron", Path::new(".")).unwrap()
 }
 
 fn stages(loaded: &LoadedScenario, panic_after: Option<u32>) -> Stages<TrajectoryStageInput, Arc<Trajectory>> {
-    let world = super::highway::world_of(loaded).unwrap();
+    let world = pipeline::runtime::highway::world_of(loaded).unwrap();
     Stages::none()
         .localization(GpsEcho(world.ego.pose))
         .prediction(EmptyPredictor { panic_after, steps: 0 })
@@ -124,7 +132,7 @@ fn run(
     stages: Stages<TrajectoryStageInput, Arc<Trajectory>>,
     options: &RunOptions,
 ) -> Result<RunOutcome, WorldError> {
-    super::run(loaded, super::highway::Highway::new(loaded)?, stages, options)
+    pipeline::runtime::run(loaded, pipeline::runtime::highway::Highway::new(loaded)?, stages, options)
 }
 
 fn deterministic_json(report: &Report) -> String {
@@ -193,7 +201,7 @@ fn a_stop_request_ends_the_run_cleanly() {
 fn the_wall_clock_runs_in_real_time_without_blocking_on_stages() {
     let text =
         SCENARIO.replace("stop: Stop(max_duration_s: 20.0),", "stop: Stop(max_duration_s: 1.0),\n    clock: Wall,");
-    let loaded = crate::scenario::parse(&text, "wall.ron", Path::new(".")).unwrap();
+    let loaded = pipeline::scenario::parse(&text, "wall.ron", Path::new(".")).unwrap();
     let outcome = run(&loaded, stages(&loaded, None), &RunOptions::default()).unwrap();
     assert_eq!(outcome.ending, Ending::Completed);
     assert!(outcome.report.wall_time_s >= 0.99, "{}", outcome.report.wall_time_s);
@@ -211,7 +219,7 @@ fn a_recorded_run_has_every_channel_with_a_schema_and_simulated_log_times() {
     let outcome = run(&loaded, stages(&loaded, None), &options).unwrap();
     let bytes = std::fs::read(&path).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
-    assert_eq!(summary.channels.len(), crate::output::recording::TOPICS.len());
+    assert_eq!(summary.channels.len(), output::recording::TOPICS.len());
     assert!(summary.channels.values().all(|c| c.schema.is_some()));
     let stats = summary.stats.expect("statistics");
     assert_eq!(stats.message_count, outcome.report.recorded_messages);

@@ -1,9 +1,14 @@
 //! Tests of the intersection run: training, the prediction and planner stages, the recording.
 
-use super::*;
-use crate::runtime::stage_thread::Stage;
-use crate::runtime::stages::intersection::{ClusterPrediction, simulate_profile, train};
-use crate::scenario::LoadedScenario;
+mod support;
+use sim::TICK_S;
+use sim::intersection::{IntersectionWorld, PathKind};
+use std::sync::Arc;
+
+use pipeline::runtime::intersection::*;
+use pipeline::runtime::stage_thread::Stage;
+use pipeline::runtime::stages::intersection::{ClusterPrediction, simulate_profile, train};
+use pipeline::scenario::LoadedScenario;
 use sim::intersection::world::{EGO_LIMITS, STOP_MARGIN_M};
 use sim::intersection::{Approach, IntersectionSpec, JunctionGeometry, JunctionTurn};
 use std::collections::BTreeSet;
@@ -11,7 +16,7 @@ use std::path::Path;
 
 fn shipped() -> LoadedScenario {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/intersection.ron");
-    crate::scenario::load(&path).unwrap()
+    pipeline::scenario::load(&path).unwrap()
 }
 
 #[test]
@@ -35,10 +40,10 @@ fn traffic_alone_never_collides_and_every_manoeuvre_is_learned() {
 
 #[test]
 fn a_recorded_run_writes_every_message_it_counts_and_the_report_streams() {
-    let (dir, options) = crate::runtime::recording_options("intersection-record");
+    let (dir, options) = support::recording_options("intersection-record");
     let outcome = run_intersection_with_stack(&shipped(), &options).unwrap();
     assert!(outcome.report.intersection.as_ref().unwrap().completed);
-    let (messages, topics) = crate::output::run_log::recorded_topics(&dir.join("run.mcap"));
+    let (messages, topics) = output::recording::recorded_topics(&dir.join("run.mcap")).expect("a readable recording");
     assert!(messages > 0);
     assert_eq!(messages, outcome.report.recorded_messages, "the count printed is the count written");
     for topic in ["/map", "/scene", "/ego/pose", "/prediction/status", "/trajectory/status"] {
@@ -47,7 +52,7 @@ fn a_recorded_run_writes_every_message_it_counts_and_the_report_streams() {
     // No localization and no behavior stage at the junction.
     assert!(!topics.contains("/localization/status") && !topics.contains("/behavior/decision"), "{topics:?}");
     // The series: no speed spike where the ego starts its next crossing far from the last.
-    let series = std::fs::read_to_string(dir.join("report").join(crate::output::replay::SERIES_FILE)).unwrap();
+    let series = std::fs::read_to_string(dir.join("report").join(output::replay::SERIES_FILE)).unwrap();
     for line in series.lines() {
         let value: serde_json::Value = serde_json::from_str(line).unwrap();
         let speed_mps = value["v"].as_f64().unwrap();
@@ -63,7 +68,7 @@ fn predictions_are_normalised_per_object() {
     let geometry = Arc::new(JunctionGeometry::new(&spec));
     let model = Arc::new(train(&loaded, &geometry).unwrap());
     let mut stage = ClusterPrediction::new(model, spec.matcher_sigma_m.get(), spec.prediction_horizon_s.get());
-    let mut world = crate::scenario::intersection::world_of(&loaded).unwrap();
+    let mut world = pipeline::scenario::intersection::world_of(&loaded).unwrap();
     let mut checked = 0;
     for tick in 0..(120.0 / TICK_S) as usize {
         world.step(None);

@@ -6,8 +6,8 @@
 //! The planning-cycle times and the wall time are wall-clock measurements (they differ between
 //! runs); every other field is a deterministic function of the file, the vehicle and the seed.
 
-use crate::output::report::Report;
-use crate::output::svg::escape;
+use crate::report::Report;
+use crate::svg::escape;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::Path;
@@ -180,7 +180,7 @@ pub fn index_html(rows: &[CommonRoadRow], summary: &CommonRoadSummary) -> String
 <p>{scenarios} scenarios: {goal} reached the goal, {failed} failed, {errors} could not be run. Planning times are wall clock.</p>
 <table><tr><th>file</th><th>benchmark</th><th>status</th><th>collisions</th><th>states</th><th>planning p50, µs</th><th>planning p99, µs</th><th>wall, s</th></tr>
 "#,
-        style = crate::output::sweep_report::TABLE_STYLE,
+        style = crate::sweep_report::TABLE_STYLE,
         scenarios = summary.scenarios,
         goal = summary.goal_reached,
         failed = summary.failed,

@@ -8,9 +8,9 @@
 //! is copied into the page line by line, so memory does not grow with the drive. The script and
 //! style sheet are `assets/report.js` and `assets/report.css`.
 
-use crate::output::replay::{BEHAVIOR_STATES, REPLAY_FILE, SERIES_FILE, STAGE_NAMES};
-use crate::output::report::Report;
-use crate::output::svg::{Combine, Plot, escape};
+use crate::replay::{BEHAVIOR_STATES, REPLAY_FILE, SERIES_FILE, STAGE_NAMES};
+use crate::report::Report;
+use crate::svg::{Combine, Plot, escape};
 use serde::Deserialize;
 use std::fs::File;
 use std::io::{BufRead, BufReader, BufWriter, Write};
@@ -19,8 +19,8 @@ use std::path::{Path, PathBuf};
 /// The page's name in the report folder.
 pub const REPORT_FILE: &str = "report.html";
 
-const SCRIPT: &str = include_str!("../../assets/report.js");
-const STYLE: &str = include_str!("../../assets/report.css");
+const SCRIPT: &str = include_str!("../assets/report.js");
+const STYLE: &str = include_str!("../assets/report.css");
 
 /// Stage colours, in [`STAGE_NAMES`] order.
 const STAGE_COLORS: [&str; 4] = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728"];

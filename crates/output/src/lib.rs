@@ -1,10 +1,11 @@
 //! What a run leaves behind: the report (`report.json`) and the metrics behind it, the run log
-//! that streams a run's events to the MCAP recording and the report's replay files on their own
-//! thread, `report.html` with its SVG plots, and the sweeps' files (a seed sweep's `index.html`;
-//! a CommonRoad folder sweep's rows, summary and index).
+//! that streams a run's events to the MCAP recording and the report's replay files (on a thread
+//! its caller starts), `report.html` with its SVG plots, and the sweeps' files (a seed sweep's
+//! `index.html`; a CommonRoad folder sweep's rows, summary and index).
 //!
-//! Output reads the stage ports and the report's inputs; it never imports the runtime or the
-//! command line.
+//! The crate takes plain values (a run's name and seed, an estimate, a decision and its
+//! explanation) and knows no runtime, scenario format or command line: drive-stack's `pipeline`
+//! fills these files, and any tool can read them.
 
 pub mod commonroad_sweep;
 pub mod html_report;
@@ -34,3 +35,8 @@ pub fn write_report(dir: &Path, report: &Report) -> std::io::Result<bool> {
     }
     Ok(false)
 }
+
+/// The README's example, run as a doctest.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

@@ -3,8 +3,7 @@
 //! Wall-clock fields (`wall_time_s`, `realtime_factor`, step times) differ between runs; every
 //! other field is a deterministic function of the scenario and seed.
 
-use crate::output::metrics::{MotionMetrics, StageReport};
-use crate::scenario::Scenario;
+use crate::metrics::{MotionMetrics, StageReport};
 use common::messages::{BehaviorDecision, BehaviorState};
 use serde::{Deserialize, Serialize};
 
@@ -98,16 +97,16 @@ pub struct Report {
     pub recorded_messages: u64,
     /// The parking outcome, in parking runs only (left out of highway reports).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub parking: Option<crate::output::sections::ParkingReport>,
+    pub parking: Option<crate::sections::ParkingReport>,
     /// The path-tracking errors, in runs with a bicycle ego only (left out of the others).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tracking: Option<sim::bicycle::TrackingReport>,
     /// The intersection outcome, in intersection runs only (left out of other reports).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub intersection: Option<crate::output::sections::IntersectionReport>,
+    pub intersection: Option<crate::sections::IntersectionReport>,
     /// The CommonRoad outcome, in CommonRoad runs only (left out of other reports).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub commonroad: Option<crate::output::sections::CommonRoadReport>,
+    pub commonroad: Option<crate::sections::CommonRoadReport>,
     /// The CommonRoad solution (the ego's states), written by `pipeline commonroad --solution`.
     #[serde(skip)]
     pub commonroad_solution: Option<commonroad::Solution>,
@@ -157,12 +156,12 @@ impl Report {
         }))
     }
 
-    /// An empty report for a scenario.
+    /// An empty report for the run of scenario `name` with `seed`.
     #[must_use]
-    pub fn new(scenario: &Scenario) -> Self {
+    pub fn new(name: &str, seed: u64) -> Self {
         Self {
-            scenario: scenario.name.clone(),
-            seed: scenario.seed,
+            scenario: name.to_owned(),
+            seed,
             sim_time_s: 0.0,
             wall_time_s: 0.0,
             realtime_factor: 0.0,

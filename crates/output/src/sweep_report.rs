@@ -7,9 +7,8 @@
 //! outside the carriageway or above the speed limit, the larger of acceleration and jerk against
 //! their limits, then the largest localization error.
 
-use crate::output::report::Report;
-use crate::output::svg::escape;
-use crate::scenario::LoadedScenario;
+use crate::report::Report;
+use crate::svg::escape;
 use std::cmp::Ordering;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -115,13 +114,6 @@ impl SweepRow {
         }
         self.seed.cmp(&other.seed)
     }
-}
-
-/// The scenario's acceleration and jerk limits, m/s^2 and m/s^3.
-#[must_use]
-pub fn limits(loaded: &LoadedScenario) -> (f64, f64) {
-    let planner = &loaded.scenario.planner;
-    (planner.max_accel_mps2, planner.max_jerk_mps3)
 }
 
 /// Sorts `rows` worst first under the acceleration and jerk `limits`.

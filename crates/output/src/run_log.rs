@@ -1,5 +1,5 @@
 //! What the runtime tells the outside world while it runs: the MCAP recording
-//! ([`crate::output::recording`]) and the report streams ([`crate::output::replay`]).
+//! ([`crate::recording`]) and the report streams ([`crate::replay`]).
 //!
 //! The simulation thread only collects events ([`RunLog`]: stage steps, stage outputs as `Arc`s,
 //! ticks, frames as owned snapshots) into batches and sends each batch over a bounded channel;
@@ -10,12 +10,12 @@
 //! Each writer stops (with one error in the log) on its first IO error, so a full disk never
 //! ends a run.
 
-use crate::output::recording::{Frame, Recorder, StaticMap, StepTiming};
-use crate::output::replay::{REPLAY_EVERY_TICKS, ReplayHeader, ReplayWriter};
-use crate::ports::{BehaviorOutput, LocalizationOutput};
+use crate::recording::{Frame, Recorder, StaticMap, StepTiming};
+use crate::replay::{REPLAY_EVERY_TICKS, ReplayHeader, ReplayWriter};
+use behavior::planner::Explanation;
 use common::geometry::{OrientedBox, Pose2, Vec2};
 use common::maps::LandmarkMap;
-use common::messages::{PoseEstimate, Predictions, Trajectory};
+use common::messages::{BehaviorDecision, PoseEstimate, Predictions, Trajectory};
 use common::time::Stamp;
 use crossbeam_channel::{Receiver, Sender};
 use std::collections::BTreeMap;
@@ -77,9 +77,9 @@ impl OwnedFrame {
 #[derive(Debug, Clone)]
 enum Event {
     StageStep { index: usize, timing: StepTiming },
-    Localization { now: Stamp, output: LocalizationOutput, error: Option<(f64, f64)> },
+    Localization { now: Stamp, estimate: PoseEstimate, particles: usize, error: Option<(f64, f64)> },
     Prediction { now: Stamp, predictions: Arc<Predictions> },
-    Decision { now: Stamp, output: BehaviorOutput },
+    Decision { now: Stamp, decision: BehaviorDecision, explanation: Option<Arc<Explanation>> },
     Plan { now: Stamp, plan: Arc<Trajectory> },
     Tick { tick: u64, now: Stamp, position: Vec2, dt_s: f64, frame: Option<Box<OwnedFrame>> },
     MotionRestart,
@@ -134,15 +134,16 @@ impl RunLog {
         }
     }
 
-    /// A step of stage `index` (in [`crate::output::replay::STAGE_NAMES`] order) was collected.
+    /// A step of stage `index` (in [`crate::replay::STAGE_NAMES`] order) was collected.
     pub fn stage_step(&mut self, index: usize, timing: StepTiming) {
         self.push(Event::StageStep { index, timing });
     }
 
-    /// A localization output arrived; `error` is its position and heading error against the
-    /// ground truth, when known.
-    pub fn localization(&mut self, now: Stamp, output: &LocalizationOutput, error: Option<(f64, f64)>) {
-        self.push(Event::Localization { now, output: output.clone(), error });
+    /// A localization output arrived: its `estimate` from `particles` particles (0 without a
+    /// particle filter); `error` is its position and heading error against the ground truth,
+    /// when known.
+    pub fn localization(&mut self, now: Stamp, estimate: &PoseEstimate, particles: usize, error: Option<(f64, f64)>) {
+        self.push(Event::Localization { now, estimate: estimate.clone(), particles, error });
     }
 
     /// A prediction output arrived.
@@ -150,9 +151,9 @@ impl RunLog {
         self.push(Event::Prediction { now, predictions: Arc::clone(predictions) });
     }
 
-    /// A behavior output arrived.
-    pub fn decision(&mut self, now: Stamp, output: &BehaviorOutput) {
-        self.push(Event::Decision { now, output: output.clone() });
+    /// A behavior output arrived: the decision and its cost breakdown, when the planner gave one.
+    pub fn decision(&mut self, now: Stamp, decision: &BehaviorDecision, explanation: Option<&Arc<Explanation>>) {
+        self.push(Event::Decision { now, decision: decision.clone(), explanation: explanation.cloned() });
     }
 
     /// A trajectory output arrived.
@@ -277,11 +278,9 @@ impl RunLogSink {
                     replay.stage_step(index, timing);
                 }
             }
-            Event::Localization { now, output, error } => {
+            Event::Localization { now, estimate, particles, error } => {
                 let timing = self.timings[0];
-                self.record(|recorder| {
-                    recorder.record_localization(now, &output.estimate, output.particles.len(), error, timing)
-                });
+                self.record(|recorder| recorder.record_localization(now, &estimate, particles, error, timing));
                 if let (Some(replay), Some((error_m, _))) = (self.replay.as_mut(), error) {
                     replay.localization_error(error_m);
                 }
@@ -290,13 +289,11 @@ impl RunLogSink {
                 let timing = self.timings[1];
                 self.record(|recorder| recorder.record_prediction(now, &predictions, timing));
             }
-            Event::Decision { now, output } => {
+            Event::Decision { now, decision, explanation } => {
                 let timing = self.timings[2];
-                self.record(|recorder| {
-                    recorder.record_decision(now, &output.decision, output.explanation.as_deref(), timing)
-                });
+                self.record(|recorder| recorder.record_decision(now, &decision, explanation.as_deref(), timing));
                 if let Some(replay) = self.replay.as_mut() {
-                    replay.decision(output.decision.state);
+                    replay.decision(decision.state);
                 }
             }
             Event::Plan { now, plan } => {
@@ -345,20 +342,4 @@ impl RunLogSink {
             None => BTreeMap::new(),
         }
     }
-}
-
-/// What tests read back from a recording: the message count in its statistics and the topics
-/// that have messages.
-#[cfg(test)]
-pub(crate) fn recorded_topics(path: &Path) -> (u64, std::collections::BTreeSet<String>) {
-    let bytes = std::fs::read(path).expect("the recording exists");
-    let summary = mcap::Summary::read(&bytes).expect("a readable recording").expect("a summary");
-    let stats = summary.stats.expect("statistics");
-    let topics = summary
-        .channels
-        .values()
-        .filter(|channel| stats.channel_message_counts.get(&channel.id).is_some_and(|count| *count > 0))
-        .map(|channel| channel.topic.clone())
-        .collect();
-    (stats.message_count, topics)
 }
