@@ -428,8 +428,8 @@ fn check_planner(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<Scenari
     let bicycle = loaded.scenario.ego.motion.replan_error_m().is_some();
     for (field, value, default, owner) in [
         ("speed_limit_mps", planner.speed_limit_mps, defaults.speed_limit_mps, Some("road.speed_limit_mps")),
-        ("vehicle_length_m", planner.vehicle_length_m, defaults.vehicle_length_m, Some("ego.length_m")),
-        ("vehicle_width_m", planner.vehicle_width_m, defaults.vehicle_width_m, Some("ego.width_m")),
+        ("ego_length_m", planner.ego_length_m, defaults.ego_length_m, Some("ego.length_m")),
+        ("ego_width_m", planner.ego_width_m, defaults.ego_width_m, Some("ego.width_m")),
         (
             "stitch_tolerance_m",
             planner.stitch_tolerance_m,
@@ -583,7 +583,7 @@ mod tests {
         let unknown = with("FrenetPlannerConfig(colour: 1)");
         assert_eq!(unknown.len(), 1, "{unknown:?}");
         assert!(unknown[0].starts_with("s.ron:3:") && unknown[0].contains("colour"), "{unknown:?}");
-        let owned = with("(\n        speed_limit_mps: 30.0,\n        vehicle_width_m: 2.5,\n    )");
+        let owned = with("(\n        speed_limit_mps: 30.0,\n        ego_width_m: 2.5,\n    )");
         assert_eq!(owned.len(), 2, "{owned:?}");
         assert!(owned[0].starts_with("s.ron:4:") && owned[0].contains("set by road.speed_limit_mps"), "{owned:?}");
         assert!(owned[1].starts_with("s.ron:5:") && owned[1].contains("set by ego.width_m"), "{owned:?}");

@@ -97,9 +97,9 @@ pub struct FrenetPlannerConfig {
     /// changes are not ramped (they may need to speed up into their gap).
     pub comfort_accel_mps2: f64,
     /// Ego length, metres.
-    pub vehicle_length_m: f64,
+    pub ego_length_m: f64,
     /// Ego width, metres.
-    pub vehicle_width_m: f64,
+    pub ego_width_m: f64,
     /// Ego box inflation ahead and behind for the collision check, metres each.
     pub collision_margin_long_m: f64,
     /// Ego box inflation on each side for the collision check, metres.
@@ -121,8 +121,10 @@ pub struct FrenetPlannerConfig {
     pub stitch_tolerance_m: f64,
     /// An ego state older than this (without a plan to stitch to) makes the plan degraded, seconds.
     pub max_ego_age_s: f64,
-    /// Size used for objects whose reported size is not positive and finite: length, width, metres.
-    pub default_object_size_m: (f64, f64),
+    /// Length used for objects whose reported length is not positive and finite, metres.
+    pub default_object_length_m: f64,
+    /// Width used for objects whose reported width is not positive and finite, metres.
+    pub default_object_width_m: f64,
     /// Cost weights.
     pub weights: CostWeights,
 }
@@ -145,8 +147,8 @@ impl Default for FrenetPlannerConfig {
             follow_offsets_m: vec![-4.0, -2.0, 0.0, 2.0],
             low_speed_mps: 3.0,
             comfort_accel_mps2: 2.5,
-            vehicle_length_m: 4.8,
-            vehicle_width_m: 2.0,
+            ego_length_m: 4.8,
+            ego_width_m: 2.0,
             collision_margin_long_m: 0.5,
             collision_margin_lat_m: 0.2,
             min_gap_m: 2.0,
@@ -157,7 +159,8 @@ impl Default for FrenetPlannerConfig {
             max_checked: 64,
             stitch_tolerance_m: 1.0,
             max_ego_age_s: 1.0,
-            default_object_size_m: (4.8, 2.0),
+            default_object_length_m: 4.8,
+            default_object_width_m: 2.0,
             weights: CostWeights::default(),
         }
     }
@@ -220,8 +223,8 @@ impl FrenetPlannerConfig {
     /// The vehicle, the gaps, the inputs' tolerances and the check budget.
     fn validate_vehicle_and_gaps(&self) -> Result<(), ConfigError> {
         non_negative("low_speed_mps", self.low_speed_mps)?;
-        positive("vehicle_length_m", self.vehicle_length_m)?;
-        positive("vehicle_width_m", self.vehicle_width_m)?;
+        positive("ego_length_m", self.ego_length_m)?;
+        positive("ego_width_m", self.ego_width_m)?;
         non_negative("collision_margin_long_m", self.collision_margin_long_m)?;
         non_negative("collision_margin_lat_m", self.collision_margin_lat_m)?;
         non_negative("min_gap_m", self.min_gap_m)?;
@@ -232,8 +235,8 @@ impl FrenetPlannerConfig {
         non_negative("min_hypothesis_probability", self.min_hypothesis_probability)?;
         positive("stitch_tolerance_m", self.stitch_tolerance_m)?;
         positive("max_ego_age_s", self.max_ego_age_s)?;
-        positive("default_object_size_m.0", self.default_object_size_m.0)?;
-        positive("default_object_size_m.1", self.default_object_size_m.1)?;
+        positive("default_object_length_m", self.default_object_length_m)?;
+        positive("default_object_width_m", self.default_object_width_m)?;
         if self.max_checked == 0 {
             return Err(ConfigError { field: "max_checked", problem: "must be at least 1".into() });
         }

@@ -98,12 +98,12 @@ pub(super) fn pair_cost(weights: &CostWeights, lateral: f64, longitudinal: f64) 
     weights.lateral * lateral + weights.longitudinal * longitudinal
 }
 
-/// Time the body (of width `vehicle_width_m`) spends across a lane line while following
+/// Time the body (of width `ego_width_m`) spends across a lane line while following
 /// `polynomial`, seconds, sampled every 0.1 s: where its centre is more than half a lane minus
 /// half the width off the nearest lane centre.
-pub(super) fn straddle_s(polynomial: &Polynomial, lanes: Lanes, vehicle_width_m: f64) -> f64 {
+pub(super) fn straddle_s(polynomial: &Polynomial, lanes: Lanes, ego_width_m: f64) -> f64 {
     const STEP_S: f64 = 0.1;
-    let allowed_m = 0.5 * lanes.width_m - 0.5 * vehicle_width_m;
+    let allowed_m = 0.5 * lanes.width_m - 0.5 * ego_width_m;
     let samples = (polynomial.duration_s / STEP_S).ceil().max(0.0) as usize;
     let across = (0..samples)
         .filter(|&i| {

@@ -232,7 +232,7 @@ impl FrenetPlanner {
         for (index, track) in self.tracks.iter().enumerate() {
             let sample = self.sample(index, k);
             let ahead = sample.s_m - ego.s_m;
-            let half_lengths = 0.5 * (track.length_m + config.vehicle_length_m);
+            let half_lengths = 0.5 * (track.length_m + config.ego_length_m);
             let reach = half_lengths
                 + config.collision_margin_long_m
                 + config.min_gap_m
@@ -288,9 +288,9 @@ impl FrenetPlanner {
         let lanes = road.lanes();
         let k = ego.k;
         let ahead = sample.s_m - ego.s_m;
-        let half_lengths = 0.5 * (track.length_m + config.vehicle_length_m);
-        let lateral_overlap = (sample.d_m - ego.d_m).abs()
-            < 0.5 * (track.width_m + config.vehicle_width_m) + config.collision_margin_lat_m;
+        let half_lengths = 0.5 * (track.length_m + config.ego_length_m);
+        let lateral_overlap =
+            (sample.d_m - ego.d_m).abs() < 0.5 * (track.width_m + config.ego_width_m) + config.collision_margin_lat_m;
         if !lateral_overlap || self.crosses_the_road(road, index, k, sample) {
             (0.0, f64::INFINITY)
         } else if ahead > 0.0 {
@@ -344,8 +344,8 @@ struct Footprint {
 
 impl Footprint {
     fn new(config: &FrenetPlannerConfig) -> Self {
-        let length_m = config.vehicle_length_m + 2.0 * config.collision_margin_long_m;
-        let width_m = config.vehicle_width_m + 2.0 * config.collision_margin_lat_m;
+        let length_m = config.ego_length_m + 2.0 * config.collision_margin_long_m;
+        let width_m = config.ego_width_m + 2.0 * config.collision_margin_lat_m;
         Self { length_m, width_m, radius_m: 0.5 * length_m.hypot(width_m) }
     }
 }

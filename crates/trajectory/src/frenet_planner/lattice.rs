@@ -187,7 +187,7 @@ impl FrenetPlanner {
         }
         let centre = lanes.center_d(lane);
         // An offset never ends with the body beyond the carriageway's outer lane lines.
-        let half_width_m = 0.5 * config.vehicle_width_m + config.collision_margin_lat_m;
+        let half_width_m = 0.5 * config.ego_width_m + config.collision_margin_lat_m;
         let inside = half_width_m..=(lanes.total_width_m() - half_width_m);
         let mut ends: Vec<f64> = if lane == goal.target_lane && !low_speed {
             config
@@ -225,7 +225,7 @@ impl FrenetPlanner {
                     continue;
                 };
                 let delay_s = setup.committed_left_s.map_or(0.0, |left| (duration - left).max(0.0));
-                let straddle = straddle_s(&polynomial, lanes, config.vehicle_width_m);
+                let straddle = straddle_s(&polynomial, lanes, config.ego_width_m);
                 let terms = Lateral { duration, offset_m: d_end - setup.centre, lane_gap: setup.lane_gap, delay_s };
                 let cost = lateral_cost(weights, &polynomial, &terms, straddle);
                 let plausible = within_frenet_limits(&polynomial, config, false, f64::INFINITY);
@@ -314,7 +314,7 @@ impl FrenetPlanner {
             .map(|&duration| {
                 constraining.map(|leader| {
                     let (s_leader, _) = self.track_s_at(leader.track, duration);
-                    s_leader - leader.gap_m - 0.5 * (self.tracks[leader.track].length_m + config.vehicle_length_m)
+                    s_leader - leader.gap_m - 0.5 * (self.tracks[leader.track].length_m + config.ego_length_m)
                 })
             })
             .collect()
@@ -369,7 +369,7 @@ impl FrenetPlanner {
                 if end_speed * speeds.factor > goal.desired_mps + 0.5 {
                     continue;
                 }
-                let follow_s = s_leader - leader.gap_m - 0.5 * (leader_length + config.vehicle_length_m);
+                let follow_s = s_leader - leader.gap_m - 0.5 * (leader_length + config.ego_length_m);
                 for &offset in &config.follow_offsets_m {
                     let s_end = follow_s + offset;
                     if s_end <= start.s.position {

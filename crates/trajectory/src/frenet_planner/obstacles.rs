@@ -75,7 +75,7 @@ impl FrenetPlanner {
     /// Returns how many trajectories were dropped for non-finite values.
     fn push_object_tracks(&mut self, prediction: &ObjectPrediction, stamp: Stamp, cycle: TrackCycle<'_>) -> usize {
         let object = &prediction.object;
-        let (default_length, default_width) = self.config.default_object_size_m;
+        let (default_length, default_width) = (self.config.default_object_length_m, self.config.default_object_width_m);
         let size = |value: f64, default: f64| if value.is_finite() && value > 0.0 { value } else { default };
         let length_m = size(object.length_m, default_length);
         let width_m = size(object.width_m, default_width);
@@ -149,7 +149,7 @@ impl FrenetPlanner {
         }
         let start = self.samples[first];
         // Entirely behind the ego (not overlapping it) at the start.
-        let behind_m = 0.5 * (track.length_m + self.config.vehicle_length_m);
+        let behind_m = 0.5 * (track.length_m + self.config.ego_length_m);
         track.follower = start.s_m < s0 - behind_m && road.lanes().lane_of(start.d_m) == Some(start_lane);
         self.tracks.push(track);
     }

@@ -200,8 +200,8 @@ pub fn planner_config(scenario: &Scenario, world: &ReplayWorld) -> trajectory::f
     let (_, max_speed_mps) = speeds(world);
     trajectory::frenet_planner::FrenetPlannerConfig {
         speed_limit_mps: max_speed_mps,
-        vehicle_length_m: vehicle.length_m,
-        vehicle_width_m: vehicle.width_m,
+        ego_length_m: vehicle.length_m,
+        ego_width_m: vehicle.width_m,
         // The vehicle's friction circle (the checker's `a_max`), less a margin for the tracking.
         max_accel_mps2: VEHICLE_ACCEL_FRACTION * vehicle.acceleration_max_mps2,
         ..scenario.planner.clone()

@@ -194,8 +194,8 @@ pub fn build_stack(
     let trajectory_config = trajectory::frenet_planner::FrenetPlannerConfig {
         speed_limit_mps,
         stitch_tolerance_m: scenario.ego.motion.replan_error_m().unwrap_or(scenario.planner.stitch_tolerance_m),
-        vehicle_length_m: scenario.ego.length_m.get(),
-        vehicle_width_m: scenario.ego.width_m.get(),
+        ego_length_m: scenario.ego.length_m.get(),
+        ego_width_m: scenario.ego.width_m.get(),
         ..scenario.planner.clone()
     };
     let frenet_planner = trajectory::frenet_planner::FrenetPlanner::new(trajectory_config)
