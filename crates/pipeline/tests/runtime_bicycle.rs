@@ -58,14 +58,14 @@ fn the_motion_option_parses_with_defaults_and_is_checked() {
 /// `highway-bicycle.ron` for a tenth of a lap with edits applied.
 fn short_bicycle_run(edits: &[(&str, &str)]) -> output::report::Report {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
-    let mut text = std::fs::read_to_string(dir.join("highway-bicycle.ron")).unwrap();
+    let mut text = std::fs::read_to_string(dir.join("highway-bicycle.ron")).expect("valid test input");
     for (from, to) in [("laps: Some(1.0)", "laps: Some(0.1)")].iter().chain(edits) {
         assert!(text.contains(from), "{from}");
         text = text.replace(from, to);
     }
-    let loaded = pipeline::scenario::parse(&text, "bicycle.ron", &dir).unwrap();
-    let outcome =
-        pipeline::runtime::stages::run_with_stack(&loaded, &pipeline::runtime::RunOptions::default()).unwrap();
+    let loaded = pipeline::scenario::parse(&text, "bicycle.ron", &dir).expect("valid test input");
+    let outcome = pipeline::runtime::stages::run_with_stack(&loaded, &pipeline::runtime::RunOptions::default())
+        .expect("valid test input");
     assert_eq!(outcome.ending, pipeline::runtime::Ending::Completed);
     outcome.report
 }

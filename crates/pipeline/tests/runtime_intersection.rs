@@ -16,7 +16,7 @@ use std::path::Path;
 
 fn shipped() -> LoadedScenario {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/intersection.ron");
-    pipeline::scenario::load(&path).unwrap()
+    pipeline::scenario::load(&path).expect("valid test input")
 }
 
 #[test]

@@ -20,18 +20,19 @@ use std::path::Path;
 use std::sync::Arc;
 
 fn shipped_text() -> String {
-    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/parking.ron")).unwrap()
+    std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/parking.ron"))
+        .expect("valid test input")
 }
 
 fn load(text: &str, base_dir: &Path) -> LoadedScenario {
-    pipeline::scenario::parse(text, "parking-test.ron", base_dir).unwrap()
+    pipeline::scenario::parse(text, "parking-test.ron", base_dir).expect("valid test input")
 }
 
 /// The shipped scenario with its generated lot replaced by `lot` (RON).
 fn with_lot(lot: &str) -> String {
     let text = shipped_text();
-    let start = text.find("lot: Generated(").unwrap();
-    let end = start + text[start..].find("\n        ),\n").unwrap() + "\n        ),\n".len();
+    let start = text.find("lot: Generated(").expect("valid test input");
+    let end = start + text[start..].find("\n        ),\n").expect("valid test input") + "\n        ),\n".len();
     format!("{}lot: {lot},\n{}", &text[..start], &text[end..])
 }
 

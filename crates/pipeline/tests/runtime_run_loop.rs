@@ -114,11 +114,11 @@ impl Stage for LaneFollower {
 }
 
 fn loaded() -> LoadedScenario {
-    pipeline::scenario::parse(SCENARIO, "runtime-test.ron", Path::new(".")).unwrap()
+    pipeline::scenario::parse(SCENARIO, "runtime-test.ron", Path::new(".")).expect("valid test input")
 }
 
 fn stages(loaded: &LoadedScenario, panic_after: Option<u32>) -> Stages<TrajectoryStageInput, Arc<Trajectory>> {
-    let world = pipeline::runtime::highway::world_of(loaded).unwrap();
+    let world = pipeline::runtime::highway::world_of(loaded).expect("valid test input");
     Stages::none()
         .localization(GpsEcho(world.ego.pose))
         .prediction(EmptyPredictor { panic_after, steps: 0 })
@@ -136,15 +136,15 @@ fn run(
 }
 
 fn deterministic_json(report: &Report) -> String {
-    let mut value = serde_json::to_value(report).unwrap();
-    let object = value.as_object_mut().unwrap();
+    let mut value = serde_json::to_value(report).expect("valid test input");
+    let object = value.as_object_mut().expect("valid test input");
     object.remove("wall_time_s");
     object.remove("peak_rss_mb");
     object.remove("realtime_factor");
     // Peak memory is the whole test process's, which parallel tests raise (not deterministic).
     object.remove("peak_rss_mb");
     for stage in ["localization", "prediction", "behavior", "trajectory"] {
-        let stage = object["stages"][stage].as_object_mut().unwrap();
+        let stage = object["stages"][stage].as_object_mut().expect("valid test input");
         stage.remove("step_p50_us");
         stage.remove("step_p99_us");
     }

@@ -237,6 +237,12 @@ fn update_worst(worst: &mut Vec<Worst>, report: &Report, seed: u64) {
     }
 }
 
+/// The scenario's acceleration and jerk limits (its planner's), m/s^2 and m/s^3: what the sweep's
+/// index judges a seed's peaks against.
+fn scenario_limits(loaded: &LoadedScenario) -> (f64, f64) {
+    (loaded.scenario.planner.max_accel_mps2, loaded.scenario.planner.max_jerk_mps3)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -270,10 +276,4 @@ mod tests {
         assert_eq!(runs.lines().filter(|line| line.contains("\"parking\"")).count(), 2, "reports kept: {runs}");
         let _ = std::fs::remove_dir_all(&dir);
     }
-}
-
-/// The scenario's acceleration and jerk limits (its planner's), m/s^2 and m/s^3: what the sweep's
-/// index judges a seed's peaks against.
-fn scenario_limits(loaded: &LoadedScenario) -> (f64, f64) {
-    (loaded.scenario.planner.max_accel_mps2, loaded.scenario.planner.max_jerk_mps3)
 }
