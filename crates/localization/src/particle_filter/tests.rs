@@ -205,7 +205,8 @@ fn heading_lead_turns_the_direction_of_motion() {
 #[test]
 fn empty_map_is_a_configuration_error() {
     let error = ParticleFilter::new(ParticleFilterConfig::default(), LandmarkMap::new(Vec::new()), 1).unwrap_err();
-    assert!(error.to_string().contains("map is empty"), "{error}");
+    assert_eq!(error.field, "map", "{error}");
+    assert!(error.to_string().contains("`map` is empty"), "{error}");
 }
 
 /// Regression: the output of a cloud split 70/30 between two places 50 m apart was their
