@@ -135,7 +135,7 @@ fn regression_stopped_vehicle_seed_64_pull_out_keeps_the_lateral_motion() {
 
 /// Regression, stopped-vehicle seed 111 (stood 9 m behind the stopped car for 550 s in
 /// `LaneChangeRight`): a restarted pull-out hold ate the room, the planner refused the change
-/// and behavior kept asking for it.
+/// and behavior kept asking for it. (Pull-outs are moves along the distance now, with no hold.)
 #[test]
 fn regression_stopped_vehicle_seed_111_pull_out_keeps_its_timing() {
     assert_seed_keeps_the_limits("stopped-vehicle", 111, 4400.0);
@@ -159,4 +159,39 @@ fn regression_stopped_vehicle_seed_99_does_not_creep_into_a_deadlock() {
 #[test]
 fn regression_cut_in_seed_30_pull_out_after_the_emergency_stop() {
     assert_seed_keeps_the_limits("cut-in", 30, 4400.0);
+}
+
+/// Regression, stopped-vehicle seeds 176, 183 and 411 (stood 11 m behind the stopped car for the
+/// rest of the run while behavior asked left and right in turn): a lateral move timed from a
+/// standstill cannot clear a standing car that close within the curvature limit, and its fast
+/// partners failed first, after which the search skipped it. Pull-outs are quintics along the
+/// distance travelled, rolling at 2-5 m/s.
+#[test]
+fn regression_stopped_vehicle_seed_176_pulls_out_from_eleven_metres() {
+    assert_seed_keeps_the_limits("stopped-vehicle", 176, 4400.0);
+}
+
+/// Regression, cut-in seeds 22 and 23 (18.4 m/s^3 at 40.28 s): a car cut in while the ego was
+/// half-way through its lane change, and braking was only offered in the start lane, whose
+/// candidates turn back across the line. Braking is offered in the lane the change is committed
+/// to as well.
+#[test]
+fn regression_cut_in_seed_22_brakes_in_the_committed_lane() {
+    assert_seed_keeps_the_limits("cut-in", 22, 4400.0);
+}
+
+/// Regression, cut-in seed 653 (4.1 s across the line): the estimate's noise flipped the ego's
+/// lane at the line, and with it what keep lane and prepare meant, so a finished change was
+/// taken back. The ego's lane has a hysteresis, and a change is complete only with the body in
+/// the new lane.
+#[test]
+fn regression_cut_in_seed_653_does_not_straddle_the_line() {
+    assert_seed_keeps_the_limits("cut-in", 653, 4400.0);
+}
+
+/// Regression, highway-dense seed 626 (3.8 s across the line): the change completed when the
+/// centre crossed the line and the next decision prepared the way back; see seed 653.
+#[test]
+fn regression_highway_dense_seed_626_completes_a_change_inside_the_lane() {
+    assert_seed_keeps_the_limits("highway-dense", 626, 4400.0);
 }

@@ -38,11 +38,21 @@ pub(super) struct CheckedInput {
     pub(super) stale: bool,
 }
 
-/// Checks and repairs the input; `last_lane` is the fallback lane for a non-finite ego state.
+/// How far past a lane line the ego's centre must be before it counts as in the next lane,
+/// metres: the lane the planner holds (`held_lane`) is kept within this margin of its lines.
+/// Without it the estimate's noise (centimetres, p99 about 0.1 m) flipped the ego's lane at every
+/// decision while a lane change crossed the line, and with it the lane keep lane aims at, the side
+/// a prepare state looks at and whether the change was complete: highway-dense seed 626 turned a
+/// finished change back from the line and straddled it for 3.8 s.
+pub(super) const LANE_HYSTERESIS_M: f64 = 0.5;
+
+/// Checks and repairs the input; `last_lane` is the fallback lane for a non-finite ego state and
+/// `held_lane` the lane the ego was in at the last decision (see [`LANE_HYSTERESIS_M`]).
 pub(super) fn check_input(
     config: &PlannerConfig,
     input: &BehaviorInput<'_>,
     last_lane: usize,
+    held_lane: Option<usize>,
     problems: &mut Vec<String>,
 ) -> Result<CheckedInput, Unusable> {
     let lanes = usable_lanes(input.lanes, problems)?;
@@ -54,7 +64,7 @@ pub(super) fn check_input(
     let stamp = input.stamp;
     let loop_length_m = usable_loop_length(input.closed_road_length_m, problems);
     let ego = advanced_ego(config, input, loop_length_m, problems);
-    let ego_lane = ego_lane_of(lanes, ego.d_m, problems);
+    let ego_lane = ego_lane_of(lanes, ego.d_m, held_lane, problems);
     let speed_limit_mps = usable_speed_limit(config, input.speed_limit_mps, &ego, problems);
     let goal = usable_goal(input.goal, lanes, problems);
     let prediction_age_s = stamp.since(input.predictions.stamp).as_secs_f64();
@@ -117,7 +127,15 @@ fn advanced_ego(
     ego
 }
 
-fn ego_lane_of(lanes: Lanes, ego_d_m: f64, problems: &mut Vec<String>) -> usize {
+/// The lane of the ego's centre, the held lane while the centre is within [`LANE_HYSTERESIS_M`]
+/// of it.
+fn ego_lane_of(lanes: Lanes, ego_d_m: f64, held_lane: Option<usize>, problems: &mut Vec<String>) -> usize {
+    if let Some(held) = held_lane.filter(|lane| *lane < lanes.count) {
+        let (left_line_m, right_line_m) = (lanes.width_m * held as f64, lanes.width_m * (held + 1) as f64);
+        if (left_line_m - LANE_HYSTERESIS_M..=right_line_m + LANE_HYSTERESIS_M).contains(&ego_d_m) {
+            return held;
+        }
+    }
     match lanes.lane_of(ego_d_m) {
         Some(lane) => lane,
         None => {

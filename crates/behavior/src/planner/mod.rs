@@ -16,8 +16,12 @@
 //! occupies both lanes for the whole move (`lane_change_duration_s` per lane width), then the
 //! target lane.
 //!
-//! Hysteresis: a lane change back against the last completed one pays the decaying `reversal`
-//! cost, and turning back from a lane change under way pays it in full (commitment). A prepare
+//! Hysteresis: the ego's lane is the one it was in until its centre is `LANE_HYSTERESIS_M` past a
+//! line (the estimate's noise does not flip it at the line); a lane change is complete only once
+//! the body is inside the new lane; a lane change back against the last completed one pays the
+//! decaying `reversal` cost, and turning back from a lane change under way pays it in full
+//! (commitment; past its point of no return only a risk that turning back clearly avoids stops
+//! it). A prepare
 //! state is abandoned when it is no longer the cheapest (typically because its gap closed) or
 //! after `max_prepare_s`; a lane change the trajectory planner refused (no lateral progress for
 //! `states::REFUSED_AFTER_S` at a standstill: no pull-out it could check) is abandoned, and its
@@ -104,6 +108,8 @@ pub struct BehaviorPlanner {
     config: PlannerConfig,
     state: BehaviorState,
     change_target: Option<usize>,
+    /// The lane the ego was in at the last decision (`frame::LANE_HYSTERESIS_M`).
+    held_lane: Option<usize>,
     prepare_since: Option<Stamp>,
     /// Since when the lane change under way has stood in its lane (`states::standing_since`).
     change_standing_since: Option<Stamp>,
@@ -123,6 +129,7 @@ impl BehaviorPlanner {
             config,
             state: BehaviorState::KeepLane,
             change_target: None,
+            held_lane: None,
             prepare_since: None,
             change_standing_since: None,
             refused: None,
@@ -193,11 +200,13 @@ impl BehaviorPlanner {
     /// One decision. Never panics; every number in the output is finite.
     pub fn step(&mut self, input: &BehaviorInput<'_>) -> BehaviorDecision {
         let mut problems: Vec<String> = Vec::new();
-        let checked = match frame::check_input(&self.config, input, self.change_target.unwrap_or(0), &mut problems) {
+        let last_lane = self.change_target.unwrap_or(0);
+        let checked = match frame::check_input(&self.config, input, last_lane, self.held_lane, &mut problems) {
             Ok(checked) => checked,
             Err(unusable) => return self.fallback(input.stamp, unusable.lane, input.ego.speed_mps, unusable.reason),
         };
         let (stamp, ego_lane) = (checked.stamp, checked.ego_lane);
+        self.held_lane = Some(ego_lane);
         let config = &self.config;
         let grid = Grid::new(config);
         build_scene(&mut self.scene, input.predictions, &checked, grid, config, &mut problems);
@@ -269,6 +278,7 @@ impl Candidates<'_> {
     ) -> Option<(usize, Option<FollowTarget>)> {
         let mut best: Option<(usize, f64, Option<FollowTarget>)> = None;
         let mut committed: Option<(usize, Option<FollowTarget>)> = None;
+        let mut keep_lane: Option<usize> = None;
         for &state in successors {
             let Some(target) = states::successor_target(state, change_target, frame.lanes, frame.ego_lane) else {
                 continue;
@@ -281,9 +291,16 @@ impl Candidates<'_> {
             }
             if frame.abandoning_change
                 && state == previous
-                && states::carries_on(&candidate.terms, frame.past_no_return)
+                && states::carries_on(
+                    &candidate.terms,
+                    frame.past_no_return,
+                    keep_lane.map(|keep| &self.explanation.candidates[keep].terms),
+                )
             {
                 committed = Some((index, follow));
+            }
+            if state == BehaviorState::KeepLane {
+                keep_lane = Some(index);
             }
             self.explanation.candidates.push(candidate);
         }

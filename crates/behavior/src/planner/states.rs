@@ -121,10 +121,14 @@ impl ChangeStatus {
                 planned_target.filter(|lane| *lane < lanes.count)
             }
         };
-        let complete = is_change(previous) && target.is_none_or(|target| target == ego_lane);
+        let complete =
+            is_change(previous) && target.is_none_or(|target| target == ego_lane && settled(config, checked));
         let abandoning = is_change(previous) && !complete;
         let past_no_return = abandoning
             && target.is_some_and(|target| {
+                if target == ego_lane {
+                    return true;
+                }
                 let line_d = lanes.width_m * (ego_lane.max(target)) as f64;
                 let body_to_line_m = (checked.ego.d_m - line_d).abs() - 0.5 * config.ego_width_m;
                 let d_dot_mps = checked.ego.d_dot_mps;
@@ -134,6 +138,15 @@ impl ChangeStatus {
             });
         Self { target, complete, abandoning, past_no_return }
     }
+}
+
+/// Whether the ego's body is inside its lane (not over a line), with at least a quarter lane of
+/// play on a lane narrower than the car plus half a lane: a lane change is complete only then,
+/// so no new one (back, typically) can start while the car still straddles the line it crossed.
+fn settled(config: &PlannerConfig, checked: &CheckedInput) -> bool {
+    let lanes = checked.lanes;
+    let play_m = (0.5 * (lanes.width_m - config.ego_width_m)).max(0.25 * lanes.width_m);
+    (checked.ego.d_m - lanes.center_d(checked.ego_lane)).abs() <= play_m
 }
 
 /// The lane a successor aims at, `None` when there is no such lane.
@@ -219,12 +232,29 @@ pub(super) fn rest_refused_side(successors: &mut Vec<BehaviorState>, refused: Op
     }
 }
 
+/// How much safer turning back must be, past a lane change's point of no return, to be chosen:
+/// the sum of the collision, buffer, time-to-collision and off-road costs (each in [0, 1]) of the
+/// change must exceed keep lane's by this much. The rough trajectories' risk flickers by about
+/// 0.1 from one decision to the next (cut-in seed 72: a time-to-collision cost of 0.079 turned
+/// the change back at the line, the next decision took it up again, 4.1 s straddling); a close
+/// call that only the change has costs 0.3 and more.
+pub(super) const TURN_BACK_MARGIN: f64 = 0.25;
+
 /// A lane change under way that is still safe, feasible and legal is carried on, whatever its
 /// comfort and efficiency costs: turning back half-way only for those leaves the car straddling
 /// the line (seen as a 5.1 s straddle on a highway sweep). Past the point of no return only a
-/// safety problem stops it.
-pub(super) fn carries_on(terms: &crate::cost::CostTerms, past_no_return: bool) -> bool {
-    terms.is_safe_feasible_and_legal() || (past_no_return && terms.is_safe())
+/// safety problem that turning back (`keep_lane`, the keep-lane candidate's terms) clearly
+/// avoids ([`TURN_BACK_MARGIN`]) stops it: one that keep lane has too (a close leader both
+/// candidates follow, an object in the lane the body already reaches into) is no reason to cross
+/// the line twice, as highway-dense seed 106 did, straddling it for 3.6 s.
+pub(super) fn carries_on(
+    terms: &crate::cost::CostTerms,
+    past_no_return: bool,
+    keep_lane: Option<&crate::cost::CostTerms>,
+) -> bool {
+    let risk = |t: &crate::cost::CostTerms| t.collision + t.buffer + t.time_to_collision + t.off_road;
+    let turning_back_is_safer = keep_lane.is_none_or(|keep| risk(keep) + TURN_BACK_MARGIN < risk(terms));
+    terms.is_safe_feasible_and_legal() || (past_no_return && (terms.is_safe() || !turning_back_is_safer))
 }
 
 /// The turn signal of a state.

@@ -89,3 +89,18 @@ fn a_lane_change_standing_in_its_lane_is_refused_and_its_side_rests() {
     rest_refused_side(&mut later, refused, Stamp::from_secs_f64(14.0 + REFUSED_SIDE_REST_S));
     assert_eq!(later.len(), 3);
 }
+
+#[test]
+fn past_the_point_of_no_return_only_a_clearly_safer_turn_back_stops_a_lane_change() {
+    use super::states::{TURN_BACK_MARGIN, carries_on};
+    use crate::cost::CostTerms;
+    let with = |buffer: f64, time_to_collision: f64| CostTerms { buffer, time_to_collision, ..CostTerms::splat(0.0) };
+    // Cut-in seed 72: the same close leader for both, a flicker of time-to-collision on the change.
+    let keep = with(0.3174, 0.0);
+    assert!(carries_on(&with(0.3174, 0.0787), true, Some(&keep)));
+    // A risk only the change has, well above the flicker: turn back.
+    assert!(!carries_on(&with(0.3174, TURN_BACK_MARGIN + 0.1), true, Some(&keep)));
+    // Before the point of no return any safety cost may stop it; a safe change always carries on.
+    assert!(!carries_on(&with(0.3174, 0.0787), false, Some(&keep)));
+    assert!(carries_on(&CostTerms::splat(0.0), false, Some(&keep)));
+}

@@ -1,6 +1,7 @@
 //! The lattice's cost terms, each in closed form (Werling et al.): lateral
 //! `C_d = jerk * J_d + time * T_d + lateral_offset * (d_T - lane centre)^2 + lane * |lane - target|
-//! + lateral_delay * delay + straddle * time across a lane line`, longitudinal
+//! + lateral_delay * delay + straddle * time across a lane line` (a move along the distance as if
+//! driven at the pull-out's rolling speed), longitudinal
 //! `C_s = jerk * J_s + time * T_s + speed * (v_T - v_ref)^2 + follow_distance * offset^2`, and a
 //! pair's `lateral * C_d + longitudinal * C_s` (see [`CostWeights`]).
 //!
@@ -8,6 +9,7 @@
 
 use super::config::CostWeights;
 use super::lane_table::nearest_lane;
+use super::lateral::DistancePath;
 use crate::braking::BrakingProfile;
 use crate::jmt::{Polynomial, jerk_squared_integral};
 use common::frenet::Lanes;
@@ -37,15 +39,21 @@ pub(super) fn lateral_cost(weights: &CostWeights, polynomial: &Polynomial, terms
         + weights.straddle * straddle_s
 }
 
-/// A pull-out: its waiting time counts as horizon.
-pub(super) fn pull_out_lateral_cost(
+/// A lateral move along the distance, priced as the same path driven at `rolling_mps`: its
+/// jerk integral in time is `v^5` times the one along the distance, its horizon the time the
+/// rest of it takes; plus the offset and lane terms.
+pub(super) fn distance_lateral_cost(
     weights: &CostWeights,
-    polynomial: &Polynomial,
-    delay_s: f64,
-    duration: f64,
+    path: &DistancePath,
+    rolling_mps: f64,
+    offset_m: f64,
     lane_gap: f64,
+    s_now_m: f64,
 ) -> f64 {
-    weights.jerk * jerk_squared_integral(polynomial) + weights.time * (delay_s + duration) + weights.lane * lane_gap
+    weights.jerk * rolling_mps.powi(5) * jerk_squared_integral(&path.polynomial)
+        + weights.time * path.left_m(s_now_m) / rolling_mps
+        + weights.lateral_offset * offset_m.powi(2)
+        + weights.lane * lane_gap
 }
 
 /// A speed-keeping (or stopping) quartic's terms besides its jerk integral.

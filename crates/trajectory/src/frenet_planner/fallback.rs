@@ -94,7 +94,7 @@ impl FailureLog {
 }
 
 impl FrenetPlanner {
-    /// Always tries braking in the start lane (cheapest first) before giving up: the lattice's
+    /// Always tries braking in the start lane and a committed change's lane (cheapest first) before giving up: the lattice's
     /// stopping candidates not tried yet, then the emergency profiles. Returns the pair that
     /// passes, if any.
     pub(super) fn check_braking(
@@ -111,14 +111,29 @@ impl FrenetPlanner {
                 let pair = self.pairs[ranked.index as usize];
                 !self.tried[ranked.index as usize]
                     && self.longitudinal[pair.longitudinal as usize].stop
-                    && self.lateral[pair.lateral as usize].lane == context.start_lane
+                    && self.brakes_in(self.lateral[pair.lateral as usize].lane, context.start_lane)
             })
             .collect();
         braking.sort_unstable_by(|a, b| b.cmp(a));
-        let (emergency, lattice): (Vec<Ranked>, Vec<Ranked>) = braking
+        // The start lane's braking first; the committed change's lane only when none of it
+        // passes (a last resort, as before the change was braking-capable).
+        let (start_lane, committed): (Vec<Ranked>, Vec<Ranked>) = braking.into_iter().partition(|ranked| {
+            self.lateral[self.pairs[ranked.index as usize].lateral as usize].lane == context.start_lane
+        });
+        let split = |list: Vec<Ranked>| -> (Vec<Ranked>, Vec<Ranked>) {
+            list.into_iter().partition(|ranked| {
+                self.longitudinal[self.pairs[ranked.index as usize].longitudinal as usize].emergency
+            })
+        };
+        let (start_emergency, start_lattice) = split(start_lane);
+        let (committed_emergency, committed_lattice) = split(committed);
+        let order = start_lattice
             .into_iter()
-            .partition(|ranked| self.longitudinal[self.pairs[ranked.index as usize].longitudinal as usize].emergency);
-        for ranked in lattice.into_iter().take(MAX_EMERGENCY_CHECKS).chain(emergency) {
+            .take(MAX_EMERGENCY_CHECKS)
+            .chain(start_emergency)
+            .chain(committed_lattice.into_iter().take(MAX_EMERGENCY_CHECKS))
+            .chain(committed_emergency);
+        for ranked in order {
             let index = ranked.index as usize;
             self.stats.checked += 1;
             match self.check(context, index) {
@@ -127,6 +142,12 @@ impl FrenetPlanner {
             }
         }
         None
+    }
+
+    /// Whether braking is tried in `lane`: the start lane, or the lane a lane change under way is
+    /// committed to (see `build_lattice`).
+    fn brakes_in(&self, lane: usize, start_lane: usize) -> bool {
+        lane == start_lane || self.lateral_commitment.is_some_and(|(_, committed)| committed == lane)
     }
 
     /// Short of the headway but keeping the distance, within the limits: the cheapest such

@@ -8,9 +8,10 @@
 use super::FrenetPlanner;
 use super::config::FrenetPlannerConfig;
 use super::fallback::Failure;
+use super::lateral::LateralPath;
 use super::lattice::LongitudinalPath;
 use super::obstacles::{ObjectSample, Track};
-use crate::jmt::{ExtendedPolynomial, Polynomial};
+use crate::jmt::Polynomial;
 use common::frenet::FrenetRoad;
 use common::geometry::{OrientedBox, Vec2};
 use common::messages::Trajectory;
@@ -121,16 +122,49 @@ pub(super) fn within_frenet_limits(
     })
 }
 
+/// Below this speed a path's heading is undefined and kept from the last step, m/s.
+const HEADING_SPEED_MPS: f64 = 0.1;
+/// The travel a heading change is always granted per step, metres (so that creeping turns are
+/// not refused for their centimetres).
+const HEADING_SLACK_M: f64 = 0.05;
+
+/// For a path that starts below `low_speed_mps`: the turn rate of its heading relative to the
+/// road, per metre travelled (at least [`HEADING_SLACK_M`] per step), from the Frenet velocities;
+/// the heading starts along the road when the path starts at rest. The Cartesian curvature is
+/// only measured above 0.5 m/s, and a sideways move is a straight line: without this a pull-out
+/// paired with a stop moved the car sideways at a standstill. Faster plans are not checked: a
+/// stop at the far end of a lane change's plan still moving sideways is replanned long before the
+/// car is slow, and refusing it left cut-ins mid-change without their braking candidates.
+fn low_speed_turn_rate_1pm(s: &LongitudinalPath, d: &LateralPath, steps: usize, dt_s: f64, low_speed_mps: f64) -> f64 {
+    if s.velocity(0.0) >= low_speed_mps {
+        return 0.0;
+    }
+    let heading_at = |t: f64, last: f64| {
+        let (s_dot, d_dot) = (s.velocity(t), d.velocity(t, s));
+        if s_dot.hypot(d_dot) > HEADING_SPEED_MPS { d_dot.atan2(s_dot) } else { last }
+    };
+    let mut heading = heading_at(0.0, 0.0);
+    let mut worst = 0.0_f64;
+    for k in 1..=steps {
+        let (t0, t1) = ((k - 1) as f64 * dt_s, k as f64 * dt_s);
+        let next = heading_at(t1, heading);
+        let travel_m = (s.position(t1) - s.position(t0)).hypot(d.position(t1, s) - d.position(t0, s));
+        worst = worst.max((next - heading).abs() / travel_m.max(HEADING_SLACK_M));
+        heading = next;
+    }
+    worst
+}
+
 impl FrenetPlanner {
     /// Samples a candidate at every step from -dt to horizon + dt into the scratch buffers.
-    pub(super) fn sample_candidate(&mut self, road: &FrenetRoad, s: &LongitudinalPath, d: &ExtendedPolynomial) {
+    pub(super) fn sample_candidate(&mut self, road: &FrenetRoad, s: &LongitudinalPath, d: &LateralPath) {
         self.positions.clear();
         self.frenet.clear();
         let dt = self.config.dt_s;
         for k in 0..self.steps + 3 {
             let t = (k as f64 - 1.0) * dt;
             let s_m = s.position(t);
-            let d_m = d.position(t);
+            let d_m = d.position(t, s);
             self.frenet.push((s_m, d_m));
             self.positions.push(self.lane_table.point(road, s_m, d_m));
         }
@@ -158,6 +192,7 @@ impl FrenetPlanner {
             measured.max_accel_mps2 / (config.limit_safety_factor * config.max_accel_mps2),
             measured.max_jerk_mps3 / (config.limit_safety_factor * config.max_jerk_mps3),
             measured.max_curvature_1pm / config.max_curvature_1pm,
+            low_speed_turn_rate_1pm(&s, &d, self.steps, dt, config.low_speed_mps) / config.max_curvature_1pm,
         ];
         let excess = ratios.iter().fold(if reverse { 1.0_f64 } else { 0.0 }, |worst, r| worst.max(r - 1.0));
         let excess = nan_to_inf(excess).max(0.0);

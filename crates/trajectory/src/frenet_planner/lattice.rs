@@ -1,5 +1,5 @@
-//! The lattice: per lane, lateral quintics (to the lane centre, offsets around the target lane,
-//! pull-outs from standstill) and longitudinal quartics (speed keeping, stopping), quintics
+//! The lattice: per lane, lateral quintics (to the lane centre, offsets around the target lane;
+//! below the low speed along the distance travelled, `lateral.rs`) and longitudinal quartics (speed keeping, stopping), quintics
 //! (following a leader) and the emergency braking profiles, paired into candidates. Each
 //! candidate gets its closed-form cost (`cost.rs`) and the Frenet-domain pre-check
 //! (`feasibility.rs`); the Cartesian checks come later, lazily (`search.rs`).
@@ -8,22 +8,35 @@
 
 use super::FrenetPlanner;
 use super::cost::{
-    Following, Lateral, SpeedKeeping, emergency_cost, following_cost, lateral_cost, pair_cost, pull_out_lateral_cost,
+    Following, Lateral, SpeedKeeping, distance_lateral_cost, emergency_cost, following_cost, lateral_cost, pair_cost,
     speed_keeping_cost, straddle_s,
 };
 use super::feasibility::within_frenet_limits;
+use super::lateral::{DistancePath, LateralPath};
 use super::stitching::FrenetState;
 use crate::braking::BrakingProfile;
 use crate::jmt::{AxisState, ExtendedPolynomial, Polynomial};
 use common::frenet::{FrenetRoad, Lanes};
 
-/// How long a pull-out from below the low speed waits before it moves sideways, seconds.
-const PULL_OUT_DELAYS_S: [f64; 2] = [1.0, 2.0];
-/// A pull-out rolls to the low speed plus this, m/s.
+/// A pull-out rolls to the low speed plus this, m/s ...
 const PULL_OUT_EXTRA_MPS: f64 = 2.0;
-/// A pull-out (held lateral position, then a quintic from rest) starts only when the lateral
-/// velocity is at most this, m/s: the hold drops it, and a step of `dv` in one 0.02 s tick is a
-/// jerk of `dv / 0.02^2` (0.2 m/s, the old bound, was 500 m/s^3 at walking speed).
+/// ... or to these fractions of it (close behind a standing vehicle it must creep).
+const PULL_OUT_SPEED_FRACTIONS: [f64; 3] = [0.4, 0.7, 1.0];
+/// The lengths of the lateral moves along the distance, as multiples of the shortest one whose
+/// quintic keeps [`DISTANCE_CURVATURE_FRACTION`] of the curvature limit.
+const DISTANCE_LENGTH_FACTORS: [f64; 3] = [1.0, 1.5, 2.25];
+/// The shortest lateral move along the distance bends at most this fraction of
+/// `max_curvature_1pm` (the road's own curvature and the turn-in take the rest).
+const DISTANCE_CURVATURE_FRACTION: f64 = 0.8;
+/// The peak of `|q''| L^2 / h` for the quintic from rest to rest over length `L` and offset `h`
+/// (`10 sqrt(3) / 3`).
+const QUINTIC_PEAK_CURVATURE: f64 = 5.773_502_691_896_258;
+/// Below this speed a lateral state is not converted to the distance (`d' / s'` is unreliable),
+/// m/s; a lateral move along the distance then starts only from rest sideways.
+const DISTANCE_FROM_MOTION_MPS: f64 = 0.3;
+/// A pull-out (a lateral move from rest) starts only when the lateral velocity is at most this,
+/// m/s: a step of `dv` in one 0.02 s tick is a jerk of `dv / 0.02^2` (0.2 m/s, an old bound, was
+/// 500 m/s^3 at walking speed).
 pub(super) const PULL_OUT_REST_MPS: f64 = 1e-3;
 /// ... and the lateral acceleration at most this, m/s^2 (a step of `da` is `da / 0.02` m/s^3).
 pub(super) const PULL_OUT_REST_MPS2: f64 = 1e-2;
@@ -62,7 +75,7 @@ impl LongitudinalPath {
 
 #[derive(Debug, Clone, Copy)]
 pub(super) struct LateralCandidate {
-    pub(super) path: ExtendedPolynomial,
+    pub(super) path: LateralPath,
     pub(super) cost: f64,
     pub(super) lane: usize,
     /// Passes the Frenet-domain pre-check.
@@ -120,14 +133,20 @@ struct LaneSetup {
     centre: f64,
     /// Lanes between this lane and the target lane.
     lane_gap: f64,
-    /// Below the low speed, into the lane change that was asked for: a delayed lateral move.
+    /// Below the low speed, into the lane change that was asked for, from rest sideways.
     pull_out: bool,
+    /// Below the low speed, into the lane change that was asked for: a pull-out, or one under
+    /// way (it rolls at most at the pull-out speed while it moves sideways).
+    pulling_out: bool,
+    /// Below the low speed: lateral moves along the distance travelled.
+    low_speed: bool,
     /// The lateral end positions, metres.
     ends: Vec<f64>,
     /// The time left in the previous plan's manoeuvre to this lane, seconds.
     committed_left_s: Option<f64>,
-    /// A pull-out under way (stitched, still holding): the time left of its hold, seconds.
-    pull_out_hold_left_s: Option<f64>,
+    /// The previous plan's lateral move along the distance, when it ends in this lane (its
+    /// continuation, in this plan's road coordinate).
+    continuation: Option<DistancePath>,
 }
 
 /// How a Cartesian speed maps to `s_dot` in one lane over the reachable stretch.
@@ -167,18 +186,23 @@ impl FrenetPlanner {
             let first_longitudinal = self.longitudinal.len();
             self.push_speed_keeping(goal, &setup, &speeds, reference.speed_mps, &follow_s_by_horizon);
             self.push_following(goal, &speeds, &leaders, reference.speed_mps);
-            if lane == goal.start_lane {
+            // Braking is always offered in the start lane, and in the lane a lane change under
+            // way is committed to: a car cut in on half-way through its change brakes while it
+            // finishes the change (turning back across the line is not always possible within
+            // the limits: cut-in seeds 22 and 23 broke the jerk limit for want of it).
+            let committed = lane != goal.start_lane && setup.committed_left_s.is_some();
+            if lane == goal.start_lane || committed {
                 self.push_emergency(goal, &leaders, speeds.factor, reference.speed_mps);
             }
-            self.push_pairs(lane == goal.start_lane, first_lateral, first_longitudinal);
+            self.push_pairs(lane == goal.start_lane, committed, first_lateral, first_longitudinal);
         }
     }
 
     /// The lane's lateral ends, or `None` when the lane is not planned at all.
     ///
     /// Below the low speed only the start lane is planned, except a lane change that was
-    /// asked for: it may pull out once the car rolls (a delayed lateral move, priced
-    /// against rolling to the pull-out speed, not following the vehicle it leaves behind).
+    /// asked for: it may pull out (a lateral move along the distance, priced against rolling
+    /// to the pull-out speed, not following the vehicle it leaves behind).
     /// Without it a car that stopped behind a stopped vehicle, boxed in, could never
     /// leave: lateral moves need speed, and the stopped vehicle allows none in lane.
     fn lane_setup(&self, lanes: Lanes, goal: &LatticeGoal, lane: usize) -> Option<LaneSetup> {
@@ -186,9 +210,9 @@ impl FrenetPlanner {
         let start = goal.start;
         let low_speed = start.s.velocity < config.low_speed_mps;
         let into_target = lane == goal.target_lane && lane != goal.start_lane;
-        // A delayed pull-out holds the lateral position with no lateral velocity or
-        // acceleration: only a car at rest sideways can start one without a seam (stitching
-        // invariant). One still moving sideways carries on with ordinary quintics from its state.
+        // A pull-out starts from rest sideways: only there is the lateral state the same in time
+        // and along the distance whatever the speed (stitching invariant). One still moving
+        // sideways carries on from its state (its move along the distance, or quintics).
         let at_rest_sideways =
             start.d.velocity.abs() <= PULL_OUT_REST_MPS && start.d.acceleration.abs() <= PULL_OUT_REST_MPS2;
         let pull_out = low_speed && into_target && at_rest_sideways;
@@ -217,22 +241,32 @@ impl FrenetPlanner {
         // ending later than it costs.
         let committed_left_s = self.lateral_commitment.filter(|(_, end_lane)| *end_lane == lane).map(|(left, _)| left);
         let lane_gap = lane.abs_diff(goal.target_lane) as f64;
-        // The previous plan's pull-out keeps its timing: without it every cycle restarted the
-        // hold, the car rolled on without moving sideways until the pull-out no longer fitted,
-        // and stopped closer to the standing vehicle than a pull-out needs (a deadlock).
-        let pull_out_hold_left_s = match (pull_out, committed_left_s, self.previous) {
-            (true, Some(left_s), Some(previous)) if previous.d.delay_s > 0.0 => {
-                Some(left_s - previous.d.polynomial.duration_s).filter(|hold_s| *hold_s > 0.0)
-            }
-            _ => None,
-        };
-        Some(LaneSetup { lane, centre, lane_gap, pull_out, ends, committed_left_s, pull_out_hold_left_s })
+        // The previous plan's move along the distance carries on as it was (without it every
+        // cycle restarted the move from the state it had reached).
+        let continuation = self
+            .distance_continuation
+            .filter(|path| lanes.nearest_lane(LateralPath::Distance(*path).end_position()) == lane);
+        let pulling_out = pull_out || moving_into_target;
+        Some(LaneSetup {
+            lane,
+            centre,
+            lane_gap,
+            pull_out,
+            pulling_out,
+            low_speed,
+            ends,
+            committed_left_s,
+            continuation,
+        })
     }
 
-    /// The lane's lateral candidates: the delayed pull-outs, or quintics to each end.
+    /// The lane's lateral candidates: quintics to each end in time, and below the low speed
+    /// along the distance (only those for a pull-out from rest).
     fn push_laterals(&mut self, lanes: Lanes, goal: &LatticeGoal, setup: &LaneSetup) {
+        if setup.low_speed {
+            self.push_distance_laterals(goal.start, setup);
+        }
         if setup.pull_out {
-            self.push_pull_outs(goal.start, setup);
             return;
         }
         let config = &self.config;
@@ -249,31 +283,55 @@ impl FrenetPlanner {
                 let terms = Lateral { duration, offset_m: d_end - setup.centre, lane_gap: setup.lane_gap, delay_s };
                 let cost = lateral_cost(weights, &polynomial, &terms, straddle);
                 let plausible = within_frenet_limits(&polynomial, config, false, f64::INFINITY);
-                let path = ExtendedPolynomial::new(polynomial);
+                let path = LateralPath::Time(ExtendedPolynomial::new(polynomial));
                 self.lateral.push(LateralCandidate { path, cost, lane: setup.lane, plausible });
             }
         }
     }
 
-    /// A pull-out from rest: to the lane centre after each delay, over each lateral horizon.
-    fn push_pull_outs(&mut self, start: FrenetState, setup: &LaneSetup) {
+    /// Below the low speed, lateral moves along the distance travelled: the previous plan's
+    /// (carried on), and quintics from the start state (converted to the distance: from rest
+    /// sideways, or rolling at [`DISTANCE_FROM_MOTION_MPS`] or more) to each end over
+    /// [`DISTANCE_LENGTH_FACTORS`] of the shortest length the curvature limit allows.
+    fn push_distance_laterals(&mut self, start: FrenetState, setup: &LaneSetup) {
         let config = &self.config;
-        // `lane_setup` admits a pull-out only at rest sideways (within `PULL_OUT_REST_*`).
-        let at_rest = AxisState::new(start.d.position, 0.0, 0.0);
-        for delay_s in PULL_OUT_DELAYS_S.into_iter().chain(setup.pull_out_hold_left_s) {
-            for &duration in &config.lateral_horizons_s {
-                let Ok(polynomial) = Polynomial::quintic(at_rest, AxisState::new(setup.centre, 0.0, 0.0), duration)
-                else {
+        let weights = &config.weights;
+        let rolling_mps = config.low_speed_mps + PULL_OUT_EXTRA_MPS;
+        let mut paths: Vec<DistancePath> = setup.continuation.into_iter().collect();
+        let at_rest_sideways =
+            start.d.velocity.abs() <= PULL_OUT_REST_MPS && start.d.acceleration.abs() <= PULL_OUT_REST_MPS2;
+        let from = if at_rest_sideways {
+            Some(AxisState::new(start.d.position, 0.0, 0.0))
+        } else if start.s.velocity >= DISTANCE_FROM_MOTION_MPS {
+            let slope = start.d.velocity / start.s.velocity;
+            let bend = (start.d.acceleration - slope * start.s.acceleration) / start.s.velocity.powi(2);
+            Some(AxisState::new(start.d.position, slope, bend))
+        } else {
+            None
+        };
+        if let Some(from) = from {
+            for &d_end in &setup.ends {
+                let offset_m = (d_end - from.position).abs();
+                if offset_m < 1e-3 && from.velocity.abs() < 1e-6 {
                     continue;
-                };
-                let cost = pull_out_lateral_cost(&config.weights, &polynomial, delay_s, duration, setup.lane_gap);
-                self.lateral.push(LateralCandidate {
-                    path: ExtendedPolynomial::delayed(polynomial, delay_s),
-                    cost,
-                    lane: setup.lane,
-                    plausible: within_frenet_limits(&polynomial, config, false, f64::INFINITY),
-                });
+                }
+                let shortest_m = (QUINTIC_PEAK_CURVATURE * offset_m
+                    / (DISTANCE_CURVATURE_FRACTION * config.max_curvature_1pm))
+                    .sqrt()
+                    .max(1.0);
+                for factor in DISTANCE_LENGTH_FACTORS {
+                    let end = AxisState::new(d_end, 0.0, 0.0);
+                    if let Ok(polynomial) = Polynomial::quintic(from, end, factor * shortest_m) {
+                        paths.push(DistancePath { polynomial, s0_m: start.s.position });
+                    }
+                }
             }
+        }
+        for path in paths {
+            let offset_m = path.polynomial.position(path.polynomial.duration_s) - setup.centre;
+            let cost = distance_lateral_cost(weights, &path, rolling_mps, offset_m, setup.lane_gap, start.s.position);
+            let lane = setup.lane;
+            self.lateral.push(LateralCandidate { path: LateralPath::Distance(path), cost, lane, plausible: true });
         }
     }
 
@@ -285,7 +343,7 @@ impl FrenetPlanner {
         let mut leaders: Vec<Leader> = Vec::with_capacity(2);
         if lane == goal.target_lane
             && let Some(leader) = goal.follow
-            && (!setup.pull_out || lanes.lane_of(self.sample(leader.track, 0).d_m) == Some(lane))
+            && (!setup.pulling_out || lanes.lane_of(self.sample(leader.track, 0).d_m) == Some(lane))
         {
             leaders.push(leader);
         }
@@ -312,7 +370,7 @@ impl FrenetPlanner {
         let desired_mps = goal.desired_mps;
         let s0 = goal.start.s.position;
         let mut reference_mps =
-            if setup.pull_out { desired_mps.max(config.low_speed_mps + PULL_OUT_EXTRA_MPS) } else { desired_mps };
+            if setup.pulling_out { desired_mps.max(config.low_speed_mps + PULL_OUT_EXTRA_MPS) } else { desired_mps };
         let mut constraining: Option<Leader> = None;
         for leader in leaders {
             let (s_now, rate) = self.track_s_at(leader.track, 0.0);
@@ -359,10 +417,22 @@ impl FrenetPlanner {
         let start_speed_mps = start.s.velocity * speeds.factor;
         // (speed, a stopping candidate, ramped at the comfortable acceleration).
         let ramped = setup.lane == goal.start_lane;
-        let end_speeds =
-            config.speed_offsets_mps.iter().map(|offset| ((goal.desired_mps + offset).max(0.0), false, ramped));
-        let pull_out_speed = setup.pull_out.then_some((config.low_speed_mps + PULL_OUT_EXTRA_MPS, false, false));
-        for (speed_mps, stop, ramped) in end_speeds.chain(pull_out_speed).chain(std::iter::once((0.0, true, false))) {
+        // A pull-out rolls at most at its pull-out speed while it moves sideways (the next plans
+        // speed up once it moves), and slower the closer the standing vehicle: faster partners
+        // reach it before the body is clear of it, and after three such failures the search
+        // skipped the pull-out itself, so a car 11-16 m behind a stopped vehicle never left
+        // (stopped-vehicle seeds 176, 183, 411).
+        let pull_out_mps = config.low_speed_mps + PULL_OUT_EXTRA_MPS;
+        let end_speeds = config
+            .speed_offsets_mps
+            .iter()
+            .map(|offset| ((goal.desired_mps + offset).max(0.0), false, ramped))
+            .filter(|(speed_mps, _, _)| !setup.pulling_out || *speed_mps < pull_out_mps);
+        let pull_out_speeds = PULL_OUT_SPEED_FRACTIONS
+            .into_iter()
+            .filter(|_| setup.pulling_out)
+            .map(|fraction| (fraction * pull_out_mps, false, false));
+        for (speed_mps, stop, ramped) in end_speeds.chain(pull_out_speeds).chain(std::iter::once((0.0, true, false))) {
             for (&duration, follow_s) in config.longitudinal_horizons_s.iter().zip(follow_s_by_horizon) {
                 let ramp_mps = start_speed_mps + config.comfort_accel_mps2 * duration;
                 let speed_mps = if ramped && speed_mps > start_speed_mps { speed_mps.min(ramp_mps) } else { speed_mps };
@@ -437,14 +507,16 @@ impl FrenetPlanner {
         }
     }
 
-    /// Pairs the lane's lateral and longitudinal candidates: those that pass the pre-check, and
-    /// braking in the start lane always.
-    fn push_pairs(&mut self, in_start_lane: bool, first_lateral: usize, first_longitudinal: usize) {
+    /// Pairs the lane's lateral and longitudinal candidates: those that pass the pre-check,
+    /// braking always in the start lane, and the emergency profiles always in the lane of a
+    /// `committed` change.
+    fn push_pairs(&mut self, in_start_lane: bool, committed: bool, first_lateral: usize, first_longitudinal: usize) {
         let weights = self.config.weights;
         for lateral in first_lateral..self.lateral.len() {
             for longitudinal in first_longitudinal..self.longitudinal.len() {
                 self.stats.candidates += 1;
-                let braking = self.longitudinal[longitudinal].stop && in_start_lane;
+                let candidate = &self.longitudinal[longitudinal];
+                let braking = candidate.stop && (in_start_lane || (committed && candidate.emergency));
                 if !(braking || (self.lateral[lateral].plausible && self.longitudinal[longitudinal].plausible)) {
                     continue;
                 }

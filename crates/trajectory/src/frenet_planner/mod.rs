@@ -30,7 +30,8 @@
 //! - `plan`: the [`FrenetPlanner::plan`] driver, [`PlannerInput`] and [`PlanStats`].
 //! - `stitching`: the start state (the previous plan's, or the ego's).
 //! - `obstacles`: predicted trajectories sampled at the plan's stamps.
-//! - `lattice`: the lateral and longitudinal candidates per lane, paired; `cost`: their cost terms.
+//! - `lattice`: the lateral and longitudinal candidates per lane, paired; `cost`: their cost terms;
+//!   `lateral`: a lateral move in time, or below the low speed along the distance travelled.
 //! - `search`: the lazy checks in cost order; `feasibility`: the checks themselves
 //!   ([`MeasuredLimits`], collisions and headway).
 //! - `fallback`: the ranking of failures and the braking fallback.
@@ -42,6 +43,7 @@ mod cost;
 mod fallback;
 mod feasibility;
 mod lane_table;
+mod lateral;
 mod lattice;
 mod obstacles;
 mod output;
@@ -121,6 +123,9 @@ pub struct FrenetPlanner {
     lane_table: LaneTable,
     /// When stitched: the time left in the previous plan's lateral manoeuvre and its end lane.
     lateral_commitment: Option<(f64, usize)>,
+    /// When stitched: the previous plan's lateral move along the distance, in this plan's road
+    /// coordinate, while it is not done.
+    distance_continuation: Option<lateral::DistancePath>,
     /// The last plan's [`stitching::Plan::start_mismatch`] (position, velocity, acceleration).
     last_start_mismatch: (f64, f64, f64),
 }
@@ -151,6 +156,7 @@ impl FrenetPlanner {
             frenet: Vec::with_capacity(steps + 3),
             lane_table: LaneTable::default(),
             lateral_commitment: None,
+            distance_continuation: None,
             last_start_mismatch: (0.0, 0.0, 0.0),
         })
     }

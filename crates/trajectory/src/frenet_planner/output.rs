@@ -48,7 +48,7 @@ impl FrenetPlanner {
             reasons.push("the chosen candidate was not finite".into());
             self.previous = None;
             // Hold where the plan starts (the ego), not at the map's origin.
-            let start = road.to_cartesian(plan.s.position(0.0), plan.d.position(0.0));
+            let start = road.to_cartesian(plan.s.position(0.0), plan.d.position(0.0, &plan.s));
             return self.hold_still_at(road, now, start, &reasons);
         }
         Trajectory { stamp: now, points, health: health_of(&reasons) }

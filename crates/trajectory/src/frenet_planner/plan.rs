@@ -86,6 +86,7 @@ impl FrenetPlanner {
         // 4. Lattice.
         let follow = self.decision_leader(input.decision);
         self.lateral_commitment = self.lateral_commitment_at(stitched, input.now, lanes);
+        self.distance_continuation = self.distance_continuation_at(stitched, input.now, s0);
         let goal = LatticeGoal { start, start_lane, target_lane, desired_mps, follow };
         self.build_lattice(road, &goal);
         self.stats.sorted = self.pairs.len();

@@ -5,9 +5,10 @@
 //! Read next: `obstacles.rs` (what the plan must avoid).
 
 use super::lane_table::nearest_lane;
+use super::lateral::{DistancePath, LateralPath};
 use super::lattice::LongitudinalPath;
 use super::{FrenetPlanner, PlannerInput};
-use crate::jmt::{AxisState, ExtendedPolynomial};
+use crate::jmt::AxisState;
 use common::frenet::{FrenetRoad, Lanes};
 use common::messages::EgoState;
 use common::time::Stamp;
@@ -33,12 +34,12 @@ impl FrenetState {
 pub(super) struct Plan {
     pub(super) start: Stamp,
     pub(super) s: LongitudinalPath,
-    pub(super) d: ExtendedPolynomial,
+    pub(super) d: LateralPath,
 }
 
 impl Plan {
     pub(super) fn state(&self, t_s: f64) -> FrenetState {
-        FrenetState { s: self.s.state(t_s), d: self.d.state(t_s) }
+        FrenetState { s: self.s.state(t_s), d: self.d.state(t_s, &self.s) }
     }
 
     /// How far the plan's own state at its start is from `start`, the state it replaces the
@@ -126,12 +127,29 @@ impl FrenetPlanner {
     pub(super) fn lateral_commitment_at(&self, stitched: bool, now: Stamp, lanes: Lanes) -> Option<(f64, usize)> {
         match (stitched, self.previous) {
             (true, Some(previous)) => {
-                let left_s = previous.d.duration_s() - (now - previous.start).as_secs_f64();
+                let elapsed_s = (now - previous.start).as_secs_f64();
+                let left_s = match previous.d {
+                    LateralPath::Time(path) => path.duration_s() - elapsed_s,
+                    LateralPath::Distance(path) => {
+                        let s = previous.s.state(elapsed_s);
+                        path.left_m(s.position) / s.velocity.max(1.0)
+                    }
+                };
                 let end_d = previous.d.end_position();
                 (left_s > 0.0).then(|| (left_s, nearest_lane(lanes, end_d)))
             }
             _ => None,
         }
+    }
+
+    /// When stitched, the previous plan's lateral move along the distance that is not done yet,
+    /// shifted to the new plan's road coordinate (`start_s_m`, the previous plan's `s` at `now`
+    /// wrapped onto the road).
+    pub(super) fn distance_continuation_at(&self, stitched: bool, now: Stamp, start_s_m: f64) -> Option<DistancePath> {
+        let previous = self.previous.filter(|_| stitched)?;
+        let LateralPath::Distance(path) = previous.d else { return None };
+        let s_m = previous.s.position((now - previous.start).as_secs_f64());
+        (path.left_m(s_m) > 0.0).then(|| path.shifted(start_s_m - s_m))
     }
 }
 

@@ -155,3 +155,32 @@ fn switching_into_and_out_of_the_emergency_profile_is_seamless() {
     });
     assert!(within_stitch_tolerance(drive.worst_mismatch), "{:?}", drive.worst_mismatch);
 }
+
+/// Regression (stopped-vehicle seeds 176, 183 and 411): standing 11.4 m (bumper to bumper)
+/// behind a stopped vehicle, the time-parameterised pull-out could not clear it within the
+/// curvature limit, nor roll slowly enough, and the car stood for the rest of the run. Along the
+/// distance it leaves, into either free lane, whatever speed behavior asks for.
+#[test]
+fn a_pull_out_from_eleven_metres_behind_a_stopped_vehicle_leaves() {
+    for (state, lane) in [(BehaviorState::LaneChangeRight, 2), (BehaviorState::LaneChangeLeft, 0)] {
+        for speed_mps in [10.0, 14.0, 22.0] {
+            let drive = drive((50.0, 6.0, 0.0), 14.0, |_| (decision(state, lane, speed_mps), vec![(7, 66.08, 1)]));
+            let name = format!("{state:?} at {speed_mps} m/s");
+            assert_within_limits(&name, &drive);
+            let lane_d_m = 4.0 * lane as f64 + 2.0;
+            assert!((drive.final_d_m - lane_d_m).abs() < 0.3, "{name}: in lane {lane}: d = {}", drive.final_d_m);
+            assert!(drive.final_s_m > 80.0, "{name}: past the stopped vehicle: s = {}", drive.final_s_m);
+        }
+    }
+}
+
+/// A car cannot move sideways at a standstill: no plan from rest moves the car sideways before it
+/// rolls (the Cartesian curvature is not measured below 0.5 m/s, and a sideways move is
+/// straight).
+#[test]
+fn no_plan_moves_sideways_at_a_standstill() {
+    // 7 m behind the stopped vehicle no pull-out fits: the car waits where it is.
+    let drive =
+        drive((50.0, 6.0, 0.0), 6.0, |_| (decision(BehaviorState::LaneChangeRight, 2, 14.0), vec![(7, 61.65, 1)]));
+    assert!((drive.final_d_m - 6.0).abs() < 1e-6, "d = {}", drive.final_d_m);
+}
