@@ -153,7 +153,7 @@ fn main() -> ExitCode {
     match cli.command {
         Some(Command::Validate { file }) => match load_or_default(Some(&file)) {
             Ok(loaded) => {
-                println!("{}: ok (scenario '{}')", file.display(), loaded.scenario.name);
+                pipeline::outln!("{}: ok (scenario '{}')", file.display(), loaded.scenario.name);
                 ExitCode::SUCCESS
             }
             Err(code) => code,

@@ -118,7 +118,7 @@ pub fn run_commonroad_sweep(plan: &CommonRoadSweepPlan, dir: &Path, solutions: b
         }
     };
     print_rows(&rows);
-    println!(
+    crate::outln!(
         "{} scenarios: {} reached the goal, {} failed, {} could not be run; index: {}",
         summary.scenarios,
         summary.goal_reached,
@@ -144,7 +144,7 @@ pub fn print_rows(rows: &[CommonRoadRow]) {
             (None, None) => "GOAL REACHED".to_owned(),
         };
         let p99 = row.planning_p99_us.map_or_else(String::new, |p99| format!(", planning p99 {p99:.0} us"));
-        println!("  {}: {status}{p99}", row.file);
+        crate::outln!("  {}: {status}{p99}", row.file);
     }
 }
 

@@ -55,7 +55,7 @@ pub fn run_with_outputs(loaded: &LoadedScenario, outputs: Outputs<'_>) -> ExitCo
             .map_err(|e| e.to_string())
             .and_then(|text| std::fs::write(path, text).map_err(|e| e.to_string()));
         match written {
-            Ok(()) => println!("solution: {} ({})", path.display(), states.benchmark_id()),
+            Ok(()) => crate::outln!("solution: {} ({})", path.display(), states.benchmark_id()),
             Err(error) => {
                 eprintln!("error: cannot write the solution to {}: {error}", path.display());
                 return ExitCode::from(2);
@@ -64,12 +64,14 @@ pub fn run_with_outputs(loaded: &LoadedScenario, outputs: Outputs<'_>) -> ExitCo
     }
     if let Some(dir) = report_dir {
         match output::write_report(dir, &outcome.report) {
-            Ok(true) => println!(
+            Ok(true) => crate::outln!(
                 "report: {} and {}",
                 dir.join("report.json").display(),
                 dir.join(output::html_report::REPORT_FILE).display()
             ),
-            Ok(false) => println!("report: {} (no replay streams: no report.html)", dir.join("report.json").display()),
+            Ok(false) => {
+                crate::outln!("report: {} (no replay streams: no report.html)", dir.join("report.json").display())
+            }
             Err(error) => {
                 eprintln!("error: cannot write the report into {}: {error}", dir.display());
                 return ExitCode::from(2);
@@ -79,7 +81,7 @@ pub fn run_with_outputs(loaded: &LoadedScenario, outputs: Outputs<'_>) -> ExitCo
     if let Some(path) = record {
         // A recording holds at least its map message; without one nothing was written.
         match std::fs::metadata(path) {
-            Ok(metadata) if outcome.report.recorded_messages > 0 => println!(
+            Ok(metadata) if outcome.report.recorded_messages > 0 => crate::outln!(
                 "recording: {} ({} messages, {:.1} MB)",
                 path.display(),
                 outcome.report.recorded_messages,
@@ -90,7 +92,7 @@ pub fn run_with_outputs(loaded: &LoadedScenario, outputs: Outputs<'_>) -> ExitCo
     }
     if json {
         match serde_json::to_string(&outcome.report) {
-            Ok(line) => println!("{line}"),
+            Ok(line) => crate::outln!("{line}"),
             Err(error) => eprintln!("error: cannot serialise the report: {error}"),
         }
     }
@@ -110,8 +112,8 @@ pub fn run_with_outputs(loaded: &LoadedScenario, outputs: Outputs<'_>) -> ExitCo
 }
 
 fn print_summary(report: &Report) {
-    println!("scenario {} (seed {})", report.scenario, report.seed);
-    println!(
+    crate::outln!("scenario {} (seed {})", report.scenario, report.seed);
+    crate::outln!(
         "  drove {:.0} m in {:.1} s simulated ({:.2} s wall, {:.0}x real time), mean speed {:.1} m/s (traffic allowed {:.1})",
         report.distance_m,
         report.sim_time_s,
@@ -120,7 +122,7 @@ fn print_summary(report: &Report) {
         report.mean_speed_mps,
         report.traffic_allowed_speed_mps
     );
-    println!(
+    crate::outln!(
         "  collisions {}, max accel {:.2} m/s^2 (at {:.2} s), max jerk {:.2} m/s^3 (at {:.2} s), above limit {:.2} s, lane changes {} (longest {:.2} s)",
         report.collisions,
         report.max_accel_mps2,
@@ -131,7 +133,7 @@ fn print_summary(report: &Report) {
         report.lane_changes,
         report.longest_lane_change_s
     );
-    println!(
+    crate::outln!(
         "  localization rmse {:.3} m, p99 {:.3} m, max {:.3} m ({:.3} m after 10 s)",
         report.localization_rmse_m,
         report.localization_p99_m,
@@ -147,10 +149,11 @@ fn print_summary(report: &Report) {
                 None => format!("at {:.1} s never found again", k.at_s),
             })
             .collect();
-        println!("  kidnapped: {}", recoveries.join("; "));
-        println!(
+        crate::outln!("  kidnapped: {}", recoveries.join("; "));
+        crate::outln!(
             "  localization while localized: rmse {:.3} m, max {:.3} m",
-            report.localization_settled_rmse_m, report.localization_settled_max_error_m
+            report.localization_settled_rmse_m,
+            report.localization_settled_max_error_m
         );
     }
     if let Some(section) = &report.intersection {
@@ -162,7 +165,7 @@ fn print_summary(report: &Report) {
             (Some(message), _) => format!("FAILED: {message}"),
             (None, None) => "FAILED".to_owned(),
         };
-        println!(
+        crate::outln!(
             "  {}: {outcome}; route {:?}, {} lane(s) of {:.2} m ({:.2} to {:.2}), {} states",
             section.benchmark_id,
             section.route,
@@ -173,15 +176,20 @@ fn print_summary(report: &Report) {
             section.solution_states
         );
         for h in &section.prediction_errors {
-            println!(
+            crate::outln!(
                 "  prediction at {:.0} s over {} predictions: ADE/FDE {:.2}/{:.2} m (constant velocity {:.2}/{:.2} m)",
-                h.horizon_s, h.samples, h.ade_m, h.fde_m, h.cv_ade_m, h.cv_fde_m
+                h.horizon_s,
+                h.samples,
+                h.ade_m,
+                h.fde_m,
+                h.cv_ade_m,
+                h.cv_fde_m
             );
         }
     }
     if let Some(parking) = &report.parking {
         match parking.time_to_park_s {
-            Some(time_s) if parking.reached => println!(
+            Some(time_s) if parking.reached => crate::outln!(
                 "  PARKED in {time_s:.1} s: {:.3} m and {:.2} deg from the slot, {} direction switches, {} plan(s), {:.0} ms planning",
                 parking.final_position_error_m,
                 parking.final_heading_error_rad.to_degrees(),
@@ -189,7 +197,7 @@ fn print_summary(report: &Report) {
                 parking.plans,
                 parking.planning_ms
             ),
-            _ => println!(
+            _ => crate::outln!(
                 "  NOT PARKED: {} ({:.3} m and {:.2} deg from the slot)",
                 parking.message.as_deref().unwrap_or("unknown reason"),
                 parking.final_position_error_m,
@@ -201,7 +209,7 @@ fn print_summary(report: &Report) {
 
 fn print_intersection_summary(section: &output::sections::IntersectionReport) {
     let outcome = if section.completed { "CROSSED" } else { "NOT CROSSED" };
-    println!(
+    crate::outln!(
         "  {outcome}: {} of {} crossings, waited {:.1} s, min gap {:.2} m, {} other vehicles ({} collisions among them)",
         section.crossings_completed,
         section.crossings_required,
@@ -211,9 +219,9 @@ fn print_intersection_summary(section: &output::sections::IntersectionReport) {
         section.traffic_collisions
     );
     if let Some(message) = &section.message {
-        println!("  {message}");
+        crate::outln!("  {message}");
     }
-    println!(
+    crate::outln!(
         "  clustering: {} clusters from {} tracks (purity {:.3}); manoeuvre accuracy {:.3} over {} vehicles; ADE/FDE 1 s {:.2}/{:.2} m, 3 s {:.2}/{:.2} m",
         section.clusters_learned,
         section.training_tracks,

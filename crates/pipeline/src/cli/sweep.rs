@@ -131,7 +131,7 @@ pub fn run_sweep(loaded: &LoadedScenario, plan: &SweepPlan, dir: &Path) -> ExitC
         return ExitCode::from(2);
     }
     match write_index(loaded, dir, &mut tally.rows) {
-        Ok(()) => println!("index: {}", dir.join("index.html").display()),
+        Ok(()) => crate::outln!("index: {}", dir.join("index.html").display()),
         Err(error) => {
             eprintln!("error: cannot write index.html: {error}");
             return ExitCode::from(2);
@@ -198,9 +198,9 @@ impl SeedTally {
 
     /// Prints the worst value per metric.
     pub fn print_worst(&self) {
-        println!("{:<28} {:>12} {:>6}", "metric", "worst", "seed");
+        crate::outln!("{:<28} {:>12} {:>6}", "metric", "worst", "seed");
         for w in &self.worst {
-            println!("{:<28} {:>12.3} {:>6}", w.metric, w.value, w.seed);
+            crate::outln!("{:<28} {:>12.3} {:>6}", w.metric, w.value, w.seed);
         }
     }
 

@@ -179,9 +179,12 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<bool, MergeError> {
         // The rows were read whole and are written back in the same (file) order.
         let summary = commonroad_sweep::write_files(out, &mut parsed).map_err(io(out.to_path_buf()))?;
         super::commonroad_sweep::print_rows(&parsed);
-        println!(
+        crate::outln!(
             "merged {} scenarios: {} reached the goal, {} failed, {} could not be run",
-            summary.scenarios, summary.goal_reached, summary.failed, summary.load_errors
+            summary.scenarios,
+            summary.goal_reached,
+            summary.failed,
+            summary.load_errors
         );
         return Ok(summary.all_succeeded());
     }
@@ -202,7 +205,7 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<bool, MergeError> {
     sweep_report::sort_worst_first(&mut tally.rows, limits);
     // The shards' full reports of their worst seeds stay in the shard folders.
     sweep_report::write_index(out, &scenario, &tally.rows, &[], limits).map_err(io(out.join("index.html")))?;
-    println!("merged {} runs, {} failed", tally.rows.len(), tally.failures);
+    crate::outln!("merged {} runs, {} failed", tally.rows.len(), tally.failures);
     Ok(tally.failures == 0)
 }
 
