@@ -195,3 +195,11 @@ fn regression_cut_in_seed_653_does_not_straddle_the_line() {
 fn regression_highway_dense_seed_626_completes_a_change_inside_the_lane() {
     assert_seed_keeps_the_limits("highway-dense", 626, 4400.0);
 }
+
+/// Regression, stopped-vehicle seed 9 (stood 7 m behind the stopped car from 135 s): plans that
+/// came to rest while still moving sideways passed the checks (the curvature is not measured at
+/// walking speed), and the car crept into a gap no pull-out fits. The heading check refuses them.
+#[test]
+fn regression_stopped_vehicle_seed_9_does_not_stop_moving_sideways() {
+    assert_seed_keeps_the_limits("stopped-vehicle", 9, 4400.0);
+}

@@ -128,17 +128,13 @@ const HEADING_SPEED_MPS: f64 = 0.1;
 /// not refused for their centimetres).
 const HEADING_SLACK_M: f64 = 0.05;
 
-/// For a path that starts below `low_speed_mps`: the turn rate of its heading relative to the
-/// road, per metre travelled (at least [`HEADING_SLACK_M`] per step), from the Frenet velocities;
-/// the heading starts along the road when the path starts at rest. The Cartesian curvature is
-/// only measured above 0.5 m/s, and a sideways move is a straight line: without this a pull-out
-/// paired with a stop moved the car sideways at a standstill. Faster plans are not checked: a
-/// stop at the far end of a lane change's plan still moving sideways is replanned long before the
-/// car is slow, and refusing it left cut-ins mid-change without their braking candidates.
-fn low_speed_turn_rate_1pm(s: &LongitudinalPath, d: &LateralPath, steps: usize, dt_s: f64, low_speed_mps: f64) -> f64 {
-    if s.velocity(0.0) >= low_speed_mps {
-        return 0.0;
-    }
+/// The turn rate of the path's heading relative to the road, per metre travelled (at least
+/// [`HEADING_SLACK_M`] per step), from the Frenet velocities; the heading starts along the road
+/// when the path starts at rest. The Cartesian curvature is only measured above 0.5 m/s, and a
+/// sideways move is a straight line: without this a pull-out paired with a stop moved the car
+/// sideways at a standstill, and a lane change paired with a stop came to rest still moving
+/// sideways (stopped-vehicle seeds 9 and 90 then crept into a gap no pull-out fits).
+fn heading_turn_rate_1pm(s: &LongitudinalPath, d: &LateralPath, steps: usize, dt_s: f64) -> f64 {
     let heading_at = |t: f64, last: f64| {
         let (s_dot, d_dot) = (s.velocity(t), d.velocity(t, s));
         if s_dot.hypot(d_dot) > HEADING_SPEED_MPS { d_dot.atan2(s_dot) } else { last }
@@ -192,7 +188,7 @@ impl FrenetPlanner {
             measured.max_accel_mps2 / (config.limit_safety_factor * config.max_accel_mps2),
             measured.max_jerk_mps3 / (config.limit_safety_factor * config.max_jerk_mps3),
             measured.max_curvature_1pm / config.max_curvature_1pm,
-            low_speed_turn_rate_1pm(&s, &d, self.steps, dt, config.low_speed_mps) / config.max_curvature_1pm,
+            heading_turn_rate_1pm(&s, &d, self.steps, dt) / config.max_curvature_1pm,
         ];
         let excess = ratios.iter().fold(if reverse { 1.0_f64 } else { 0.0 }, |worst, r| worst.max(r - 1.0));
         let excess = nan_to_inf(excess).max(0.0);
