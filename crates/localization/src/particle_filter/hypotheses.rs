@@ -54,7 +54,6 @@ impl ParticleFilter {
         motion: StepMotion,
         log_likelihoods: &mut Vec<f64>,
     ) -> (MotionComponent, Option<Alternative>) {
-        let n_obs = self.observations.len() as f64;
         let estimated = self.estimate_component_log_masses(log_likelihoods);
         let winner = heaviest_component(&estimated);
         // The other components the subsample cannot rule out (posterior probability above
@@ -67,9 +66,10 @@ impl ParticleFilter {
         if winner == MotionComponent::Nominal || ambiguous {
             // The outliers moved back are nominal draws: score them where they are.
             self.restore_outliers();
-            for &(index, _, _) in &self.outlier_offsets {
-                log_likelihoods[index] = -0.5 * self.pose_fit(&self.particles.pose(index)) * n_obs;
-            }
+            let mut scratch = std::mem::take(&mut self.fit_scratch);
+            let restored = self.outlier_offsets.iter().map(|&(index, _, _)| index);
+            self.refit_particles(restored, &mut scratch, log_likelihoods);
+            self.fit_scratch = scratch;
         }
         let (component, alternative) = if ambiguous {
             self.exact_motion_test(&estimated, keep_log_odds, motion, log_likelihoods)

@@ -403,23 +403,106 @@ impl ParticleFilter {
     /// exactly like the particle weights.
     pub(super) fn pose_fit(&self, pose: &Pose2) -> f64 {
         let (s, c) = pose.heading_rad.sin_cos();
-        let gate2 = self.config.gate_sigmas * self.config.gate_sigmas;
-        let range2 = self.config.sensor_range_m * self.config.sensor_range_m;
-        let (sx, sy) = (self.config.observation_sigma_x_m, self.config.observation_sigma_y_m);
+        let fit = FitTerm::of(self);
         let mut sum = 0.0;
         for o in &self.observations {
             let point = transform_observation(pose.x_m, pose.y_m, c, s, *o);
             let landmark =
                 self.lookup.positions().get(self.lookup.nearest_index_within_margin(point.x, point.y) as usize);
-            sum += match landmark {
-                Some(l) if l.distance_squared(pose.position()) <= range2 => {
-                    let d = point - *l;
-                    let d2 = (d.x / sx).powi(2) + (d.y / sy).powi(2);
-                    if d2 < gate2 { d2 } else { gate2 }
-                }
-                _ => gate2,
-            };
+            sum += fit.term(point, landmark, pose.position());
         }
         sum / self.observations.len().max(1) as f64
     }
+
+    /// Sets `log_likelihoods[i]` to `-0.5 * pose_fit(pose_i) * n_obs` for every particle `i`
+    /// of `indices` (a few: the restored outliers of a step), the same bits as one
+    /// [`pose_fit`](Self::pose_fit) per particle, but observation by observation with one box
+    /// lookup for all of them (see [`CloudBounds`]) where one landmark serves the whole box:
+    /// for a point within the margin of some landmark that is the landmark its own lookup
+    /// finds, and a point farther than the margin (which covers the gate) from every landmark
+    /// is gated against any landmark, in range or not, as it is without one. Each sum is added
+    /// in observation order, as `pose_fit` adds it.
+    pub(super) fn refit_particles(
+        &self,
+        indices: impl Iterator<Item = usize>,
+        scratch: &mut FitScratch,
+        log_likelihoods: &mut [f64],
+    ) {
+        let FitScratch { poses, indices: chosen, sums } = scratch;
+        poses.clear();
+        chosen.clear();
+        for index in indices {
+            let pose = self.particles.pose(index);
+            let (sin, cos) = pose.heading_rad.sin_cos();
+            poses.x.push(pose.x_m);
+            poses.y.push(pose.y_m);
+            poses.heading.push(pose.heading_rad);
+            poses.cos.push(cos);
+            poses.sin.push(sin);
+            chosen.push(index);
+        }
+        let m = chosen.len();
+        sums.clear();
+        sums.resize(m, 0.0);
+        let fit = FitTerm::of(self);
+        let positions = self.lookup.positions();
+        let cloud = CloudBounds::of(poses);
+        let (xs, ys, coss, sins) = (&poses.x[..m], &poses.y[..m], &poses.cos[..m], &poses.sin[..m]);
+        for o in &self.observations {
+            let (lo, hi) = cloud.observation_box(*o);
+            let shared = self.lookup.nearest_in_box_within_margin(lo, hi);
+            for j in 0..m {
+                let point = transform_observation(xs[j], ys[j], coss[j], sins[j], *o);
+                let index = shared.unwrap_or_else(|| self.lookup.nearest_index_within_margin(point.x, point.y));
+                sums[j] += fit.term(point, positions.get(index as usize), Vec2::new(xs[j], ys[j]));
+            }
+        }
+        let n_obs = self.observations.len() as f64;
+        for (&index, &sum) in chosen.iter().zip(sums.iter()) {
+            let pose_fit = sum / self.observations.len().max(1) as f64;
+            log_likelihoods[index] = -0.5 * pose_fit * n_obs;
+        }
+    }
+}
+
+/// The term of one observation in [`ParticleFilter::pose_fit`]: the gated squared Mahalanobis
+/// residual of the map point against its landmark, the gate when the landmark is out of range
+/// of the pose or there is none.
+struct FitTerm {
+    sx: f64,
+    sy: f64,
+    gate2: f64,
+    range2: f64,
+}
+
+impl FitTerm {
+    fn of(filter: &ParticleFilter) -> Self {
+        let config = &filter.config;
+        Self {
+            sx: config.observation_sigma_x_m,
+            sy: config.observation_sigma_y_m,
+            gate2: config.gate_sigmas * config.gate_sigmas,
+            range2: config.sensor_range_m * config.sensor_range_m,
+        }
+    }
+
+    #[inline(always)]
+    fn term(&self, point: Vec2, landmark: Option<&Vec2>, position: Vec2) -> f64 {
+        match landmark {
+            Some(l) if l.distance_squared(position) <= self.range2 => {
+                let d = point - *l;
+                let d2 = (d.x / self.sx).powi(2) + (d.y / self.sy).powi(2);
+                if d2 < self.gate2 { d2 } else { self.gate2 }
+            }
+            _ => self.gate2,
+        }
+    }
+}
+
+/// Reused buffers of [`ParticleFilter::refit_particles`].
+#[derive(Debug, Clone, Default)]
+pub(super) struct FitScratch {
+    poses: Particles,
+    indices: Vec<usize>,
+    sums: Vec<f64>,
 }

@@ -199,6 +199,8 @@ pub struct ParticleFilter {
     mean_correction: [f64; 3],
     /// Scratch buffers of the clustering.
     clusters: cluster::ClusterScratch,
+    /// Scratch buffers of the restored outliers' fit.
+    fit_scratch: likelihood::FitScratch,
 }
 
 impl ParticleFilter {
@@ -266,6 +268,7 @@ impl ParticleFilter {
             calibrator,
             mean_correction: [0.0; 3],
             clusters: cluster::ClusterScratch::default(),
+            fit_scratch: likelihood::FitScratch::default(),
         };
         filter.reset_noise_adaptation();
         Ok(filter)
