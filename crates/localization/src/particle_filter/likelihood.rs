@@ -230,12 +230,11 @@ fn value_range(values: &[f64]) -> (f64, f64) {
     let (mut lo, mut hi) = ([f64::INFINITY; LANES], [f64::NEG_INFINITY; LANES]);
     let chunks = values.chunks_exact(LANES);
     let tail = chunks.remainder();
-    for chunk in chunks {
-        for lane in 0..LANES {
-            let v = chunk[lane];
-            lo[lane] = if v < lo[lane] { v } else { lo[lane] };
-            hi[lane] = if v > hi[lane] { v } else { hi[lane] };
-        }
+    // Whole arrays per chunk (not a loop over the lanes, which the loop vectoriser turned into
+    // interleaved shuffles across chunks): one vector minimum and maximum per four values.
+    for chunk in chunks.map(|chunk| chunk.as_array::<LANES>().expect("chunks of LANES")) {
+        lo = std::array::from_fn(|lane| if chunk[lane] < lo[lane] { chunk[lane] } else { lo[lane] });
+        hi = std::array::from_fn(|lane| if chunk[lane] > hi[lane] { chunk[lane] } else { hi[lane] });
     }
     for (lane, &v) in tail.iter().enumerate() {
         lo[lane] = if v < lo[lane] { v } else { lo[lane] };
