@@ -15,6 +15,13 @@ pub fn effective_sample_size(weights: &[f64]) -> f64 {
             sum_squares += w * w;
         }
     }
+    effective_sample_size_of_sums(sum, sum_squares)
+}
+
+/// [`effective_sample_size`] from the sum and the sum of squares of the counted weights (added
+/// in order, the others skipped), for a caller that adds them in a loop of its own.
+#[inline]
+pub(crate) fn effective_sample_size_of_sums(sum: f64, sum_squares: f64) -> f64 {
     if sum_squares > 0.0 { sum * sum / sum_squares } else { 0.0 }
 }
 

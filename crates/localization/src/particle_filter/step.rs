@@ -10,7 +10,6 @@ use super::config::PoseSigma;
 use super::hypotheses::Alternative;
 use super::input::{Control, StepInput};
 use super::motion::{MotionComponent, OutlierPlan, StepMotion};
-use crate::resample::effective_sample_size;
 use common::messages::{Health, PoseEstimate};
 use common::time::Stamp;
 use serde::{Deserialize, Serialize};
@@ -249,9 +248,8 @@ impl ParticleFilter {
 
     /// Estimates, resamples when the effective sample size is low, and reports.
     fn finish_step(&mut self, stamp: Stamp, reasons: &[String]) -> PoseEstimate {
-        self.compute_estimates();
+        let ess = self.compute_estimates();
         let n = self.particles.len();
-        let ess = effective_sample_size(&self.weights);
         self.diagnostics.effective_sample_size = ess;
         if ess < self.config.resample_ess_fraction * n as f64 {
             self.resample();
