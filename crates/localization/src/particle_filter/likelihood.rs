@@ -161,12 +161,19 @@ fn apply_likelihoods(log_weights: &mut [f64], weights: &mut [f64], log_likelihoo
     if !max.is_finite() {
         return None;
     }
-    for i in 0..n {
-        weights[i] = exp_nonpositive(log_weights[i] - max);
-    }
+    // The exponentials four at a time (vectorised), each chunk's added to the sum in particle
+    // order while the next ones are computed.
     let mut sum = 0.0;
-    for &w in weights.iter() {
-        sum += w;
+    let chunks = weights.chunks_exact_mut(4).zip(log_weights.chunks_exact(4));
+    for (w, lw) in chunks.map(|(w, lw)| (w.as_mut_array::<4>().expect("4"), lw.as_array::<4>().expect("4"))) {
+        *w = std::array::from_fn(|lane| exp_nonpositive(lw[lane] - max));
+        for &value in w.iter() {
+            sum += value;
+        }
+    }
+    for i in n / 4 * 4..n {
+        weights[i] = exp_nonpositive(log_weights[i] - max);
+        sum += weights[i];
     }
     if !(sum.is_finite() && sum >= 1.0) {
         return None;
