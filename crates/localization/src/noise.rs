@@ -61,6 +61,18 @@ pub fn normal_quantile(p: f64) -> f64 {
 pub struct NormalTable {
     /// `INTERVALS + 1` knots (an array, so the 12-bit interval index needs no bounds check).
     knots: Box<[f64; INTERVALS + 1]>,
+    /// The interpolation fraction of each of the 512 values of the 9 low bits, as [`Self::draw`]
+    /// defines it (a lookup instead of the arithmetic: the same bits, fewer instructions).
+    fractions: Box<[f64; FRACTIONS]>,
+}
+
+/// Values of the interpolation bits.
+const FRACTIONS: usize = 512;
+
+/// The interpolation fraction of the interpolation bits `m` (below 512): the middle of the
+/// `m`-th of 512 equal parts of the interval.
+fn fraction_of(m: u32) -> f64 {
+    f64::from(m) * (1.0 / 512.0) + 1.0 / 1024.0
 }
 
 impl Default for NormalTable {
@@ -93,19 +105,16 @@ impl NormalTable {
         let scale = 1.0 / variance.sqrt();
         knots.iter_mut().for_each(|k| *k *= scale);
         let knots = knots.into_boxed_slice().try_into().expect("the table has INTERVALS + 1 knots");
-        Self { knots }
+        let fractions = Box::new(std::array::from_fn(|m| fraction_of(m as u32)));
+        Self { knots, fractions }
     }
 
     /// One standard-normal draw from the low 21 bits of `bits`.
     #[inline(always)]
     #[must_use]
     pub fn draw(&self, bits: u64) -> f64 {
-        // 2^52 + m, minus 2^52, is exactly `m as f64` for m < 2^52; unlike the u64 -> f64
-        // conversion it has a vector form without AVX-512.
-        const TWO_52: f64 = 4_503_599_627_370_496.0;
         let interval = ((bits >> 9) & 0xfff) as usize;
-        let low_bits = f64::from_bits(TWO_52.to_bits() | (bits & 0x1ff)) - TWO_52;
-        let fraction = low_bits * (1.0 / 512.0) + 1.0 / 1024.0;
+        let fraction = self.fractions[(bits & 0x1ff) as usize];
         let low = self.knots[interval];
         let high = self.knots[interval + 1];
         low + fraction * (high - low)
