@@ -450,24 +450,58 @@ impl ParticleFilter {
         let m = chosen.len();
         sums.clear();
         sums.resize(m, 0.0);
+        vectorised(Refit { filter: self, poses, sums: &mut sums[..m] });
+        let n_obs = self.observations.len() as f64;
+        for (&index, &sum) in chosen.iter().zip(sums.iter()) {
+            let pose_fit = sum / self.observations.len().max(1) as f64;
+            log_likelihoods[index] = -0.5 * pose_fit * n_obs;
+        }
+    }
+
+    /// [`refit_particles`](Self::refit_particles)' sums of `poses` (their cos and sin as
+    /// `pose_fit` computes them), inlined into the vectorised dispatch: where one landmark
+    /// serves the whole box, the loop over the poses has no branch.
+    #[inline(always)]
+    fn refit_kernel(&self, poses: &Particles, sums: &mut [f64]) {
+        let m = sums.len();
         let fit = FitTerm::of(self);
         let positions = self.lookup.positions();
         let cloud = CloudBounds::of(poses);
         let (xs, ys, coss, sins) = (&poses.x[..m], &poses.y[..m], &poses.cos[..m], &poses.sin[..m]);
         for o in &self.observations {
             let (lo, hi) = cloud.observation_box(*o);
-            let shared = self.lookup.nearest_in_box_within_margin(lo, hi);
-            for j in 0..m {
-                let point = transform_observation(xs[j], ys[j], coss[j], sins[j], *o);
-                let index = shared.unwrap_or_else(|| self.lookup.nearest_index_within_margin(point.x, point.y));
-                sums[j] += fit.term(point, positions.get(index as usize), Vec2::new(xs[j], ys[j]));
+            match self.lookup.nearest_in_box_within_margin(lo, hi).and_then(|index| positions.get(index as usize)) {
+                Some(&landmark) => {
+                    for j in 0..m {
+                        let point = transform_observation(xs[j], ys[j], coss[j], sins[j], *o);
+                        sums[j] += fit.term_of(point, landmark, Vec2::new(xs[j], ys[j]));
+                    }
+                }
+                None => {
+                    for j in 0..m {
+                        let point = transform_observation(xs[j], ys[j], coss[j], sins[j], *o);
+                        let index = self.lookup.nearest_index_within_margin(point.x, point.y);
+                        sums[j] += fit.term(point, positions.get(index as usize), Vec2::new(xs[j], ys[j]));
+                    }
+                }
             }
         }
-        let n_obs = self.observations.len() as f64;
-        for (&index, &sum) in chosen.iter().zip(sums.iter()) {
-            let pose_fit = sum / self.observations.len().max(1) as f64;
-            log_likelihoods[index] = -0.5 * pose_fit * n_obs;
-        }
+    }
+}
+
+/// [`ParticleFilter::refit_kernel`] as a [`Kernel`].
+struct Refit<'a> {
+    filter: &'a ParticleFilter,
+    poses: &'a Particles,
+    sums: &'a mut [f64],
+}
+
+impl Kernel for Refit<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self) {
+        self.filter.refit_kernel(self.poses, self.sums);
     }
 }
 
@@ -495,13 +529,19 @@ impl FitTerm {
     #[inline(always)]
     fn term(&self, point: Vec2, landmark: Option<&Vec2>, position: Vec2) -> f64 {
         match landmark {
-            Some(l) if l.distance_squared(position) <= self.range2 => {
-                let d = point - *l;
-                let d2 = (d.x / self.sx).powi(2) + (d.y / self.sy).powi(2);
-                if d2 < self.gate2 { d2 } else { self.gate2 }
-            }
-            _ => self.gate2,
+            Some(l) => self.term_of(point, *l, position),
+            None => self.gate2,
         }
+    }
+
+    /// [`term`](Self::term) with a landmark, without a branch (both cases computed, one kept).
+    #[inline(always)]
+    fn term_of(&self, point: Vec2, landmark: Vec2, position: Vec2) -> f64 {
+        let in_range = landmark.distance_squared(position) <= self.range2;
+        let d = point - landmark;
+        let d2 = (d.x / self.sx).powi(2) + (d.y / self.sy).powi(2);
+        let gated = if d2 < self.gate2 { d2 } else { self.gate2 };
+        if in_range { gated } else { self.gate2 }
     }
 }
 
