@@ -109,7 +109,8 @@
 //! fixed-lag alternative), `recovery` (augmented MCL and pose hypotheses), `estimate` (the
 //! weighted mean and covariance), `resampling` (ESS-triggered, KLD-adaptive), `step` (one
 //! cycle, in named phases), `math` (log-sum-exp and the fast exponential) and `simd` (the
-//! runtime dispatch of the hot loops to AVX2 where the CPU has it, with the same results).
+//! runtime dispatch of the hot loops to AVX-512 or AVX2 where the CPU has them, with the same
+//! results).
 
 mod adaptive;
 mod calibration;

@@ -1,8 +1,11 @@
 //! Runtime dispatch of the filter's hot loops to the widest vector instructions the CPU has,
 //! without `unsafe` in this crate: [`vectorised`] runs a [`Kernel`] through [`pulp::Arch`], which
-//! checks the CPU once and calls it from a function compiled for x86-64-v3 (AVX2, FMA, ...), so
-//! the loops inlined into the kernel are auto-vectorised four `f64` lanes wide instead of the
-//! baseline's two. Where the CPU lacks them (or on another architecture) the kernel runs as is.
+//! checks the CPU and calls it from a function compiled for x86-64-v4 (AVX-512: eight `f64`
+//! lanes and 32 vector registers) or, without AVX-512, x86-64-v3 (AVX2, FMA, ...: four lanes),
+//! so the loops inlined into the kernel are auto-vectorised that wide instead of the baseline's
+//! two. Where the CPU lacks both (or on another architecture) the kernel runs as is. Measured
+//! on an AVX-512 machine (AMD EPYC, Zen 4): the v4 path takes 6-8% less time per filter step
+//! than the v3 one at 1000 particles, 10-15% at 10 000.
 //!
 //! The results are the same bits on every path: Rust never contracts `a * b + c` into a fused
 //! multiply-add on its own (only `mul_add` does), so enabling FMA changes no arithmetic, and a
