@@ -6,7 +6,7 @@
 
 use super::ParticleFilter;
 use super::particles::Particles;
-use super::simd::{Kernel, vectorised};
+use super::simd::{Kernel, vectorised_v3};
 use crate::resample::{effective_sample_size, effective_sample_size_of_sums};
 use common::geometry::Pose2;
 use std::f64::consts::PI;
@@ -32,10 +32,10 @@ fn weighted_statistics(p: &Particles, weights: &[f64], member: Option<&[bool]>) 
     let (x, y, heading, cos, sin) = (&p.x[..n], &p.y[..n], &p.heading[..n], &p.cos[..n], &p.sin[..n]);
     let weights = &weights[..n];
     match member {
-        None => vectorised(Statistics { x, y, heading, cos, sin, weights, member: None }),
+        None => vectorised_v3(Statistics { x, y, heading, cos, sin, weights, member: None }),
         Some(member) => {
             let member = &member[..n];
-            vectorised(Statistics { x, y, heading, cos, sin, weights, member: Some(member) })
+            vectorised_v3(Statistics { x, y, heading, cos, sin, weights, member: Some(member) })
         }
     }
 }

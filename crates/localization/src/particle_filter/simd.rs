@@ -43,3 +43,15 @@ impl<K: Kernel> pulp::WithSimd for Dispatch<K> {
 pub(super) fn vectorised<K: Kernel>(kernel: K) -> K::Output {
     pulp::Arch::new().dispatch(Dispatch(kernel))
 }
+
+/// Runs `kernel` like [`vectorised`], but never with AVX-512: compiled for x86-64-v3 where the
+/// CPU has it, as is otherwise. For loops whose AVX-512 code was measured slower (the weighted
+/// statistics: their sums are in particle order, so the wider vectors only add shuffles).
+#[inline(always)]
+pub(super) fn vectorised_v3<K: Kernel>(kernel: K) -> K::Output {
+    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+    if let Some(simd) = pulp::x86::V3::try_new() {
+        return pulp::Simd::vectorize(simd, Dispatch(kernel));
+    }
+    kernel.run()
+}
