@@ -1,26 +1,72 @@
 //! Numerical helpers of the filter: log-sum-exp over weights and likelihoods, a fast and exact
 //! enough `exp` for non-positive arguments, and a standard-normal draw.
 
+use super::simd::{Kernel, vectorised};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-/// `ln sum_i exp(log_weights_i + log_likelihoods_i)`.
+/// `ln sum_i exp(log_weights_i + log_likelihoods_i)` (over the shorter of the two).
 pub(super) fn log_sum_exp_sum(log_weights: &[f64], log_likelihoods: &[f64]) -> f64 {
-    let max = log_weights.iter().zip(log_likelihoods).map(|(w, l)| w + l).fold(f64::NEG_INFINITY, f64::max);
-    if !max.is_finite() {
-        return max;
-    }
-    let sum: f64 = log_weights.iter().zip(log_likelihoods).map(|(w, l)| exp_nonpositive(w + l - max)).sum();
-    max + sum.ln()
+    let n = log_weights.len().min(log_likelihoods.len());
+    vectorised(LogSumExp { values: &log_weights[..n], added: Some(&log_likelihoods[..n]) })
 }
 
 /// `ln sum_i exp(log_values_i)`.
 pub(super) fn log_sum_exp(log_values: &[f64]) -> f64 {
-    let max = log_values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    vectorised(LogSumExp { values: log_values, added: None })
+}
+
+/// [`log_sum_exp`] of `values` (plus `added`, element by element, of the same length) as a
+/// [`Kernel`].
+struct LogSumExp<'a> {
+    values: &'a [f64],
+    added: Option<&'a [f64]>,
+}
+
+impl Kernel for LogSumExp<'_> {
+    type Output = f64;
+
+    #[inline(always)]
+    fn run(self) -> f64 {
+        match self.added {
+            Some(added) => log_sum_exp_of::<true>(self.values, added),
+            None => log_sum_exp_of::<false>(self.values, &[]),
+        }
+    }
+}
+
+/// [`LogSumExp::run`]. The maximum (NaN skipped, as `f64::max` does) is taken in lanes: the
+/// same value as a scan, except that a tie of 0.0 and -0.0 may keep the other one, which gives
+/// the same exponentials and the same result. The exponentials are computed four at a time
+/// and added in order, from -0.0 as `Sum` does: the bits of a sequential sum.
+#[inline(always)]
+fn log_sum_exp_of<const ADDED: bool>(values: &[f64], added: &[f64]) -> f64 {
+    const LANES: usize = 8;
+    let n = values.len();
+    let added = if ADDED { &added[..n] } else { added };
+    let value = |i: usize| if ADDED { values[i] + added[i] } else { values[i] };
+    let mut lanes = [f64::NEG_INFINITY; LANES];
+    for start in (0..n / LANES * LANES).step_by(LANES) {
+        lanes = std::array::from_fn(|lane| lanes[lane].max(value(start + lane)));
+    }
+    for i in n / LANES * LANES..n {
+        lanes[0] = lanes[0].max(value(i));
+    }
+    let max = lanes.iter().fold(f64::NEG_INFINITY, |max, &lane| max.max(lane));
     if !max.is_finite() {
         return max;
     }
-    max + log_values.iter().map(|v| exp_nonpositive(v - max)).sum::<f64>().ln()
+    let mut sum = -0.0;
+    for start in (0..n / 4 * 4).step_by(4) {
+        let terms: [f64; 4] = std::array::from_fn(|lane| exp_nonpositive(value(start + lane) - max));
+        for term in terms {
+            sum += term;
+        }
+    }
+    for i in n / 4 * 4..n {
+        sum += exp_nonpositive(value(i) - max);
+    }
+    max + sum.ln()
 }
 
 /// `exp(x)` for `x <= 0`, to about 2 ulp, without the libm call (the weight normalisation does
