@@ -230,7 +230,16 @@ impl ParticleFilter {
                 (-dx, -dy)
             } else {
                 let strata = layout.spread_count.max(1);
-                let stratum = (j + layout.rotation) % strata;
+                // `j + rotation` is below twice `strata` (both are below it): one subtraction
+                // instead of the division of `%`, the same value.
+                let shifted = j + layout.rotation;
+                let stratum = if shifted < strata {
+                    shifted
+                } else if shifted - strata < strata {
+                    shifted - strata
+                } else {
+                    shifted % strata
+                };
                 let u = (stratum as f64 + self.rng.random::<f64>()) / strata as f64;
                 let along = ctrv.distance * (2.0 * u - 1.0);
                 (along * c, along * s)
