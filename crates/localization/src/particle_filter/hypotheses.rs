@@ -112,7 +112,8 @@ impl ParticleFilter {
         self.indices.clear();
         for &(index, _, _) in &self.outlier_offsets {
             self.indices.push(index);
-            let next = (index + 1) % n;
+            // `(index + 1) % n` without the division (`index` is below `n`).
+            let next = if index + 1 < n { index + 1 } else { (index + 1) % n };
             if flags[next] == MotionComponent::Nominal {
                 self.indices.push(next);
             }
