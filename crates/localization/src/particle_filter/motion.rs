@@ -75,7 +75,9 @@ impl CtrvStep {
         let radius = if straight { 0.0 } else { distance / dtheta };
         // The reference point moves on the same circle as the rear axle, along heading + slip.
         let offset_slip = if control.speed_mps.abs() > 1e-3 {
-            (reference_offset_m * dtheta / dt_s.max(1e-9) / control.speed_mps).atan()
+            let tangent = reference_offset_m * dtheta / dt_s.max(1e-9) / control.speed_mps;
+            // atan(+-0) is +-0 exactly: no libm call for the usual offset of 0.
+            if tangent == 0.0 { tangent } else { tangent.atan() }
         } else {
             0.0
         };
