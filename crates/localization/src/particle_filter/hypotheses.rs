@@ -4,7 +4,7 @@
 //! later observations favour it.
 
 use super::ParticleFilter;
-use super::math::{exp_nonpositive, log_sum_exp, log_sum_exp_sum};
+use super::math::{exp_below_max, exp_nonpositive, log_sum_exp, log_sum_exp_sum};
 use super::motion::{MotionComponent, OutlierPlan, StepMotion};
 use super::particles::Particles;
 
@@ -129,14 +129,21 @@ impl ParticleFilter {
                 log_factors[k] = self.component_log_prior(component) - (counts[k] as f64).ln();
             }
         }
-        let posterior = |i: usize| self.log_weights[i] + log_likelihoods[i] + log_factors[flags[i] as usize];
-        let max = self.indices.iter().map(|&i| posterior(i)).fold(f64::NEG_INFINITY, f64::max);
+        // The posteriors gathered, their exponentials below the largest computed vectorised, then
+        // added per component in the order of the subsample, as one loop would.
+        let mut terms = std::mem::take(&mut self.subsample_terms);
+        terms.clear();
+        terms.extend(
+            self.indices.iter().map(|&i| self.log_weights[i] + log_likelihoods[i] + log_factors[flags[i] as usize]),
+        );
+        let max = exp_below_max(&mut terms);
         let mut masses = [0.0; 3];
         if max.is_finite() {
-            for &i in &self.indices {
-                masses[flags[i] as usize] += exp_nonpositive(posterior(i) - max);
+            for (&i, &term) in self.indices.iter().zip(&terms) {
+                masses[flags[i] as usize] += term;
             }
         }
+        self.subsample_terms = terms;
         masses.map(|mass| if mass > 0.0 { mass.ln() + max } else { f64::NEG_INFINITY })
     }
 

@@ -69,6 +69,43 @@ fn log_sum_exp_of<const ADDED: bool>(values: &[f64], added: &[f64]) -> f64 {
     max + sum.ln()
 }
 
+/// Replaces every value by `exp_nonpositive(value - max)` and returns `max`, the largest value
+/// (NaN skipped, as a scan with `f64::max` finds it; see [`log_sum_exp_of`] for the lanes);
+/// when `max` is not finite the values are left as they are.
+pub(super) fn exp_below_max(values: &mut [f64]) -> f64 {
+    vectorised(ExpBelowMax { values })
+}
+
+/// [`exp_below_max`] as a [`Kernel`].
+struct ExpBelowMax<'a> {
+    values: &'a mut [f64],
+}
+
+impl Kernel for ExpBelowMax<'_> {
+    type Output = f64;
+
+    #[inline(always)]
+    fn run(self) -> f64 {
+        const LANES: usize = 8;
+        let values = self.values;
+        let n = values.len();
+        let mut lanes = [f64::NEG_INFINITY; LANES];
+        for start in (0..n / LANES * LANES).step_by(LANES) {
+            lanes = std::array::from_fn(|lane| lanes[lane].max(values[start + lane]));
+        }
+        for &value in &values[n / LANES * LANES..] {
+            lanes[0] = lanes[0].max(value);
+        }
+        let max = lanes.iter().fold(f64::NEG_INFINITY, |max, &lane| max.max(lane));
+        if max.is_finite() {
+            for value in values.iter_mut() {
+                *value = exp_nonpositive(*value - max);
+            }
+        }
+        max
+    }
+}
+
 /// `exp(x)` for `x <= 0`, to about 2 ulp, without the libm call (the weight normalisation does
 /// one per particle per step). Range reduction `x = n ln 2 + r` (Cody-Waite), a degree-12
 /// Taylor polynomial for `exp(r)` on |r| <= ln 2 / 2 (truncation below 2e-16), and `2^n` from

@@ -202,6 +202,8 @@ pub struct ParticleFilter {
     clusters: cluster::ClusterScratch,
     /// Scratch buffers of the restored outliers' fit.
     fit_scratch: likelihood::FitScratch,
+    /// Scratch buffer of the subsample test's posterior terms.
+    subsample_terms: Vec<f64>,
 }
 
 impl ParticleFilter {
@@ -270,6 +272,7 @@ impl ParticleFilter {
             mean_correction: [0.0; 3],
             clusters: cluster::ClusterScratch::default(),
             fit_scratch: likelihood::FitScratch::default(),
+            subsample_terms: Vec::new(),
         };
         filter.reset_noise_adaptation();
         Ok(filter)
