@@ -138,13 +138,11 @@ fn apply_likelihoods(log_weights: &mut [f64], weights: &mut [f64], log_likelihoo
     let n = log_weights.len();
     let (log_likelihoods, weights) = (&log_likelihoods[..n], &mut weights[..n]);
     let mut lanes = [f64::NEG_INFINITY; 4];
-    for chunk in 0..n / 4 {
-        for (lane, max) in lanes.iter_mut().enumerate() {
-            let i = 4 * chunk + lane;
-            let lw = log_weights[i] + log_likelihoods[i];
-            log_weights[i] = lw;
-            *max = if lw > *max { lw } else { *max };
-        }
+    // Whole arrays per chunk (a loop over the lanes stayed scalar): lane `i % 4` as before.
+    let chunks = log_weights.chunks_exact_mut(4).zip(log_likelihoods.chunks_exact(4));
+    for (lw, ll) in chunks.map(|(lw, ll)| (lw.as_mut_array::<4>().expect("4"), ll.as_array::<4>().expect("4"))) {
+        *lw = std::array::from_fn(|lane| lw[lane] + ll[lane]);
+        lanes = std::array::from_fn(|lane| if lw[lane] > lanes[lane] { lw[lane] } else { lanes[lane] });
     }
     for i in n / 4 * 4..n {
         let lw = log_weights[i] + log_likelihoods[i];
