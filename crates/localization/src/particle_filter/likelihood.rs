@@ -343,11 +343,10 @@ impl ParticleFilter {
         model.flush(&mut group, sums, particles);
         let mut best = [f64::NEG_INFINITY; 4];
         let mut chunks = sums.chunks_exact_mut(4);
-        for chunk in chunks.by_ref() {
-            for lane in 0..4 {
-                chunk[lane] *= -0.5;
-                best[lane] = best[lane].max(chunk[lane]);
-            }
+        // Whole arrays per chunk, which vectorise (a loop over the lanes may not).
+        for chunk in chunks.by_ref().map(|chunk| chunk.as_mut_array::<4>().expect("chunks of 4")) {
+            *chunk = std::array::from_fn(|lane| chunk[lane] * -0.5);
+            best = std::array::from_fn(|lane| best[lane].max(chunk[lane]));
         }
         for value in chunks.into_remainder() {
             *value *= -0.5;
