@@ -4,7 +4,7 @@
 //! later observations favour it.
 
 use super::ParticleFilter;
-use super::math::{exp_nonpositive, log_sum_exp, log_sum_exp_sum};
+use super::math::{exp_below_max, exp_nonpositive, log_sum_exp, log_sum_exp_sum};
 use super::motion::{MotionComponent, OutlierPlan, StepMotion};
 use super::particles::Particles;
 
@@ -54,7 +54,6 @@ impl ParticleFilter {
         motion: StepMotion,
         log_likelihoods: &mut Vec<f64>,
     ) -> (MotionComponent, Option<Alternative>) {
-        let n_obs = self.observations.len() as f64;
         let estimated = self.estimate_component_log_masses(log_likelihoods);
         let winner = heaviest_component(&estimated);
         // The other components the subsample cannot rule out (posterior probability above
@@ -67,9 +66,10 @@ impl ParticleFilter {
         if winner == MotionComponent::Nominal || ambiguous {
             // The outliers moved back are nominal draws: score them where they are.
             self.restore_outliers();
-            for &(index, _, _) in &self.outlier_offsets {
-                log_likelihoods[index] = -0.5 * self.pose_fit(&self.particles.pose(index)) * n_obs;
-            }
+            let mut scratch = std::mem::take(&mut self.fit_scratch);
+            let restored = self.outlier_offsets.iter().map(|&(index, _, _)| index);
+            self.refit_particles(restored, &mut scratch, log_likelihoods);
+            self.fit_scratch = scratch;
         }
         let (component, alternative) = if ambiguous {
             self.exact_motion_test(&estimated, keep_log_odds, motion, log_likelihoods)
@@ -112,7 +112,8 @@ impl ParticleFilter {
         self.indices.clear();
         for &(index, _, _) in &self.outlier_offsets {
             self.indices.push(index);
-            let next = (index + 1) % n;
+            // `(index + 1) % n` without the division (`index` is below `n`).
+            let next = if index + 1 < n { index + 1 } else { (index + 1) % n };
             if flags[next] == MotionComponent::Nominal {
                 self.indices.push(next);
             }
@@ -128,14 +129,21 @@ impl ParticleFilter {
                 log_factors[k] = self.component_log_prior(component) - (counts[k] as f64).ln();
             }
         }
-        let posterior = |i: usize| self.log_weights[i] + log_likelihoods[i] + log_factors[flags[i] as usize];
-        let max = self.indices.iter().map(|&i| posterior(i)).fold(f64::NEG_INFINITY, f64::max);
+        // The posteriors gathered, their exponentials below the largest computed vectorised, then
+        // added per component in the order of the subsample, as one loop would.
+        let mut terms = std::mem::take(&mut self.subsample_terms);
+        terms.clear();
+        terms.extend(
+            self.indices.iter().map(|&i| self.log_weights[i] + log_likelihoods[i] + log_factors[flags[i] as usize]),
+        );
+        let max = exp_below_max(&mut terms);
         let mut masses = [0.0; 3];
         if max.is_finite() {
-            for &i in &self.indices {
-                masses[flags[i] as usize] += exp_nonpositive(posterior(i) - max);
+            for (&i, &term) in self.indices.iter().zip(&terms) {
+                masses[flags[i] as usize] += term;
             }
         }
+        self.subsample_terms = terms;
         masses.map(|mass| if mass > 0.0 { mass.ln() + max } else { f64::NEG_INFINITY })
     }
 

@@ -138,13 +138,11 @@ fn apply_likelihoods(log_weights: &mut [f64], weights: &mut [f64], log_likelihoo
     let n = log_weights.len();
     let (log_likelihoods, weights) = (&log_likelihoods[..n], &mut weights[..n]);
     let mut lanes = [f64::NEG_INFINITY; 4];
-    for chunk in 0..n / 4 {
-        for (lane, max) in lanes.iter_mut().enumerate() {
-            let i = 4 * chunk + lane;
-            let lw = log_weights[i] + log_likelihoods[i];
-            log_weights[i] = lw;
-            *max = if lw > *max { lw } else { *max };
-        }
+    // Whole arrays per chunk (a loop over the lanes stayed scalar): lane `i % 4` as before.
+    let chunks = log_weights.chunks_exact_mut(4).zip(log_likelihoods.chunks_exact(4));
+    for (lw, ll) in chunks.map(|(lw, ll)| (lw.as_mut_array::<4>().expect("4"), ll.as_array::<4>().expect("4"))) {
+        *lw = std::array::from_fn(|lane| lw[lane] + ll[lane]);
+        lanes = std::array::from_fn(|lane| if lw[lane] > lanes[lane] { lw[lane] } else { lanes[lane] });
     }
     for i in n / 4 * 4..n {
         let lw = log_weights[i] + log_likelihoods[i];
@@ -161,12 +159,19 @@ fn apply_likelihoods(log_weights: &mut [f64], weights: &mut [f64], log_likelihoo
     if !max.is_finite() {
         return None;
     }
-    for i in 0..n {
-        weights[i] = exp_nonpositive(log_weights[i] - max);
-    }
+    // The exponentials four at a time (vectorised), each chunk's added to the sum in particle
+    // order while the next ones are computed.
     let mut sum = 0.0;
-    for &w in weights.iter() {
-        sum += w;
+    let chunks = weights.chunks_exact_mut(4).zip(log_weights.chunks_exact(4));
+    for (w, lw) in chunks.map(|(w, lw)| (w.as_mut_array::<4>().expect("4"), lw.as_array::<4>().expect("4"))) {
+        *w = std::array::from_fn(|lane| exp_nonpositive(lw[lane] - max));
+        for &value in w.iter() {
+            sum += value;
+        }
+    }
+    for i in n / 4 * 4..n {
+        weights[i] = exp_nonpositive(log_weights[i] - max);
+        sum += weights[i];
     }
     if !(sum.is_finite() && sum >= 1.0) {
         return None;
@@ -230,12 +235,11 @@ fn value_range(values: &[f64]) -> (f64, f64) {
     let (mut lo, mut hi) = ([f64::INFINITY; LANES], [f64::NEG_INFINITY; LANES]);
     let chunks = values.chunks_exact(LANES);
     let tail = chunks.remainder();
-    for chunk in chunks {
-        for lane in 0..LANES {
-            let v = chunk[lane];
-            lo[lane] = if v < lo[lane] { v } else { lo[lane] };
-            hi[lane] = if v > hi[lane] { v } else { hi[lane] };
-        }
+    // Whole arrays per chunk (not a loop over the lanes, which the loop vectoriser turned into
+    // interleaved shuffles across chunks): one vector minimum and maximum per four values.
+    for chunk in chunks.map(|chunk| chunk.as_array::<LANES>().expect("chunks of LANES")) {
+        lo = std::array::from_fn(|lane| if chunk[lane] < lo[lane] { chunk[lane] } else { lo[lane] });
+        hi = std::array::from_fn(|lane| if chunk[lane] > hi[lane] { chunk[lane] } else { hi[lane] });
     }
     for (lane, &v) in tail.iter().enumerate() {
         lo[lane] = if v < lo[lane] { v } else { lo[lane] };
@@ -339,11 +343,10 @@ impl ParticleFilter {
         model.flush(&mut group, sums, particles);
         let mut best = [f64::NEG_INFINITY; 4];
         let mut chunks = sums.chunks_exact_mut(4);
-        for chunk in chunks.by_ref() {
-            for lane in 0..4 {
-                chunk[lane] *= -0.5;
-                best[lane] = best[lane].max(chunk[lane]);
-            }
+        // Whole arrays per chunk, which vectorise (a loop over the lanes may not).
+        for chunk in chunks.by_ref().map(|chunk| chunk.as_mut_array::<4>().expect("chunks of 4")) {
+            *chunk = std::array::from_fn(|lane| chunk[lane] * -0.5);
+            best = std::array::from_fn(|lane| best[lane].max(chunk[lane]));
         }
         for value in chunks.into_remainder() {
             *value *= -0.5;
@@ -403,23 +406,146 @@ impl ParticleFilter {
     /// exactly like the particle weights.
     pub(super) fn pose_fit(&self, pose: &Pose2) -> f64 {
         let (s, c) = pose.heading_rad.sin_cos();
-        let gate2 = self.config.gate_sigmas * self.config.gate_sigmas;
-        let range2 = self.config.sensor_range_m * self.config.sensor_range_m;
-        let (sx, sy) = (self.config.observation_sigma_x_m, self.config.observation_sigma_y_m);
+        let fit = FitTerm::of(self);
         let mut sum = 0.0;
         for o in &self.observations {
             let point = transform_observation(pose.x_m, pose.y_m, c, s, *o);
             let landmark =
                 self.lookup.positions().get(self.lookup.nearest_index_within_margin(point.x, point.y) as usize);
-            sum += match landmark {
-                Some(l) if l.distance_squared(pose.position()) <= range2 => {
-                    let d = point - *l;
-                    let d2 = (d.x / sx).powi(2) + (d.y / sy).powi(2);
-                    if d2 < gate2 { d2 } else { gate2 }
-                }
-                _ => gate2,
-            };
+            sum += fit.term(point, landmark, pose.position());
         }
         sum / self.observations.len().max(1) as f64
     }
+
+    /// Sets `log_likelihoods[i]` to `-0.5 * pose_fit(pose_i) * n_obs` for every particle `i`
+    /// of `indices` (a few: the restored outliers of a step), the same bits as one
+    /// [`pose_fit`](Self::pose_fit) per particle, but observation by observation with one box
+    /// lookup for all of them (see [`CloudBounds`]) where one landmark serves the whole box:
+    /// for a point within the margin of some landmark that is the landmark its own lookup
+    /// finds, and a point farther than the margin (which covers the gate) from every landmark
+    /// is gated against any landmark, in range or not, as it is without one. Each sum is added
+    /// in observation order, as `pose_fit` adds it.
+    pub(super) fn refit_particles(
+        &self,
+        indices: impl Iterator<Item = usize>,
+        scratch: &mut FitScratch,
+        log_likelihoods: &mut [f64],
+    ) {
+        let FitScratch { poses, indices: chosen, sums } = scratch;
+        poses.clear();
+        chosen.clear();
+        for index in indices {
+            let pose = self.particles.pose(index);
+            let (sin, cos) = pose.heading_rad.sin_cos();
+            poses.x.push(pose.x_m);
+            poses.y.push(pose.y_m);
+            poses.heading.push(pose.heading_rad);
+            poses.cos.push(cos);
+            poses.sin.push(sin);
+            chosen.push(index);
+        }
+        let m = chosen.len();
+        sums.clear();
+        sums.resize(m, 0.0);
+        vectorised(Refit { filter: self, poses, sums: &mut sums[..m] });
+        let n_obs = self.observations.len() as f64;
+        for (&index, &sum) in chosen.iter().zip(sums.iter()) {
+            let pose_fit = sum / self.observations.len().max(1) as f64;
+            log_likelihoods[index] = -0.5 * pose_fit * n_obs;
+        }
+    }
+
+    /// [`refit_particles`](Self::refit_particles)' sums of `poses` (their cos and sin as
+    /// `pose_fit` computes them), inlined into the vectorised dispatch: where one landmark
+    /// serves the whole box, the loop over the poses has no branch.
+    #[inline(always)]
+    fn refit_kernel(&self, poses: &Particles, sums: &mut [f64]) {
+        let m = sums.len();
+        let fit = FitTerm::of(self);
+        let positions = self.lookup.positions();
+        let cloud = CloudBounds::of(poses);
+        let (xs, ys, coss, sins) = (&poses.x[..m], &poses.y[..m], &poses.cos[..m], &poses.sin[..m]);
+        for o in &self.observations {
+            let (lo, hi) = cloud.observation_box(*o);
+            match self.lookup.nearest_in_box_within_margin(lo, hi).and_then(|index| positions.get(index as usize)) {
+                Some(&landmark) => {
+                    for j in 0..m {
+                        let point = transform_observation(xs[j], ys[j], coss[j], sins[j], *o);
+                        sums[j] += fit.term_of(point, landmark, Vec2::new(xs[j], ys[j]));
+                    }
+                }
+                None => {
+                    for j in 0..m {
+                        let point = transform_observation(xs[j], ys[j], coss[j], sins[j], *o);
+                        let index = self.lookup.nearest_index_within_margin(point.x, point.y);
+                        sums[j] += fit.term(point, positions.get(index as usize), Vec2::new(xs[j], ys[j]));
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// [`ParticleFilter::refit_kernel`] as a [`Kernel`].
+struct Refit<'a> {
+    filter: &'a ParticleFilter,
+    poses: &'a Particles,
+    sums: &'a mut [f64],
+}
+
+impl Kernel for Refit<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run(self) {
+        self.filter.refit_kernel(self.poses, self.sums);
+    }
+}
+
+/// The term of one observation in [`ParticleFilter::pose_fit`]: the gated squared Mahalanobis
+/// residual of the map point against its landmark, the gate when the landmark is out of range
+/// of the pose or there is none.
+struct FitTerm {
+    sx: f64,
+    sy: f64,
+    gate2: f64,
+    range2: f64,
+}
+
+impl FitTerm {
+    fn of(filter: &ParticleFilter) -> Self {
+        let config = &filter.config;
+        Self {
+            sx: config.observation_sigma_x_m,
+            sy: config.observation_sigma_y_m,
+            gate2: config.gate_sigmas * config.gate_sigmas,
+            range2: config.sensor_range_m * config.sensor_range_m,
+        }
+    }
+
+    #[inline(always)]
+    fn term(&self, point: Vec2, landmark: Option<&Vec2>, position: Vec2) -> f64 {
+        match landmark {
+            Some(l) => self.term_of(point, *l, position),
+            None => self.gate2,
+        }
+    }
+
+    /// [`term`](Self::term) with a landmark, without a branch (both cases computed, one kept).
+    #[inline(always)]
+    fn term_of(&self, point: Vec2, landmark: Vec2, position: Vec2) -> f64 {
+        let in_range = landmark.distance_squared(position) <= self.range2;
+        let d = point - landmark;
+        let d2 = (d.x / self.sx).powi(2) + (d.y / self.sy).powi(2);
+        let gated = if d2 < self.gate2 { d2 } else { self.gate2 };
+        if in_range { gated } else { self.gate2 }
+    }
+}
+
+/// Reused buffers of [`ParticleFilter::refit_particles`].
+#[derive(Debug, Clone, Default)]
+pub(super) struct FitScratch {
+    poses: Particles,
+    indices: Vec<usize>,
+    sums: Vec<f64>,
 }

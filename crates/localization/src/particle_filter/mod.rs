@@ -109,7 +109,8 @@
 //! fixed-lag alternative), `recovery` (augmented MCL and pose hypotheses), `estimate` (the
 //! weighted mean and covariance), `resampling` (ESS-triggered, KLD-adaptive), `step` (one
 //! cycle, in named phases), `math` (log-sum-exp and the fast exponential) and `simd` (the
-//! runtime dispatch of the hot loops to AVX2 where the CPU has it, with the same results).
+//! runtime dispatch of the hot loops to AVX-512 or AVX2 where the CPU has them, with the same
+//! results).
 
 mod adaptive;
 mod calibration;
@@ -199,6 +200,10 @@ pub struct ParticleFilter {
     mean_correction: [f64; 3],
     /// Scratch buffers of the clustering.
     clusters: cluster::ClusterScratch,
+    /// Scratch buffers of the restored outliers' fit.
+    fit_scratch: likelihood::FitScratch,
+    /// Scratch buffer of the subsample test's posterior terms.
+    subsample_terms: Vec<f64>,
 }
 
 impl ParticleFilter {
@@ -266,6 +271,8 @@ impl ParticleFilter {
             calibrator,
             mean_correction: [0.0; 3],
             clusters: cluster::ClusterScratch::default(),
+            fit_scratch: likelihood::FitScratch::default(),
+            subsample_terms: Vec::new(),
         };
         filter.reset_noise_adaptation();
         Ok(filter)
