@@ -20,6 +20,7 @@ pub mod messages;
 pub mod motion;
 pub mod polynomial;
 pub mod road_geometry;
+pub mod scan;
 pub mod testdata;
 pub mod time;
 pub mod units;
