@@ -11,6 +11,7 @@
 
 pub mod bicycle;
 pub mod commonroad;
+pub mod explore;
 pub mod highway;
 pub mod intersection;
 pub mod ks;

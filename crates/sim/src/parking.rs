@@ -22,12 +22,21 @@ pub struct ParkingSetup {
     pub start: Pose2,
     /// The ego's geometry.
     pub vehicle: VehicleConfig,
-    /// Landmarks on the ring around the lot.
-    pub landmarks: usize,
+    /// The landmark map.
+    pub landmarks: Landmarks,
     /// The sensors.
     pub sensors: SensorSpec,
     /// The run's seed.
     pub seed: u64,
+}
+
+/// Where the world's landmarks are.
+#[derive(Debug, Clone)]
+pub enum Landmarks {
+    /// This many on a ring 5 to 10 m outside the lot's circumcircle, jittered by the seed.
+    Ring(usize),
+    /// At these positions (ids 1, 2, ... in order), jittered by up to this many metres per axis.
+    At(Vec<common::geometry::Vec2>, f64),
 }
 
 /// The simulated parking lot with the ego in it.
@@ -62,7 +71,10 @@ impl ParkingWorld {
     #[must_use]
     pub fn new(setup: ParkingSetup) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(setup.seed);
-        let landmarks = ring_landmarks(&setup.lot, setup.landmarks, &mut rng);
+        let landmarks = match setup.landmarks {
+            Landmarks::Ring(count) => ring_landmarks(&setup.lot, count, &mut rng),
+            Landmarks::At(posts, jitter_m) => jittered_landmarks(&posts, jitter_m, &mut rng),
+        };
         Self {
             lot: setup.lot,
             landmarks,
@@ -133,6 +145,18 @@ impl ParkingWorld {
             self.speed_mps,
         )
     }
+}
+
+/// Landmarks at `posts`, each moved by up to `jitter_m` per axis.
+fn jittered_landmarks(posts: &[common::geometry::Vec2], jitter_m: f64, rng: &mut ChaCha8Rng) -> LandmarkMap {
+    let jitter_m = if jitter_m.is_finite() { jitter_m.abs() } else { 0.0 };
+    let draw = |rng: &mut ChaCha8Rng| if jitter_m > 0.0 { rng.random_range(-jitter_m..jitter_m) } else { 0.0 };
+    let landmarks = posts
+        .iter()
+        .enumerate()
+        .map(|(i, p)| Landmark { id: i as u32 + 1, x_m: p.x + draw(rng), y_m: p.y + draw(rng) })
+        .collect();
+    LandmarkMap::new(landmarks)
 }
 
 /// `count` landmarks on a ring 5 to 10 m outside the lot's circumcircle, jittered by the seed.

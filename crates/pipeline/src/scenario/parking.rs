@@ -213,7 +213,7 @@ pub fn world_of(loaded: &LoadedScenario) -> Result<sim::parking::ParkingWorld, s
         lot,
         start: Pose2::new(spec.start.x_m, spec.start.y_m, spec.start.heading_rad),
         vehicle: spec.vehicle(scenario.ego.length_m.get(), scenario.ego.width_m.get()),
-        landmarks: spec.landmarks,
+        landmarks: sim::parking::Landmarks::Ring(spec.landmarks),
         sensors: scenario.sensors,
         seed: scenario.seed,
     }))

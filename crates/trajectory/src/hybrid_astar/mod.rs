@@ -35,4 +35,4 @@ mod retime;
 pub use config::{HybridAStarConfig, HybridAStarError, VehicleConfig};
 pub use path::{Direction, Goal, HybridPath, HybridPlan, PathPose, is_single_primitive};
 pub use planner::HybridAStar;
-pub use retime::{PARKING_MAX_JERK_MPS3, PARKING_STEP_JERK_MPS3, SpeedProfile, retime};
+pub use retime::{PARKING_MAX_JERK_MPS3, PARKING_STEP_JERK_MPS3, SpeedProfile, retime, retime_from};

@@ -141,6 +141,66 @@ fn speed_profile(length_m: f64, profile: SpeedProfile) -> (f64, impl Fn(f64) -> 
     (total_s, at)
 }
 
+/// A distance, speed and acceleration profile over time.
+type ProfileAt = Box<dyn Fn(f64) -> (f64, f64, f64)>;
+
+/// [`speed_profile`] from `start_mps` instead of rest (the first segment of a plan made while
+/// the car rolls): a smoothstep from the start speed to the peak, the cruise, the ramp to rest.
+/// The peak is the largest, at most the cruise speed, whose ramps fit; when even a stop from
+/// the start speed does not fit in `length_m` at the profile's bounds, the stop is compressed
+/// into the length (harder than the bounds: the car cannot do better).
+fn speed_profile_from(length_m: f64, start_mps: f64, profile: SpeedProfile) -> (f64, ProfileAt) {
+    if !(start_mps.is_finite() && start_mps > 1e-9) {
+        let (total_s, at) = speed_profile(length_m, profile);
+        return (total_s, Box::new(at));
+    }
+    let accel_mps2 = profile.accel_mps2.max(1e-6);
+    let ramp_for =
+        move |change_mps: f64| (1.5 * change_mps / accel_mps2).max((6.0 * change_mps / PARKING_MAX_JERK_MPS3).sqrt());
+    let needed_m = |peak_mps: f64| {
+        0.5 * (start_mps + peak_mps) * ramp_for((peak_mps - start_mps).abs()) + 0.5 * peak_mps * ramp_for(peak_mps)
+    };
+    let length_m = length_m.max(0.0);
+    let (peak_mps, up_s, down_s) = if needed_m(0.0) > length_m {
+        // Only a compressed stop fits: one ramp from the start speed to rest over the length.
+        (0.0, 2.0 * length_m / start_mps, 0.0)
+    } else {
+        let mut peak_mps = profile.speed_mps.max(0.0);
+        if needed_m(peak_mps) > length_m {
+            let (mut low, mut high) = (0.0, peak_mps);
+            for _ in 0..60 {
+                let mid = 0.5 * (low + high);
+                if needed_m(mid) <= length_m { low = mid } else { high = mid }
+            }
+            peak_mps = low;
+        }
+        (peak_mps, ramp_for((peak_mps - start_mps).abs()), ramp_for(peak_mps))
+    };
+    let up_m = 0.5 * (start_mps + peak_mps) * up_s;
+    let down_m = 0.5 * peak_mps * down_s;
+    let cruise_s = if peak_mps > 1e-9 { ((length_m - up_m - down_m) / peak_mps).max(0.0) } else { 0.0 };
+    let total_s = up_s + cruise_s + down_s;
+    let change_mps = peak_mps - start_mps;
+    let at = move |t: f64| {
+        let t = t.clamp(0.0, total_s);
+        if t < up_s {
+            let u = t / up_s.max(1e-9);
+            (
+                start_mps * t + change_mps * up_s * (u * u * u - 0.5 * u * u * u * u),
+                start_mps + change_mps * u * u * (3.0 - 2.0 * u),
+                change_mps * 6.0 * u * (1.0 - u) / up_s.max(1e-9),
+            )
+        } else if t < up_s + cruise_s {
+            (up_m + peak_mps * (t - up_s), peak_mps, 0.0)
+        } else {
+            let u = ((total_s - t) / down_s.max(1e-9)).clamp(0.0, 1.0);
+            let tail_m = peak_mps * down_s * (u * u * u - 0.5 * u * u * u * u);
+            (length_m - tail_m, peak_mps * u * u * (3.0 - 2.0 * u), -peak_mps * 6.0 * u * (1.0 - u) / down_s.max(1e-9))
+        }
+    };
+    (total_s, Box::new(at))
+}
+
 /// A trajectory point `t_s` after `start`.
 fn point(start: Stamp, t_s: f64, pose: Pose2, speed_mps: f64, accel_mps2: f64, curvature_1pm: f64) -> TrajectoryPoint {
     TrajectoryPoint {
@@ -182,7 +242,7 @@ fn push_segment(
     segment: &[(Direction, Piece)],
     timing: SegmentTiming,
     profile: SpeedProfile,
-    (start, tick_s): (Stamp, f64),
+    (start, tick_s, start_mps): (Stamp, f64, f64),
 ) -> f64 {
     let mut starts_m = Vec::with_capacity(segment.len());
     let mut length_m = 0.0;
@@ -190,7 +250,7 @@ fn push_segment(
         starts_m.push(length_m);
         length_m += piece.length_m.abs();
     }
-    let (total_s, at) = speed_profile(length_m, segment_profile(segment, profile, tick_s));
+    let (total_s, at) = speed_profile_from(length_m, start_mps, segment_profile(segment, profile, tick_s));
     let sign = segment.first().map_or(1.0, |(direction, _)| direction.sign());
     let steps = (total_s / tick_s).ceil().max(1.0) as usize;
     let mut current = 0;
@@ -225,6 +285,15 @@ fn push_segment(
 /// pipeline's `TICK_S` as `tick_s` for the same trajectory bit for bit.
 #[must_use]
 pub fn retime(path: &HybridPath, start: Stamp, profile: SpeedProfile, tick_s: f64) -> Trajectory {
+    retime_from(path, start, 0.0, profile, tick_s)
+}
+
+/// [`retime`] for a car already rolling at `start_mps` (unsigned, in the path's first driving
+/// direction; 0 is [`retime`] exactly): the first direction segment ramps from that speed
+/// instead of from rest, so a plan made on the move does not stop the car. A caller whose car
+/// rolls against the path's first direction passes 0 (the car has to stop first anyway).
+#[must_use]
+pub fn retime_from(path: &HybridPath, start: Stamp, start_mps: f64, profile: SpeedProfile, tick_s: f64) -> Trajectory {
     let pieces = pieces_of(path);
     let mut points = Vec::new();
     let Some(first) = path.poses.first() else {
@@ -242,7 +311,8 @@ pub fn retime(path: &HybridPath, start: Stamp, profile: SpeedProfile, tick_s: f6
         let segment = &pieces[index..end];
         let end_pose = segment.last().map_or(first.pose, |(_, piece)| piece.to);
         let timing = SegmentTiming { start_s: segment_start_s, end_pose };
-        let total_s = push_segment(&mut points, segment, timing, profile, (start, tick_s));
+        let first_mps = if index == 0 { start_mps } else { 0.0 };
+        let total_s = push_segment(&mut points, segment, timing, profile, (start, tick_s, first_mps));
         index = end;
         if index < pieces.len() {
             // The standstill at the switch (at least one tick): the end pose, held.
@@ -301,6 +371,34 @@ mod tests {
             assert!(w[1].2.abs() <= 0.5 + 1e-9);
         }
         assert!((samples[200].0 - 0.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_plan_made_on_the_move_starts_at_the_car_s_speed_and_keeps_the_bounds() {
+        let path = path_of(&[(Direction::Forward, 0.05, 12.0), (Direction::Reverse, 0.0, 3.0)], 0.25);
+        assert_eq!(retime_from(&path, Stamp::ZERO, 0.0, PROFILE, TICK_S), retime(&path, Stamp::ZERO, PROFILE, TICK_S));
+        for start_mps in [0.4, 1.5, 2.5] {
+            let trajectory = retime_from(&path, Stamp::ZERO, start_mps, PROFILE, TICK_S);
+            let points = &trajectory.points;
+            assert!((points[0].speed_mps - start_mps).abs() < 1e-12, "{start_mps}: {}", points[0].speed_mps);
+            for w in points.windows(2) {
+                let dt_s = (w[1].stamp - w[0].stamp).as_secs_f64().max(1e-9);
+                assert!((w[1].speed_mps - w[0].speed_mps).abs() <= 0.5 * dt_s + 1e-6, "{start_mps}: speed step");
+                assert!(w[1].accel_mps2.abs() <= 0.5 + 1e-9, "{start_mps}: {}", w[1].accel_mps2);
+            }
+            let last = points.last().expect("points");
+            assert!(
+                last.speed_mps.abs() < 1e-12
+                    && last.pose().position().distance(path.poses.last().unwrap().pose.position()) < 1e-9
+            );
+        }
+        // Too short to stop within the bounds: the stop is compressed into the path, still at rest
+        // at its end.
+        let short = path_of(&[(Direction::Forward, 0.0, 0.3)], 0.1);
+        let trajectory = retime_from(&short, Stamp::ZERO, 2.0, PROFILE, TICK_S);
+        let last = trajectory.points.last().expect("points");
+        assert!(last.speed_mps.abs() < 1e-12 && (last.x_m - 0.3).abs() < 1e-9);
+        assert!(trajectory.points.iter().all(|p| p.speed_mps.is_finite() && p.x_m <= 0.3 + 1e-9));
     }
 
     #[test]
