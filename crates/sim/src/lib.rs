@@ -15,6 +15,7 @@ pub mod highway;
 pub mod intersection;
 pub mod ks;
 pub mod parking;
+pub mod scanner;
 pub mod sensors;
 pub mod spec;
 pub mod traffic;
