@@ -231,6 +231,15 @@ pub fn write(dir: &Path, report: &Report) -> std::io::Result<Vec<PathBuf>> {
     for svg in &svgs {
         writeln!(out, "<figure>{svg}</figure>")?;
     }
+    // A discovery run's known map over time, written by the report streams at the end.
+    let known_map = dir.join(crate::known_map::KNOWN_MAP_FILE);
+    if let Ok(svg) = std::fs::read_to_string(&known_map) {
+        writeln!(
+            out,
+            "<figure>{svg}<figcaption>The map as known over time (white free, black occupied, grey unknown); the last panel with the path driven (blue) and each replan (red).</figcaption></figure>"
+        )?;
+        written.push(known_map);
+    }
     write!(
         out,
         r#"</section>

@@ -11,6 +11,7 @@ pub mod commonroad_sweep;
 pub mod deadlock;
 pub mod html_report;
 pub mod json_text;
+pub mod known_map;
 pub mod metrics;
 pub mod recording;
 pub mod replay;

@@ -115,6 +115,7 @@ pub struct ReplayWriter {
     window_step_us: [Option<f64>; 4],
     window_input_age_ms: [Option<f64>; 4],
     dir: PathBuf,
+    trail: crate::known_map::Trail,
 }
 
 fn push_xy(out: &mut String, x: f64, y: f64) {
@@ -149,6 +150,7 @@ impl ReplayWriter {
             window_step_us: [None; 4],
             window_input_age_ms: [None; 4],
             dir: dir.to_path_buf(),
+            trail: crate::known_map::Trail::default(),
         };
         let out = &mut writer.line;
         out.push_str(r#"{"scenario":"#);
@@ -237,6 +239,7 @@ impl ReplayWriter {
     /// ticks writes a series line stamped `now`.
     pub fn tick(&mut self, tick: u64, now: Stamp, position: Vec2, dt_s: f64) -> std::io::Result<()> {
         self.motion.record(position, dt_s);
+        self.trail.position(position);
         if !tick.is_multiple_of(SERIES_EVERY_TICKS) {
             return Ok(());
         }
@@ -383,8 +386,19 @@ impl ReplayWriter {
         self.replay.write_all(self.line.as_bytes())
     }
 
-    /// Flushes both files.
+    /// A snapshot of a discovery run's known map.
+    pub fn known_map(&mut self, map: std::sync::Arc<crate::known_map::KnownMap>) {
+        self.trail.map(map);
+    }
+
+    /// A discovery run replanned at `position`.
+    pub fn replan(&mut self, position: Vec2) {
+        self.trail.replan(position);
+    }
+
+    /// Flushes both files and writes the known map's figure (discovery runs).
     pub fn finish(mut self) -> std::io::Result<()> {
+        self.trail.write(&self.dir)?;
         self.replay.flush()?;
         self.series.flush()
     }

@@ -98,6 +98,9 @@ pub struct Report {
     /// The parking outcome, in parking runs only (left out of highway reports).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub parking: Option<crate::sections::ParkingReport>,
+    /// The discovery outcome, in discovery runs only (left out of other reports).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub explore: Option<crate::sections::ExploreReport>,
     /// The path-tracking errors, in runs with a bicycle ego only (left out of the others).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub tracking: Option<sim::bicycle::TrackingReport>,
@@ -204,6 +207,7 @@ impl Report {
             stages: StagesReport::default(),
             recorded_messages: 0,
             parking: None,
+            explore: None,
             tracking: None,
             intersection: None,
             commonroad: None,

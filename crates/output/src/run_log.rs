@@ -83,6 +83,8 @@ enum Event {
     Plan { now: Stamp, plan: Arc<Trajectory> },
     Tick { tick: u64, now: Stamp, position: Vec2, dt_s: f64, frame: Option<Box<OwnedFrame>> },
     MotionRestart,
+    KnownMap { map: Arc<crate::known_map::KnownMap> },
+    Replan { position: Vec2 },
 }
 
 /// Events sent together (the channel's message type; the runtime creates the channel).
@@ -159,6 +161,17 @@ impl RunLog {
     /// A trajectory output arrived.
     pub fn plan(&mut self, now: Stamp, plan: &Arc<Trajectory>) {
         self.push(Event::Plan { now, plan: Arc::clone(plan) });
+    }
+
+    /// A snapshot of a discovery run's known map (the recording's `/map/known`, the report's
+    /// `known-map.svg`).
+    pub fn known_map(&mut self, map: Arc<crate::known_map::KnownMap>) {
+        self.push(Event::KnownMap { map });
+    }
+
+    /// A discovery run replanned with the ego at `position`.
+    pub fn replan(&mut self, position: Vec2) {
+        self.push(Event::Replan { position });
     }
 
     /// The ego jumped (it starts again elsewhere): the report's speed, acceleration and jerk
@@ -311,6 +324,17 @@ impl RunLogSink {
                     }
                 }
                 self.stream(|replay| replay.tick(tick, now, position, dt_s));
+            }
+            Event::KnownMap { map } => {
+                self.record(|recorder| recorder.record_known_map(&map));
+                if let Some(replay) = self.replay.as_mut() {
+                    replay.known_map(map);
+                }
+            }
+            Event::Replan { position } => {
+                if let Some(replay) = self.replay.as_mut() {
+                    replay.replan(position);
+                }
             }
             Event::MotionRestart => {
                 if let Some(replay) = self.replay.as_mut() {

@@ -1,4 +1,5 @@
-//! The report's sections of the kinds of run that have one: parking and intersection outcomes.
+//! The report's sections of the kinds of run that have one: parking, discovery and intersection
+//! outcomes.
 
 use serde::{Deserialize, Serialize};
 
@@ -25,6 +26,70 @@ pub struct ParkingReport {
     pub planning_expansions: u64,
     /// Wall time spent planning, milliseconds (not deterministic).
     pub planning_ms: f64,
+}
+
+/// Why a discovery run's planner made a new plan.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ReplanReason {
+    /// The first plan of the run.
+    First,
+    /// Newly seen cells block the rest of the plan.
+    Blocked,
+    /// The estimate left the plan by more than the deviation limit.
+    OffPlan,
+    /// A way that is cheaper by the replan margin opened (cells seen free).
+    CheaperWay,
+    /// The previous attempt found no path; tried again.
+    Retry,
+}
+
+/// One replan of a discovery run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReplanEvent {
+    /// Simulated time of the plan, seconds.
+    pub time_s: f64,
+    /// Why.
+    pub reason: ReplanReason,
+    /// Hybrid A* expansions.
+    pub expansions: u64,
+    /// Whether a path was found.
+    pub found: bool,
+    /// Length of the new path, metres (0 when none was found).
+    pub length_m: f64,
+    /// Wall time of the plan, map update included, milliseconds (not deterministic).
+    pub planning_ms: f64,
+}
+
+/// The discovery part of the report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct ExploreReport {
+    /// True when the car reached the goal within the tolerance.
+    pub reached: bool,
+    /// Why it did not, when it did not.
+    pub message: Option<String>,
+    /// Simulated time until the goal, seconds (`None`: never).
+    pub time_to_goal_s: Option<f64>,
+    /// Distance from the rear axle to the goal at the end, metres.
+    pub final_goal_distance_m: f64,
+    /// Distance driven, metres.
+    pub driven_m: f64,
+    /// Length of the path Hybrid A* finds from the start with the whole map known, metres
+    /// (`None`: it found none).
+    pub shortest_known_m: Option<f64>,
+    /// `driven_m / shortest_known_m` (`None` without a shortest path or before the goal).
+    pub distance_ratio: Option<f64>,
+    /// Changes of driving direction the car made.
+    pub direction_switches: u64,
+    /// Every plan, in order.
+    pub replans: Vec<ReplanEvent>,
+    /// Median and largest wall time of a plan, milliseconds (not deterministic).
+    pub planning_ms_p50: f64,
+    /// See `planning_ms_p50`.
+    pub planning_ms_max: f64,
+    /// Cells the map knows (free or occupied) at the end, and the grid's cells.
+    pub known_cells: (u64, u64),
+    /// Cells the map got wrong at the end: known free but occupied, and known occupied but free.
+    pub wrong_cells: (u64, u64),
 }
 
 /// The intersection part of the report.

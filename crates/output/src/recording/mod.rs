@@ -23,7 +23,7 @@ use std::io::BufWriter;
 use std::path::Path;
 
 /// Topics written, with their schema names.
-pub const TOPICS: [(&str, &str); 9] = [
+pub const TOPICS: [(&str, &str); 10] = [
     ("/map", "foxglove.SceneUpdate"),
     ("/scene", "foxglove.SceneUpdate"),
     ("/ego/pose", "foxglove.PoseInFrame"),
@@ -33,6 +33,7 @@ pub const TOPICS: [(&str, &str); 9] = [
     ("/prediction/status", "drive_stack.PredictionStatus"),
     ("/behavior/decision", "drive_stack.BehaviorDecision"),
     ("/trajectory/status", "drive_stack.TrajectoryStatus"),
+    ("/map/known", "foxglove.Grid"),
 ];
 
 /// Index of each topic in [`TOPICS`].
@@ -47,6 +48,7 @@ enum Topic {
     PredictionStatus,
     BehaviorDecision,
     TrajectoryStatus,
+    KnownMap,
 }
 
 /// zstd level 1: on this JSON it compresses within a few percent of level 3 at a fraction of the
@@ -184,6 +186,7 @@ fn schema_for(name: &str) -> String {
         "drive_stack.LocalizationStatus" => localization_schema(),
         "drive_stack.PredictionStatus" => prediction_schema(),
         "drive_stack.BehaviorDecision" => behavior_schema(),
+        "foxglove.Grid" => grid::grid_schema(),
         _ => trajectory_schema(),
     }
 }
@@ -720,6 +723,7 @@ impl Recorder {
     }
 }
 
+mod grid;
 #[cfg(test)]
 mod tests;
 
