@@ -8,7 +8,13 @@
 //! (deeper first) and then by the cell index, so results are deterministic.
 //!
 //! [`distance_field`] runs Dijkstra from one cell over the whole grid; Hybrid A* uses it as its
-//! holonomic heuristic (see [`crate::hybrid_astar`]).
+//! holonomic heuristic (see [`crate::hybrid_astar`]). [`incremental`] keeps such a field over
+//! per-cell cost factors up to date as cells change ([`IncrementalField`], LPA*-style repair);
+//! with factors 1 and infinity it equals [`distance_field`] bit for bit.
+
+pub mod incremental;
+
+pub use incremental::{FieldError, IncrementalField, RepairStats, WeightedField, weighted_distance_field};
 
 use common::maps::OccupancyGrid;
 use std::cmp::Ordering;

@@ -1,0 +1,100 @@
+//! Property tests of the incremental holonomic field: after any sequence of random cost changes
+//! it equals a from-scratch Dijkstra everywhere, and with binary costs it equals
+//! `grid_search::distance_field` bit for bit.
+
+use common::Vec2;
+use common::maps::OccupancyGrid;
+use proptest::prelude::*;
+use trajectory::grid_search::{Cell, Connectivity, IncrementalField, distance_field, weighted_distance_field};
+
+/// A cost factor: mostly free, some blocked, some in between.
+fn cost() -> impl Strategy<Value = f64> {
+    prop_oneof![4 => Just(1.0), 2 => Just(f64::INFINITY), 1 => Just(1.5), 1 => 1.0f64..4.0]
+}
+
+/// A binary cost: free or blocked.
+fn binary_cost() -> impl Strategy<Value = f64> {
+    prop_oneof![3 => Just(1.0), 1 => Just(f64::INFINITY)]
+}
+
+/// A grid of 1..40 x 1..40 cells with its costs.
+fn grid_costs(cost: fn() -> BoxedStrategy<f64>) -> impl Strategy<Value = (usize, usize, Vec<f64>)> {
+    (1usize..40, 1usize..40).prop_flat_map(move |(columns, rows)| {
+        (Just(columns), Just(rows), proptest::collection::vec(cost(), columns * rows))
+    })
+}
+
+/// Batches of changes: cells picked modulo the grid size.
+fn batches(cost: fn() -> BoxedStrategy<f64>) -> impl Strategy<Value = Vec<Vec<((usize, usize), f64)>>> {
+    proptest::collection::vec(proptest::collection::vec(((0usize..40, 0usize..40), cost()), 0..60), 1..6)
+}
+
+fn any_cost() -> BoxedStrategy<f64> {
+    cost().boxed()
+}
+
+fn any_binary_cost() -> BoxedStrategy<f64> {
+    binary_cost().boxed()
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a.is_infinite() && b.is_infinite() && a == b) || (a - b).abs() <= 1e-9 * (1.0 + b.abs())
+}
+
+fn wrap(columns: usize, rows: usize, cell: (usize, usize)) -> Cell {
+    (cell.0 % columns, cell.1 % rows)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+
+    #[test]
+    fn incremental_equals_from_scratch(
+        (columns, rows, mut costs) in grid_costs(any_cost), goal in (0usize..40, 0usize..40),
+        batches in batches(any_cost), cell_size_m in 0.1f64..3.0,
+    ) {
+        let goal = wrap(columns, rows, goal);
+        let mut field = IncrementalField::new(columns, rows, &costs, goal, cell_size_m).unwrap();
+        for batch in batches {
+            let batch: Vec<_> = batch.into_iter().map(|(cell, cost)| (wrap(columns, rows, cell), cost)).collect();
+            for &((column, row), cost) in &batch {
+                costs[row * columns + column] = cost;
+            }
+            let stats = field.update(&batch).unwrap();
+            prop_assert!(stats.changed_cells <= batch.len());
+            let reference = weighted_distance_field(columns, rows, &costs, goal, cell_size_m).unwrap();
+            for (index, (&found, &expected)) in field.field().iter().zip(&reference.distances_m).enumerate() {
+                prop_assert!(close(found, expected), "cell {index}: incremental {found}, Dijkstra {expected}");
+            }
+        }
+    }
+
+    #[test]
+    fn binary_costs_equal_distance_field(
+        (columns, rows, mut costs) in grid_costs(any_binary_cost), goal in (0usize..40, 0usize..40),
+        batches in batches(any_binary_cost),
+    ) {
+        let goal = wrap(columns, rows, goal);
+        costs[goal.1 * columns + goal.0] = 1.0;
+        let mut field = IncrementalField::new(columns, rows, &costs, goal, 0.25).unwrap();
+        let mut grid = OccupancyGrid::new_free(columns, rows, 0.25, Vec2::ZERO).unwrap();
+        for (index, cost) in costs.iter().enumerate() {
+            grid.set_occupied(index % columns, index / columns, cost.is_infinite());
+        }
+        prop_assert_eq!(field.field(), &distance_field(&grid, goal, Connectivity::Eight).unwrap()[..]);
+        for batch in batches {
+            // The goal stays free (distance_field refuses a blocked source).
+            let batch: Vec<_> = batch
+                .into_iter()
+                .map(|(cell, cost)| (wrap(columns, rows, cell), cost))
+                .filter(|(cell, _)| *cell != goal)
+                .collect();
+            for &((column, row), cost) in &batch {
+                grid.set_occupied(column, row, cost.is_infinite());
+            }
+            field.update(&batch).unwrap();
+            // Bit for bit, not only within a tolerance.
+            prop_assert_eq!(field.field(), &distance_field(&grid, goal, Connectivity::Eight).unwrap()[..]);
+        }
+    }
+}
