@@ -96,12 +96,16 @@ fn distance_transform_1d(f: &[f64], out: &mut [f64], vertices: &mut [usize], bou
     }
 }
 
-/// Euclidean distance, in metres, from every cell centre to the nearest occupied cell centre
-/// (row-major; 0 on occupied cells, infinite when the grid has no obstacle).
-#[must_use]
-pub fn distance_transform(grid: &OccupancyGrid) -> Vec<f64> {
-    let (columns, rows) = (grid.columns(), grid.rows());
-    let mut squared: Vec<f64> = grid.cells().iter().map(|&o| if o { 0.0 } else { FAR_SQUARED }).collect();
+/// Squared distances, in cells, from every cell centre of the `columns` x `rows` rectangle whose
+/// lowest cell is (`column0`, `row0`) to the nearest occupied cell centre inside that rectangle
+/// (row-major; [`FAR_SQUARED`] on lines without one).
+fn squared_transform(grid: &OccupancyGrid, (column0, row0): (usize, usize), columns: usize, rows: usize) -> Vec<f64> {
+    let mut squared = Vec::with_capacity(columns * rows);
+    for row in row0..row0 + rows {
+        for column in column0..column0 + columns {
+            squared.push(if grid.is_occupied(column, row) { 0.0 } else { FAR_SQUARED });
+        }
+    }
     let longest = columns.max(rows);
     let mut line = vec![0.0; longest];
     let mut out = vec![0.0; longest];
@@ -121,8 +125,25 @@ pub fn distance_transform(grid: &OccupancyGrid) -> Vec<f64> {
         distance_transform_1d(&line[..columns], &mut out[..columns], &mut vertices, &mut boundaries);
         squared[row * columns..(row + 1) * columns].copy_from_slice(&out[..columns]);
     }
+    squared
+}
+
+/// Euclidean distance, in metres, from every cell centre to the nearest occupied cell centre
+/// (row-major; 0 on occupied cells, infinite when the grid has no obstacle).
+#[must_use]
+pub fn distance_transform(grid: &OccupancyGrid) -> Vec<f64> {
+    let squared = squared_transform(grid, (0, 0), grid.columns(), grid.rows());
     let cell_size_m = grid.cell_size_m();
     squared.iter().map(|&d2| if d2 >= 0.1 * FAR_SQUARED { f64::INFINITY } else { d2.sqrt() * cell_size_m }).collect()
+}
+
+/// The clearance bound of a cell whose centre is `distance_m` from the nearest occupied centre:
+/// a point in a cell is within half a diagonal of its centre, and every point of an occupied
+/// cell within half a diagonal of that cell's centre. The extra 1e-6 relative margin keeps the
+/// bound conservative after rounding to f32.
+fn clearance_bound_m(distance_m: f64, cell_size_m: f64) -> f32 {
+    let slack_m = std::f64::consts::SQRT_2 * cell_size_m;
+    (distance_m - slack_m - 1e-6 * distance_m.min(1e30)).max(0.0).min(f64::from(f32::MAX)) as f32
 }
 
 /// A footprint collision checker for one grid (build once, query many times).
@@ -141,6 +162,10 @@ pub struct CollisionChecker {
     disk_offsets_m: Vec<f64>,
     /// Radius of each covering disk, metres.
     disk_radius_m: f64,
+    /// Cap on the stored clearances once [`CollisionChecker::update_cells`] has run (infinite
+    /// before): above the largest radius the fast tests compare with, so answers do not change,
+    /// and it bounds how far a changed cell reaches.
+    clearance_cap_m: f32,
 }
 
 impl CollisionChecker {
@@ -157,14 +182,8 @@ impl CollisionChecker {
                 prefix.push(count);
             }
         }
-        // A point in cell c is within half a diagonal of c's centre, and every point of an
-        // occupied cell is within half a diagonal of that cell's centre.
-        // The extra 1e-6 relative margin keeps the bound conservative after rounding to f32.
-        let slack_m = std::f64::consts::SQRT_2 * grid.cell_size_m();
-        let clearance_m = distance_transform(grid)
-            .iter()
-            .map(|d| (d - slack_m - 1e-6 * d.min(1e30)).max(0.0).min(f64::from(f32::MAX)) as f32)
-            .collect();
+        let cell_size_m = grid.cell_size_m();
+        let clearance_m = distance_transform(grid).iter().map(|&d| clearance_bound_m(d, cell_size_m)).collect();
         // Disks along the length, each covering a near-square slice of the rectangle.
         let length_m = footprint.front_m + footprint.rear_m;
         let disks = (length_m / footprint.width_m.max(1e-9)).ceil().clamp(1.0, 16.0);
@@ -181,6 +200,68 @@ impl CollisionChecker {
             clearance_m,
             disk_offsets_m,
             disk_radius_m,
+            clearance_cap_m: f32::INFINITY,
+        }
+    }
+
+    /// Brings the tables up to date after the cells in `changed` (column, row) changed in `grid`,
+    /// the grid the checker was built for with some cells flipped: the prefix sums of the rows
+    /// touched, and the clearances within reach of the changes (a distance transform of the
+    /// changes' bounding box grown by that reach). From the first call on, stored clearances are
+    /// capped a cell size above the footprint's circumradius, which leaves every
+    /// [`CollisionChecker::is_free`] answer as a freshly built checker's. A grid of another size,
+    /// or changes spread over most of the grid, rebuild the checker. Out-of-grid cells are ignored.
+    pub fn update_cells(&mut self, grid: &OccupancyGrid, changed: &[(usize, usize)]) {
+        if grid.columns() != self.columns || grid.rows() != self.rows || grid.cell_size_m() != self.cell_size_m {
+            *self = Self::new(grid, self.footprint);
+        }
+        let (columns, rows) = (self.columns, self.rows);
+        let inside: Vec<(usize, usize)> = changed.iter().copied().filter(|&(c, r)| c < columns && r < rows).collect();
+        let Some(&first) = inside.first() else { return };
+        let mut touched_rows: Vec<usize> = inside.iter().map(|&(_, r)| r).collect();
+        touched_rows.sort_unstable();
+        touched_rows.dedup();
+        for row in touched_rows {
+            let base = row * (columns + 1);
+            let mut count = 0u32;
+            for column in 0..columns {
+                count += u32::from(grid.is_occupied(column, row));
+                self.prefix[base + column + 1] = count;
+            }
+        }
+        let cap_m = (self.footprint.circumradius_m() + self.cell_size_m) as f32;
+        if self.clearance_cap_m.is_infinite() {
+            self.clearance_cap_m = cap_m;
+            for value in &mut self.clearance_m {
+                *value = value.min(cap_m);
+            }
+        }
+        let slack_m = std::f64::consts::SQRT_2 * self.cell_size_m;
+        let reach = ((f64::from(cap_m) + slack_m) / self.cell_size_m).ceil() as usize + 1;
+        let (mut low, mut high) = (first, first);
+        for &(c, r) in &inside {
+            low = (low.0.min(c), low.1.min(r));
+            high = (high.0.max(c), high.1.max(r));
+        }
+        let grow = |(low, high): ((usize, usize), (usize, usize))| {
+            let low = (low.0.saturating_sub(reach), low.1.saturating_sub(reach));
+            ((low), ((high.0 + reach).min(columns - 1), (high.1 + reach).min(rows - 1)))
+        };
+        let inner = grow((low, high));
+        let outer = grow(inner);
+        let (outer_columns, outer_rows) = (outer.1.0 - outer.0.0 + 1, outer.1.1 - outer.0.1 + 1);
+        let squared = if 2 * outer_columns * outer_rows > columns * rows {
+            (squared_transform(grid, (0, 0), columns, rows), ((0, 0), (columns - 1, rows - 1)), columns, (0, 0))
+        } else {
+            (squared_transform(grid, outer.0, outer_columns, outer_rows), inner, outer_columns, outer.0)
+        };
+        let (squared, (write_low, write_high), stride, offset) = squared;
+        for row in write_low.1..=write_high.1 {
+            for column in write_low.0..=write_high.0 {
+                let d2 = squared[(row - offset.1) * stride + column - offset.0];
+                let distance_m = if d2 >= 0.1 * FAR_SQUARED { f64::INFINITY } else { d2.sqrt() * self.cell_size_m };
+                self.clearance_m[row * columns + column] = clearance_bound_m(distance_m, self.cell_size_m).min(cap_m);
+            }
         }
     }
 

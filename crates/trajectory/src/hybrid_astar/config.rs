@@ -1,5 +1,6 @@
 //! Hybrid A*'s settings: the vehicle ([`VehicleConfig`]), the search ([`HybridAStarConfig`])
-//! with their validation, and the typed errors of a request ([`HybridAStarError`]).
+//! with their validation, how cells not yet seen are treated ([`UnknownCells`]), and the typed
+//! errors of a request ([`HybridAStarError`]).
 //!
 //! Read next: `path.rs` (requests and results), then `planner.rs`.
 
@@ -49,6 +50,34 @@ impl VehicleConfig {
     }
 }
 
+/// How a planner built from a partly unknown map ([`CellState::Unknown`](common::scan::CellState))
+/// treats the cells nobody has seen. A planner built from an `OccupancyGrid` has none, so the
+/// choice does not matter there.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub enum UnknownCells {
+    /// Pessimistic: unknown cells are obstacles (for collision checks and the heuristic).
+    #[default]
+    Blocked,
+    /// Optimistic: unknown cells may be driven through, every metre over them costing
+    /// `cost_factor` (>= 1) times a metre over free cells, in the node cost and in the holonomic
+    /// heuristic alike.
+    Traversable {
+        /// Cost multiplier for driving over an unknown cell (>= 1; 1 is the free-space assumption).
+        cost_factor: f64,
+    },
+}
+
+impl UnknownCells {
+    /// The holonomic cost factor of an unknown cell: infinity when blocked.
+    #[must_use]
+    pub fn cost_factor(self) -> f64 {
+        match self {
+            UnknownCells::Blocked => f64::INFINITY,
+            UnknownCells::Traversable { cost_factor } => cost_factor,
+        }
+    }
+}
+
 /// Every parameter of the search.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct HybridAStarConfig {
@@ -85,6 +114,9 @@ pub struct HybridAStarConfig {
     pub analytic_candidates: usize,
     /// The search gives up (no path) after this many expansions.
     pub max_expansions: usize,
+    /// How unknown cells of a tri-state map are treated (default [`UnknownCells::Blocked`]).
+    #[serde(default)]
+    pub unknown_cells: UnknownCells,
 }
 
 impl Default for HybridAStarConfig {
@@ -105,6 +137,7 @@ impl Default for HybridAStarConfig {
             analytic_range_m: 10.0,
             analytic_candidates: 4,
             max_expansions: 200_000,
+            unknown_cells: UnknownCells::Blocked,
         }
     }
 }
@@ -154,6 +187,11 @@ impl HybridAStarConfig {
         if !positive(self.analytic_range_m) || self.analytic_candidates == 0 {
             return bad("analytic_range_m must be positive and analytic_candidates at least 1");
         }
+        if let UnknownCells::Traversable { cost_factor } = self.unknown_cells
+            && !(cost_factor.is_finite() && cost_factor >= 1.0)
+        {
+            return bad("unknown_cells cost_factor must be finite and >= 1");
+        }
         Ok(())
     }
 }
@@ -179,4 +217,11 @@ pub enum HybridAStarError {
     /// The vehicle at the goal pose overlaps an obstacle or leaves the grid.
     #[error("the vehicle at the goal ({0:.3}, {1:.3}) overlaps an obstacle or the grid border")]
     GoalInCollision(f64, f64),
+    /// A tri-state map is malformed (empty, a bad cell size or origin, or a cell count that is
+    /// not `columns * rows`).
+    #[error("invalid map: {0}")]
+    InvalidMap(String),
+    /// A cell update names a cell outside the grid (column, row).
+    #[error("cell ({0}, {1}) is outside the grid")]
+    CellOutside(usize, usize),
 }

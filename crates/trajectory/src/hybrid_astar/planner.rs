@@ -5,13 +5,14 @@
 
 use super::{Direction, Goal, HybridAStarConfig, HybridAStarError, HybridPath, HybridPlan, PathPose};
 use crate::collision::CollisionChecker;
-use crate::grid_search::{Cell, Connectivity, distance_field};
+use crate::grid_search::{Cell, IncrementalField};
 use crate::reeds_shepp::CurvePath;
 use crate::{dubins, reeds_shepp};
 use common::geometry::Pose2;
 use common::maps::OccupancyGrid;
 use common::messages::{Health, Trajectory};
 use common::motion::arc;
+use common::scan::CellState;
 use common::time::Stamp;
 use common::units::wrap_angle;
 use std::cmp::Ordering;
@@ -86,7 +87,7 @@ struct OpenSet {
 }
 
 impl OpenSet {
-    fn new(start: Pose2, start_h: f64, start_key: u64, weight: f64) -> Self {
+    fn new(start: Pose2, start_h: f64, start_key: u64, weight: f64, direction: Option<Direction>) -> Self {
         let nodes = vec![Node {
             pose: start,
             g: 0.0,
@@ -94,7 +95,7 @@ impl OpenSet {
             exact: false,
             parent: u32::MAX,
             steer_rad: 0.0,
-            direction: None,
+            direction,
             key: start_key,
         }];
         let mut slots: HashMap<u64, Slot, BuildHasherDefault<KeyHasher>> = HashMap::default();
@@ -141,11 +142,17 @@ impl OpenSet {
 /// The planner for one grid: holds the collision checker and the holonomic-heuristic cache.
 #[derive(Debug, Clone)]
 pub struct HybridAStar {
-    config: HybridAStarConfig,
-    grid: OccupancyGrid,
-    checker: CollisionChecker,
+    pub(super) config: HybridAStarConfig,
+    /// What collision checks see: occupied cells, and unknown ones when they are blocked.
+    pub(super) grid: OccupancyGrid,
+    pub(super) checker: CollisionChecker,
     steer_angles_rad: Vec<f64>,
-    holonomic: Option<(Cell, Vec<f64>)>,
+    /// The holonomic distance field towards the cached goal cell, repaired as cells change.
+    pub(super) holonomic: Option<IncrementalField>,
+    /// Every cell's state, row-major (only `Free` and `Occupied` for a planner built from a grid).
+    pub(super) states: Vec<CellState>,
+    /// How many cells are `Unknown`.
+    pub(super) unknown_count: usize,
 }
 
 impl HybridAStar {
@@ -164,7 +171,8 @@ impl HybridAStar {
         let n = config.steer_samples;
         let max = config.vehicle.max_steer_rad;
         let steer_angles_rad = (0..n).map(|i| -max + 2.0 * max * i as f64 / (n - 1) as f64).collect();
-        Ok(Self { config, grid, checker, steer_angles_rad, holonomic: None })
+        let states = grid.cells().iter().map(|&o| if o { CellState::Occupied } else { CellState::Free }).collect();
+        Ok(Self { config, grid, checker, steer_angles_rad, holonomic: None, states, unknown_count: 0 })
     }
 
     /// The configuration.
@@ -183,7 +191,7 @@ impl HybridAStar {
     /// to a goal in the same cell).
     #[must_use]
     pub fn cached_heuristic_goal(&self) -> Option<Cell> {
-        self.holonomic.as_ref().map(|(cell, _)| *cell)
+        self.holonomic.as_ref().map(IncrementalField::goal)
     }
 
     /// The footprint collision checker.
@@ -192,16 +200,50 @@ impl HybridAStar {
         &self.checker
     }
 
-    /// The holonomic heuristic for a goal cell, computed once per goal cell.
+    /// The holonomic heuristic for a goal cell, computed from scratch once per goal cell (and
+    /// repaired by [`HybridAStar::update_cells`]).
     fn holonomic_for(&mut self, goal_cell: Cell) -> Result<(), HybridAStarError> {
-        if self.holonomic.as_ref().is_none_or(|(cell, _)| *cell != goal_cell) {
-            let field = distance_field(&self.grid, goal_cell, Connectivity::Eight).map_err(|_| {
-                let center = self.grid.cell_center(goal_cell.0, goal_cell.1);
-                HybridAStarError::GoalInCollision(center.x, center.y)
-            })?;
-            self.holonomic = Some((goal_cell, field));
+        let blocked = || {
+            let center = self.grid.cell_center(goal_cell.0, goal_cell.1);
+            HybridAStarError::GoalInCollision(center.x, center.y)
+        };
+        if self.cost_factor(goal_cell.1 * self.grid.columns() + goal_cell.0).is_infinite() {
+            return Err(blocked());
+        }
+        if self.holonomic.as_ref().is_none_or(|field| field.goal() != goal_cell) {
+            let costs: Vec<f64> = (0..self.states.len()).map(|index| self.cost_factor(index)).collect();
+            let (columns, rows) = (self.grid.columns(), self.grid.rows());
+            let field = IncrementalField::new(columns, rows, &costs, goal_cell, self.grid.cell_size_m())
+                .map_err(|_| blocked())?;
+            self.holonomic = Some(field);
         }
         Ok(())
+    }
+
+    /// The holonomic cost factor of a cell (by row-major index): 1 free, infinity occupied, the
+    /// configured factor unknown.
+    pub(super) fn cost_factor(&self, index: usize) -> f64 {
+        match self.states[index] {
+            CellState::Free => 1.0,
+            CellState::Occupied => f64::INFINITY,
+            CellState::Unknown => self.config.unknown_cells.cost_factor(),
+        }
+    }
+
+    /// The extra cost per metre (before the reverse penalty) of driving over an unknown cell,
+    /// 0 when there are none or they are blocked.
+    pub(super) fn unknown_extra_per_m(&self) -> f64 {
+        match self.config.unknown_cells {
+            super::UnknownCells::Traversable { cost_factor } if self.unknown_count > 0 => cost_factor - 1.0,
+            _ => 0.0,
+        }
+    }
+
+    /// True when the rear axle at `pose` is over an unknown cell.
+    pub(super) fn over_unknown(&self, pose: &Pose2) -> bool {
+        self.grid
+            .cell_of(pose.position())
+            .is_some_and(|(c, r)| self.states[r * self.grid.columns() + c] == CellState::Unknown)
     }
 
     fn key_of(&self, pose: &Pose2) -> Option<u64> {
@@ -211,7 +253,7 @@ impl HybridAStar {
         Some(((row * self.grid.columns() + column) * bins + bin) as u64)
     }
 
-    fn sample_step_m(&self) -> f64 {
+    pub(super) fn sample_step_m(&self) -> f64 {
         self.config.sample_step_m.min(self.grid.cell_size_m())
     }
 
@@ -230,7 +272,8 @@ impl HybridAStar {
         true
     }
 
-    /// Search cost of an analytic path, driven after a move in `previous` direction.
+    /// Search cost of an analytic path, driven after a move in `previous` direction (without the
+    /// extra for unknown cells, which is added once the chosen path is sampled).
     fn curve_cost(&self, path: &CurvePath, previous: Option<Direction>) -> f64 {
         let c = &self.config;
         let mut cost = 0.0;
@@ -265,7 +308,8 @@ impl HybridAStar {
         }
     }
 
-    /// Tries a collision-free analytic connection from `node` to the goal.
+    /// Tries a collision-free analytic connection from `node` to the goal; its cost includes the
+    /// extra for the distance driven over unknown cells.
     fn analytic_expansion(&self, node: &Node, goal: &Goal) -> Option<(CurvePath, f64)> {
         let radius_m = self.config.vehicle.min_turning_radius_m();
         let mut options: Vec<(f64, CurvePath)> = Vec::new();
@@ -279,8 +323,18 @@ impl HybridAStar {
         }
         options.sort_by(|a, b| a.0.total_cmp(&b.0));
         let step = self.sample_step_m();
+        let extra_per_m = self.unknown_extra_per_m();
+        let reverse_penalty = self.config.reverse_penalty;
         options.into_iter().take(self.config.analytic_candidates).find_map(|(cost, path)| {
-            path.sample(&node.pose, step, |pose, _, _| self.checker.is_free(pose)).then_some((path, cost))
+            let mut extra = 0.0;
+            let free = path.sample(&node.pose, step, |pose, piece_m, _| {
+                if extra_per_m > 0.0 && self.over_unknown(pose) {
+                    let penalty = if piece_m < 0.0 { reverse_penalty } else { 1.0 };
+                    extra += extra_per_m * penalty * piece_m.abs();
+                }
+                self.checker.is_free(pose)
+            });
+            free.then_some((path, if extra_per_m > 0.0 { cost + extra } else { cost }))
         })
     }
 
@@ -324,13 +378,25 @@ impl HybridAStar {
     /// Plans from `start` to `goal`. `Ok` with `path: None` when no path exists (or the expansion
     /// limit is reached); `Err` for a non-finite, outside or colliding start or goal.
     pub fn plan(&mut self, start: &Pose2, goal: &Goal) -> Result<HybridPlan, HybridAStarError> {
+        self.plan_from(start, None, goal)
+    }
+
+    /// Plans from a car already moving in `start_direction`: a first move in the other direction
+    /// pays `switch_penalty_m` (a car rolling forward does not reverse for free). `None` is
+    /// [`HybridAStar::plan`], a car at rest.
+    pub fn plan_from(
+        &mut self,
+        start: &Pose2,
+        start_direction: Option<Direction>,
+        goal: &Goal,
+    ) -> Result<HybridPlan, HybridAStarError> {
         let goal_cell = self.validate_request(start, goal)?;
         let start = Pose2::new(start.x_m, start.y_m, start.heading_rad);
         let goal = Goal { position: goal.position, heading_rad: goal.heading_rad.map(wrap_angle) };
         self.holonomic_for(goal_cell)?;
-        let (cached_cell, holonomic) = self.holonomic.take().expect("computed just above");
-        let plan = self.search(&start, &goal, &holonomic);
-        self.holonomic = Some((cached_cell, holonomic));
+        let holonomic = self.holonomic.take().expect("computed just above");
+        let plan = self.search(&start, start_direction, &goal, holonomic.field());
+        self.holonomic = Some(holonomic);
         Ok(plan)
     }
 
@@ -349,7 +415,7 @@ impl HybridAStar {
     }
 
     /// The search proper, on a validated request with its holonomic distance field.
-    fn search(&self, start: &Pose2, goal: &Goal, holonomic: &[f64]) -> HybridPlan {
+    fn search(&self, start: &Pose2, direction: Option<Direction>, goal: &Goal, holonomic: &[f64]) -> HybridPlan {
         let (start, goal) = (*start, *goal);
         let columns = self.grid.columns();
         let holonomic_at = |pose: &Pose2| {
@@ -361,7 +427,7 @@ impl HybridAStar {
             return HybridPlan { path: None, expansions: 0 };
         }
         let start_key = self.key_of(&start).expect("the start is inside the grid");
-        let mut open = OpenSet::new(start, start_h, start_key, weight);
+        let mut open = OpenSet::new(start, start_h, start_key, weight, direction);
         let mut expansions = 0;
         let mut since_attempt = usize::MAX / 2;
         while let Some(Queued { node: index, .. }) = open.heap.pop() {
@@ -390,11 +456,16 @@ impl HybridAStar {
     fn expand(&self, open: &mut OpenSet, node: &Node, index: u32, holonomic_at: &impl Fn(&Pose2) -> f64) {
         let directions: &[Direction] =
             if self.config.allow_reverse { &[Direction::Forward, Direction::Reverse] } else { &[Direction::Forward] };
+        let extra_per_m = self.unknown_extra_per_m();
         for &direction in directions {
             for &steer_rad in &self.steer_angles_rad {
                 let mut end = node.pose;
+                let mut unknown_samples = 0usize;
                 let free = self.drive(&node.pose, steer_rad, direction, |pose| {
                     end = *pose;
+                    if extra_per_m > 0.0 {
+                        unknown_samples += usize::from(self.over_unknown(pose));
+                    }
                     self.checker.is_free(pose)
                 });
                 if !free {
@@ -405,7 +476,10 @@ impl HybridAStar {
                 if existing.is_some_and(|s| s.closed) {
                     continue;
                 }
-                let g = node.g + self.step_cost(node, steer_rad, direction);
+                let mut g = node.g + self.step_cost(node, steer_rad, direction);
+                if unknown_samples > 0 {
+                    g += self.unknown_step_cost(direction, unknown_samples);
+                }
                 if existing.is_some_and(|s| s.g <= g) {
                     continue;
                 }
@@ -426,13 +500,23 @@ impl HybridAStar {
         let c = &self.config;
         let mut cost = c.step_m * if direction == Direction::Reverse { c.reverse_penalty } else { 1.0 };
         cost += c.steer_penalty_per_rad * steer_rad.abs() * c.step_m;
-        if node.direction.is_some() {
+        // Not from the start: its steering is unknown (a start direction only adds the switch).
+        if node.parent != u32::MAX {
             cost += c.steer_change_penalty_m_per_rad * (steer_rad - node.steer_rad).abs();
         }
         if node.direction.is_some_and(|d| d != direction) {
             cost += c.switch_penalty_m;
         }
         cost
+    }
+
+    /// The extra cost of a primitive with `samples` of its collision samples over unknown cells
+    /// (each sample stands for one piece of the primitive).
+    fn unknown_step_cost(&self, direction: Direction, samples: usize) -> f64 {
+        let c = &self.config;
+        let pieces = (c.step_m / self.sample_step_m()).ceil().max(1.0);
+        let penalty = if direction == Direction::Reverse { c.reverse_penalty } else { 1.0 };
+        self.unknown_extra_per_m() * penalty * c.step_m / pieces * samples as f64
     }
 
     /// Rebuilds the sampled path from the start through `last` and the analytic `curve`.
