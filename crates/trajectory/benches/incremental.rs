@@ -4,13 +4,23 @@
 //! hundred). `trajectory/incremental_field/200x200` repairs the field after every batch,
 //! `trajectory/field_from_scratch/200x200` runs Dijkstra after every batch; both over the whole
 //! drive. The cells each expands are printed before the timings.
+//!
+//! `hybrid_update_replan/400x400_step<k>` times one `HybridAStar::update_cells` with a scan's
+//! new cells plus the `plan_from` replan, at replan k of the drive of
+//! `scenarios::discovery_boxes` (100 m x 100 m at 0.25 m, a 15 m scanner, unknown cells at cost
+//! 1.5); `collision_rebuild/400x400` and `collision_update_scan/400x400` compare building the
+//! collision tables with updating them for one scan. The whole drive's median and maximum are
+//! printed by the `discovered_replan` example.
 
 use common::Vec2;
+use common::geometry::Pose2;
 use common::maps::OccupancyGrid;
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
+use trajectory::collision::CollisionChecker;
 use trajectory::grid_search::{Cell, Connectivity, IncrementalField, astar, weighted_distance_field};
-use trajectory::scenarios;
+use trajectory::hybrid_astar::{Direction, HybridAStar};
+use trajectory::scenarios::{self, Scanner};
 
 const SIDE: usize = 200;
 const UNKNOWN_COST: f64 = 1.5;
@@ -23,6 +33,8 @@ struct Drive {
     initial: Vec<f64>,
     goal: Cell,
     batches: Vec<Vec<(Cell, f64)>>,
+    /// Where the car is at each batch.
+    cars: Vec<Cell>,
 }
 
 /// True when the straight line from `from` to `to` passes no occupied cell before `to` (the
@@ -54,6 +66,7 @@ fn drive(unknown_cost: f64, occlusion: bool) -> Drive {
     let path = astar(&grid, start, goal, Connectivity::Eight).expect("valid").expect("mazes are connected");
     let mut known = vec![false; SIDE * SIDE];
     let mut batches = Vec::new();
+    let mut cars = Vec::new();
     for (step, &(car_column, car_row)) in path.cells.iter().enumerate() {
         if step % SCAN_EVERY_CELLS != 0 {
             continue;
@@ -73,8 +86,9 @@ fn drive(unknown_cost: f64, occlusion: bool) -> Drive {
             }
         }
         batches.push(batch);
+        cars.push((car_column, car_row));
     }
-    Drive { initial: vec![unknown_cost; SIDE * SIDE], goal, batches }
+    Drive { initial: vec![unknown_cost; SIDE * SIDE], goal, batches, cars }
 }
 
 /// Replays a drive, checks the incremental field against Dijkstra after every batch and prints
@@ -86,8 +100,15 @@ fn summary(name: &str, drive: &Drive) {
     let mut costs = drive.initial.clone();
     let (mut incremental_total, mut scratch_total, mut worst_ratio) = (0usize, 0usize, f64::INFINITY);
     let mut changed_total = 0usize;
+    // Deferred repair, asked only for the car's cell (what a search from there needs first).
+    let mut deferred = start_field.clone();
+    let mut deferred_total = 0usize;
     let cells: usize = drive.batches.iter().map(Vec::len).sum();
-    for batch in &drive.batches {
+    for (batch, &car) in drive.batches.iter().zip(&drive.cars) {
+        let repaired_before = deferred.repaired_cells();
+        deferred.update_deferred(batch).expect("valid batch");
+        let at_car = deferred.distance_repaired(car);
+        deferred_total += deferred.repaired_cells() - repaired_before;
         let before = field.field().to_vec();
         let stats = field.update(batch).expect("valid batch");
         changed_total += before.iter().zip(field.field()).filter(|(a, b)| a != b).count();
@@ -96,6 +117,7 @@ fn summary(name: &str, drive: &Drive) {
         }
         let scratch = weighted_distance_field(SIDE, SIDE, &costs, drive.goal, 0.25).expect("valid");
         assert!(scratch.distances_m.iter().zip(field.field()).all(|(a, b)| a == b || (a - b).abs() < 1e-9));
+        assert_eq!(at_car, field.distance(car));
         incremental_total += stats.expanded_cells;
         scratch_total += scratch.expanded_cells;
         worst_ratio = worst_ratio.min(scratch.expanded_cells as f64 / stats.expanded_cells.max(1) as f64);
@@ -103,12 +125,15 @@ fn summary(name: &str, drive: &Drive) {
     let batches = drive.batches.len();
     eprintln!(
         "{name}: {batches} batches, {:.0} cells per batch, {:.0} distances changed per batch; expanded \
-         per batch: incremental {:.0}, from scratch {:.0}, ratio {:.1}x on average (worst batch {worst_ratio:.1}x)",
+         per batch: incremental {:.0}, from scratch {:.0}, ratio {:.1}x on average (worst batch {worst_ratio:.1}x); \
+         deferred and asked for the car's cell {:.0} ({:.1}x)",
         cells as f64 / batches as f64,
         changed_total as f64 / batches as f64,
         incremental_total as f64 / batches as f64,
         scratch_total as f64 / batches as f64,
         scratch_total as f64 / incremental_total.max(1) as f64,
+        deferred_total as f64 / batches as f64,
+        scratch_total as f64 / deferred_total.max(1) as f64,
     );
 }
 
@@ -147,5 +172,60 @@ fn incremental(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, incremental);
+/// The discovery drive of `scenarios::discovery_boxes` up to replan `steps` (the car moves 2 m
+/// per replan): the planner and the car's pose and direction then.
+fn drive_to(steps: usize) -> (HybridAStar, Scanner, Pose2, Option<Direction>) {
+    let scenario = scenarios::discovery_boxes();
+    let mut planner = HybridAStar::from_cell_states(scenario.config, scenario.unknown_map()).expect("valid");
+    let mut scanner = Scanner::new(&scenario.truth, 15.0, 6.0);
+    let (mut pose, mut direction) = (scenario.start, None);
+    for _ in 0..steps {
+        planner.update_cells(&scanner.scan(&scenario.truth, &pose)).expect("cells inside");
+        let plan = planner.plan_from(&pose, direction, &scenario.goal).expect("valid request");
+        let path = plan.path.expect("the box world is solvable");
+        let next = 8.min(path.poses.len() - 1);
+        (pose, direction) = (path.poses[next].pose, Some(path.poses[next].direction));
+    }
+    (planner, scanner, pose, direction)
+}
+
+fn hybrid_discovery(c: &mut Criterion) {
+    let scenario = scenarios::discovery_boxes();
+    let mut group = c.benchmark_group("trajectory");
+    group.sample_size(20);
+    for steps in [10, 30] {
+        let (planner, mut scanner, pose, direction) = drive_to(steps);
+        let seen = scanner.scan(&scenario.truth, &pose);
+        eprintln!("hybrid_update_replan/400x400_step{steps}: {} cells seen", seen.len());
+        group.bench_function(format!("hybrid_update_replan/400x400_step{steps}"), |b| {
+            b.iter_batched(
+                || planner.clone(),
+                |mut planner| {
+                    planner.update_cells(black_box(&seen)).expect("cells inside");
+                    planner.plan_from(&pose, direction, &scenario.goal).expect("valid request")
+                },
+                BatchSize::LargeInput,
+            );
+        });
+    }
+    let footprint = scenario.config.vehicle.footprint();
+    let mut scanner = Scanner::new(&scenario.truth, 15.0, 6.0);
+    let flips: Vec<Cell> = scanner.scan(&scenario.truth, &scenario.start).iter().map(|&(c, r, _)| (c, r)).collect();
+    let mut grid = scenario.truth.clone();
+    let mut checker = CollisionChecker::new(&grid, footprint);
+    group
+        .bench_function("collision_rebuild/400x400", |b| b.iter(|| CollisionChecker::new(black_box(&grid), footprint)));
+    group.bench_function("collision_update_scan/400x400", |b| {
+        b.iter(|| {
+            for &(column, row) in &flips {
+                let occupied = !grid.is_occupied(column, row);
+                grid.set_occupied(column, row, occupied);
+            }
+            checker.update_cells(black_box(&grid), &flips);
+        });
+    });
+    group.finish();
+}
+
+criterion_group!(benches, incremental, hybrid_discovery);
 criterion_main!(benches);

@@ -4,7 +4,8 @@
 //! its own dev-dependency with the feature on, so a plain `cargo test -p drive-stack-trajectory` (and
 //! `cargo test --workspace`) runs the `hybrid_astar` tests and `cargo clippy --all-targets`
 //! lints them. Other crates enable it with `features = ["fixtures"]`. The problems themselves
-//! live in `scenarios/fixtures.rs`.
+//! live in `scenarios/fixtures.rs`; `scenarios/discovery.rs` holds a map discovered on the way
+//! ([`discovery_boxes`] and its [`Scanner`]).
 //!
 //! [`grid_to_csv`] is general library code ([`crate::grid_csv`]) and is re-exported here with or
 //! without the feature, so the path `trajectory::scenarios::grid_to_csv` keeps working.
@@ -12,8 +13,12 @@
 pub use crate::grid_csv::grid_to_csv;
 
 #[cfg(feature = "fixtures")]
+mod discovery;
+#[cfg(feature = "fixtures")]
 mod fixtures;
 
+#[cfg(feature = "fixtures")]
+pub use discovery::{DiscoveryScenario, Scanner, discovery_boxes};
 #[cfg(feature = "fixtures")]
 pub use fixtures::{
     Scenario, example_maze, maze, parallel_parking, parking_lot, reference_demo, tiny_vehicle, tiny_vehicle_config,

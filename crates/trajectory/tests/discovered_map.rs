@@ -270,10 +270,11 @@ fn newly_seen_obstacles_block_the_path_and_costs_compare_with_the_heuristic() {
     let wall: Vec<_> = (0..30).map(|row| (30, row, CellState::Occupied)).collect();
     let update = planner.update_cells(&wall).unwrap();
     assert_eq!((update.changed_cells, update.occupancy_changed_cells), (30, 30));
-    assert!(update.heuristic_expanded_cells > 0);
+    assert_eq!(update.heuristic_changed_cells, 30);
     assert!(!planner.is_path_free(&path));
     assert_eq!(planner.path_cost(&path, 0), None);
     assert_eq!(planner.heuristic_m(&start), Some(f64::INFINITY));
+    assert!(planner.last_heuristic_repairs() == 0, "the plan before the update had nothing to repair");
     assert_eq!(planner.plan(&start, &goal).unwrap().path, None);
     assert_eq!(planner.cell_state(30, 3), Some(CellState::Occupied));
     assert_eq!(planner.cell_state(60, 3), None);

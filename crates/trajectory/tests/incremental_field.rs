@@ -1,6 +1,6 @@
 //! Property tests of the incremental holonomic field: after any sequence of random cost changes
-//! it equals a from-scratch Dijkstra everywhere, and with binary costs it equals
-//! `grid_search::distance_field` bit for bit.
+//! it equals a from-scratch Dijkstra everywhere, a deferred repair answers exactly where it is
+//! asked, and with binary costs it equals `grid_search::distance_field` bit for bit.
 
 use common::Vec2;
 use common::maps::OccupancyGrid;
@@ -67,6 +67,33 @@ proptest! {
                 prop_assert!(close(found, expected), "cell {index}: incremental {found}, Dijkstra {expected}");
             }
         }
+    }
+
+    #[test]
+    fn deferred_repairs_answer_exactly_where_asked(
+        (columns, rows, mut costs) in grid_costs(any_cost), goal in (0usize..40, 0usize..40),
+        batches in batches(any_cost), asked in proptest::collection::vec((0usize..40, 0usize..40), 1..8),
+    ) {
+        let goal = wrap(columns, rows, goal);
+        let mut field = IncrementalField::new(columns, rows, &costs, goal, 1.0).unwrap();
+        for batch in batches {
+            let batch: Vec<_> = batch.into_iter().map(|(cell, cost)| (wrap(columns, rows, cell), cost)).collect();
+            for &((column, row), cost) in &batch {
+                costs[row * columns + column] = cost;
+            }
+            field.update_deferred(&batch).unwrap();
+            let reference = weighted_distance_field(columns, rows, &costs, goal, 1.0).unwrap();
+            for &cell in &asked {
+                let (column, row) = wrap(columns, rows, cell);
+                let found = field.distance_repaired((column, row));
+                let expected = reference.distances_m[row * columns + column];
+                prop_assert!(found == expected, "cell {:?}: deferred {found}, Dijkstra {expected}", (column, row));
+            }
+        }
+        field.repair_all();
+        prop_assert!(field.is_repaired());
+        let reference = weighted_distance_field(columns, rows, &costs, goal, 1.0).unwrap();
+        prop_assert_eq!(field.field(), &reference.distances_m[..]);
     }
 
     #[test]

@@ -19,6 +19,13 @@
 //! infinity and re-queued, and the neighbours that depended on them are recomputed. When the
 //! queue is empty every cell is consistent: the field is the unique fixed point of the Bellman
 //! equation, the same as from scratch.
+//!
+//! [`IncrementalField::update`] repairs the whole field at once. [`IncrementalField::update_deferred`]
+//! only queues the repair; [`IncrementalField::distance_repaired`] then repairs just enough for
+//! the cell asked about (LPA*'s stop rule: the queue's smallest key is at least the cell's key
+//! and the cell is consistent), so a search that asks near the goal never pays for the cells far
+//! behind the car whose distances the new cells changed. Either way an answer equals the
+//! from-scratch value.
 
 use super::Cell;
 use std::cmp::Ordering;
@@ -269,6 +276,8 @@ pub struct IncrementalField {
     /// `g` times the cell size, unpadded row-major: what [`IncrementalField::field`] returns.
     field_m: Vec<f64>,
     queue: BinaryHeap<Entry>,
+    /// Work done since construction: cells expanded by repairs (eager or on demand).
+    repaired_cells: usize,
 }
 
 impl IncrementalField {
@@ -290,6 +299,7 @@ impl IncrementalField {
             cell_size_m,
             goal,
             queue: BinaryHeap::new(),
+            repaired_cells: 0,
         };
         field.recompute();
         Ok(field)
@@ -358,9 +368,18 @@ impl IncrementalField {
     }
 
     /// Applies `changes` (cell, new cost factor; a later entry for the same cell wins) and
-    /// repairs the field to consistency. The whole batch is checked first: on an error nothing
-    /// changes.
+    /// repairs the field to consistency (with any repair still pending from
+    /// [`Self::update_deferred`]). The whole batch is checked first: on an error nothing changes.
     pub fn update(&mut self, changes: &[(Cell, f64)]) -> Result<RepairStats, FieldError> {
+        let mut stats = self.update_deferred(changes)?;
+        stats.expanded_cells = self.repair_all();
+        Ok(stats)
+    }
+
+    /// Applies `changes` as [`Self::update`] does but only queues the repair: afterwards
+    /// [`Self::distance_repaired`] answers exactly, while [`Self::field`] and [`Self::distance`]
+    /// may be stale until [`Self::repair_all`] (see [`Self::is_repaired`]).
+    pub fn update_deferred(&mut self, changes: &[(Cell, f64)]) -> Result<RepairStats, FieldError> {
         for &(cell, cost) in changes {
             if !self.costs.contains(cell) {
                 return Err(FieldError::CellOutside(cell));
@@ -382,8 +401,54 @@ impl IncrementalField {
         for index in affected {
             self.update_vertex(index);
         }
-        stats.expanded_cells = self.repair();
         Ok(stats)
+    }
+
+    /// Finishes any pending repair; returns the cells it expanded.
+    pub fn repair_all(&mut self) -> usize {
+        let mut expanded_cells = 0;
+        while let Some(entry) = self.queue.pop() {
+            expanded_cells += usize::from(self.process(entry));
+        }
+        self.repaired_cells += expanded_cells;
+        expanded_cells
+    }
+
+    /// True when no repair is pending: [`Self::field`] and [`Self::distance`] are exact.
+    #[must_use]
+    pub fn is_repaired(&self) -> bool {
+        self.queue.iter().all(|entry| {
+            let index = entry.index as usize;
+            self.g[index] == self.rhs[index] || entry.key != self.g[index].min(self.rhs[index])
+        })
+    }
+
+    /// Distance from `cell` to the goal, metres, exact even with a repair pending: repairs only
+    /// as far as this cell needs. Infinity when unreachable, blocked or outside (an unreachable
+    /// cell finishes the pending repair).
+    pub fn distance_repaired(&mut self, cell: Cell) -> f64 {
+        if !self.costs.contains(cell) {
+            return f64::INFINITY;
+        }
+        let index = self.costs.index(cell);
+        let mut expanded_cells = 0;
+        while let Some(&top) = self.queue.peek() {
+            let (g, rhs) = (self.g[index], self.rhs[index]);
+            if g == rhs && top.key >= g {
+                break;
+            }
+            self.queue.pop();
+            expanded_cells += usize::from(self.process(top));
+        }
+        self.repaired_cells += expanded_cells;
+        self.field_m[cell.1 * self.costs.columns + cell.0]
+    }
+
+    /// Cells expanded by repairs since construction (by [`Self::update`], [`Self::repair_all`]
+    /// and [`Self::distance_repaired`]; not the from-scratch computations).
+    #[must_use]
+    pub fn repaired_cells(&self) -> usize {
+        self.repaired_cells
     }
 
     /// `rhs` from the neighbours' `g`, then queued when inconsistent.
@@ -412,41 +477,42 @@ impl IncrementalField {
         self.field_m[self.costs.unpadded(index)] = g * self.cell_size_m;
     }
 
-    /// Pops until every cell is consistent; returns the pops that did work.
-    fn repair(&mut self) -> usize {
-        let mut expanded_cells = 0;
-        let mut neighbours: Vec<(usize, f64)> = Vec::with_capacity(8);
-        while let Some(Entry { key, index }) = self.queue.pop() {
-            let index = index as usize;
-            let (g, rhs) = (self.g[index], self.rhs[index]);
-            if g == rhs || key != g.min(rhs) {
-                continue;
-            }
-            expanded_cells += 1;
-            neighbours.clear();
-            self.costs.for_each_move(index, |next, step| neighbours.push((next, step)));
-            if g > rhs {
-                // Over-consistent: settle it and offer the neighbours the shorter way.
-                self.set_g(index, rhs);
-                for &(next, step) in &neighbours {
-                    let candidate = rhs + step;
-                    if next != self.goal && candidate < self.rhs[next] {
-                        self.rhs[next] = candidate;
-                        self.queue_if_inconsistent(next);
-                    }
+    /// Handles one popped entry; false when it was stale (the cell is consistent or was queued
+    /// again with another key).
+    fn process(&mut self, Entry { key, index }: Entry) -> bool {
+        let index = index as usize;
+        let (g, rhs) = (self.g[index], self.rhs[index]);
+        if g == rhs || key != g.min(rhs) {
+            return false;
+        }
+        let mut neighbours = [(0usize, 0.0f64); 8];
+        let mut count = 0;
+        self.costs.for_each_move(index, |next, step| {
+            neighbours[count] = (next, step);
+            count += 1;
+        });
+        let neighbours = &neighbours[..count];
+        if g > rhs {
+            // Over-consistent: settle it and offer the neighbours the shorter way.
+            self.set_g(index, rhs);
+            for &(next, step) in neighbours {
+                let candidate = rhs + step;
+                if next != self.goal && candidate < self.rhs[next] {
+                    self.rhs[next] = candidate;
+                    self.queue_if_inconsistent(next);
                 }
-            } else {
-                // Under-consistent: raise it; neighbours whose lookahead came through it recompute.
-                self.set_g(index, f64::INFINITY);
-                self.update_vertex(index);
-                for &(next, step) in &neighbours {
-                    if next != self.goal && self.rhs[next] == g + step {
-                        self.update_vertex(next);
-                    }
+            }
+        } else {
+            // Under-consistent: raise it; neighbours whose lookahead came through it recompute.
+            self.set_g(index, f64::INFINITY);
+            self.update_vertex(index);
+            for &(next, step) in neighbours {
+                if next != self.goal && self.rhs[next] == g + step {
+                    self.update_vertex(next);
                 }
             }
         }
-        expanded_cells
+        true
     }
 }
 

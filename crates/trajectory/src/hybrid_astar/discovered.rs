@@ -1,7 +1,10 @@
 //! Hybrid A* on a map discovered on the way: a planner built from a tri-state map
 //! ([`CellMap`] of [`CellState`]s), [`HybridAStar::update_cells`] that applies a mapper's changes
-//! to the collision tables and repairs the cached holonomic field incrementally
-//! ([`crate::grid_search::IncrementalField`]), and the checks a caller replans on:
+//! to the collision tables and to the cached holonomic field
+//! ([`crate::grid_search::IncrementalField`]), whose repair is deferred: the next plan repairs
+//! the cells it looks at on demand ([`crate::grid_search::IncrementalField::distance_repaired`]),
+//! so the cells far behind the car whose distance the new cells changed cost nothing unless a
+//! search reaches them. The checks a caller replans on:
 //! [`HybridAStar::is_path_free`] and [`HybridAStar::path_cost`] against
 //! [`HybridAStar::heuristic_m`].
 //!
@@ -39,8 +42,9 @@ pub struct GridUpdate {
     pub changed_cells: usize,
     /// Cells whose collision occupancy flipped (the collision tables were updated around them).
     pub occupancy_changed_cells: usize,
-    /// Cells the holonomic field's repair expanded (0 when no field is cached yet).
-    pub heuristic_expanded_cells: usize,
+    /// Cells whose holonomic cost factor changed (their repair is queued for the next plan;
+    /// [`HybridAStar::last_heuristic_repairs`] then says how many cells it expanded).
+    pub heuristic_changed_cells: usize,
 }
 
 /// True when a cell in `state` is an obstacle for the collision checks under `unknown`.
@@ -84,8 +88,8 @@ impl HybridAStar {
 
     /// Applies a mapper's changes (column, row, new state; a later entry for a cell wins): the
     /// collision occupancy and tables around the cells that flipped, and the cached holonomic
-    /// field, repaired incrementally for the same goal cell (a plan to another goal cell
-    /// recomputes it from scratch). Afterwards a plan is the one a planner freshly built from the
+    /// field, whose repair is queued for the next plan to the same goal cell (a plan to another
+    /// goal cell recomputes it from scratch). Afterwards a plan is the one a planner freshly built from the
     /// updated map would make. A cell outside the grid is an error and nothing is applied.
     pub fn update_cells(&mut self, changes: &[(usize, usize, CellState)]) -> Result<GridUpdate, HybridAStarError> {
         let (columns, rows) = (self.grid.columns(), self.grid.rows());
@@ -118,10 +122,17 @@ impl HybridAStar {
         update.occupancy_changed_cells = flipped.len();
         self.checker.update_cells(&self.grid, &flipped);
         if let Some(field) = self.holonomic.as_mut() {
-            let stats = field.update(&cost_changes).expect("cells are inside the grid and factors are >= 1");
-            update.heuristic_expanded_cells = stats.expanded_cells;
+            let stats = field.update_deferred(&cost_changes).expect("cells are inside the grid and factors are >= 1");
+            update.heuristic_changed_cells = stats.changed_cells;
         }
         Ok(update)
+    }
+
+    /// Cells the cached holonomic field's repair expanded during the last plan (0 for a plan
+    /// that computed the field from scratch or found nothing to repair).
+    #[must_use]
+    pub fn last_heuristic_repairs(&self) -> usize {
+        self.last_heuristic_repairs
     }
 
     /// True when the vehicle is collision-free at every pose of `path` on the current map (with
@@ -170,10 +181,10 @@ impl HybridAStar {
     }
 
     /// The cached holonomic distance (metres, weighted over unknown cells) from `pose` to the goal
-    /// cell of the last plan; `None` before a plan or outside the grid, infinity when unreachable.
-    #[must_use]
-    pub fn heuristic_m(&self, pose: &Pose2) -> Option<f64> {
-        let field = self.holonomic.as_ref()?;
-        self.grid.cell_of(pose.position()).map(|cell| field.distance(cell))
+    /// cell of the last plan, on the current map (repairing the field as far as it needs); `None`
+    /// before a plan or outside the grid, infinity when unreachable.
+    pub fn heuristic_m(&mut self, pose: &Pose2) -> Option<f64> {
+        let cell = self.grid.cell_of(pose.position())?;
+        Some(self.holonomic.as_mut()?.distance_repaired(cell))
     }
 }

@@ -153,6 +153,8 @@ pub struct HybridAStar {
     pub(super) states: Vec<CellState>,
     /// How many cells are `Unknown`.
     pub(super) unknown_count: usize,
+    /// Cells the holonomic field's deferred repair expanded during the last plan.
+    pub(super) last_heuristic_repairs: usize,
 }
 
 impl HybridAStar {
@@ -172,7 +174,16 @@ impl HybridAStar {
         let max = config.vehicle.max_steer_rad;
         let steer_angles_rad = (0..n).map(|i| -max + 2.0 * max * i as f64 / (n - 1) as f64).collect();
         let states = grid.cells().iter().map(|&o| if o { CellState::Occupied } else { CellState::Free }).collect();
-        Ok(Self { config, grid, checker, steer_angles_rad, holonomic: None, states, unknown_count: 0 })
+        Ok(Self {
+            config,
+            grid,
+            checker,
+            steer_angles_rad,
+            holonomic: None,
+            states,
+            unknown_count: 0,
+            last_heuristic_repairs: 0,
+        })
     }
 
     /// The configuration.
@@ -394,8 +405,10 @@ impl HybridAStar {
         let start = Pose2::new(start.x_m, start.y_m, start.heading_rad);
         let goal = Goal { position: goal.position, heading_rad: goal.heading_rad.map(wrap_angle) };
         self.holonomic_for(goal_cell)?;
-        let holonomic = self.holonomic.take().expect("computed just above");
-        let plan = self.search(&start, start_direction, &goal, holonomic.field());
+        let mut holonomic = self.holonomic.take().expect("computed just above");
+        let repaired_before = holonomic.repaired_cells();
+        let plan = self.search(&start, start_direction, &goal, &mut holonomic);
+        self.last_heuristic_repairs = holonomic.repaired_cells() - repaired_before;
         self.holonomic = Some(holonomic);
         Ok(plan)
     }
@@ -414,12 +427,18 @@ impl HybridAStar {
         }
     }
 
-    /// The search proper, on a validated request with its holonomic distance field.
-    fn search(&self, start: &Pose2, direction: Option<Direction>, goal: &Goal, holonomic: &[f64]) -> HybridPlan {
+    /// The search proper, on a validated request with its holonomic distance field (repaired
+    /// on demand where the search looks, when cells have changed since the last plan).
+    fn search(
+        &self,
+        start: &Pose2,
+        direction: Option<Direction>,
+        goal: &Goal,
+        holonomic: &mut IncrementalField,
+    ) -> HybridPlan {
         let (start, goal) = (*start, *goal);
-        let columns = self.grid.columns();
-        let holonomic_at = |pose: &Pose2| {
-            self.grid.cell_of(pose.position()).map_or(f64::INFINITY, |(c, r)| holonomic[r * columns + c])
+        let mut holonomic_at = |pose: &Pose2| {
+            self.grid.cell_of(pose.position()).map_or(f64::INFINITY, |cell| holonomic.distance_repaired(cell))
         };
         let weight = self.config.heuristic_weight;
         let start_h = holonomic_at(&start);
@@ -446,14 +465,14 @@ impl HybridAStar {
             if expansions >= self.config.max_expansions {
                 break;
             }
-            self.expand(&mut open, &node, index, &holonomic_at);
+            self.expand(&mut open, &node, index, &mut holonomic_at);
         }
         HybridPlan { path: None, expansions }
     }
 
     /// Queues the successors of `node` (one primitive per direction and steering angle) that are
     /// collision-free, reach a cell that is not closed, improve on its cost and can reach the goal.
-    fn expand(&self, open: &mut OpenSet, node: &Node, index: u32, holonomic_at: &impl Fn(&Pose2) -> f64) {
+    fn expand(&self, open: &mut OpenSet, node: &Node, index: u32, holonomic_at: &mut impl FnMut(&Pose2) -> f64) {
         let directions: &[Direction] =
             if self.config.allow_reverse { &[Direction::Forward, Direction::Reverse] } else { &[Direction::Forward] };
         let extra_per_m = self.unknown_extra_per_m();
