@@ -5,7 +5,8 @@
 //! Read next: `path.rs` (the errors it acts on).
 
 use super::{
-    BicycleCommand, BicycleParams, BicycleState, PathError, TrackingConfigError, non_negative, path_error, positive,
+    BicycleCommand, BicycleParams, BicycleState, PathError, PlanFrame, RearWheelConfig, ReverseParams,
+    TrackingConfigError, non_negative, path_error, positive, step_bicycle_signed,
 };
 use common::messages::Trajectory;
 use common::time::{Duration, Stamp};
@@ -77,6 +78,15 @@ pub struct TrackingState {
     pub steer_stage_rad: f64,
     /// The smoothed steering command of the previous step, radians.
     pub steer_command_rad: f64,
+    /// Rear-axle plans: the direction (+1 forward, -1 reverse, 0 none) of the plan segment of
+    /// the previous step; the speed-error integral is cleared when it changes. Unused (kept as
+    /// it came) on centre plans.
+    #[serde(default)]
+    pub segment_direction: f64,
+    /// Rear-axle plans: how far the reference clock is behind the input's `now`, seconds (it
+    /// stops while the vehicle waits at a standstill for its wheels). Unused on centre plans.
+    #[serde(default)]
+    pub reference_delay_s: f64,
 }
 
 impl TrackingState {
@@ -84,11 +94,11 @@ impl TrackingState {
     #[must_use]
     pub fn for_vehicle(vehicle: &BicycleState) -> Self {
         let steer = if vehicle.steer_rad.is_finite() { vehicle.steer_rad } else { 0.0 };
-        Self { speed_error_integral_m: 0.0, steer_stage_rad: steer, steer_command_rad: steer }
+        Self { speed_error_integral_m: 0.0, steer_stage_rad: steer, steer_command_rad: steer, ..Self::default() }
     }
 
     /// The state with a non-finite smoother stage replaced by the vehicle's wheel angle.
-    fn finite_for(self, vehicle: &BicycleState) -> Self {
+    pub(super) fn finite_for(self, vehicle: &BicycleState) -> Self {
         TrackingState {
             steer_stage_rad: if self.steer_stage_rad.is_finite() { self.steer_stage_rad } else { vehicle.steer_rad },
             steer_command_rad: if self.steer_command_rad.is_finite() {
@@ -114,7 +124,8 @@ pub struct TrackingInput<'a> {
     pub vehicle: BicycleState,
 }
 
-/// One controller step's output: the command and the errors it acted on.
+/// One controller step's output: the command and the errors it acted on (on rear-axle plans,
+/// [`PlanFrame::RearAxleBody`], the errors are the rear axle's and the speeds signed).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct TrackingOutput {
     /// The command (within the vehicle's angle and acceleration limits).
@@ -130,19 +141,68 @@ pub struct TrackingOutput {
     /// False when the plan does not cover `now` (the command then brakes).
     pub on_plan: bool,
 }
-/// The path-tracking controller: Stanley steering, feed-forward + PI + P longitudinal control.
+/// The path-tracking controller: on centre plans Stanley steering, feed-forward + PI + P
+/// longitudinal control; on rear-axle plans rear-wheel feedback and the same law signed
+/// (`rear_axle.rs`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PathTracker {
     config: StanleyConfig,
     params: BicycleParams,
+    frame: PlanFrame,
+    rear_wheel: RearWheelConfig,
+    reverse: ReverseParams,
 }
 
 impl PathTracker {
-    /// A controller for a vehicle, from validated gains and parameters.
+    /// A controller for centre plans ([`PlanFrame::CentreCourse`]) and a vehicle that drives
+    /// forward only, from validated gains and parameters.
     pub fn new(config: StanleyConfig, params: BicycleParams) -> Result<Self, TrackingConfigError> {
         config.validate()?;
         params.validate()?;
-        Ok(Self { config, params })
+        let (frame, rear_wheel, reverse) = (PlanFrame::CentreCourse, RearWheelConfig::default(), ReverseParams::NONE);
+        Ok(Self { config, params, frame, rear_wheel, reverse })
+    }
+
+    /// A controller for rear-axle plans with cusps ([`PlanFrame::RearAxleBody`], Hybrid A*'s)
+    /// and a vehicle with a reverse gear. `config` gives the longitudinal gains, the steering
+    /// smoothing and the braking off the plan; its Stanley gains are unused.
+    pub fn for_rear_axle_plans(
+        config: StanleyConfig,
+        rear_wheel: RearWheelConfig,
+        params: BicycleParams,
+        reverse: ReverseParams,
+    ) -> Result<Self, TrackingConfigError> {
+        config.validate()?;
+        rear_wheel.validate()?;
+        params.validate()?;
+        reverse.validate()?;
+        Ok(Self { config, params, frame: PlanFrame::RearAxleBody, rear_wheel, reverse })
+    }
+
+    /// How the controller reads plans.
+    #[must_use]
+    pub fn plan_frame(&self) -> PlanFrame {
+        self.frame
+    }
+
+    /// The rear-wheel feedback gains (used on rear-axle plans).
+    #[must_use]
+    pub fn rear_wheel(&self) -> &RearWheelConfig {
+        &self.rear_wheel
+    }
+
+    /// The vehicle's reverse gear ([`ReverseParams::NONE`] for centre plans).
+    #[must_use]
+    pub fn reverse(&self) -> &ReverseParams {
+        &self.reverse
+    }
+
+    /// The vehicle this controller drives, advanced by `dt_s` under `command`:
+    /// [`step_bicycle_signed`] with the controller's parameters and reverse gear (for centre
+    /// plans that is [`super::step_bicycle`]).
+    #[must_use]
+    pub fn drive(&self, vehicle: &BicycleState, command: BicycleCommand, dt_s: f64) -> BicycleState {
+        step_bicycle_signed(&self.params, &self.reverse, vehicle, command, dt_s)
     }
 
     /// The gains.
@@ -168,8 +228,19 @@ impl PathTracker {
     /// twice, the steering rate is continuous. A plan that does not cover
     /// `now` makes the command brake at `starved_decel_mps2` (still steering along the path when
     /// it has one); a non-finite vehicle state gives a braking, straight-wheel command.
+    ///
+    /// On rear-axle plans ([`PlanFrame::RearAxleBody`]) the step is the rear-wheel feedback
+    /// law of `rear_axle.rs` instead, with its own degraded outputs (see the module docs).
     #[must_use]
     pub fn step(&self, state: TrackingState, input: &TrackingInput<'_>) -> (TrackingOutput, TrackingState) {
+        match self.frame {
+            PlanFrame::CentreCourse => self.step_centre(state, input),
+            PlanFrame::RearAxleBody => self.step_rear_axle(state, input),
+        }
+    }
+
+    /// [`Self::step`] on a centre plan.
+    fn step_centre(&self, state: TrackingState, input: &TrackingInput<'_>) -> (TrackingOutput, TrackingState) {
         let params = &self.params;
         let vehicle = input.vehicle;
         let dt_s = if input.dt_s.is_finite() { input.dt_s.max(0.0) } else { 0.0 };
@@ -208,6 +279,7 @@ impl PathTracker {
             speed_error_integral_m: finite_or(integral_m, 0.0),
             steer_stage_rad: finite_or(steer_stage_rad, vehicle.steer_rad),
             steer_command_rad: command.steer_rad,
+            ..state
         };
         (output, next)
     }
@@ -240,7 +312,7 @@ impl PathTracker {
     }
 
     /// The two first-order smoothing stages: (first stage, commanded steering).
-    fn smooth_steer(&self, state: &TrackingState, steer_rad: f64, dt_s: f64) -> (f64, f64) {
+    pub(super) fn smooth_steer(&self, state: &TrackingState, steer_rad: f64, dt_s: f64) -> (f64, f64) {
         if self.config.steer_smoothing_s > 0.0 {
             let alpha = 1.0 - (-dt_s / self.config.steer_smoothing_s).exp();
             let stage = state.steer_stage_rad + alpha * (steer_rad - state.steer_stage_rad);
@@ -282,12 +354,12 @@ impl PathTracker {
 }
 
 /// The longitudinal law's result for one step.
-struct Longitudinal {
+pub(super) struct Longitudinal {
     /// Before the limits and the anti-windup.
-    accel_mps2: f64,
-    along_track_m: f64,
-    speed_error_mps: f64,
+    pub(super) accel_mps2: f64,
+    pub(super) along_track_m: f64,
+    pub(super) speed_error_mps: f64,
     /// The speed-error integral before the anti-windup.
-    integral_m: f64,
-    on_plan: bool,
+    pub(super) integral_m: f64,
+    pub(super) on_plan: bool,
 }
