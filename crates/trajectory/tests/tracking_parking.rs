@@ -41,6 +41,8 @@ struct Run {
     /// Ticks the conservative [`CollisionChecker`] could not clear (the exact test then did).
     conservative_hits: usize,
     max_steer_rad: f64,
+    /// When the vehicle last moved, seconds from the plan's start.
+    last_moving_s: f64,
 }
 
 /// The plan's cusps: (pose, incoming direction +1 / -1) at each standstill between opposite
@@ -88,6 +90,7 @@ fn drive(
         collided_at_s: None,
         conservative_hits: 0,
         max_steer_rad: 0.0,
+        last_moving_s: 0.0,
     };
     for k in 0..steps {
         let now = plan.stamp + Duration::from_nanos(20_000_000 * k);
@@ -95,6 +98,9 @@ fn drive(
         let (output, next) = tracker.step(state, &input);
         state = next;
         vehicle = tracker.drive(&vehicle, output.command, TICK_S);
+        if vehicle.speed_mps != 0.0 {
+            run.last_moving_s = now.as_secs_f64() + TICK_S;
+        }
         if output.on_plan {
             run.max_cross_track_m = run.max_cross_track_m.max(output.cross_track_m.abs());
         }
@@ -136,12 +142,11 @@ fn tracker() -> PathTracker {
     .expect("valid gains")
 }
 
-#[test]
-fn the_bicycle_parks_in_the_lot_slot_along_the_retimed_hybrid_astar_plan() {
-    let scenario = scenarios::parking_lot();
+/// Plans `scenario` with the margin, retimes it and drives it; prints and returns the figures.
+fn park(scenario: &scenarios::Scenario) -> (BicycleState, Run) {
     // Hybrid A* checks its poses 0.25 m apart and the retimed points between them can clip a
-    // cell corner (on this lot they do, at 22.5 s): the plan keeps a 0.1 m margin around the
-    // vehicle, the drive is checked with the true footprint.
+    // cell corner (on the lot they do, at 22.5 s): the plan keeps a margin around the vehicle,
+    // the drive is checked with the true footprint.
     let true_vehicle = scenario.config.vehicle;
     let mut config = scenario.config;
     config.vehicle.width_m += 2.0 * PLAN_MARGIN_M;
@@ -151,11 +156,12 @@ fn the_bicycle_parks_in_the_lot_slot_along_the_retimed_hybrid_astar_plan() {
     let path = planner.plan(&scenario.start, &scenario.goal).expect("a valid request").path.expect("solvable");
     let plan = retime(&path, Stamp::ZERO, PROFILE, TICK_S);
     let checker = CollisionChecker::new(&scenario.grid, true_vehicle.footprint());
-    let (vehicle, run) = drive(&plan, &tracker(), (&checker, &scenario.grid), 3.0);
+    let (vehicle, run) = drive(&plan, &tracker(), (&checker, &scenario.grid), 20.0);
     eprintln!(
-        "parking: {} switches, final position error {:.4} m, heading error {:.3} deg, max cross-track {:.4} m, \
+        "{}: {} switches, final position error {:.4} m, heading error {:.3} deg, max cross-track {:.4} m, \
          cusp overshoots {:?} m, max steer {:.3} rad, final speed {:.4} m/s, {} ticks the conservative \
-         checker could not clear (exact test: free)",
+         checker could not clear (exact test: free); at rest from {:.2} s, the plan ends at {:.2} s",
+        scenario.name,
         path.direction_switches(),
         run.final_position_error_m,
         run.final_heading_error_rad.to_degrees(),
@@ -163,11 +169,30 @@ fn the_bicycle_parks_in_the_lot_slot_along_the_retimed_hybrid_astar_plan() {
         run.cusp_overshoots_m,
         run.max_steer_rad,
         vehicle.speed_mps,
-        run.conservative_hits
+        run.conservative_hits,
+        run.last_moving_s,
+        plan.points.last().map_or(0.0, |p| p.stamp.as_secs_f64())
     );
+    (vehicle, run)
+}
+
+fn check_parked(vehicle: &BicycleState, run: &Run) {
     assert!(run.collided_at_s.is_none(), "collided at {:?} s", run.collided_at_s);
     assert!(run.final_position_error_m < 0.3, "{run:?}");
     assert!(run.final_heading_error_rad.abs() < 5f64.to_radians(), "{run:?}");
     assert!(vehicle.speed_mps.abs() < 1e-9, "still moving at {} m/s", vehicle.speed_mps);
     assert!(run.cusp_overshoots_m.iter().all(|&o| o < 0.05), "{run:?}");
+}
+
+#[test]
+fn the_bicycle_parks_in_the_lot_slot_along_the_retimed_hybrid_astar_plan() {
+    let (vehicle, run) = park(&scenarios::parking_lot());
+    check_parked(&vehicle, &run);
+}
+
+#[test]
+fn the_bicycle_parallel_parks_backing_into_the_gap() {
+    let (vehicle, run) = park(&scenarios::parallel_parking());
+    assert!(!run.cusp_overshoots_m.is_empty(), "the manoeuvre reverses");
+    check_parked(&vehicle, &run);
 }

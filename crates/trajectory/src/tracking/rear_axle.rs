@@ -61,6 +61,12 @@ pub struct RearWheelConfig {
     /// At a standstill the vehicle starts only once its wheels are this close to the law's
     /// angle, radians (the reference clock waits meanwhile; see [`PathTracker::step`]).
     pub start_steer_tolerance_rad: f64,
+    /// While moving, the reference clock slows once the wheels lag the law's angle by more
+    /// than this, radians (the two smoothing stages alone lag by about the steering rate times
+    /// `2 steer_smoothing_s`).
+    pub slow_steer_gap_rad: f64,
+    /// ... and stops at this lag, radians (the vehicle slows to let its wheels turn).
+    pub stop_steer_gap_rad: f64,
 }
 
 impl Default for RearWheelConfig {
@@ -70,6 +76,8 @@ impl Default for RearWheelConfig {
             cross_track_gain_1pm2: 1.0,
             curvature_preview_s: 0.3,
             start_steer_tolerance_rad: 0.05,
+            slow_steer_gap_rad: 0.15,
+            stop_steer_gap_rad: 0.4,
         }
     }
 }
@@ -80,7 +88,19 @@ impl RearWheelConfig {
         positive("heading_gain_1pm", self.heading_gain_1pm)?;
         positive("cross_track_gain_1pm2", self.cross_track_gain_1pm2)?;
         non_negative("curvature_preview_s", self.curvature_preview_s)?;
-        positive("start_steer_tolerance_rad", self.start_steer_tolerance_rad)
+        positive("start_steer_tolerance_rad", self.start_steer_tolerance_rad)?;
+        positive("slow_steer_gap_rad", self.slow_steer_gap_rad)?;
+        positive("stop_steer_gap_rad", self.stop_steer_gap_rad)?;
+        if self.stop_steer_gap_rad <= self.slow_steer_gap_rad {
+            return Err(TrackingConfigError {
+                field: "stop_steer_gap_rad",
+                problem: format!(
+                    "must exceed slow_steer_gap_rad ({}), got {}",
+                    self.slow_steer_gap_rad, self.stop_steer_gap_rad
+                ),
+            });
+        }
+        Ok(())
     }
 }
 
@@ -133,12 +153,22 @@ impl PathTracker {
         };
         let (steer_stage_rad, steer_rad) = self.smooth_steer(&state, steer_target_rad, dt_s);
         let direction = segment.map_or(0.0, |s| s.direction);
-        let (longitudinal, integral_m) = self.signed_longitudinal(&state, input, dt_s, direction);
-        // At a standstill the vehicle does not start before its wheels are at the law's angle
-        // (steering on the spot); meanwhile the reference clock stops.
-        let waiting = longitudinal.on_plan
-            && vehicle.speed_mps == 0.0
-            && (steer_target_rad - vehicle.steer_rad).abs() > self.rear_wheel().start_steer_tolerance_rad;
+        // The reference clock slows while the wheels lag the law's angle by more than
+        // `slow_steer_gap_rad` and stops at `stop_steer_gap_rad` (the vehicle slows to steer);
+        // at a standstill the vehicle does not start before its wheels are within
+        // `start_steer_tolerance_rad` (steering on the spot).
+        let gains = self.rear_wheel();
+        let steer_gap_rad = (steer_target_rad - vehicle.steer_rad).abs();
+        let clock_rate = if segment.is_none() || !steer_gap_rad.is_finite() {
+            1.0
+        } else if vehicle.speed_mps == 0.0 && steer_gap_rad > gains.start_steer_tolerance_rad {
+            0.0
+        } else {
+            let band_rad = (gains.stop_steer_gap_rad - gains.slow_steer_gap_rad).max(1e-9);
+            (1.0 - (steer_gap_rad - gains.slow_steer_gap_rad) / band_rad).clamp(0.0, 1.0)
+        };
+        let (longitudinal, integral_m) = self.signed_longitudinal(&state, input, dt_s, direction, clock_rate);
+        let waiting = longitudinal.on_plan && vehicle.speed_mps == 0.0 && clock_rate == 0.0;
         let accel_mps2 = if waiting {
             0.0
         } else if longitudinal.on_plan {
@@ -167,7 +197,7 @@ impl PathTracker {
             steer_stage_rad: finite_or(steer_stage_rad, vehicle.steer_rad),
             steer_command_rad: command.steer_rad,
             segment_direction: direction,
-            reference_delay_s: if waiting { delay_s + dt_s } else { delay_s },
+            reference_delay_s: if longitudinal.on_plan { delay_s + (1.0 - clock_rate) * dt_s } else { delay_s },
         };
         (output, next)
     }
@@ -207,6 +237,7 @@ impl PathTracker {
         input: &TrackingInput<'_>,
         dt_s: f64,
         direction: f64,
+        clock_rate: f64,
     ) -> (Longitudinal, f64) {
         let config = self.config();
         let params = self.params();
@@ -222,9 +253,12 @@ impl PathTracker {
             return (off, 0.0);
         };
         let half_step = Duration::from_secs_f64(0.5 * dt_s);
-        let feed_forward = input.plan.point_at(input.now + half_step).map_or(point.accel_mps2, |p| p.accel_mps2);
+        // On a clock running at rate r the reference moves at r v and accelerates at r^2 a.
+        let feed_forward = clock_rate
+            * clock_rate
+            * input.plan.point_at(input.now + half_step).map_or(point.accel_mps2, |p| p.accel_mps2);
         let along_track_m = (point.pose().position() - vehicle.rear_axle.position()).dot(point.pose().direction());
-        let speed_error_mps = point.speed_mps - vehicle.speed_mps;
+        let speed_error_mps = clock_rate * point.speed_mps - vehicle.speed_mps;
         let previous_integral_m = if direction == state.segment_direction { state.speed_error_integral_m } else { 0.0 };
         let limit = config.speed_integral_limit_m;
         let integral_m = (previous_integral_m + speed_error_mps * dt_s).clamp(-limit, limit);
