@@ -28,11 +28,12 @@
 //!   on the rear axle. The plan is cut into direction segments at its cusps and the
 //!   nearest-point search stays on the segment the time reference is on (during the pause at a
 //!   cusp, the next one, so the wheels turn on the spot towards it), so it never jumps across a
-//!   cusp; the position term brings the vehicle to rest on the cusp. At a standstill the vehicle
-//!   starts only once its wheels are at the law's angle, and the reference clock waits meanwhile
-//!   (a planned pause is shorter than a lock-to-lock turn of rate-limited wheels: starting
-//!   earlier leaves the vehicle off a full-lock arc it has no steering left to regain). Within a
-//!   segment the command never starts motion against the segment's direction.
+//!   cusp; the position term brings the vehicle to rest on the cusp. The reference runs on a clock
+//!   that stops while the vehicle stands with its wheels away from the law's angle and slows
+//!   while they lag it (a planned pause is shorter than a lock-to-lock turn of rate-limited
+//!   wheels, and a vehicle late onto a full-lock arc has no steering left to regain it), so the
+//!   vehicle may arrive a few seconds after the plan. Within a segment the command never starts
+//!   motion against the segment's direction.
 //! - [`PathTracker::step`] is a pure function: its state ([`TrackingState`]: the speed-error
 //!   integral, the smoother, the segment direction and the reference delay) goes in and comes
 //!   out explicitly; [`PathTracker::drive`] advances the vehicle it was built for.

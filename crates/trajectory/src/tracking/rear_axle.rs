@@ -22,6 +22,16 @@
 //! the segment's direction (it waits, or brakes to rest): a vehicle early at a cusp waits for
 //! the reference instead of creeping back and forth.
 //!
+//! The reference clock: the wheels turn at a limited rate, and Hybrid A* plans step between
+//! full-lock arcs (a planned pause at a cusp is shorter than a lock-to-lock turn), so the
+//! reference is read on a clock of its own, behind `now` by [`TrackingState::reference_delay_s`]:
+//! it stops while the vehicle stands with its wheels more than `start_steer_tolerance_rad` from
+//! the law's angle (steering on the spot), and slows while moving as the wheels' lag grows from
+//! `slow_steer_gap_rad` to `stop_steer_gap_rad` (the reference speed scales with the clock's
+//! rate). A vehicle that left a full-lock arc late has no steering left to regain it; one that
+//! slows to steer stays on the path and arrives a few seconds late, which a parking manoeuvre
+//! can afford. The segment search uses the same clock, so it stays with the vehicle.
+//!
 //! Read next: `segments.rs`.
 
 use super::controller::Longitudinal;
