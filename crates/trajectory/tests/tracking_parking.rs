@@ -1,5 +1,6 @@
-//! Closed loop on the parking lot fixture: Hybrid A* plans the lot's manoeuvre (rear-axle poses,
-//! a reverse into the slot), `retime` times it as the pipeline's parking run does, and the
+//! Closed loop on the parking fixtures (the lot, the parallel-parking street and, with the tiny
+//! vehicle, the example maze): Hybrid A* plans the manoeuvre (rear-axle poses, a reverse into the
+//! slot), `retime` times it as the pipeline's parking run does, and the
 //! kinematic bicycle under the rear-axle path tracker drives it at 0.02 s ticks. The vehicle ends
 //! in the slot (within 0.3 m and 5 degrees), its footprint never collides (the [`CollisionChecker`], confirmed by the exact
 //! footprint test where its conservative disks cannot clear a pose, as the plan's own poses need
@@ -127,10 +128,10 @@ fn drive(
     (vehicle, run)
 }
 
-/// The bicycle of the lot's planner vehicle (3 m wheelbase, 0.6 rad lock), with the default
-/// steering rate and acceleration limits and a 2 m/s reverse gear.
-fn tracker() -> PathTracker {
-    let vehicle = scenarios::parking_lot().config.vehicle;
+/// The bicycle of the scenario's planner vehicle (the lot's: 3 m wheelbase, 0.6 rad lock), with
+/// the default steering rate and acceleration limits and a 2 m/s reverse gear.
+fn tracker(scenario: &scenarios::Scenario) -> PathTracker {
+    let vehicle = scenario.config.vehicle;
     let params =
         BicycleParams { wheelbase_m: vehicle.wheelbase_m, max_steer_rad: vehicle.max_steer_rad, ..Default::default() };
     PathTracker::for_rear_axle_plans(
@@ -156,7 +157,7 @@ fn park(scenario: &scenarios::Scenario) -> (BicycleState, Run) {
     let path = planner.plan(&scenario.start, &scenario.goal).expect("a valid request").path.expect("solvable");
     let plan = retime(&path, Stamp::ZERO, PROFILE, TICK_S);
     let checker = CollisionChecker::new(&scenario.grid, true_vehicle.footprint());
-    let (vehicle, run) = drive(&plan, &tracker(), (&checker, &scenario.grid), 20.0);
+    let (vehicle, run) = drive(&plan, &tracker(scenario), (&checker, &scenario.grid), 20.0);
     eprintln!(
         "{}: {} switches, final position error {:.4} m, heading error {:.3} deg, max cross-track {:.4} m, \
          cusp overshoots {:?} m, max steer {:.3} rad, final speed {:.4} m/s, {} ticks the conservative \
@@ -194,5 +195,11 @@ fn the_bicycle_parks_in_the_lot_slot_along_the_retimed_hybrid_astar_plan() {
 fn the_bicycle_parallel_parks_backing_into_the_gap() {
     let (vehicle, run) = park(&scenarios::parallel_parking());
     assert!(!run.cusp_overshoots_m.is_empty(), "the manoeuvre reverses");
+    check_parked(&vehicle, &run);
+}
+
+#[test]
+fn the_tiny_vehicle_drives_the_example_maze() {
+    let (vehicle, run) = park(&scenarios::example_maze());
     check_parked(&vehicle, &run);
 }
