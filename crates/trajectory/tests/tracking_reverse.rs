@@ -183,6 +183,12 @@ fn bad_input_gives_the_documented_degraded_output() {
     let input = TrackingInput { now: Stamp::from_secs_f64(1.0), dt_s: f64::NAN, plan: &plan, vehicle: reversing };
     let broken = TrackingState { steer_stage_rad: f64::NAN, reference_delay_s: f64::NAN, ..TrackingState::default() };
     assert!(finite(&tracker.step(broken, &input).0));
+    // A delay carried over from an older plan does not reach back before this plan's stamp.
+    let later = Trajectory { stamp: Stamp::from_secs_f64(1.0), ..plan.clone() };
+    let late = TrackingState { reference_delay_s: 30.0, ..TrackingState::for_vehicle(&reversing) };
+    let input = TrackingInput { now: Stamp::from_secs_f64(1.5), dt_s: DT_S, plan: &later, vehicle: reversing };
+    let (_, next) = tracker.step(late, &input);
+    assert!(next.reference_delay_s <= 0.5 + DT_S, "{next:?}");
     // Invalid parameters are typed errors.
     let build = |rear_wheel: RearWheelConfig, reverse: ReverseParams| {
         PathTracker::for_rear_axle_plans(StanleyConfig::default(), rear_wheel, BicycleParams::default(), reverse)

@@ -84,7 +84,8 @@ pub struct TrackingState {
     #[serde(default)]
     pub segment_direction: f64,
     /// Rear-axle plans: how far the reference clock is behind the input's `now`, seconds (it
-    /// stops while the vehicle waits at a standstill for its wheels). Unused on centre plans.
+    /// stops or slows while the wheels lag the law's angle; at most the time since the plan's
+    /// stamp). Unused on centre plans.
     #[serde(default)]
     pub reference_delay_s: f64,
 }

@@ -30,7 +30,8 @@
 //! `slow_steer_gap_rad` to `stop_steer_gap_rad` (the reference speed scales with the clock's
 //! rate). A vehicle that left a full-lock arc late has no steering left to regain it; one that
 //! slows to steer stays on the path and arrives a few seconds late, which a parking manoeuvre
-//! can afford. The segment search uses the same clock, so it stays with the vehicle.
+//! can afford. The segment search uses the same clock, so it stays with the vehicle. The clock
+//! never runs before the plan's stamp: a new plan, stamped at the time it is made, starts on time.
 //!
 //! Read next: `segments.rs`.
 
@@ -154,7 +155,9 @@ impl PathTracker {
         }
         let state = state.finite_for(&vehicle);
         let delay_s = if state.reference_delay_s.is_finite() { state.reference_delay_s.max(0.0) } else { 0.0 };
-        // The reference clock: behind `now` by the time spent waiting for the wheels.
+        // The reference clock: behind `now` by the time spent waiting for the wheels, but never
+        // before the plan's stamp (so a new plan, stamped now, starts without delay).
+        let delay_s = delay_s.min(input.now.since(input.plan.stamp).as_secs_f64().max(0.0));
         let input = &TrackingInput { now: input.now + Duration::from_secs_f64(-delay_s), ..*input };
         let segment = segment_at(&input.plan.points, input.now);
         let (lateral, steer_target_rad) = match segment {
