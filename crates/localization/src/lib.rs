@@ -9,6 +9,8 @@
 //! - [`resample`]: effective sample size, systematic resampling, the KLD bound.
 //! - [`noise`]: table-driven Gaussian noise for the prediction hot loop.
 //! - [`markov`]: 1-D and 2-D Markov (histogram) localization.
+//! - [`mapping`]: occupancy mapping of a world discovered on the way: range scans at the
+//!   estimated pose into a log-odds grid of free, occupied and unknown cells.
 //! - [`data`]: loaders for the Udacity kidnapped-vehicle files; [`evaluation`]: the upstream
 //!   evaluation protocol on them; [`synth`]: generated logs in the same format with
 //!   controllable dynamics.
@@ -20,6 +22,7 @@
 pub mod association;
 pub mod data;
 pub mod evaluation;
+pub mod mapping;
 pub mod markov;
 pub mod noise;
 pub mod particle_filter;

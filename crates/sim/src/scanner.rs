@@ -11,7 +11,8 @@
 //! no return, and a sensor outside the grid sees the grid's walls from outside. (Unlike
 //! [`OccupancyGrid::is_occupied`], which treats the outside as occupied for collision checks; a
 //! world that should be walled in occupies its border, [`OccupancyGrid::occupy_border`].)
-//! A sensor inside an occupied cell returns range 0 on every beam.
+//! A sensor inside an occupied cell returns range 0 on every beam (on its face, on the beams
+//! that enter the cell).
 
 use common::geometry::{Pose2, Vec2};
 use common::maps::OccupancyGrid;
@@ -235,13 +236,15 @@ pub fn cast_beam(grid: &OccupancyGrid, start: Vec2, direction: Vec2, max_range_m
     let cells = grid.cells();
     let mut t_in_m = t_start_m;
     loop {
-        if cells[row * columns + column] {
-            return Some(t_in_m);
-        }
         // Distance to the next column and row boundary, each computed from the start (no drift).
         let t_next_x_m = boundary_distance_m(g0.x, per_m.x, column);
         let t_next_y_m = boundary_distance_m(g0.y, per_m.y, row);
         let t_out_m = t_next_x_m.min(t_next_y_m).max(t_in_m);
+        // A cell the beam only touches at its start (the sensor on the face the beam looks away
+        // from) does not return it.
+        if cells[row * columns + column] && t_out_m > t_in_m {
+            return Some(t_in_m);
+        }
         if t_out_m > max_range_m || t_out_m >= t_leave_m {
             return None;
         }
@@ -335,8 +338,10 @@ mod tests {
         check(Pose2::new(-2.0, 1.5, 0.0), Some(7.0));
         // From outside the grid, through its left face.
         check(Pose2::new(-10.0, 0.0, 0.0), Some(15.0));
-        // Inside the wall: range 0.
+        // Inside the wall: range 0; on its face looking out: the wall is behind.
         check(Pose2::new(5.2, 0.0, 0.0), Some(0.0));
+        check(Pose2::new(5.0, 0.0, std::f64::consts::PI), None);
+        check(Pose2::new(5.0, 0.0, 0.0), Some(0.0));
         // Beyond the maximum range.
         check(Pose2::new(-31.0, 0.0, 0.0), None);
     }

@@ -1,0 +1,378 @@
+//! Occupancy mapping of a world the car discovers as it drives (a maze, a street network it does
+//! not know): [`OccupancyMapper`] turns range scans, taken at the poses the localization
+//! *estimates*, into a log-odds occupancy grid whose cells are Free, Occupied or Unknown
+//! ([`CellState`]; unknown is a third state, never free), and reports exactly which cells changed
+//! state so the planner can replan on them.
+//!
+//! The update is the log-odds form of the binary Bayes filter with an inverse sensor model
+//! (Thrun, Burgard and Fox, "Probabilistic Robotics", 2005, ch. 9, tables 9.1 and 9.2): each scan
+//! adds `hit_log_odds` to the cells a beam ended in and `free_log_odds` to the cells a beam
+//! crossed before its return (up to the maximum range for a beam without one), once per cell and
+//! scan (a cell both hit and crossed by beams of one scan counts as hit), clamped to
+//! [`InverseSensorModel::min_log_odds`, `max_log_odds`]. The book's model marks the cells
+//! within half an obstacle depth of the measured range as hit; this one uses what a grid world
+//! guarantees, that an obstacle's face is a cell boundary: the hit is the cell entered at the
+//! boundary within [`InverseSensorModel::range_tolerance_m`] of the return, free evidence stops
+//! before `range - tolerance`, and a band that holds two boundaries (a beam past a corner) gives
+//! no hit at all. Noise within the tolerance then never marks the free cell before a wall
+//! occupied, nor the wall free.
+//!
+//! Which cells a beam crossed is exact: [`beam`] walks the grid and returns each cell's entry and
+//! exit distance. A hit within [`OccupancyMapper::snap_m`] of a cell boundary counts as the
+//! entry into the cell behind it, so a return that an exact ray cast reports at a wall's face
+//! marks the wall and never the free cell before it: with noise-free scans from the true pose and
+//! no tolerance or thickness, every cell called Free is free and every cell called Occupied is
+//! occupied (the property suite `tests/mapping_props.rs` checks this on random grids).
+//!
+//! Start with [`OccupancyMapper::new`] and [`OccupancyMapper::integrate`]; the configuration and
+//! errors are in [`model`].
+
+mod beam;
+pub mod model;
+
+#[cfg(test)]
+mod tests;
+
+use beam::{CrossedCell, crossed_cells};
+use common::geometry::{OrientedBox, Pose2, Vec2};
+use common::maps::OccupancyGrid;
+use common::scan::{CellState, RangeScan};
+pub use model::{GridGeometry, InverseSensorModel, MapperConfigError, ScanError};
+
+/// A cell whose state changed: (column, row, new state).
+pub type CellChange = (usize, usize, CellState);
+
+/// What to make of unknown cells when the map is exported as a binary grid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum UnknownAs {
+    /// Unknown cells are free (optimistic exploration).
+    Free,
+    /// Unknown cells are occupied (a planner that only drives where it has seen).
+    Occupied,
+}
+
+/// The value of a cell in [`OccupancyMapper::ros_occupancy`]: ROS `nav_msgs/OccupancyGrid`'s
+/// convention, a percentage of occupancy or -1 for unknown.
+pub mod ros_value {
+    /// A free cell.
+    pub const FREE: i8 = 0;
+    /// An occupied cell.
+    pub const OCCUPIED: i8 = 100;
+    /// An unknown cell.
+    pub const UNKNOWN: i8 = -1;
+}
+
+/// A log-odds occupancy grid built from range scans.
+#[derive(Debug, Clone)]
+pub struct OccupancyMapper {
+    geometry: GridGeometry,
+    model: InverseSensorModel,
+    snap_m: f64,
+    log_odds: Vec<f64>,
+    states: Vec<CellState>,
+    // Scratch for one scan, kept between calls so integrating does not allocate per beam: the
+    // scan in which each cell last got evidence, whether that evidence was a hit, the cells
+    // touched by this scan, and one beam's cells.
+    mark_scan: Vec<u32>,
+    mark_hit: Vec<bool>,
+    scan_count: u32,
+    touched: Vec<u32>,
+    beam_cells: Vec<CrossedCell>,
+}
+
+impl OccupancyMapper {
+    /// An all-unknown map (log-odds 0), or the first bad field of the geometry or the model.
+    pub fn new(geometry: GridGeometry, model: InverseSensorModel) -> Result<Self, MapperConfigError> {
+        geometry.validate()?;
+        model.validate()?;
+        let cells = geometry.cell_count();
+        Ok(Self {
+            geometry,
+            model,
+            snap_m: 1e-9f64.min(1e-6 * geometry.cell_size_m),
+            log_odds: vec![0.0; cells],
+            states: vec![CellState::Unknown; cells],
+            mark_scan: vec![0; cells],
+            mark_hit: vec![false; cells],
+            scan_count: 0,
+            touched: Vec::new(),
+            beam_cells: Vec::new(),
+        })
+    }
+
+    /// The grid's geometry.
+    #[must_use]
+    pub fn geometry(&self) -> &GridGeometry {
+        &self.geometry
+    }
+
+    /// The inverse sensor model.
+    #[must_use]
+    pub fn model(&self) -> &InverseSensorModel {
+        &self.model
+    }
+
+    /// How close to a cell boundary a return counts as on it, metres (1e-9 m, or a millionth
+    /// of a cell for cells under 1 mm): far above the rounding of an exact ray cast, far below
+    /// any range noise.
+    #[must_use]
+    pub fn snap_m(&self) -> f64 {
+        self.snap_m
+    }
+
+    /// Adds one scan taken at `sensor_pose` (the sensor's pose in the map frame, from the
+    /// localization estimate) and returns the cells whose state changed, each once, in row-major
+    /// order (row 0 first, then by column). A scan with a non-finite pose, a non-finite beam
+    /// angle, a bad maximum range or a range that is non-finite, negative or beyond the maximum
+    /// range is rejected whole and changes nothing.
+    pub fn integrate(&mut self, scan: &RangeScan, sensor_pose: Pose2) -> Result<Vec<CellChange>, ScanError> {
+        check_scan(scan, &sensor_pose)?;
+        self.begin_scan();
+        let start = sensor_pose.position();
+        for (beam, range_m) in scan.ranges_m.iter().enumerate() {
+            let angle_rad = sensor_pose.heading_rad + scan.beam_angle_rad(beam);
+            let (sin, cos) = angle_rad.sin_cos();
+            self.add_beam(start, Vec2::new(cos, sin), *range_m, scan.max_range_m);
+        }
+        let (hit, free) = (self.model.hit_log_odds, self.model.free_log_odds);
+        Ok(self.apply_touched(|was_hit, old| old + if was_hit { hit } else { free }))
+    }
+
+    /// Marks the cells whose centres lie under `footprint` (the car at the start, which stands on
+    /// free ground) as certainly free (log-odds at the lower clamp) and returns the changes as
+    /// [`integrate`](Self::integrate) does. A non-finite footprint changes nothing.
+    pub fn seed_free(&mut self, footprint: &OrientedBox) -> Vec<CellChange> {
+        self.begin_scan();
+        let corners = footprint.corners();
+        if corners.iter().all(|corner| corner.is_finite()) {
+            let low = corners.iter().fold(Vec2::INFINITY, |low, &corner| low.min(corner));
+            let high = corners.iter().fold(Vec2::NEG_INFINITY, |high, &corner| high.max(corner));
+            let geometry = self.geometry;
+            // The columns (or rows) the footprint's bounding box spans, clipped to the grid.
+            let span = |low: f64, high: f64, origin: f64, count: usize| {
+                let first = ((low - origin) / geometry.cell_size_m).floor().max(0.0);
+                let end = (((high - origin) / geometry.cell_size_m).floor() + 1.0).min(count as f64);
+                if end > first { first as usize..end as usize } else { 0..0 }
+            };
+            let columns = span(low.x, high.x, geometry.origin.x, geometry.columns);
+            for row in span(low.y, high.y, geometry.origin.y, geometry.rows) {
+                for column in columns.clone() {
+                    if footprint.contains(geometry.cell_center(column, row)) {
+                        self.mark(row * geometry.columns + column, false);
+                    }
+                }
+            }
+        }
+        let min = self.model.min_log_odds;
+        self.apply_touched(|_, _| min)
+    }
+
+    /// The state of a cell; [`CellState::Unknown`] outside the grid.
+    #[must_use]
+    pub fn state(&self, column: usize, row: usize) -> CellState {
+        self.flat_index(column, row).map_or(CellState::Unknown, |index| self.states[index])
+    }
+
+    /// The state of every cell, row-major from row 0.
+    #[must_use]
+    pub fn states(&self) -> &[CellState] {
+        &self.states
+    }
+
+    /// The log-odds of a cell; 0 (the prior) outside the grid.
+    #[must_use]
+    pub fn log_odds(&self, column: usize, row: usize) -> f64 {
+        self.flat_index(column, row).map_or(0.0, |index| self.log_odds[index])
+    }
+
+    /// The log-odds of every cell, row-major from row 0.
+    #[must_use]
+    pub fn log_odds_cells(&self) -> &[f64] {
+        &self.log_odds
+    }
+
+    /// The probability that a cell is occupied, `1 - 1 / (1 + exp(l))`; 0.5 outside the grid.
+    #[must_use]
+    pub fn probability(&self, column: usize, row: usize) -> f64 {
+        1.0 - 1.0 / (1.0 + self.log_odds(column, row).exp())
+    }
+
+    /// The known map as a row-major array from row 0 (the lowest y), ROS
+    /// `nav_msgs/OccupancyGrid` style ([`ros_value`]): 0 free, 100 occupied, -1 unknown. Ready for
+    /// a `foxglove.Grid` message or an image layer.
+    #[must_use]
+    pub fn ros_occupancy(&self) -> Vec<i8> {
+        self.states
+            .iter()
+            .map(|state| match state {
+                CellState::Free => ros_value::FREE,
+                CellState::Occupied => ros_value::OCCUPIED,
+                CellState::Unknown => ros_value::UNKNOWN,
+            })
+            .collect()
+    }
+
+    /// The map as a binary grid for a planner: occupied cells occupied, free cells free, unknown
+    /// cells as `unknown` says.
+    #[must_use]
+    pub fn to_occupancy_grid(&self, unknown: UnknownAs) -> OccupancyGrid {
+        let GridGeometry { columns, rows, cell_size_m, origin } = self.geometry;
+        let mut grid =
+            OccupancyGrid::new_free(columns, rows, cell_size_m, origin).expect("the geometry was validated in new");
+        for (index, state) in self.states.iter().enumerate() {
+            let occupied = match state {
+                CellState::Occupied => true,
+                CellState::Free => false,
+                CellState::Unknown => unknown == UnknownAs::Occupied,
+            };
+            grid.set_occupied(index % columns, index / columns, occupied);
+        }
+        grid
+    }
+
+    fn flat_index(&self, column: usize, row: usize) -> Option<usize> {
+        (column < self.geometry.columns && row < self.geometry.rows).then(|| row * self.geometry.columns + column)
+    }
+
+    /// Starts collecting one scan's evidence.
+    fn begin_scan(&mut self) {
+        if self.scan_count == u32::MAX {
+            self.mark_scan.fill(0);
+            self.scan_count = 0;
+        }
+        self.scan_count += 1;
+        self.touched.clear();
+    }
+
+    /// Records evidence for a cell in the current scan; a hit outweighs free evidence.
+    fn mark(&mut self, index: usize, hit: bool) {
+        if self.mark_scan[index] != self.scan_count {
+            self.mark_scan[index] = self.scan_count;
+            self.mark_hit[index] = hit;
+            // `GridGeometry::validate` keeps every index below 2^32.
+            self.touched.push(index as u32);
+        } else if hit {
+            self.mark_hit[index] = true;
+        }
+    }
+
+    /// Sets every cell touched in the current scan to `update(hit, log_odds)`, clamped, in
+    /// row-major order, and returns the state changes.
+    fn apply_touched(&mut self, update: impl Fn(bool, f64) -> f64) -> Vec<CellChange> {
+        self.touched.sort_unstable();
+        let (min, max) = (self.model.min_log_odds, self.model.max_log_odds);
+        let columns = self.geometry.columns;
+        let mut changes = Vec::new();
+        for &index in &self.touched {
+            let index = index as usize;
+            let old = self.log_odds[index];
+            let new = update(self.mark_hit[index], old).clamp(min, max);
+            self.log_odds[index] = new;
+            let state = self.model.state(new);
+            if state != self.states[index] {
+                self.states[index] = state;
+                changes.push((index % columns, index / columns, state));
+            }
+        }
+        changes
+    }
+
+    /// Collects one beam's evidence: free up to its return less the range tolerance (or up to its
+    /// maximum range), a hit at the cell [`hit_cell`] picks and, with a hit thickness, at the
+    /// cells behind it within the thickness.
+    fn add_beam(&mut self, start: Vec2, direction: Vec2, range_m: Option<f64>, max_range_m: f64) {
+        let snap_m = self.snap_m;
+        let mut cells = std::mem::take(&mut self.beam_cells);
+        match range_m {
+            None => {
+                // Every cell entered before the maximum range is free: an occupied one would have
+                // returned the beam. Cells entered within the snap of it are left alone.
+                let limit_m = max_range_m - snap_m;
+                crossed_cells(&self.geometry, start, direction, limit_m, &mut cells);
+                for cell in cells.iter().filter(|cell| cell.t_in_m < limit_m) {
+                    self.mark(cell.index as usize, false);
+                }
+            }
+            Some(range_m) => {
+                let (tolerance_m, thickness_m) = (self.model.range_tolerance_m, self.model.hit_thickness_m);
+                let limit_m = range_m + tolerance_m + snap_m + thickness_m;
+                let exit_m = crossed_cells(&self.geometry, start, direction, limit_m, &mut cells);
+                let hit = hit_cell(&cells, exit_m, range_m, tolerance_m, snap_m);
+                // Free evidence ends before the band (and before the hit cell).
+                let free_end = hit.map_or(cells.len(), |(hit_cell, _)| hit_cell);
+                for cell in cells[..free_end].iter().filter(|cell| cell.t_in_m < range_m - tolerance_m) {
+                    self.mark(cell.index as usize, false);
+                }
+                if let Some((hit_cell, hit_m)) = hit {
+                    for (k, cell) in cells.iter().enumerate().skip(hit_cell) {
+                        if k == hit_cell || cell.t_in_m < hit_m + thickness_m {
+                            self.mark(cell.index as usize, true);
+                        }
+                    }
+                }
+            }
+        }
+        self.beam_cells = cells;
+    }
+}
+
+/// Which of a beam's crossed cells its return at `range_m` came from, and the distance of the
+/// hit. The band `range_m +- tolerance_m` (widened by `snap_m`) should hold the face of the
+/// obstacle, a cell boundary:
+/// - one boundary in the band: the cell entered there;
+/// - two or more (the beam passes a corner): the one within `snap_m` of the return (an exact ray
+///   cast reports the entry into the occupied cell), else none: the hit is ambiguous;
+/// - none: the cell containing the return (the noise exceeded the tolerance, or the world's
+///   obstacles do not fill whole cells).
+///
+/// `Some((cells.len(), _))` when the hit is beyond the grid (all cells are free); `None` for no
+/// hit in the grid (before the beam enters it, or ambiguous).
+fn hit_cell(
+    cells: &[CrossedCell],
+    exit_m: Option<f64>,
+    range_m: f64,
+    tolerance_m: f64,
+    snap_m: f64,
+) -> Option<(usize, f64)> {
+    let first = cells.first()?;
+    let (low_m, high_m) = (range_m - tolerance_m - snap_m, range_m + tolerance_m + snap_m);
+    let boundaries = || cells.iter().map(|cell| cell.t_in_m).chain(exit_m).enumerate();
+    let mut in_band = boundaries().filter(|&(_, t_m)| t_m >= low_m && t_m <= high_m);
+    match (in_band.next(), in_band.next()) {
+        (Some(only), None) => Some(only),
+        (Some(_), Some(_)) => boundaries()
+            .map(|(k, t_m)| (k, t_m, (t_m - range_m).abs()))
+            .filter(|&(_, _, distance_m)| distance_m <= snap_m)
+            .min_by(|a, b| a.2.total_cmp(&b.2))
+            .map(|(k, t_m, _)| (k, t_m)),
+        (None, _) => {
+            if range_m < first.t_in_m {
+                return None;
+            }
+            let containing = cells.iter().position(|cell| range_m < cell.t_out_m).unwrap_or(cells.len());
+            Some((containing, range_m))
+        }
+    }
+}
+
+/// Rejects a scan the mapper cannot use, before anything changes.
+fn check_scan(scan: &RangeScan, sensor_pose: &Pose2) -> Result<(), ScanError> {
+    if !sensor_pose.is_finite() {
+        return Err(ScanError::NonFinitePose(*sensor_pose));
+    }
+    let max_range_m = scan.max_range_m;
+    if !(max_range_m.is_finite() && max_range_m > 0.0) {
+        return Err(ScanError::MaxRange(max_range_m));
+    }
+    for (beam, range_m) in scan.ranges_m.iter().enumerate() {
+        if !(sensor_pose.heading_rad + scan.beam_angle_rad(beam)).is_finite() {
+            return Err(ScanError::NonFiniteAngle { beam });
+        }
+        if let Some(range_m) = *range_m
+            && !(range_m >= 0.0 && range_m <= max_range_m)
+        {
+            return Err(ScanError::Range { beam, range_m, max_range_m });
+        }
+    }
+    Ok(())
+}
