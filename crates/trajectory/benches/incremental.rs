@@ -2,8 +2,11 @@
 //! discovers as it drives: unknown cells cost 1.5 (optimistic), and every 8 cells along the true
 //! shortest path the cells within 15 cells of the car turn free or occupied (batches of a few
 //! hundred). `trajectory/incremental_field/200x200` repairs the field after every batch,
-//! `trajectory/field_from_scratch/200x200` runs Dijkstra after every batch; both over the whole
-//! drive. The cells each expands are printed before the timings.
+//! `trajectory/incremental_field_deferred/200x200` only queues the repair and asks for the
+//! car's cell (what a search from there needs first), `trajectory/field_from_scratch/200x200`
+//! runs Dijkstra after every batch; all over the whole drive. The cells each expands are
+//! printed before the timings, for this drive and for variants (unknown cost 1 or 3, with and
+//! without occlusion).
 //!
 //! `hybrid_update_replan/400x400_step<k>` times one `HybridAStar::update_cells` with a scan's
 //! new cells plus the `plan_from` replan, at replan k of the drive of
@@ -154,6 +157,16 @@ fn incremental(c: &mut Criterion) {
             let mut field = start_field.clone();
             for batch in &drive.batches {
                 black_box(field.update(black_box(batch)).expect("valid batch"));
+            }
+            field
+        });
+    });
+    group.bench_function("incremental_field_deferred/200x200", |b| {
+        b.iter(|| {
+            let mut field = start_field.clone();
+            for (batch, &car) in drive.batches.iter().zip(&drive.cars) {
+                field.update_deferred(black_box(batch)).expect("valid batch");
+                black_box(field.distance_repaired(car));
             }
             field
         });

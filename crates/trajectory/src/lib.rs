@@ -11,12 +11,15 @@
 //!   a stop target) and the comfortable-stop test before a stop line.
 //!
 //! Discrete search on [`common::maps::OccupancyGrid`]s:
-//! - [`grid_search`]: A* and Dijkstra, 4- or 8-connected, with typed errors for bad requests.
+//! - [`grid_search`]: A* and Dijkstra, 4- or 8-connected, with typed errors for bad requests, and
+//!   the incremental distance-to-goal field over per-cell costs that Hybrid A* keeps as its
+//!   heuristic on a map discovered on the way.
 //! - [`dynamic_programming`]: the value function and optimal policy of the lesson, the
 //!   stochastic variant solved by value iteration, and the lesson's left-turn policy.
 //! - [`hybrid_astar`]: Hybrid A* for a car-like vehicle, built on [`reeds_shepp`] and [`dubins`]
 //!   curves (heuristic and analytic expansion) and [`collision`] (footprint checks with a
-//!   distance transform).
+//!   distance transform, updated locally when cells change), on a known grid or on a partly
+//!   unknown map that a mapper's cell changes update between replans.
 //! - [`grid_csv`]: a grid as the CSV text `OccupancyGrid::parse_csv` reads.
 //! - [`scenarios`]: with the `fixtures` feature (off by default), the reference problems shared
 //!   by the tests, the benches and the `hybrid_astar` example's data files.

@@ -8,6 +8,7 @@ use common::Vec2;
 use common::geometry::Pose2;
 use common::maps::OccupancyGrid;
 use common::scan::CellState;
+use proptest::prelude::*;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use trajectory::collision::{CollisionChecker, Footprint, collides_brute_force};
@@ -300,5 +301,59 @@ fn bad_maps_and_updates_are_errors() {
         let bad = optimistic(config, cost_factor);
         let result = HybridAStar::from_cell_states(bad, map_of(&grid, states_of(&grid)));
         assert!(matches!(result, Err(HybridAStarError::InvalidConfig(_))), "{cost_factor}");
+    }
+}
+
+fn cell_state() -> impl Strategy<Value = CellState> {
+    prop_oneof![5 => Just(CellState::Free), 1 => Just(CellState::Occupied), 2 => Just(CellState::Unknown)]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
+
+    /// Random tri-state maps for the tiny vehicle and random batches of changes (some outside
+    /// the grid): an update is an error that changes nothing or leaves the planner planning as
+    /// a fresh one built from the same map, pessimistic or optimistic; never a panic.
+    #[test]
+    fn updates_plan_as_fresh_planners(
+        states in proptest::collection::vec(cell_state(), 20 * 20),
+        batches in proptest::collection::vec(
+            proptest::collection::vec((0usize..22, 0usize..21, cell_state()), 0..40), 1..4),
+        cost_factor in prop_oneof![Just(None), (1.0f64..3.0).prop_map(Some)],
+    ) {
+        let grid = OccupancyGrid::new_free(20, 20, 1.0, Vec2::ZERO).unwrap();
+        let keep_free = |column: usize, row: usize| (1..4).contains(&column) && (1..4).contains(&row)
+            || (16..19).contains(&column) && (16..19).contains(&row);
+        let mut states = states;
+        for (i, state) in states.iter_mut().enumerate() {
+            if keep_free(i % 20, i / 20) {
+                *state = CellState::Free;
+            }
+        }
+        let mut config = HybridAStarConfig { max_expansions: 2_000, ..scenarios::tiny_vehicle_config() };
+        if let Some(cost_factor) = cost_factor {
+            config = optimistic(config, cost_factor);
+        }
+        let start = Pose2::new(2.0, 2.0, 0.5);
+        let goal = Goal::pose(Pose2::new(17.5, 17.5, 1.5));
+        let mut planner = HybridAStar::from_cell_states(config, map_of(&grid, states.clone())).unwrap();
+        let first = planner.plan(&start, &goal).unwrap();
+        prop_assert_eq!(&first, &HybridAStar::from_cell_states(config, map_of(&grid, states.clone())).unwrap().plan(&start, &goal).unwrap());
+        for batch in batches {
+            let batch: Vec<_> = batch.into_iter().filter(|&(c, r, _)| !keep_free(c, r)).collect();
+            let outside = batch.iter().any(|&(c, r, _)| c >= 20 || r >= 20);
+            match planner.update_cells(&batch) {
+                Err(HybridAStarError::CellOutside(..)) => prop_assert!(outside),
+                Err(other) => prop_assert!(false, "unexpected error {other}"),
+                Ok(_) => {
+                    prop_assert!(!outside);
+                    for &(column, row, state) in &batch {
+                        states[row * 20 + column] = state;
+                    }
+                }
+            }
+            let mut fresh = HybridAStar::from_cell_states(config, map_of(&grid, states.clone())).unwrap();
+            prop_assert_eq!(planner.plan(&start, &goal).unwrap(), fresh.plan(&start, &goal).unwrap());
+        }
     }
 }

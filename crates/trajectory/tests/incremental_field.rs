@@ -96,6 +96,26 @@ proptest! {
         prop_assert_eq!(field.field(), &reference.distances_m[..]);
     }
 
+    /// Any input, NaN, negative and out-of-range ones included: a typed error or a field, never
+    /// a panic, and a rejected batch changes nothing.
+    #[test]
+    fn bad_input_is_an_error_not_a_panic(
+        columns in 0usize..6, rows in 0usize..6, goal in (0usize..8, 0usize..8),
+        costs in proptest::collection::vec(prop_oneof![Just(f64::NAN), -2.0f64..5.0, Just(f64::INFINITY)], 0..40),
+        changes in proptest::collection::vec(((0usize..8, 0usize..8), prop_oneof![Just(f64::NAN), -2.0f64..5.0]), 0..6),
+    ) {
+        let Ok(mut field) = IncrementalField::new(columns, rows, &costs, goal, 1.0) else { return Ok(()) };
+        let before = field.field().to_vec();
+        match field.update(&changes) {
+            Ok(_) => prop_assert!(field.is_repaired()),
+            Err(_) => prop_assert_eq!(field.field(), &before[..]),
+        }
+        let _ = field.update_deferred(&changes);
+        for &(cell, _) in &changes {
+            let _ = field.distance_repaired(cell);
+        }
+    }
+
     #[test]
     fn binary_costs_equal_distance_field(
         (columns, rows, mut costs) in grid_costs(any_binary_cost), goal in (0usize..40, 0usize..40),

@@ -192,7 +192,9 @@ impl HybridAStar {
         &self.config
     }
 
-    /// The grid planned on.
+    /// The grid planned on: the occupancy the collision checks see (for a planner built from
+    /// a tri-state map, the occupied cells and, when [`UnknownCells::Blocked`](super::UnknownCells),
+    /// the unknown ones).
     #[must_use]
     pub fn grid(&self) -> &OccupancyGrid {
         &self.grid
