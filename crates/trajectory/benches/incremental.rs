@@ -215,9 +215,11 @@ fn hybrid_discovery(c: &mut Criterion) {
                 || planner.clone(),
                 |mut planner| {
                     planner.update_cells(black_box(&seen)).expect("cells inside");
-                    planner.plan_from(&pose, direction, &scenario.goal).expect("valid request")
+                    let plan = planner.plan_from(&pose, direction, &scenario.goal).expect("valid request");
+                    // Returned, so that dropping the clone is not timed.
+                    (planner, plan)
                 },
-                BatchSize::LargeInput,
+                BatchSize::PerIteration,
             );
         });
     }

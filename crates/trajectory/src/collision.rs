@@ -8,6 +8,10 @@
 //! range, O(rows covered). Touching an occupied cell counts as a collision, and so does leaving
 //! the grid (cells outside are occupied).
 //!
+//! [`CollisionChecker::update_cells`] brings both layers up to date after cells change (the
+//! rows touched, and a distance transform over the changes' neighbourhood), for maps discovered
+//! on the way.
+//!
 //! [`footprint_collides`] is the one-off exact test (no distance field, only the cells under the
 //! box's bounds); [`collides_brute_force`] checks every cell and is the tests' reference.
 
