@@ -12,7 +12,8 @@
 //! new cells plus the `plan_from` replan, at replan k of the drive of
 //! `scenarios::discovery_boxes` (100 m x 100 m at 0.25 m, a 15 m scanner, unknown cells at cost
 //! 1.5); `collision_rebuild/400x400` and `collision_update_scan/400x400` compare building the
-//! collision tables with updating them for one scan. The whole drive's median and maximum are
+//! collision tables with updating them for one scan; `weighted_distance_field/400x400` (all
+//! unknown) and `distance_field/400x400` (the true map) time a holonomic field from scratch. The whole drive's median and maximum are
 //! printed by the `discovered_replan` example.
 
 use common::Vec2;
@@ -21,7 +22,7 @@ use common::maps::OccupancyGrid;
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use trajectory::collision::CollisionChecker;
-use trajectory::grid_search::{Cell, Connectivity, IncrementalField, astar, weighted_distance_field};
+use trajectory::grid_search::{Cell, Connectivity, IncrementalField, astar, distance_field, weighted_distance_field};
 use trajectory::hybrid_astar::{Direction, HybridAStar};
 use trajectory::scenarios::{self, Scanner};
 
@@ -223,6 +224,14 @@ fn hybrid_discovery(c: &mut Criterion) {
             );
         });
     }
+    let goal_cell = scenario.truth.cell_of(scenario.goal.position).expect("goal inside");
+    let unknown_costs = vec![1.5; 400 * 400];
+    group.bench_function("weighted_distance_field/400x400", |b| {
+        b.iter(|| weighted_distance_field(400, 400, black_box(&unknown_costs), goal_cell, 0.25).expect("valid"));
+    });
+    group.bench_function("distance_field/400x400", |b| {
+        b.iter(|| distance_field(black_box(&scenario.truth), goal_cell, Connectivity::Eight).expect("valid"));
+    });
     let footprint = scenario.config.vehicle.footprint();
     let mut scanner = Scanner::new(&scenario.truth, 15.0, 6.0);
     let flips: Vec<Cell> = scanner.scan(&scenario.truth, &scenario.start).iter().map(|&(c, r, _)| (c, r)).collect();

@@ -2,7 +2,8 @@
 //! unknown at the start, unknown cells traversable at cost 1.5): every 2 m it applies the cells
 //! its 15 m scanner sees for the first time with `HybridAStar::update_cells` and replans with
 //! `plan_from`, and prints the median and maximum wall-clock time of the update, the replan and
-//! both, with the heuristic cells repaired per replan.
+//! both, with the heuristic cells repaired per replan. The holonomic field for the goal is
+//! computed before the drive by `prepare_heuristic` (timed separately).
 //!
 //! ```text
 //! cargo run --release -p drive-stack-trajectory --features fixtures --example discovered_replan
@@ -39,10 +40,19 @@ fn timed_step(
     Ok((plan, updated - began, updated.elapsed()))
 }
 
+/// The holonomic field for the goal before the drive (`prepare_heuristic`), timed, milliseconds.
+#[expect(clippy::disallowed_methods, reason = "the example times the field it computes")]
+fn timed_prepare(planner: &mut HybridAStar, goal: &trajectory::hybrid_astar::Goal) -> Result<f64, String> {
+    let began = std::time::Instant::now();
+    planner.prepare_heuristic(goal).map_err(|e| e.to_string())?;
+    Ok(began.elapsed().as_secs_f64() * 1e3)
+}
+
 fn main() -> Result<(), String> {
     let scenario = scenarios::discovery_boxes();
     let mut planner =
         HybridAStar::from_cell_states(scenario.config, scenario.unknown_map()).map_err(|e| e.to_string())?;
+    let prepare_ms = timed_prepare(&mut planner, &scenario.goal)?;
     let mut scanner = Scanner::new(&scenario.truth, 15.0, 6.0);
     let footprint = scenario.config.vehicle.footprint();
     let (mut pose, mut direction) = (scenario.start, None);
@@ -86,9 +96,8 @@ fn main() -> Result<(), String> {
     println!("update_cells: median {update_median:.2} ms, max {update_max:.2} ms");
     println!("plan_from:    median {plan_median:.2} ms, max {plan_max:.2} ms");
     println!("both:         median {both_median:.2} ms, max {both_max:.2} ms");
-    println!(
-        "both without the first replan (the holonomic field from scratch): median {later_median:.2} ms, max {later_max:.2} ms"
-    );
+    println!("both without the first replan: median {later_median:.2} ms, max {later_max:.2} ms");
+    println!("prepare_heuristic before the drive (the holonomic field from scratch): {prepare_ms:.2} ms");
     println!(
         "heuristic cells repaired per replan: median {}, max {}",
         repairs.get(replans / 2).copied().unwrap_or(0),

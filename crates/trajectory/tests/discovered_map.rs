@@ -259,6 +259,10 @@ fn newly_seen_obstacles_block_the_path_and_costs_compare_with_the_heuristic() {
     assert_eq!(planner.heuristic_m(&Pose2::new(1.0, 1.0, 0.0)), None);
     let start = Pose2::new(5.0, 7.5, 0.0);
     let goal = Goal::pose(Pose2::new(25.0, 7.5, 0.0));
+    assert_eq!(planner.prepare_heuristic(&Goal::position(31.0, 1.0)), Err(HybridAStarError::GoalOutside(31.0, 1.0)));
+    planner.prepare_heuristic(&goal).unwrap();
+    assert_eq!(planner.cached_heuristic_goal(), Some((50, 15)));
+    assert!(planner.heuristic_m(&start).is_some_and(|h| (h - 20.0).abs() < 1e-9));
     let path = planner.plan(&start, &goal).unwrap().path.expect("open field");
     assert!(planner.is_path_free(&path));
     let remaining = planner.path_cost(&path, 0).expect("free");

@@ -65,7 +65,8 @@ pub enum FieldError {
 /// What one [`IncrementalField::update`] (or a from-scratch computation) did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct RepairStats {
-    /// Cells whose cost factor actually changed.
+    /// Cost changes applied: entries whose factor differed from the cell's current one (a cell
+    /// changed twice in one batch counts twice).
     pub changed_cells: usize,
     /// Queue pops that did work (a cell made consistent or raised): the measure of effort,
     /// comparable with [`WeightedField::expanded_cells`].
@@ -347,12 +348,15 @@ impl IncrementalField {
     }
 
     /// Distance from `cell` to the goal, metres; infinity when unreachable, blocked or outside.
+    /// Exact when [`Self::is_repaired`]; with a deferred repair pending use
+    /// [`Self::distance_repaired`].
     #[must_use]
     pub fn distance(&self, cell: Cell) -> f64 {
         if self.costs.contains(cell) { self.field_m[cell.1 * self.costs.columns + cell.0] } else { f64::INFINITY }
     }
 
-    /// Every cell's distance to the goal, metres, row-major (infinity when unreachable).
+    /// Every cell's distance to the goal, metres, row-major (infinity when unreachable); exact
+    /// when [`Self::is_repaired`], possibly stale after [`Self::update_deferred`].
     #[must_use]
     pub fn field(&self) -> &[f64] {
         &self.field_m

@@ -14,7 +14,7 @@
 //!
 //! Read next: `planner.rs` (the search these feed).
 
-use super::{Direction, HybridAStar, HybridAStarConfig, HybridAStarError, HybridPath, UnknownCells};
+use super::{Direction, Goal, HybridAStar, HybridAStarConfig, HybridAStarError, HybridPath, UnknownCells};
 use common::geometry::{Pose2, Vec2};
 use common::maps::OccupancyGrid;
 use common::scan::CellState;
@@ -126,6 +126,20 @@ impl HybridAStar {
             update.heuristic_changed_cells = stats.changed_cells;
         }
         Ok(update)
+    }
+
+    /// Computes the holonomic field for `goal`'s cell now (from scratch, unless it is cached),
+    /// so that the first plan to it does not pay for it: a 400 x 400 field takes about as long
+    /// as a `distance_field` of that size. Fails as a plan would on a goal outside the grid or
+    /// in an obstacle.
+    pub fn prepare_heuristic(&mut self, goal: &Goal) -> Result<(), HybridAStarError> {
+        if !goal.position.is_finite() {
+            return Err(HybridAStarError::NotFinite("goal"));
+        }
+        let Some(goal_cell) = self.grid.cell_of(goal.position) else {
+            return Err(HybridAStarError::GoalOutside(goal.position.x, goal.position.y));
+        };
+        self.holonomic_for(goal_cell)
     }
 
     /// Cells the cached holonomic field's repair expanded during the last plan (0 for a plan

@@ -215,7 +215,7 @@ impl HybridAStar {
 
     /// The holonomic heuristic for a goal cell, computed from scratch once per goal cell (and
     /// repaired by [`HybridAStar::update_cells`]).
-    fn holonomic_for(&mut self, goal_cell: Cell) -> Result<(), HybridAStarError> {
+    pub(super) fn holonomic_for(&mut self, goal_cell: Cell) -> Result<(), HybridAStarError> {
         let blocked = || {
             let center = self.grid.cell_center(goal_cell.0, goal_cell.1);
             HybridAStarError::GoalInCollision(center.x, center.y)
