@@ -7,7 +7,10 @@
 //!
 //! ```text
 //! cargo run --release -p drive-stack-trajectory --features fixtures --example discovered_replan
+//! cargo run --release -p drive-stack-trajectory --features fixtures --example discovered_replan -- --maze
 //! ```
+//!
+//! `--maze` drives `scenarios::discovery_maze` (8 m corridors) instead of the box world.
 
 use common::geometry::Pose2;
 use std::time::Duration;
@@ -49,7 +52,8 @@ fn timed_prepare(planner: &mut HybridAStar, goal: &trajectory::hybrid_astar::Goa
 }
 
 fn main() -> Result<(), String> {
-    let scenario = scenarios::discovery_boxes();
+    let maze = std::env::args().any(|a| a == "--maze");
+    let scenario = if maze { scenarios::discovery_maze() } else { scenarios::discovery_boxes() };
     let mut planner =
         HybridAStar::from_cell_states(scenario.config, scenario.unknown_map()).map_err(|e| e.to_string())?;
     let prepare_ms = timed_prepare(&mut planner, &scenario.goal)?;
@@ -97,6 +101,11 @@ fn main() -> Result<(), String> {
     println!("plan_from:    median {plan_median:.2} ms, max {plan_max:.2} ms");
     println!("both:         median {both_median:.2} ms, max {both_max:.2} ms");
     println!("both without the first replan: median {later_median:.2} ms, max {later_max:.2} ms");
+    let over = both.iter().filter(|d| d.as_secs_f64() > 0.020).count();
+    let mut sorted = both.clone();
+    sorted.sort_unstable();
+    let p90 = sorted.get(replans * 9 / 10).map_or(0.0, |d| d.as_secs_f64() * 1e3);
+    println!("both: 90th percentile {p90:.2} ms, {over} of {replans} over 20 ms");
     println!("prepare_heuristic before the drive (the holonomic field from scratch): {prepare_ms:.2} ms");
     println!(
         "heuristic cells repaired per replan: median {}, max {}",

@@ -5,7 +5,7 @@
 //! `cargo test --workspace`) runs the `hybrid_astar` tests and `cargo clippy --all-targets`
 //! lints them. Other crates enable it with `features = ["fixtures"]`. The problems themselves
 //! live in `scenarios/fixtures.rs`; `scenarios/discovery.rs` holds a map discovered on the way
-//! ([`discovery_boxes`] and its [`Scanner`]).
+//! ([`discovery_boxes`], [`discovery_maze`] and their [`Scanner`]).
 //!
 //! [`grid_to_csv`] is general library code ([`crate::grid_csv`]) and is re-exported here with or
 //! without the feature, so the path `trajectory::scenarios::grid_to_csv` keeps working.
@@ -18,7 +18,7 @@ mod discovery;
 mod fixtures;
 
 #[cfg(feature = "fixtures")]
-pub use discovery::{DiscoveryScenario, Scanner, discovery_boxes};
+pub use discovery::{DiscoveryScenario, Scanner, discovery_boxes, discovery_maze};
 #[cfg(feature = "fixtures")]
 pub use fixtures::{
     Scenario, example_maze, maze, parallel_parking, parking_lot, reference_demo, tiny_vehicle, tiny_vehicle_config,

@@ -74,6 +74,26 @@ pub fn discovery_boxes() -> DiscoveryScenario {
     }
 }
 
+/// A seeded 8 x 8-room maze (`maze(4, 8, 8, 6)`) scaled to 400 x 400 cells of 0.25 m: 8 m
+/// corridors between 4 m walls; the demo car from the centre of room (0, 0) heading east to the
+/// centre of room (7, 7) heading north; the settings of [`discovery_boxes`].
+#[must_use]
+pub fn discovery_maze() -> DiscoveryScenario {
+    let small = super::fixtures::maze(4, 8, 8, 6).grid;
+    let mut truth = OccupancyGrid::new_free(400, 400, 0.25, Vec2::ZERO).expect("a valid grid size");
+    for row in 0..400 {
+        for column in 0..400 {
+            truth.set_occupied(column, row, small.is_occupied(column / 16, row / 16));
+        }
+    }
+    DiscoveryScenario {
+        truth,
+        start: Pose2::new(8.0, 8.0, 0.0),
+        goal: Goal::pose(Pose2::new(92.0, 92.0, std::f64::consts::FRAC_PI_2)),
+        config: discovery_boxes().config,
+    }
+}
+
 /// A range scanner over a true map that remembers which cells it has reported.
 #[derive(Debug, Clone)]
 pub struct Scanner {
