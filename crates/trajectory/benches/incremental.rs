@@ -2,14 +2,18 @@
 //! discovers as it drives: unknown cells cost 1.5 (optimistic), and every 8 cells along the true
 //! shortest path the cells within 15 cells of the car turn free or occupied (batches of a few
 //! hundred). `trajectory/incremental_field/200x200` repairs the field after every batch,
-//! `trajectory/field_from_scratch/200x200` runs Dijkstra after every batch; both over the whole
-//! drive. The cells each expands are printed before the timings.
+//! `trajectory/incremental_field_deferred/200x200` only queues the repair and asks for the
+//! car's cell (what a search from there needs first), `trajectory/field_from_scratch/200x200`
+//! runs Dijkstra after every batch; all over the whole drive. The cells each expands are
+//! printed before the timings, for this drive and for variants (unknown cost 1 or 3, with and
+//! without occlusion).
 //!
 //! `hybrid_update_replan/400x400_step<k>` times one `HybridAStar::update_cells` with a scan's
 //! new cells plus the `plan_from` replan, at replan k of the drive of
 //! `scenarios::discovery_boxes` (100 m x 100 m at 0.25 m, a 15 m scanner, unknown cells at cost
 //! 1.5); `collision_rebuild/400x400` and `collision_update_scan/400x400` compare building the
-//! collision tables with updating them for one scan. The whole drive's median and maximum are
+//! collision tables with updating them for one scan; `weighted_distance_field/400x400` (all
+//! unknown) and `distance_field/400x400` (the true map) time a holonomic field from scratch. The whole drive's median and maximum are
 //! printed by the `discovered_replan` example.
 
 use common::Vec2;
@@ -18,7 +22,7 @@ use common::maps::OccupancyGrid;
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use trajectory::collision::CollisionChecker;
-use trajectory::grid_search::{Cell, Connectivity, IncrementalField, astar, weighted_distance_field};
+use trajectory::grid_search::{Cell, Connectivity, IncrementalField, astar, distance_field, weighted_distance_field};
 use trajectory::hybrid_astar::{Direction, HybridAStar};
 use trajectory::scenarios::{self, Scanner};
 
@@ -158,6 +162,16 @@ fn incremental(c: &mut Criterion) {
             field
         });
     });
+    group.bench_function("incremental_field_deferred/200x200", |b| {
+        b.iter(|| {
+            let mut field = start_field.clone();
+            for (batch, &car) in drive.batches.iter().zip(&drive.cars) {
+                field.update_deferred(black_box(batch)).expect("valid batch");
+                black_box(field.distance_repaired(car));
+            }
+            field
+        });
+    });
     group.bench_function("field_from_scratch/200x200", |b| {
         b.iter(|| {
             let mut costs = drive.initial.clone();
@@ -202,12 +216,22 @@ fn hybrid_discovery(c: &mut Criterion) {
                 || planner.clone(),
                 |mut planner| {
                     planner.update_cells(black_box(&seen)).expect("cells inside");
-                    planner.plan_from(&pose, direction, &scenario.goal).expect("valid request")
+                    let plan = planner.plan_from(&pose, direction, &scenario.goal).expect("valid request");
+                    // Returned, so that dropping the clone is not timed.
+                    (planner, plan)
                 },
-                BatchSize::LargeInput,
+                BatchSize::PerIteration,
             );
         });
     }
+    let goal_cell = scenario.truth.cell_of(scenario.goal.position).expect("goal inside");
+    let unknown_costs = vec![1.5; 400 * 400];
+    group.bench_function("weighted_distance_field/400x400", |b| {
+        b.iter(|| weighted_distance_field(400, 400, black_box(&unknown_costs), goal_cell, 0.25).expect("valid"));
+    });
+    group.bench_function("distance_field/400x400", |b| {
+        b.iter(|| distance_field(black_box(&scenario.truth), goal_cell, Connectivity::Eight).expect("valid"));
+    });
     let footprint = scenario.config.vehicle.footprint();
     let mut scanner = Scanner::new(&scenario.truth, 15.0, 6.0);
     let flips: Vec<Cell> = scanner.scan(&scenario.truth, &scenario.start).iter().map(|&(c, r, _)| (c, r)).collect();
