@@ -132,8 +132,8 @@ impl BicycleState {
         self.rear_axle.position() + params.wheelbase_m * self.rear_axle.direction()
     }
 
-    /// Direction of travel of the centre, radians: the body heading plus the centre's slip angle
-    /// `atan(tan(steer) / 2)`.
+    /// Direction of travel of the centre driving forward, radians: the body heading plus the
+    /// centre's slip angle `atan(tan(steer) / 2)` (in reverse the centre moves the opposite way).
     #[must_use]
     pub fn centre_course_rad(&self) -> f64 {
         self.rear_axle.heading_rad + (0.5 * self.steer_rad.tan()).atan()
