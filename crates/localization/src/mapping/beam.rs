@@ -15,8 +15,10 @@ use common::geometry::Vec2;
 /// One cell a beam crosses.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct CrossedCell {
-    /// Flat row-major index of the cell.
-    pub index: u32,
+    /// Column of the cell.
+    pub column: usize,
+    /// Row of the cell.
+    pub row: usize,
     /// Distance along the beam at which it enters the cell, metres.
     pub t_in_m: f64,
     /// Distance at which it leaves the cell, metres (>= `t_in_m`).
@@ -50,15 +52,17 @@ pub(crate) fn crossed_cells(
     // The entry point may round to just outside the face it entered through.
     let mut column = (entry.x.floor().max(0.0) as usize).min(columns - 1);
     let mut row = (entry.y.floor().max(0.0) as usize).min(rows - 1);
+    // Metres per cell unit along each axis (infinite along an axis the beam does not move on).
+    let m_per = Vec2::new(1.0 / per_m.x, 1.0 / per_m.y);
     let mut t_in_m = t_start_m;
     loop {
-        let t_next_x_m = boundary_distance_m(g0.x, per_m.x, column);
-        let t_next_y_m = boundary_distance_m(g0.y, per_m.y, row);
+        let t_next_x_m = boundary_distance_m(g0.x, per_m.x, m_per.x, column);
+        let t_next_y_m = boundary_distance_m(g0.y, per_m.y, m_per.y, row);
         let t_out_m = t_next_x_m.min(t_next_y_m).max(t_in_m);
         // A cell the beam only touches at its start (a start on the face it looks away from)
-        // is not crossed. `columns * rows` fits in a u32 (checked by `GridGeometry::validate`).
+        // is not crossed.
         if t_out_m > t_in_m {
-            cells.push(CrossedCell { index: (row * columns + column) as u32, t_in_m, t_out_m });
+            cells.push(CrossedCell { column, row, t_in_m, t_out_m });
         }
         if t_out_m > limit_m {
             return None;
@@ -85,12 +89,14 @@ pub(crate) fn crossed_cells(
 }
 
 /// The distance along the beam at which it crosses out of cell `index` on one axis (infinite when
-/// it does not move along that axis).
-fn boundary_distance_m(start: f64, per_m: f64, index: usize) -> f64 {
+/// it does not move along that axis), from the beam's start: `m_per` is `1 / per_m` (a multiply
+/// instead of a division on the traversal's critical path; one rounding more than a division,
+/// far below the mapper's boundary snap).
+fn boundary_distance_m(start: f64, per_m: f64, m_per: f64, index: usize) -> f64 {
     if per_m > 0.0 {
-        (index as f64 + 1.0 - start) / per_m
+        (index as f64 + 1.0 - start) * m_per
     } else if per_m < 0.0 {
-        (index as f64 - start) / per_m
+        (index as f64 - start) * m_per
     } else {
         f64::INFINITY
     }
@@ -134,10 +140,11 @@ mod tests {
         GridGeometry { columns: 4, rows: 3, cell_size_m: 0.5, origin: Vec2::new(1.0, 1.0) }
     }
 
-    fn check(start: Vec2, direction: Vec2, limit_m: f64, expected: &[(u32, f64, f64)], exit: Option<f64>) {
+    /// Checks the crossed cells as (flat index, entry, exit) and the exit from the grid.
+    fn check(start: Vec2, direction: Vec2, limit_m: f64, expected: &[(usize, f64, f64)], exit: Option<f64>) {
         let mut cells = Vec::new();
         let left = crossed_cells(&geometry(), start, direction, limit_m, &mut cells);
-        let got: Vec<(u32, f64, f64)> = cells.iter().map(|c| (c.index, c.t_in_m, c.t_out_m)).collect();
+        let got: Vec<(usize, f64, f64)> = cells.iter().map(|c| (c.row * 4 + c.column, c.t_in_m, c.t_out_m)).collect();
         assert_eq!(got.len(), expected.len(), "{got:?}");
         for (g, e) in got.iter().zip(expected) {
             assert!(g.0 == e.0 && (g.1 - e.1).abs() < 1e-12 && (g.2 - e.2).abs() < 1e-12, "{got:?} vs {expected:?}");

@@ -42,6 +42,29 @@ pub use model::{GridGeometry, InverseSensorModel, MapperConfigError, ScanError};
 /// A cell whose state changed: (column, row, new state).
 pub type CellChange = (usize, usize, CellState);
 
+/// The columns and rows (inclusive) spanned by the cells that got evidence in one scan.
+#[derive(Debug, Clone, Copy)]
+struct TouchedBox {
+    first_column: usize,
+    last_column: usize,
+    first_row: usize,
+    last_row: usize,
+}
+
+impl TouchedBox {
+    fn include(touched: Option<Self>, column: usize, row: usize) -> Self {
+        match touched {
+            None => Self { first_column: column, last_column: column, first_row: row, last_row: row },
+            Some(b) => Self {
+                first_column: b.first_column.min(column),
+                last_column: b.last_column.max(column),
+                first_row: b.first_row.min(row),
+                last_row: b.last_row.max(row),
+            },
+        }
+    }
+}
+
 /// What to make of unknown cells when the map is exported as a binary grid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum UnknownAs {
@@ -71,12 +94,13 @@ pub struct OccupancyMapper {
     log_odds: Vec<f64>,
     states: Vec<CellState>,
     // Scratch for one scan, kept between calls so integrating does not allocate per beam: the
-    // scan in which each cell last got evidence, whether that evidence was a hit, the cells
-    // touched by this scan, and one beam's cells.
+    // scan in which each cell last got evidence, whether that evidence was a hit, the bounding
+    // box (columns, rows; inclusive) of the cells with evidence in this scan, and one beam's
+    // cells.
     mark_scan: Vec<u32>,
     mark_hit: Vec<bool>,
     scan_count: u32,
-    touched: Vec<u32>,
+    touched_box: Option<TouchedBox>,
     beam_cells: Vec<CrossedCell>,
 }
 
@@ -95,7 +119,7 @@ impl OccupancyMapper {
             mark_scan: vec![0; cells],
             mark_hit: vec![false; cells],
             scan_count: 0,
-            touched: Vec::new(),
+            touched_box: None,
             beam_cells: Vec::new(),
         })
     }
@@ -158,7 +182,7 @@ impl OccupancyMapper {
             for row in span(low.y, high.y, geometry.origin.y, geometry.rows) {
                 for column in columns.clone() {
                     if footprint.contains(geometry.cell_center(column, row)) {
-                        self.mark(row * geometry.columns + column, false);
+                        self.mark(column, row, false);
                     }
                 }
             }
@@ -241,37 +265,44 @@ impl OccupancyMapper {
             self.scan_count = 0;
         }
         self.scan_count += 1;
-        self.touched.clear();
+        self.touched_box = None;
     }
 
     /// Records evidence for a cell in the current scan; a hit outweighs free evidence.
-    fn mark(&mut self, index: usize, hit: bool) {
+    fn mark(&mut self, column: usize, row: usize, hit: bool) {
+        let index = row * self.geometry.columns + column;
         if self.mark_scan[index] != self.scan_count {
             self.mark_scan[index] = self.scan_count;
             self.mark_hit[index] = hit;
-            // `GridGeometry::validate` keeps every index below 2^32.
-            self.touched.push(index as u32);
+            self.touched_box = Some(TouchedBox::include(self.touched_box, column, row));
         } else if hit {
             self.mark_hit[index] = true;
         }
     }
 
-    /// Sets every cell touched in the current scan to `update(hit, log_odds)`, clamped, in
-    /// row-major order, and returns the state changes.
+    /// Sets every cell with evidence in the current scan to `update(hit, log_odds)`, clamped,
+    /// and returns the state changes in row-major order. (A pass over the touched cells'
+    /// bounding box: cheaper than sorting them for a scanner's disc of cells.)
     fn apply_touched(&mut self, update: impl Fn(bool, f64) -> f64) -> Vec<CellChange> {
-        self.touched.sort_unstable();
-        let (min, max) = (self.model.min_log_odds, self.model.max_log_odds);
-        let columns = self.geometry.columns;
         let mut changes = Vec::new();
-        for &index in &self.touched {
-            let index = index as usize;
-            let old = self.log_odds[index];
-            let new = update(self.mark_hit[index], old).clamp(min, max);
-            self.log_odds[index] = new;
-            let state = self.model.state(new);
-            if state != self.states[index] {
-                self.states[index] = state;
-                changes.push((index % columns, index / columns, state));
+        let Some(touched) = self.touched_box.take() else {
+            return changes;
+        };
+        let (min, max) = (self.model.min_log_odds, self.model.max_log_odds);
+        for row in touched.first_row..=touched.last_row {
+            let row_start = row * self.geometry.columns;
+            for column in touched.first_column..=touched.last_column {
+                let index = row_start + column;
+                if self.mark_scan[index] != self.scan_count {
+                    continue;
+                }
+                let new = update(self.mark_hit[index], self.log_odds[index]).clamp(min, max);
+                self.log_odds[index] = new;
+                let state = self.model.state(new);
+                if state != self.states[index] {
+                    self.states[index] = state;
+                    changes.push((column, row, state));
+                }
             }
         }
         changes
@@ -290,7 +321,7 @@ impl OccupancyMapper {
                 let limit_m = max_range_m - snap_m;
                 crossed_cells(&self.geometry, start, direction, limit_m, &mut cells);
                 for cell in cells.iter().filter(|cell| cell.t_in_m < limit_m) {
-                    self.mark(cell.index as usize, false);
+                    self.mark(cell.column, cell.row, false);
                 }
             }
             Some(range_m) => {
@@ -301,12 +332,12 @@ impl OccupancyMapper {
                 // Free evidence ends before the band (and before the hit cell).
                 let free_end = hit.map_or(cells.len(), |(hit_cell, _)| hit_cell);
                 for cell in cells[..free_end].iter().filter(|cell| cell.t_in_m < range_m - tolerance_m) {
-                    self.mark(cell.index as usize, false);
+                    self.mark(cell.column, cell.row, false);
                 }
                 if let Some((hit_cell, hit_m)) = hit {
                     for (k, cell) in cells.iter().enumerate().skip(hit_cell) {
                         if k == hit_cell || cell.t_in_m < hit_m + thickness_m {
-                            self.mark(cell.index as usize, true);
+                            self.mark(cell.column, cell.row, true);
                         }
                     }
                 }
