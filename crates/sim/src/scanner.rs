@@ -400,6 +400,21 @@ mod tests {
     }
 
     #[test]
+    fn noise_has_the_configured_spread() {
+        // One beam at a wall 6.7 m ahead, 4000 sweeps: mean and spread of the error.
+        let scanner = Scanner::new(ScannerSpec { range_sigma_m: 0.1, ..exact_spec(1, 0.1) }).expect("valid spec");
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let errors: Vec<f64> = (0..4000)
+            .map(|_| scanner.scan(&walled_grid(), Pose2::new(-1.7, 0.0, 0.0), Stamp::ZERO, &mut rng).ranges_m[0])
+            .map(|range| range.expect("the wall is in range") - 6.7)
+            .collect();
+        let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+        let sigma = (errors.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / (errors.len() - 1) as f64).sqrt();
+        assert!(mean.abs() < 0.01, "{mean}");
+        assert!((sigma - 0.1).abs() < 0.005, "{sigma}");
+    }
+
+    #[test]
     fn noise_is_seeded_and_clamped() {
         let grid = walled_grid();
         let spec = ScannerSpec { range_sigma_m: 0.5, beams: 90, ..ScannerSpec::default() };
