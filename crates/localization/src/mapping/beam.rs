@@ -54,11 +54,12 @@ pub(crate) fn crossed_cells(
     let mut row = (entry.y.floor().max(0.0) as usize).min(rows - 1);
     // Metres per cell unit along each axis (infinite along an axis the beam does not move on).
     let m_per = Vec2::new(1.0 / per_m.x, 1.0 / per_m.y);
+    let mut t_next_x_m = boundary_distance_m(g0.x, per_m.x, m_per.x, column);
+    let mut t_next_y_m = boundary_distance_m(g0.y, per_m.y, m_per.y, row);
     let mut t_in_m = t_start_m;
     loop {
-        let t_next_x_m = boundary_distance_m(g0.x, per_m.x, m_per.x, column);
-        let t_next_y_m = boundary_distance_m(g0.y, per_m.y, m_per.y, row);
-        let t_out_m = t_next_x_m.min(t_next_y_m).max(t_in_m);
+        let t_first_m = if t_next_x_m < t_next_y_m { t_next_x_m } else { t_next_y_m };
+        let t_out_m = if t_first_m > t_in_m { t_first_m } else { t_in_m };
         // A cell the beam only touches at its start (a start on the face it looks away from)
         // is not crossed.
         if t_out_m > t_in_m {
@@ -67,19 +68,23 @@ pub(crate) fn crossed_cells(
         if t_out_m > limit_m {
             return None;
         }
-        // On a tie the beam passes through the vertex into the diagonal cell.
+        // On a tie the beam passes through the vertex into the diagonal cell. Only the axis
+        // that stepped gets a new boundary distance, still computed from the start.
         let mut inside = t_out_m < t_leave_m;
-        if t_next_x_m <= t_next_y_m {
+        let (step_x, step_y) = (t_next_x_m <= t_next_y_m, t_next_y_m <= t_next_x_m);
+        if step_x {
             match step_index(column, per_m.x, columns) {
                 Some(next) => column = next,
                 None => inside = false,
             }
+            t_next_x_m = boundary_distance_m(g0.x, per_m.x, m_per.x, column);
         }
-        if t_next_y_m <= t_next_x_m {
+        if step_y {
             match step_index(row, per_m.y, rows) {
                 Some(next) => row = next,
                 None => inside = false,
             }
+            t_next_y_m = boundary_distance_m(g0.y, per_m.y, m_per.y, row);
         }
         if !inside {
             return Some(t_out_m);

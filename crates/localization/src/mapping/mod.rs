@@ -179,7 +179,12 @@ impl OccupancyMapper {
                 if end > first { first as usize..end as usize } else { 0..0 }
             };
             let columns = span(low.x, high.x, geometry.origin.x, geometry.columns);
-            for row in span(low.y, high.y, geometry.origin.y, geometry.rows) {
+            let rows = span(low.y, high.y, geometry.origin.y, geometry.rows);
+            if !columns.is_empty() && !rows.is_empty() {
+                self.include(columns.start, rows.start);
+                self.include(columns.end - 1, rows.end - 1);
+            }
+            for row in rows {
                 for column in columns.clone() {
                     if footprint.contains(geometry.cell_center(column, row)) {
                         self.mark(column, row, false);
@@ -268,13 +273,18 @@ impl OccupancyMapper {
         self.touched_box = None;
     }
 
-    /// Records evidence for a cell in the current scan; a hit outweighs free evidence.
+    /// Widens the current scan's box of touched cells to hold (column, row).
+    fn include(&mut self, column: usize, row: usize) {
+        self.touched_box = Some(TouchedBox::include(self.touched_box, column, row));
+    }
+
+    /// Records evidence for a cell in the current scan (a hit outweighs free evidence); the
+    /// caller keeps the cell inside the touched box ([`Self::include`]).
     fn mark(&mut self, column: usize, row: usize, hit: bool) {
         let index = row * self.geometry.columns + column;
         if self.mark_scan[index] != self.scan_count {
             self.mark_scan[index] = self.scan_count;
             self.mark_hit[index] = hit;
-            self.touched_box = Some(TouchedBox::include(self.touched_box, column, row));
         } else if hit {
             self.mark_hit[index] = true;
         }
@@ -314,12 +324,19 @@ impl OccupancyMapper {
     fn add_beam(&mut self, start: Vec2, direction: Vec2, range_m: Option<f64>, max_range_m: f64) {
         let snap_m = self.snap_m;
         let mut cells = std::mem::take(&mut self.beam_cells);
+        // A beam's cells are monotone in column and row: its first and last cells span them.
+        let span =
+            |cells: &[CrossedCell]| cells.first().zip(cells.last()).map(|(a, b)| (a.column, a.row, b.column, b.row));
         match range_m {
             None => {
                 // Every cell entered before the maximum range is free: an occupied one would have
                 // returned the beam. Cells entered within the snap of it are left alone.
                 let limit_m = max_range_m - snap_m;
                 crossed_cells(&self.geometry, start, direction, limit_m, &mut cells);
+                if let Some((c0, r0, c1, r1)) = span(&cells) {
+                    self.include(c0, r0);
+                    self.include(c1, r1);
+                }
                 for cell in cells.iter().filter(|cell| cell.t_in_m < limit_m) {
                     self.mark(cell.column, cell.row, false);
                 }
@@ -328,6 +345,10 @@ impl OccupancyMapper {
                 let (tolerance_m, thickness_m) = (self.model.range_tolerance_m, self.model.hit_thickness_m);
                 let limit_m = range_m + tolerance_m + snap_m + thickness_m;
                 let exit_m = crossed_cells(&self.geometry, start, direction, limit_m, &mut cells);
+                if let Some((c0, r0, c1, r1)) = span(&cells) {
+                    self.include(c0, r0);
+                    self.include(c1, r1);
+                }
                 let hit = hit_cell(&cells, exit_m, range_m, tolerance_m, snap_m);
                 // Free evidence ends before the band (and before the hit cell).
                 let free_end = hit.map_or(cells.len(), |(hit_cell, _)| hit_cell);
@@ -367,22 +388,35 @@ fn hit_cell(
 ) -> Option<(usize, f64)> {
     let first = cells.first()?;
     let (low_m, high_m) = (range_m - tolerance_m - snap_m, range_m + tolerance_m + snap_m);
-    let boundaries = || cells.iter().map(|cell| cell.t_in_m).chain(exit_m).enumerate();
-    let mut in_band = boundaries().filter(|&(_, t_m)| t_m >= low_m && t_m <= high_m);
-    match (in_band.next(), in_band.next()) {
-        (Some(only), None) => Some(only),
-        (Some(_), Some(_)) => boundaries()
-            .map(|(k, t_m)| (k, t_m, (t_m - range_m).abs()))
-            .filter(|&(_, _, distance_m)| distance_m <= snap_m)
-            .min_by(|a, b| a.2.total_cmp(&b.2))
-            .map(|(k, t_m, _)| (k, t_m)),
-        (None, _) => {
+    // The boundaries (cell entries, then the exit) increase along the beam and the band is at
+    // its end: walk back from the end until below the band.
+    let boundary = |k: usize| if k < cells.len() { cells[k].t_in_m } else { exit_m.unwrap_or(f64::INFINITY) };
+    let last = if exit_m.is_some() { cells.len() } else { cells.len() - 1 };
+    let (mut in_band, mut earliest, mut nearest) = (0usize, None, None::<(usize, f64, f64)>);
+    for k in (0..=last).rev() {
+        let t_m = boundary(k);
+        if t_m < low_m {
+            break;
+        }
+        if t_m <= high_m {
+            in_band += 1;
+            earliest = Some((k, t_m));
+            let distance_m = (t_m - range_m).abs();
+            if distance_m <= snap_m && nearest.is_none_or(|(_, _, best_m)| distance_m <= best_m) {
+                nearest = Some((k, t_m, distance_m));
+            }
+        }
+    }
+    match in_band {
+        1 => earliest,
+        0 => {
             if range_m < first.t_in_m {
                 return None;
             }
             let containing = cells.iter().position(|cell| range_m < cell.t_out_m).unwrap_or(cells.len());
             Some((containing, range_m))
         }
+        _ => nearest.map(|(k, t_m, _)| (k, t_m)),
     }
 }
 
