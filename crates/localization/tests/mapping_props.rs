@@ -34,10 +34,10 @@ fn grid() -> impl Strategy<Value = OccupancyGrid> {
     )
 }
 
-/// A valid inverse sensor model with thresholds anywhere in their allowed ranges (tolerance and
-/// thickness up to the given bound; 0 means exactly 0).
-fn model(max_m: f64) -> impl Strategy<Value = InverseSensorModel> {
-    let band = (0.0..=max_m, 0.0..=max_m);
+/// A valid inverse sensor model with thresholds anywhere in their allowed ranges, the range
+/// tolerance and the hit thickness up to the given bounds (0: exactly 0).
+fn model(max_tolerance_m: f64, max_thickness_m: f64) -> impl Strategy<Value = InverseSensorModel> {
+    let band = (0.0..=max_tolerance_m, 0.0..=max_thickness_m);
     (0.05f64..3.0, -3.0f64..-0.05, 0.1f64..8.0, 0.1f64..8.0, 0.0f64..0.95, 0.0f64..0.95, band).prop_map(
         |(hit, free, below, above, free_fraction, occupied_fraction, (range_tolerance_m, hit_thickness_m))| {
             InverseSensorModel {
@@ -162,9 +162,10 @@ fn geometry_of(grid: &OccupancyGrid) -> GridGeometry {
 }
 
 proptest! {
-    /// (a) Exact scans from the true pose: Free means free and Occupied means occupied.
+    /// (a) Exact scans from the true pose: Free means free and Occupied means occupied (with any
+    /// range tolerance: the face of the wall is then the boundary in the band; no thickness).
     #[test]
-    fn exact_scans_never_misclassify(grid in grid(), model in model(0.0), shots in shots(6)) {
+    fn exact_scans_never_misclassify(grid in grid(), model in model(1.0, 0.0), shots in shots(6)) {
         let mut mapper = OccupancyMapper::new(geometry_of(&grid), model).expect("valid configuration");
         for shot in &shots {
             let pose = pose_of(&grid, shot);
@@ -179,9 +180,12 @@ proptest! {
                     }
                 }
             }
-            // Not vacuous: a sensor strictly inside the grid always learns about its own cell.
+            // Not vacuous: without a tolerance, a sensor strictly inside the grid always learns
+            // about its own cell. (With one, a return within the tolerance of the sensor may
+            // leave its cell without evidence: no free evidence that close, no certain hit.)
             let relative = (pose.position() - grid.origin()) / grid.cell_size_m();
             if let Some((column, row)) = grid.cell_of(pose.position())
+                && model.range_tolerance_m == 0.0
                 && relative.fract().min_element() > 1e-6
             {
                 prop_assert!(mapper.log_odds(column, row) != 0.0, "the sensor's cell ({}, {})", column, row);
@@ -195,7 +199,7 @@ proptest! {
     #[test]
     fn changes_are_the_diff_and_unseen_cells_stay_unknown(
         grid in grid(),
-        model in model(1.0),
+        model in model(1.0, 1.0),
         shots in shots(5),
         sigma_cells in 0.0f64..0.5,
         seed in any::<u64>(),
@@ -245,7 +249,7 @@ proptest! {
     #[test]
     fn log_odds_stay_clamped_for_any_scan(
         grid in grid(),
-        model in model(2.0),
+        model in model(2.0, 2.0),
         scans in proptest::collection::vec((0.0f64..1.0, 0.0f64..1.0, -4.0f64..4.0, proptest::collection::vec(proptest::option::of(0.0f64..=1.0), 1..30)), 1..8),
     ) {
         let mut mapper = OccupancyMapper::new(geometry_of(&grid), model).expect("valid configuration");
@@ -270,7 +274,7 @@ proptest! {
     #[test]
     fn rejected_scans_change_nothing(
         grid in grid(),
-        model in model(1.0),
+        model in model(1.0, 1.0),
         shots in shots(2),
         defect in 0usize..7,
         beam_fraction in 0.0f64..1.0,
