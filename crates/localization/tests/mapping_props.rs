@@ -79,6 +79,11 @@ fn shots(max: usize) -> impl Strategy<Value = Vec<Shot>> {
     proptest::collection::vec(shot, 1..=max)
 }
 
+/// Up to 30 beams' ranges as fractions of the maximum range, some without a return.
+fn range_fractions() -> impl Strategy<Value = Vec<Option<f64>>> {
+    proptest::collection::vec(proptest::option::of(0.0f64..=1.0), 1..30)
+}
+
 fn pose_of(grid: &OccupancyGrid, shot: &Shot) -> Pose2 {
     let size = grid.size_m() + 10.0;
     let corner = grid.origin() - 5.0;
@@ -174,8 +179,12 @@ proptest! {
             for row in 0..grid.rows() {
                 for column in 0..grid.columns() {
                     match mapper.state(column, row) {
-                        CellState::Free => prop_assert!(!grid.is_occupied(column, row), "({}, {}) called free", column, row),
-                        CellState::Occupied => prop_assert!(grid.is_occupied(column, row), "({}, {}) called occupied", column, row),
+                        CellState::Free => {
+                            prop_assert!(!grid.is_occupied(column, row), "({}, {}) called free", column, row);
+                        }
+                        CellState::Occupied => {
+                            prop_assert!(grid.is_occupied(column, row), "({}, {}) called occupied", column, row);
+                        }
                         CellState::Unknown => {}
                     }
                 }
@@ -223,13 +232,15 @@ proptest! {
                 .collect();
             prop_assert_eq!(changes, diff);
             for beam in 0..scan.ranges_m.len() {
-                let reach_m = scan.ranges_m[beam].map_or(scan.max_range_m, |r| r + model.range_tolerance_m) + model.hit_thickness_m + 1e-6;
+                let end_m = scan.ranges_m[beam].map_or(scan.max_range_m, |r| r + model.range_tolerance_m);
+                let reach_m = end_m + model.hit_thickness_m + 1e-6;
                 let d = direction(&pose, &scan, beam);
                 for row in 0..grid.rows() {
                     for column in 0..grid.columns() {
                         let (lo, hi) = cell_box(&grid, column, row);
                         let slack = Vec2::splat(1e-6);
-                        if box_interval(pose.position(), d, lo - slack, hi + slack).is_some_and(|(t_in, _)| t_in <= reach_m) {
+                        let crossed = box_interval(pose.position(), d, lo - slack, hi + slack);
+                        if crossed.is_some_and(|(t_in, _)| t_in <= reach_m) {
                             near[row * grid.columns() + column] = true;
                         }
                     }
@@ -250,7 +261,7 @@ proptest! {
     fn log_odds_stay_clamped_for_any_scan(
         grid in grid(),
         model in model(2.0, 2.0),
-        scans in proptest::collection::vec((0.0f64..1.0, 0.0f64..1.0, -4.0f64..4.0, proptest::collection::vec(proptest::option::of(0.0f64..=1.0), 1..30)), 1..8),
+        scans in proptest::collection::vec((0.0f64..1.0, 0.0f64..1.0, -4.0f64..4.0, range_fractions()), 1..8),
     ) {
         let mut mapper = OccupancyMapper::new(geometry_of(&grid), model).expect("valid configuration");
         let max_range_m = 20.0 * grid.cell_size_m();

@@ -13,6 +13,25 @@
 //! world that should be walled in occupies its border, [`OccupancyGrid::occupy_border`].)
 //! A sensor inside an occupied cell returns range 0 on every beam (on its face, on the beams
 //! that enter the cell).
+//!
+//! ```
+//! use common::geometry::{Pose2, Vec2};
+//! use common::maps::OccupancyGrid;
+//! use common::time::Stamp;
+//! use rand::SeedableRng;
+//! use sim::scanner::{Scanner, ScannerSpec};
+//!
+//! let mut maze = OccupancyGrid::new_free(40, 40, 0.25, Vec2::ZERO).expect("valid grid");
+//! maze.occupy_border();
+//! let scanner = Scanner::new(ScannerSpec { range_sigma_m: 0.0, ..ScannerSpec::default() }).expect("valid spec");
+//! let rear_axle = Pose2::new(3.0, 5.0, 0.0);
+//! let sensor = scanner.spec().sensor_pose(&rear_axle); // 1.4 m ahead: x = 4.4
+//! let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+//! let scan = scanner.scan(&maze, sensor, Stamp::ZERO, &mut rng);
+//! // Beam 180 looks straight ahead, at the inner face of the east wall (x = 9.75).
+//! let ahead_m = scan.ranges_m[180].expect("the wall is in range");
+//! assert!((ahead_m - 5.35).abs() < 1e-9);
+//! ```
 
 use common::geometry::{Pose2, Vec2};
 use common::maps::OccupancyGrid;

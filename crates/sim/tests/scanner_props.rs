@@ -71,9 +71,11 @@ proptest! {
                 Some(range_m) => {
                     prop_assert!((0.0..=max_range_m).contains(&range_m), "beam {}: {}", beam, range_m);
                     // Nothing occupied before the return...
-                    prop_assert!(marched.is_none_or(|t_m| t_m >= range_m - 1e-9), "beam {}: {} vs {:?}", beam, range_m, marched);
+                    let clear = marched.is_none_or(|t_m| t_m >= range_m - 1e-9);
+                    prop_assert!(clear, "beam {}: {} vs {:?}", beam, range_m, marched);
                     // ...and the return is the entry into an occupied cell.
-                    prop_assert!(occupied_at(&grid, pose.position() + direction * (range_m + nudge_m)), "beam {}: {}", beam, range_m);
+                    let behind = pose.position() + direction * (range_m + nudge_m);
+                    prop_assert!(occupied_at(&grid, behind), "beam {}: {}", beam, range_m);
                 }
                 None => prop_assert_eq!(marched, None, "beam {}", beam),
             }
@@ -103,7 +105,8 @@ proptest! {
 
     #[test]
     fn a_seed_reproduces_a_scan(grid in grid(), fx in 0.0f64..1.0, fy in 0.0f64..1.0, seed in any::<u64>()) {
-        let scanner = Scanner::new(ScannerSpec { beams: 32, range_sigma_m: 0.1, ..ScannerSpec::default() }).expect("valid spec");
+        let spec = ScannerSpec { beams: 32, range_sigma_m: 0.1, ..ScannerSpec::default() };
+        let scanner = Scanner::new(spec).expect("valid spec");
         let pose = pose_near(&grid, fx, fy, 0.3);
         let first = scanner.scan(&grid, pose, Stamp::ZERO, &mut ChaCha8Rng::seed_from_u64(seed));
         let again = scanner.scan(&grid, pose, Stamp::ZERO, &mut ChaCha8Rng::seed_from_u64(seed));

@@ -17,15 +17,38 @@
 //! no hit at all. Noise within the tolerance then never marks the free cell before a wall
 //! occupied, nor the wall free.
 //!
-//! Which cells a beam crossed is exact: [`beam`] walks the grid and returns each cell's entry and
-//! exit distance. A hit within [`OccupancyMapper::snap_m`] of a cell boundary counts as the
-//! entry into the cell behind it, so a return that an exact ray cast reports at a wall's face
-//! marks the wall and never the free cell before it: with noise-free scans from the true pose and
-//! no tolerance or thickness, every cell called Free is free and every cell called Occupied is
-//! occupied (the property suite `tests/mapping_props.rs` checks this on random grids).
+//! Which cells a beam crossed is exact: the private `beam` module walks the grid and returns each
+//! cell's entry and exit distance. A hit within [`OccupancyMapper::snap_m`] of a cell boundary
+//! counts as the entry into the cell behind it, so a return that an exact ray cast reports at a
+//! wall's face marks the wall and never the free cell before it: with noise-free scans from the
+//! true pose and no hit thickness (with any range tolerance), every cell called Free is free and
+//! every cell called Occupied is occupied (the property suite `tests/mapping_props.rs` checks
+//! this on random grids).
 //!
 //! Start with [`OccupancyMapper::new`] and [`OccupancyMapper::integrate`]; the configuration and
 //! errors are in [`model`].
+//!
+//! ```
+//! use common::geometry::{Pose2, Vec2};
+//! use common::scan::{CellState, RangeScan};
+//! use common::time::Stamp;
+//! use localization::mapping::{GridGeometry, InverseSensorModel, OccupancyMapper};
+//!
+//! let geometry = GridGeometry { columns: 40, rows: 40, cell_size_m: 0.25, origin: Vec2::new(-5.0, -5.0) };
+//! let mut mapper = OccupancyMapper::new(geometry, InverseSensorModel::default()).expect("valid");
+//! // One beam straight ahead from (0.1, 0.1), returning from a wall face at x = 2.
+//! let scan = RangeScan {
+//!     stamp: Stamp::ZERO,
+//!     angle_min_rad: 0.0,
+//!     angle_increment_rad: 0.01,
+//!     max_range_m: 30.0,
+//!     ranges_m: vec![Some(1.9)],
+//! };
+//! let changes = mapper.integrate(&scan, Pose2::new(0.1, 0.1, 0.0)).expect("a valid scan");
+//! assert_eq!(changes.len(), 9); // columns 20 to 27 free, column 28 occupied, all in row 20
+//! assert_eq!(changes.last(), Some(&(28, 20, CellState::Occupied)));
+//! assert_eq!(mapper.state(20, 21), CellState::Unknown);
+//! ```
 
 mod beam;
 pub mod model;
