@@ -5,6 +5,7 @@
 use common::geometry::{Pose2, Vec2};
 use common::maps::OccupancyGrid;
 use common::scan::CellState;
+use serde::{Deserialize, Serialize};
 
 /// Where the map's cells are: the same layout as an [`OccupancyGrid`] (cell (c, r) covers
 /// [c, c+1) x [r, r+1) cell sizes from the origin), so a map can be compared cell by cell with
@@ -83,8 +84,10 @@ impl GridGeometry {
 /// The inverse sensor model of a range beam in log-odds (Thrun, Burgard and Fox, "Probabilistic
 /// Robotics", 2005, ch. 9: table 9.1's update `l = l + inverse_sensor_model - l0` and table
 /// 9.2's model of a beam). The prior is p = 0.5 (`l0 = 0`), so the two evidence values are
-/// what one scan adds to a cell it hit or saw through.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// what one scan adds to a cell it hit or saw through. A scenario can carry it (serde, missing
+/// fields from [`Default`]); [`OccupancyMapper::new`](super::OccupancyMapper::new) validates it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct InverseSensorModel {
     /// What a scan adds to a cell a beam ended in (positive), log-odds.
     pub hit_log_odds: f64,

@@ -298,3 +298,14 @@ fn seeding_frees_the_cells_under_the_car() {
     assert_eq!(map.seed_free(&OrientedBox::new(Vec2::new(50.0, 0.0), 0.3, 2.0, 1.0)), Vec::new());
     assert_eq!(map.seed_free(&OrientedBox::new(Vec2::new(f64::NAN, 0.0), 0.3, 2.0, 1.0)), Vec::new());
 }
+
+#[test]
+fn the_model_deserialises_with_defaults_and_rejects_unknown_fields() {
+    let model: InverseSensorModel =
+        serde_json::from_str(r#"{"range_tolerance_m": 0.0, "hit_log_odds": 1.2}"#).expect("valid JSON");
+    assert_eq!(
+        model,
+        InverseSensorModel { range_tolerance_m: 0.0, hit_log_odds: 1.2, ..InverseSensorModel::default() }
+    );
+    assert!(serde_json::from_str::<InverseSensorModel>(r#"{"hit": 1.2}"#).is_err());
+}
