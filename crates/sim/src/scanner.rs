@@ -13,6 +13,25 @@
 //! world that should be walled in occupies its border, [`OccupancyGrid::occupy_border`].)
 //! A sensor inside an occupied cell returns range 0 on every beam (on its face, on the beams
 //! that enter the cell).
+//!
+//! ```
+//! use common::geometry::{Pose2, Vec2};
+//! use common::maps::OccupancyGrid;
+//! use common::time::Stamp;
+//! use rand::SeedableRng;
+//! use sim::scanner::{Scanner, ScannerSpec};
+//!
+//! let mut maze = OccupancyGrid::new_free(40, 40, 0.25, Vec2::ZERO).expect("valid grid");
+//! maze.occupy_border();
+//! let scanner = Scanner::new(ScannerSpec { range_sigma_m: 0.0, ..ScannerSpec::default() }).expect("valid spec");
+//! let rear_axle = Pose2::new(3.0, 5.0, 0.0);
+//! let sensor = scanner.spec().sensor_pose(&rear_axle); // 1.4 m ahead: x = 4.4
+//! let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+//! let scan = scanner.scan(&maze, sensor, Stamp::ZERO, &mut rng);
+//! // Beam 180 looks straight ahead, at the inner face of the east wall (x = 9.75).
+//! let ahead_m = scan.ranges_m[180].expect("the wall is in range");
+//! assert!((ahead_m - 5.35).abs() < 1e-9);
+//! ```
 
 use common::geometry::{Pose2, Vec2};
 use common::maps::OccupancyGrid;
@@ -397,6 +416,21 @@ mod tests {
         let sensor = ScannerSpec { mount_ahead_m: 1.5, ..ScannerSpec::default() }.sensor_pose(&rear_axle);
         assert!((sensor.x_m - 1.0).abs() < 1e-12 && (sensor.y_m - 3.5).abs() < 1e-12);
         assert_eq!(ScannerSpec::default().period(), Duration::from_secs_f64(0.1));
+    }
+
+    #[test]
+    fn noise_has_the_configured_spread() {
+        // One beam at a wall 6.7 m ahead, 4000 sweeps: mean and spread of the error.
+        let scanner = Scanner::new(ScannerSpec { range_sigma_m: 0.1, ..exact_spec(1, 0.1) }).expect("valid spec");
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let errors: Vec<f64> = (0..4000)
+            .map(|_| scanner.scan(&walled_grid(), Pose2::new(-1.7, 0.0, 0.0), Stamp::ZERO, &mut rng).ranges_m[0])
+            .map(|range| range.expect("the wall is in range") - 6.7)
+            .collect();
+        let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+        let sigma = (errors.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / (errors.len() - 1) as f64).sqrt();
+        assert!(mean.abs() < 0.01, "{mean}");
+        assert!((sigma - 0.1).abs() < 0.005, "{sigma}");
     }
 
     #[test]

@@ -17,15 +17,38 @@
 //! no hit at all. Noise within the tolerance then never marks the free cell before a wall
 //! occupied, nor the wall free.
 //!
-//! Which cells a beam crossed is exact: [`beam`] walks the grid and returns each cell's entry and
-//! exit distance. A hit within [`OccupancyMapper::snap_m`] of a cell boundary counts as the
-//! entry into the cell behind it, so a return that an exact ray cast reports at a wall's face
-//! marks the wall and never the free cell before it: with noise-free scans from the true pose and
-//! no tolerance or thickness, every cell called Free is free and every cell called Occupied is
-//! occupied (the property suite `tests/mapping_props.rs` checks this on random grids).
+//! Which cells a beam crossed is exact: the private `beam` module walks the grid and returns each
+//! cell's entry and exit distance. A hit within [`OccupancyMapper::snap_m`] of a cell boundary
+//! counts as the entry into the cell behind it, so a return that an exact ray cast reports at a
+//! wall's face marks the wall and never the free cell before it: with noise-free scans from the
+//! true pose and no hit thickness (with any range tolerance), every cell called Free is free and
+//! every cell called Occupied is occupied (the property suite `tests/mapping_props.rs` checks
+//! this on random grids).
 //!
 //! Start with [`OccupancyMapper::new`] and [`OccupancyMapper::integrate`]; the configuration and
 //! errors are in [`model`].
+//!
+//! ```
+//! use common::geometry::{Pose2, Vec2};
+//! use common::scan::{CellState, RangeScan};
+//! use common::time::Stamp;
+//! use localization::mapping::{GridGeometry, InverseSensorModel, OccupancyMapper};
+//!
+//! let geometry = GridGeometry { columns: 40, rows: 40, cell_size_m: 0.25, origin: Vec2::new(-5.0, -5.0) };
+//! let mut mapper = OccupancyMapper::new(geometry, InverseSensorModel::default()).expect("valid");
+//! // One beam straight ahead from (0.1, 0.1), returning from a wall face at x = 2.
+//! let scan = RangeScan {
+//!     stamp: Stamp::ZERO,
+//!     angle_min_rad: 0.0,
+//!     angle_increment_rad: 0.01,
+//!     max_range_m: 30.0,
+//!     ranges_m: vec![Some(1.9)],
+//! };
+//! let changes = mapper.integrate(&scan, Pose2::new(0.1, 0.1, 0.0)).expect("a valid scan");
+//! assert_eq!(changes.len(), 9); // columns 20 to 27 free, column 28 occupied, all in row 20
+//! assert_eq!(changes.last(), Some(&(28, 20, CellState::Occupied)));
+//! assert_eq!(mapper.state(20, 21), CellState::Unknown);
+//! ```
 
 mod beam;
 pub mod model;
@@ -41,6 +64,29 @@ pub use model::{GridGeometry, InverseSensorModel, MapperConfigError, ScanError};
 
 /// A cell whose state changed: (column, row, new state).
 pub type CellChange = (usize, usize, CellState);
+
+/// The columns and rows (inclusive) spanned by the cells that got evidence in one scan.
+#[derive(Debug, Clone, Copy)]
+struct TouchedBox {
+    first_column: usize,
+    last_column: usize,
+    first_row: usize,
+    last_row: usize,
+}
+
+impl TouchedBox {
+    fn include(touched: Option<Self>, column: usize, row: usize) -> Self {
+        match touched {
+            None => Self { first_column: column, last_column: column, first_row: row, last_row: row },
+            Some(b) => Self {
+                first_column: b.first_column.min(column),
+                last_column: b.last_column.max(column),
+                first_row: b.first_row.min(row),
+                last_row: b.last_row.max(row),
+            },
+        }
+    }
+}
 
 /// What to make of unknown cells when the map is exported as a binary grid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -71,12 +117,13 @@ pub struct OccupancyMapper {
     log_odds: Vec<f64>,
     states: Vec<CellState>,
     // Scratch for one scan, kept between calls so integrating does not allocate per beam: the
-    // scan in which each cell last got evidence, whether that evidence was a hit, the cells
-    // touched by this scan, and one beam's cells.
+    // scan in which each cell last got evidence, whether that evidence was a hit, the bounding
+    // box (columns, rows; inclusive) of the cells with evidence in this scan, and one beam's
+    // cells.
     mark_scan: Vec<u32>,
     mark_hit: Vec<bool>,
     scan_count: u32,
-    touched: Vec<u32>,
+    touched_box: Option<TouchedBox>,
     beam_cells: Vec<CrossedCell>,
 }
 
@@ -95,7 +142,7 @@ impl OccupancyMapper {
             mark_scan: vec![0; cells],
             mark_hit: vec![false; cells],
             scan_count: 0,
-            touched: Vec::new(),
+            touched_box: None,
             beam_cells: Vec::new(),
         })
     }
@@ -155,10 +202,15 @@ impl OccupancyMapper {
                 if end > first { first as usize..end as usize } else { 0..0 }
             };
             let columns = span(low.x, high.x, geometry.origin.x, geometry.columns);
-            for row in span(low.y, high.y, geometry.origin.y, geometry.rows) {
+            let rows = span(low.y, high.y, geometry.origin.y, geometry.rows);
+            if !columns.is_empty() && !rows.is_empty() {
+                self.include(columns.start, rows.start);
+                self.include(columns.end - 1, rows.end - 1);
+            }
+            for row in rows {
                 for column in columns.clone() {
                     if footprint.contains(geometry.cell_center(column, row)) {
-                        self.mark(row * geometry.columns + column, false);
+                        self.mark(column, row, false);
                     }
                 }
             }
@@ -241,37 +293,49 @@ impl OccupancyMapper {
             self.scan_count = 0;
         }
         self.scan_count += 1;
-        self.touched.clear();
+        self.touched_box = None;
     }
 
-    /// Records evidence for a cell in the current scan; a hit outweighs free evidence.
-    fn mark(&mut self, index: usize, hit: bool) {
+    /// Widens the current scan's box of touched cells to hold (column, row).
+    fn include(&mut self, column: usize, row: usize) {
+        self.touched_box = Some(TouchedBox::include(self.touched_box, column, row));
+    }
+
+    /// Records evidence for a cell in the current scan (a hit outweighs free evidence); the
+    /// caller keeps the cell inside the touched box ([`Self::include`]).
+    fn mark(&mut self, column: usize, row: usize, hit: bool) {
+        let index = row * self.geometry.columns + column;
         if self.mark_scan[index] != self.scan_count {
             self.mark_scan[index] = self.scan_count;
             self.mark_hit[index] = hit;
-            // `GridGeometry::validate` keeps every index below 2^32.
-            self.touched.push(index as u32);
         } else if hit {
             self.mark_hit[index] = true;
         }
     }
 
-    /// Sets every cell touched in the current scan to `update(hit, log_odds)`, clamped, in
-    /// row-major order, and returns the state changes.
+    /// Sets every cell with evidence in the current scan to `update(hit, log_odds)`, clamped,
+    /// and returns the state changes in row-major order. (A pass over the touched cells'
+    /// bounding box: cheaper than sorting them for a scanner's disc of cells.)
     fn apply_touched(&mut self, update: impl Fn(bool, f64) -> f64) -> Vec<CellChange> {
-        self.touched.sort_unstable();
-        let (min, max) = (self.model.min_log_odds, self.model.max_log_odds);
-        let columns = self.geometry.columns;
         let mut changes = Vec::new();
-        for &index in &self.touched {
-            let index = index as usize;
-            let old = self.log_odds[index];
-            let new = update(self.mark_hit[index], old).clamp(min, max);
-            self.log_odds[index] = new;
-            let state = self.model.state(new);
-            if state != self.states[index] {
-                self.states[index] = state;
-                changes.push((index % columns, index / columns, state));
+        let Some(touched) = self.touched_box.take() else {
+            return changes;
+        };
+        let (min, max) = (self.model.min_log_odds, self.model.max_log_odds);
+        for row in touched.first_row..=touched.last_row {
+            let row_start = row * self.geometry.columns;
+            for column in touched.first_column..=touched.last_column {
+                let index = row_start + column;
+                if self.mark_scan[index] != self.scan_count {
+                    continue;
+                }
+                let new = update(self.mark_hit[index], self.log_odds[index]).clamp(min, max);
+                self.log_odds[index] = new;
+                let state = self.model.state(new);
+                if state != self.states[index] {
+                    self.states[index] = state;
+                    changes.push((column, row, state));
+                }
             }
         }
         changes
@@ -283,30 +347,41 @@ impl OccupancyMapper {
     fn add_beam(&mut self, start: Vec2, direction: Vec2, range_m: Option<f64>, max_range_m: f64) {
         let snap_m = self.snap_m;
         let mut cells = std::mem::take(&mut self.beam_cells);
+        // A beam's cells are monotone in column and row: its first and last cells span them.
+        let span =
+            |cells: &[CrossedCell]| cells.first().zip(cells.last()).map(|(a, b)| (a.column, a.row, b.column, b.row));
         match range_m {
             None => {
                 // Every cell entered before the maximum range is free: an occupied one would have
                 // returned the beam. Cells entered within the snap of it are left alone.
                 let limit_m = max_range_m - snap_m;
                 crossed_cells(&self.geometry, start, direction, limit_m, &mut cells);
+                if let Some((c0, r0, c1, r1)) = span(&cells) {
+                    self.include(c0, r0);
+                    self.include(c1, r1);
+                }
                 for cell in cells.iter().filter(|cell| cell.t_in_m < limit_m) {
-                    self.mark(cell.index as usize, false);
+                    self.mark(cell.column, cell.row, false);
                 }
             }
             Some(range_m) => {
                 let (tolerance_m, thickness_m) = (self.model.range_tolerance_m, self.model.hit_thickness_m);
                 let limit_m = range_m + tolerance_m + snap_m + thickness_m;
                 let exit_m = crossed_cells(&self.geometry, start, direction, limit_m, &mut cells);
+                if let Some((c0, r0, c1, r1)) = span(&cells) {
+                    self.include(c0, r0);
+                    self.include(c1, r1);
+                }
                 let hit = hit_cell(&cells, exit_m, range_m, tolerance_m, snap_m);
                 // Free evidence ends before the band (and before the hit cell).
                 let free_end = hit.map_or(cells.len(), |(hit_cell, _)| hit_cell);
                 for cell in cells[..free_end].iter().filter(|cell| cell.t_in_m < range_m - tolerance_m) {
-                    self.mark(cell.index as usize, false);
+                    self.mark(cell.column, cell.row, false);
                 }
                 if let Some((hit_cell, hit_m)) = hit {
                     for (k, cell) in cells.iter().enumerate().skip(hit_cell) {
                         if k == hit_cell || cell.t_in_m < hit_m + thickness_m {
-                            self.mark(cell.index as usize, true);
+                            self.mark(cell.column, cell.row, true);
                         }
                     }
                 }
@@ -336,22 +411,35 @@ fn hit_cell(
 ) -> Option<(usize, f64)> {
     let first = cells.first()?;
     let (low_m, high_m) = (range_m - tolerance_m - snap_m, range_m + tolerance_m + snap_m);
-    let boundaries = || cells.iter().map(|cell| cell.t_in_m).chain(exit_m).enumerate();
-    let mut in_band = boundaries().filter(|&(_, t_m)| t_m >= low_m && t_m <= high_m);
-    match (in_band.next(), in_band.next()) {
-        (Some(only), None) => Some(only),
-        (Some(_), Some(_)) => boundaries()
-            .map(|(k, t_m)| (k, t_m, (t_m - range_m).abs()))
-            .filter(|&(_, _, distance_m)| distance_m <= snap_m)
-            .min_by(|a, b| a.2.total_cmp(&b.2))
-            .map(|(k, t_m, _)| (k, t_m)),
-        (None, _) => {
+    // The boundaries (cell entries, then the exit) increase along the beam and the band is at
+    // its end: walk back from the end until below the band.
+    let boundary = |k: usize| if k < cells.len() { cells[k].t_in_m } else { exit_m.unwrap_or(f64::INFINITY) };
+    let last = if exit_m.is_some() { cells.len() } else { cells.len() - 1 };
+    let (mut in_band, mut earliest, mut nearest) = (0usize, None, None::<(usize, f64, f64)>);
+    for k in (0..=last).rev() {
+        let t_m = boundary(k);
+        if t_m < low_m {
+            break;
+        }
+        if t_m <= high_m {
+            in_band += 1;
+            earliest = Some((k, t_m));
+            let distance_m = (t_m - range_m).abs();
+            if distance_m <= snap_m && nearest.is_none_or(|(_, _, best_m)| distance_m <= best_m) {
+                nearest = Some((k, t_m, distance_m));
+            }
+        }
+    }
+    match in_band {
+        1 => earliest,
+        0 => {
             if range_m < first.t_in_m {
                 return None;
             }
             let containing = cells.iter().position(|cell| range_m < cell.t_out_m).unwrap_or(cells.len());
             Some((containing, range_m))
         }
+        _ => nearest.map(|(k, t_m, _)| (k, t_m)),
     }
 }
 
