@@ -183,6 +183,45 @@ fn the_car_backs_into_the_parking_slot() {
     assert!((report.distance_m - parking.path_length_m).abs() < 0.1, "drove the plan: {} m", report.distance_m);
 }
 
+/// What every discovery run must show: the goal within the time limit, no collision, a map
+/// that never calls an occupied cell free, the driven distance against the known-map path.
+fn assert_explores(name: &str, report: &pipeline::output::report::Report) -> pipeline::output::sections::ExploreReport {
+    let explore = report.explore.clone().expect("a discovery run reports its explore section");
+    assert!(explore.reached, "{name}: {explore:?}");
+    assert_eq!(report.collisions, 0, "{name}: collisions");
+    assert!(explore.replans.first().is_some_and(|r| r.found), "{name}: {:?}", explore.replans.first());
+    assert_eq!(explore.wrong_cells.0, 0, "{name}: cells known free that are occupied");
+    let ratio = explore.distance_ratio.expect("reached, with a known-map path");
+    assert!((0.9..3.0).contains(&ratio), "{name}: drove {ratio} times the known-map path");
+    assert!(report.localization_max_error_m < 0.5, "{name}: localization error {}", report.localization_max_error_m);
+    explore
+}
+
+#[test]
+fn the_car_finds_its_way_through_a_maze_it_does_not_know() {
+    let report = run("maze");
+    let explore = assert_explores("maze", &report);
+    assert!(explore.replans.len() >= 3, "walls appear and the plan changes: {:?}", explore.replans);
+    assert!(explore.known_cells.0 < explore.known_cells.1, "the car saw part of the maze, not all of it");
+}
+
+#[test]
+fn the_car_turns_round_at_a_road_block_and_takes_another_way() {
+    let report = run("blocked-road");
+    let explore = assert_explores("blocked-road", &report);
+    assert!(
+        explore.replans.iter().any(|r| r.reason == pipeline::output::sections::ReplanReason::Blocked),
+        "the block is discovered and blocks the plan: {:?}",
+        explore.replans
+    );
+    assert!(explore.direction_switches >= 1, "a multi-point turn: {explore:?}");
+}
+
+#[test]
+fn a_discovery_run_is_reproducible_apart_from_wall_clock_fields() {
+    assert_eq!(strip_wall_clock(&run("blocked-road")), strip_wall_clock(&run("blocked-road")));
+}
+
 #[test]
 fn a_parking_run_is_reproducible_apart_from_wall_clock_fields() {
     let strip = |report: &pipeline::output::report::Report| {
@@ -285,6 +324,13 @@ fn strip_wall_clock(report: &pipeline::output::report::Report) -> String {
     }
     if let Some(intersection) = object.get_mut("intersection").and_then(|i| i.as_object_mut()) {
         intersection.remove("training_wall_s");
+    }
+    if let Some(explore) = object.get_mut("explore").and_then(|e| e.as_object_mut()) {
+        explore.remove("planning_ms_p50");
+        explore.remove("planning_ms_max");
+        for replan in explore.get_mut("replans").and_then(|r| r.as_array_mut()).into_iter().flatten() {
+            replan.as_object_mut().expect("a replan").remove("planning_ms");
+        }
     }
     value.to_string()
 }

@@ -88,6 +88,41 @@ pub struct ParkingPlanInput {
     pub current: Option<Arc<ParkingPlan>>,
 }
 
+/// A discovery run's trajectory stage input: the scans since its last step, each with the
+/// estimate the particle filter gave for the same instant; the latest estimate and odometry
+/// speed; the plan the ego follows.
+#[derive(Debug, Clone)]
+pub struct ExplorePlanInput {
+    /// Time of the input.
+    pub stamp: Stamp,
+    /// The latest pose estimate (rear axle), if there is one yet.
+    pub estimate: Option<Pose2>,
+    /// The latest odometry speed, m/s (signed: negative in reverse).
+    pub speed_mps: f64,
+    /// Scans not yet mapped, each with the estimate of its instant.
+    pub scans: Vec<(common::scan::RangeScan, Pose2)>,
+    /// The plan the ego is following, if any.
+    pub current: Option<Arc<ExplorePlan>>,
+}
+
+/// A discovery run's trajectory stage output: the plan (new or kept) and the map cells whose
+/// state this step changed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExplorePlan {
+    /// Increases with every new plan (1 for the first).
+    pub id: u64,
+    /// The timed path (empty when planning failed or before the first plan).
+    pub trajectory: Arc<Trajectory>,
+    /// Length of the path, metres.
+    pub length_m: f64,
+    /// Why there is no plan, when the last attempt failed.
+    pub failure: Option<String>,
+    /// The replan this step made, if it made one.
+    pub replan: Option<output::sections::ReplanEvent>,
+    /// Cells whose state changed in this step, in order.
+    pub changes: Arc<[(usize, usize, common::scan::CellState)]>,
+}
+
 /// The trajectory stage's output.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ParkingPlan {

@@ -40,7 +40,7 @@ proptest! {
         s.seed = seed;
         s.stop.max_duration_s = common::checked::Positive::new(duration_s).expect("positive");
         // Traffic only where the scenario drives among it (the checks reject it elsewhere).
-        if s.parking.is_none() && s.intersection.is_none() && s.ego.driver == scenario::EgoDriver::Planner {
+        if s.parking.is_none() && s.explore.is_none() && s.intersection.is_none() && s.ego.driver == scenario::EgoDriver::Planner {
             s.traffic.vehicles = vehicles;
         }
         s.sensors.gps_sigma_m = common::checked::NonNegative::new(gps_sigma_m).expect("non-negative");

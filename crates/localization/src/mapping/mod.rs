@@ -52,6 +52,7 @@
 
 mod beam;
 pub mod model;
+mod prior;
 
 #[cfg(test)]
 mod tests;
@@ -61,6 +62,7 @@ use common::geometry::{OrientedBox, Pose2, Vec2};
 use common::maps::OccupancyGrid;
 use common::scan::{CellState, RangeScan};
 pub use model::{GridGeometry, InverseSensorModel, MapperConfigError, ScanError};
+pub use prior::PriorError;
 
 /// A cell whose state changed: (column, row, new state).
 pub type CellChange = (usize, usize, CellState);

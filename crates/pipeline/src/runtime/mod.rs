@@ -17,6 +17,7 @@
 
 pub mod commonroad;
 mod drive;
+pub mod explore;
 pub mod highway;
 pub mod intersection;
 pub mod parking;

@@ -14,6 +14,7 @@ pub use sim::spec::{
 use std::path::{Path, PathBuf};
 
 pub mod commonroad;
+pub mod explore;
 pub mod intersection;
 pub mod parking;
 
@@ -63,6 +64,10 @@ pub struct Scenario {
     /// A parking run instead of a highway run (see `parking.rs`); `None` for the highway.
     #[serde(default)]
     pub parking: Option<crate::scenario::parking::ParkingSpec>,
+    /// A discovery run (a maze or a street network found on the way, see `explore.rs`) instead
+    /// of a highway run; `None` for the highway.
+    #[serde(default)]
+    pub explore: Option<crate::scenario::explore::ExploreSpec>,
     /// An intersection run instead of a highway run (see `intersection.rs`); `None` for the highway.
     #[serde(default)]
     pub intersection: Option<sim::intersection::IntersectionSpec>,
@@ -402,6 +407,7 @@ fn check(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioError> 
         error_at("gps_outage_s", "gps_outage_s starts after it ends".into());
     }
     errors.extend(crate::scenario::parking::check(loaded, text, file));
+    errors.extend(crate::scenario::explore::check(loaded, text, file));
     errors.extend(check_bicycle(loaded, text, file));
     errors.extend(check_planner(loaded, text, file));
     errors.extend(crate::scenario::intersection::check(loaded, text, file));

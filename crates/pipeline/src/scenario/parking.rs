@@ -366,11 +366,13 @@ pub fn check(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioErr
         if has_top_level_field(text, "road")
             || loaded.scenario.intersection.is_some()
             || loaded.scenario.commonroad.is_some()
+            || loaded.scenario.explore.is_some()
         {
             return Vec::new();
         }
         let message =
-            "missing field `road` (only parking, intersection and CommonRoad scenarios may leave it out)".to_owned();
+            "missing field `road` (only parking, explore, intersection and CommonRoad scenarios may leave it out)"
+                .to_owned();
         return vec![ScenarioError { file: file.to_owned(), line: 1, column: 1, message }];
     };
     let mut errors = Vec::new();

@@ -117,6 +117,13 @@ pub struct HybridAStarConfig {
     /// How unknown cells of a tri-state map are treated (default [`UnknownCells::Blocked`]).
     #[serde(default)]
     pub unknown_cells: UnknownCells,
+    /// Side of the search's position cells, metres: a node whose pose falls in a position cell
+    /// and heading bin already closed is pruned. `None` uses the occupancy grid's cells (right
+    /// for a small lot); on a large map a coarser state lattice (0.5 to 1 m) keeps a search
+    /// that must back up, turn round or go a long way about from expanding near-duplicates of
+    /// every pose, while collisions are still checked on the fine grid.
+    #[serde(default)]
+    pub state_cell_m: Option<f64>,
 }
 
 impl Default for HybridAStarConfig {
@@ -138,6 +145,7 @@ impl Default for HybridAStarConfig {
             analytic_candidates: 4,
             max_expansions: 200_000,
             unknown_cells: UnknownCells::Blocked,
+            state_cell_m: None,
         }
     }
 }
@@ -186,6 +194,9 @@ impl HybridAStarConfig {
         }
         if !positive(self.analytic_range_m) || self.analytic_candidates == 0 {
             return bad("analytic_range_m must be positive and analytic_candidates at least 1");
+        }
+        if self.state_cell_m.is_some_and(|cell_m| !positive(cell_m)) {
+            return bad("state_cell_m must be positive and finite");
         }
         if let UnknownCells::Traversable { cost_factor } = self.unknown_cells
             && !(cost_factor.is_finite() && cost_factor >= 1.0)

@@ -263,7 +263,17 @@ impl HybridAStar {
         let (column, row) = self.grid.cell_of(pose.position())?;
         let bins = self.config.heading_bins;
         let bin = ((pose.heading_rad.rem_euclid(TAU) / TAU * bins as f64) as usize).min(bins - 1);
-        Some(((row * self.grid.columns() + column) * bins + bin) as u64)
+        let cell = match self.config.state_cell_m {
+            None => row * self.grid.columns() + column,
+            Some(cell_m) => {
+                // Position cells of `cell_m` over the grid's extent (the pose is inside it).
+                let offset = pose.position() - self.grid.origin();
+                let columns = (self.grid.size_m().x / cell_m).ceil() as usize + 1;
+                let (c, r) = ((offset.x / cell_m) as usize, (offset.y / cell_m) as usize);
+                r * columns + c
+            }
+        };
+        Some((cell * bins + bin) as u64)
     }
 
     pub(super) fn sample_step_m(&self) -> f64 {

@@ -18,6 +18,7 @@ use sim::sensors::LocalizationInput;
 use std::sync::Arc;
 
 pub mod commonroad;
+pub mod explore;
 pub mod intersection;
 pub mod parking;
 
@@ -216,6 +217,9 @@ pub fn build_stack(
 pub fn run_with_stack(loaded: &LoadedScenario, options: &RunOptions) -> Result<RunOutcome, StackError> {
     if loaded.scenario.parking.is_some() {
         return super::parking::run_parking_with_stack(loaded, options);
+    }
+    if loaded.scenario.explore.is_some() {
+        return super::explore::run_explore_with_stack(loaded, options);
     }
     if loaded.scenario.commonroad.is_some() {
         return super::commonroad::run_commonroad_with_stack(loaded, options);
