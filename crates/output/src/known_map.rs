@@ -51,7 +51,7 @@ impl KnownMap {
                 CellState::Unknown => UNKNOWN,
             })
             .collect();
-        let rows = if columns == 0 { 0 } else { states.len() / columns };
+        let rows = states.len().checked_div(columns).unwrap_or(0);
         Self { stamp, columns, rows, cell_size_m, origin, cells }
     }
 

@@ -145,13 +145,16 @@ pub const RECOVERED_M: f64 = 1.0;
 
 impl Report {
     /// Why a run that completed still failed its task, if it did: a parking run that did not
-    /// park, an intersection run that did not complete its crossings, a highway run that
+    /// park, a discovery run that did not reach its goal, an intersection run that did not complete its crossings, a highway run that
     /// deadlocked. The command line exits
     /// with 1 and a sweep counts the seed as failed (keeping its report line).
     #[must_use]
     pub fn task_failure(&self) -> Option<String> {
         if let Some(parking) = self.parking.as_ref().filter(|parking| !parking.reached) {
             return Some(format!("did not park: {}", parking.message.as_deref().unwrap_or("unknown reason")));
+        }
+        if let Some(explore) = self.explore.as_ref().filter(|explore| !explore.reached) {
+            return Some(format!("did not reach the goal: {}", explore.message.as_deref().unwrap_or("unknown reason")));
         }
         if let Some(section) = &self.commonroad
             && let Some(message) = &section.message

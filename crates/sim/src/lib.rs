@@ -12,6 +12,7 @@
 pub mod bicycle;
 pub mod commonroad;
 pub mod explore;
+pub mod grid_bicycle;
 pub mod highway;
 pub mod intersection;
 pub mod ks;

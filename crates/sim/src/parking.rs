@@ -1,6 +1,8 @@
 //! The parking world: a lot (an occupancy grid the loader built or read), the ego as a rear-axle
 //! pose that follows the planned trajectory point by point every 0.02 s (forward and in reverse,
-//! as the highway world does), landmarks on a ring around the lot, and the sensors.
+//! as the highway world does) or as a kinematic bicycle under the tracking controller
+//! ([`crate::grid_bicycle`]), landmarks on a ring around the lot (or at given posts), and the
+//! sensors.
 
 use crate::TICK_S;
 use crate::sensors::{LocalizationInput, simulate_localization_input};
@@ -28,6 +30,8 @@ pub struct ParkingSetup {
     pub sensors: SensorSpec,
     /// The run's seed.
     pub seed: u64,
+    /// The bicycle and its controller's gains; `None`: the ego follows the plan's points.
+    pub bicycle: Option<(trajectory::tracking::BicycleParams, trajectory::tracking::StanleyConfig)>,
 }
 
 /// Where the world's landmarks are.
@@ -63,19 +67,23 @@ pub struct ParkingWorld {
     sensors: SensorSpec,
     rng: ChaCha8Rng,
     last_localization: Option<(Stamp, Pose2)>,
+    driver: Option<crate::grid_bicycle::RearAxleDriver>,
 }
 
 impl ParkingWorld {
     /// The world of a lot: the ego stands at `setup.start`; the landmarks are drawn first from
-    /// the seed's stream, then the sensors' noise.
-    #[must_use]
-    pub fn new(setup: ParkingSetup) -> Self {
+    /// the seed's stream, then the sensors' noise. Fails on invalid bicycle parameters.
+    pub fn new(setup: ParkingSetup) -> Result<Self, trajectory::tracking::TrackingConfigError> {
+        let driver = match setup.bicycle {
+            Some((params, config)) => Some(crate::grid_bicycle::RearAxleDriver::new(params, config, setup.start)?),
+            None => None,
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(setup.seed);
         let landmarks = match setup.landmarks {
             Landmarks::Ring(count) => ring_landmarks(&setup.lot, count, &mut rng),
             Landmarks::At(posts, jitter_m) => jittered_landmarks(&posts, jitter_m, &mut rng),
         };
-        Self {
+        Ok(Self {
             lot: setup.lot,
             landmarks,
             pose: setup.start,
@@ -89,21 +97,35 @@ impl ParkingWorld {
             sensors: setup.sensors,
             rng,
             last_localization: None,
-        }
+            driver,
+        })
     }
 
-    /// Advances one tick: the ego moves to the plan's point for the new time, or stands still.
+    /// The bicycle's tracking errors (`None` when the ego follows the plan's points).
+    #[must_use]
+    pub fn tracking_report(&self) -> Option<crate::bicycle::TrackingReport> {
+        self.driver.as_ref().map(crate::grid_bicycle::RearAxleDriver::report)
+    }
+
+    /// Advances one tick: the bicycle drives along the plan under its controller, or (without
+    /// one) the ego moves to the plan's point for the new time, or stands still.
     pub fn step(&mut self, plan: Option<&Trajectory>) {
         let next = self.now + Duration::from_secs_f64(TICK_S);
         let previous = self.pose;
-        match plan.and_then(|plan| Trajectory::sample_at(plan, next)) {
-            Some((pose, speed_mps)) => {
-                self.pose = pose;
-                self.speed_mps = speed_mps;
-            }
-            None => {
-                self.starved_ticks += 1;
-                self.speed_mps = 0.0;
+        if let Some(driver) = self.driver.as_mut() {
+            let (pose, speed_mps) = driver.drive(plan, self.now, TICK_S);
+            self.pose = pose;
+            self.speed_mps = speed_mps;
+        } else {
+            match plan.and_then(|plan| Trajectory::sample_at(plan, next)) {
+                Some((pose, speed_mps)) => {
+                    self.pose = pose;
+                    self.speed_mps = speed_mps;
+                }
+                None => {
+                    self.starved_ticks += 1;
+                    self.speed_mps = 0.0;
+                }
             }
         }
         let moved = self.pose.position() - previous.position();

@@ -10,7 +10,9 @@ use common::maps::OccupancyGrid;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PriorError {
     /// The prior's geometry is not the mapper's.
-    #[error("the prior map is {0} x {1} cells of {2} m, the mapper's grid {3} x {4} cells of {5} m (same origin needed)")]
+    #[error(
+        "the prior map is {0} x {1} cells of {2} m, the mapper's grid {3} x {4} cells of {5} m (same origin needed)"
+    )]
     Geometry(usize, usize, f64, usize, usize, f64),
     /// A log-odds value that is not finite or has the wrong sign.
     #[error("prior {0} log-odds must be finite and {1}, got {2}")]

@@ -205,6 +205,29 @@ fn print_summary(report: &Report) {
             ),
         }
     }
+    if let Some(explore) = &report.explore {
+        print_explore_summary(explore);
+    }
+}
+
+fn print_explore_summary(explore: &output::sections::ExploreReport) {
+    let replans = explore.replans.len();
+    match explore.time_to_goal_s {
+        Some(time_s) if explore.reached => crate::outln!(
+            "  GOAL in {time_s:.1} s: drove {:.0} m, {} the known-map path ({}), {} direction switches, {replans} plan(s), planning p50 {:.1} ms, max {:.1} ms",
+            explore.driven_m,
+            explore.distance_ratio.map_or("-".to_owned(), |r| format!("{r:.2}x")),
+            explore.shortest_known_m.map_or("none found".to_owned(), |m| format!("{m:.0} m")),
+            explore.direction_switches,
+            explore.planning_ms_p50,
+            explore.planning_ms_max
+        ),
+        _ => crate::outln!(
+            "  GOAL NOT REACHED: {} ({:.1} m from it, {replans} plan(s))",
+            explore.message.as_deref().unwrap_or("unknown reason"),
+            explore.final_goal_distance_m
+        ),
+    }
 }
 
 fn print_intersection_summary(section: &output::sections::IntersectionReport) {

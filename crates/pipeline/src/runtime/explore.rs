@@ -284,6 +284,7 @@ impl Drive for Explore {
         outcome.known_cells = known_cells;
         outcome.wrong_cells = wrong_cells;
         report.finish_motion(&self.motion, base.distance_m, base.starved_ticks);
+        report.tracking = base.tracking_report();
         report.explore = Some(self.outcome);
     }
 }

@@ -23,6 +23,9 @@ use sim::parking::ParkingWorld;
 use sim::{TICK_S, WorldError};
 use std::sync::Arc;
 
+/// Below this speed the car stands, m/s.
+const STANDING_MPS: f64 = 0.01;
+
 /// No lanes in a lot: one lane as wide as the world, so the lane metrics stay zero.
 const NO_LANES: Lanes = Lanes { count: 1, width_m: 1e9 };
 
@@ -114,7 +117,10 @@ impl Parking {
             .is_some_and(|last| self.world.now >= last.stamp);
         let position_error_m = self.world.pose.position().distance(self.slot.position());
         let heading_error_rad = angle_diff(self.world.pose.heading_rad, self.slot.heading_rad).abs();
-        plan_done && position_error_m <= self.tolerance_m && heading_error_rad <= self.tolerance_rad
+        // At rest: a bicycle's controller runs behind the plan's clock, so the plan's end can
+        // pass while the car still rolls into the slot.
+        let standing = self.world.speed_mps.abs() < STANDING_MPS;
+        plan_done && standing && position_error_m <= self.tolerance_m && heading_error_rad <= self.tolerance_rad
     }
 }
 
@@ -145,9 +151,9 @@ impl Drive for Parking {
         }
         if sinks.log.is_active() {
             sinks.log.localization(now, &output.estimate, output.particles.len(), error);
-            self.estimate = Some(output.estimate);
             self.particles = output.particles;
         }
+        self.estimate = Some(output.estimate);
         Flow::Continue
     }
 
@@ -177,11 +183,9 @@ impl Drive for Parking {
             self.truth_at_localization = Some(self.world.pose);
             self.world.localization_input()
         });
-        inlets.trajectory(Duration::ZERO, || ParkingPlanInput {
-            stamp: now,
-            ego: self.world.pose,
-            current: self.plan.clone(),
-        });
+        // The planner plans from the estimate (the true pose only until the first estimate).
+        let ego = self.estimate.as_ref().map_or(self.world.pose, |estimate| estimate.pose);
+        inlets.trajectory(Duration::ZERO, || ParkingPlanInput { stamp: now, ego, current: self.plan.clone() });
     }
 
     fn advance(&mut self, tick: u64, sinks: &mut Sinks<'_>) -> Flow {
@@ -215,6 +219,7 @@ impl Drive for Parking {
         outcome.final_heading_error_rad = angle_diff(self.world.pose.heading_rad, self.slot.heading_rad).abs();
         outcome.direction_switches = self.world.direction_switches;
         report.finish_motion(&self.motion, self.world.distance_m, self.world.starved_ticks);
+        report.tracking = self.world.tracking_report();
         report.parking = Some(self.outcome);
     }
 }

@@ -279,6 +279,11 @@ pub fn world_of(loaded: &LoadedScenario) -> Result<sim::explore::ExploreWorld, s
         sensors: scenario.sensors,
         scanner: spec.scanner,
         seed: scenario.seed,
+        bicycle: crate::scenario::parking::grid_bicycle(
+            &scenario.ego.motion,
+            spec.wheelbase_m.get(),
+            spec.max_steer_rad.get(),
+        ),
     })
-    .map_err(|e| sim::WorldError::Road(format!("explore scanner: {e}")))
+    .map_err(|e| sim::WorldError::Road(format!("explore world: {e}")))
 }

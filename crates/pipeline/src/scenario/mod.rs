@@ -464,8 +464,24 @@ fn check_bicycle(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<Scenari
     if ego.driver != EgoDriver::Planner {
         error_at("Bicycle", "motion Bicycle needs ego driver Planner (LaneFollow places the ego itself)".into());
     }
-    if loaded.scenario.parking.is_some() {
-        error_at("Bicycle", "motion Bicycle is for highway runs; a parking run follows its plan's points".into());
+    let grid_section = if loaded.scenario.parking.is_some() {
+        Some("parking")
+    } else if loaded.scenario.explore.is_some() {
+        Some("explore")
+    } else {
+        None
+    };
+    if let Some(section) = grid_section {
+        // A grid run's car is its section's: the wheelbase and the steering lock are set there.
+        let defaults = trajectory::tracking::BicycleParams::default();
+        for (field, value, default) in [
+            ("wheelbase_m", params.wheelbase_m, defaults.wheelbase_m),
+            ("max_steer_rad", params.max_steer_rad, defaults.max_steer_rad),
+        ] {
+            if value.to_bits() != default.to_bits() {
+                error_at(field, format!("motion Bicycle {field} is set by {section}.{field}; leave it out of motion"));
+            }
+        }
     }
     if let Err(trajectory::tracking::TrackingConfigError { field, problem }) =
         params.validate().and_then(|()| config.validate())

@@ -209,14 +209,29 @@ pub fn world_of(loaded: &LoadedScenario) -> Result<sim::parking::ParkingWorld, s
     let scenario = &loaded.scenario;
     let spec = spec_of(loaded)?;
     let lot = build_lot(&spec.lot, loaded).map_err(|e| sim::WorldError::Road(format!("parking lot: {e}")))?;
-    Ok(sim::parking::ParkingWorld::new(sim::parking::ParkingSetup {
+    sim::parking::ParkingWorld::new(sim::parking::ParkingSetup {
         lot,
         start: Pose2::new(spec.start.x_m, spec.start.y_m, spec.start.heading_rad),
         vehicle: spec.vehicle(scenario.ego.length_m.get(), scenario.ego.width_m.get()),
         landmarks: sim::parking::Landmarks::Ring(spec.landmarks),
         sensors: scenario.sensors,
         seed: scenario.seed,
-    }))
+        bicycle: grid_bicycle(&scenario.ego.motion, spec.wheelbase_m.get(), spec.max_steer_rad.get()),
+    })
+    .map_err(|e| sim::WorldError::Road(format!("ego bicycle: {e}")))
+}
+
+/// The bicycle of a grid run (parking, explore) from the scenario's `ego.motion`: its actuator
+/// limits and gains with the section's wheelbase and steering lock (the section owns those;
+/// the scenario check rejects `motion` values for them). `None` follows the plan's points.
+#[must_use]
+pub fn grid_bicycle(
+    motion: &sim::spec::EgoMotion,
+    wheelbase_m: f64,
+    max_steer_rad: f64,
+) -> Option<(trajectory::tracking::BicycleParams, trajectory::tracking::StanleyConfig)> {
+    let (params, config) = motion.bicycle()?;
+    Some((trajectory::tracking::BicycleParams { wheelbase_m, max_steer_rad, ..params }, config))
 }
 
 /// Builds the lot grid; `loaded` resolves a CSV path.

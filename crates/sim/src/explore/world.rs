@@ -3,7 +3,7 @@
 
 use super::layout::BuiltMap;
 use crate::parking::{Landmarks, ParkingSetup, ParkingWorld};
-use crate::scanner::{Scanner, ScannerSpec, ScannerSpecError};
+use crate::scanner::{Scanner, ScannerSpec};
 use crate::sensors::LocalizationInput;
 use crate::spec::SensorSpec;
 use common::maps::OccupancyGrid;
@@ -31,6 +31,8 @@ pub struct ExploreSetup {
     pub scanner: ScannerSpec,
     /// The run's seed.
     pub seed: u64,
+    /// The bicycle and its controller's gains; `None`: the ego follows the plan's points.
+    pub bicycle: Option<(trajectory::tracking::BicycleParams, trajectory::tracking::StanleyConfig)>,
 }
 
 /// A discovery world with the ego in it.
@@ -47,9 +49,9 @@ pub struct ExploreWorld {
 
 impl ExploreWorld {
     /// The world of a generated map; the ego stands at the map's start. Fails on an invalid
-    /// scanner.
-    pub fn new(setup: ExploreSetup) -> Result<Self, ScannerSpecError> {
-        let scanner = Scanner::new(setup.scanner)?;
+    /// scanner or bicycle.
+    pub fn new(setup: ExploreSetup) -> Result<Self, String> {
+        let scanner = Scanner::new(setup.scanner).map_err(|e| format!("scanner: {e}"))?;
         let map = setup.map;
         let base = ParkingWorld::new(ParkingSetup {
             lot: map.truth,
@@ -58,7 +60,9 @@ impl ExploreWorld {
             landmarks: Landmarks::At(map.posts, setup.landmark_jitter_m),
             sensors: setup.sensors,
             seed: setup.seed,
-        });
+            bicycle: setup.bicycle,
+        })
+        .map_err(|e| format!("bicycle: {e}"))?;
         Ok(Self {
             base,
             prior: map.prior,

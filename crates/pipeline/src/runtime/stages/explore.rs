@@ -40,6 +40,22 @@ const PRIOR_OCCUPIED_LOG_ODDS: f64 = 2.0;
 /// 0.25 m grid's cells expanded near-duplicates of every pose while it looked for a way round.
 const STATE_CELL_M: f64 = 0.5;
 
+/// The planner's car is this much larger on every side than the real one, metres: a wall's
+/// corner post that no beam hit squarely stays unknown (and optimistic planning drives through
+/// unknown cells), and the retimed path between Hybrid A*'s 0.25 m collision samples can cut
+/// a corner by a few centimetres; both put a car planned without a margin into a wall.
+const PLAN_MARGIN_M: f64 = 0.25;
+
+/// `vehicle` grown by [`PLAN_MARGIN_M`] on every side (the rear axle stays where it is).
+fn with_margin(vehicle: trajectory::hybrid_astar::VehicleConfig) -> trajectory::hybrid_astar::VehicleConfig {
+    trajectory::hybrid_astar::VehicleConfig {
+        length_m: vehicle.length_m + 2.0 * PLAN_MARGIN_M,
+        rear_overhang_m: vehicle.rear_overhang_m + PLAN_MARGIN_M,
+        width_m: vehicle.width_m + 2.0 * PLAN_MARGIN_M,
+        ..vehicle
+    }
+}
+
 /// The particle filter as the discovery run's localization stage.
 pub struct ExploreLocalization(LocalizationStage);
 
@@ -116,17 +132,14 @@ impl ExplorePlanner {
         let Some(kept) = &self.current else {
             return Some(if self.failed_at.is_some() { ReplanReason::Retry } else { ReplanReason::First });
         };
-        let trajectory = &kept.plan.trajectory;
-        // The point for now, or the end of a plan driven to its end.
-        let expected = match Trajectory::sample_at(trajectory, stamp) {
-            Some((pose, _)) => pose,
-            None => trajectory.points.last().map_or(estimate, common::messages::TrajectoryPoint::pose),
-        };
         let made_at = kept.made_at;
         let Some((_, excess_m)) = self.rest_and_excess_m(estimate) else {
             return Some(ReplanReason::Blocked);
         };
-        if expected.position().distance(estimate.position()) > self.replan.deviation_m.get() {
+        // Off the path, not off the plan's timing: the bicycle's controller keeps its own clock.
+        let kept = self.current.as_ref()?;
+        let nearest = kept.path.poses.get(kept.index).map_or(estimate.position(), |p| p.pose.position());
+        if nearest.distance(estimate.position()) > self.replan.deviation_m.get() {
             return Some(ReplanReason::OffPlan);
         }
         let kept = self.current.as_mut()?;
@@ -162,16 +175,16 @@ impl ExplorePlanner {
         };
         let failed = |reason_text: String, event: ReplanEvent, id: u64| {
             let plan = ExplorePlan {
-            id,
-            trajectory: Arc::new(Trajectory {
-                stamp: start,
-                points: Vec::new(),
-                health: Health::degraded(reason_text.clone()),
-            }),
-            length_m: 0.0,
-            failure: Some(reason_text),
-            replan: Some(event),
-            changes: Arc::from([]),
+                id,
+                trajectory: Arc::new(Trajectory {
+                    stamp: start,
+                    points: Vec::new(),
+                    health: Health::degraded(reason_text.clone()),
+                }),
+                length_m: 0.0,
+                failure: Some(reason_text),
+                replan: Some(event),
+                changes: Arc::from([]),
             };
             (plan, None)
         };
@@ -300,7 +313,7 @@ pub fn build_explore_stack(
         UnknownSpec::Pessimistic => UnknownCells::Blocked,
     };
     let planner_config = HybridAStarConfig {
-        vehicle: world.base.vehicle,
+        vehicle: with_margin(world.base.vehicle),
         heading_bins: 36,
         step_m: 1.0,
         sample_step_m: 0.25,
@@ -311,7 +324,7 @@ pub fn build_explore_stack(
         ..HybridAStarConfig::default()
     };
     // The yardstick: the whole map known from the start.
-    let shortest_known_m = HybridAStar::new(planner_config.clone(), truth.clone())
+    let shortest_known_m = HybridAStar::new(planner_config, truth.clone())
         .map_err(|e| config_error(e.to_string()))?
         .plan(&world.base.pose, &Goal::position(world.goal.x, world.goal.y))
         .ok()
@@ -320,7 +333,9 @@ pub fn build_explore_stack(
     let mut mapper = OccupancyMapper::new(GridGeometry::of(truth), InverseSensorModel::default())
         .map_err(|e| config_error(e.to_string()))?;
     if let Some(prior) = &world.prior {
-        mapper.seed_known(prior, PRIOR_FREE_LOG_ODDS, PRIOR_OCCUPIED_LOG_ODDS).map_err(|e| config_error(e.to_string()))?;
+        mapper
+            .seed_known(prior, PRIOR_FREE_LOG_ODDS, PRIOR_OCCUPIED_LOG_ODDS)
+            .map_err(|e| config_error(e.to_string()))?;
     }
     // The car stands on free ground.
     mapper.seed_free(&world.base.footprint());

@@ -39,15 +39,12 @@ pub struct ParkingPlanner {
 }
 
 impl ParkingPlanner {
+    /// True while the ego is within the deviation limit of the plan's path. The path, not the
+    /// plan's point for now: a bicycle's controller keeps its own clock (it waits for its wheels
+    /// at a cusp), so it runs behind the plan's timing while it is on the path.
     fn on_plan(&self, plan: &ParkingPlan, input: &ParkingPlanInput) -> bool {
-        let points = &plan.trajectory.points;
-        let (Some(first), Some(last)) = (points.first(), points.last()) else { return false };
-        let expected = match Trajectory::sample_at(&plan.trajectory, input.stamp) {
-            Some((pose, _)) => pose,
-            None if input.stamp < first.stamp => first.pose(),
-            None => last.pose(),
-        };
-        expected.position().distance(input.ego.position()) <= self.replan_deviation_m
+        trajectory::tracking::path_error(&plan.trajectory, input.ego.position(), input.ego.heading_rad)
+            .is_some_and(|error| error.cross_track_m.abs() <= self.replan_deviation_m)
     }
 }
 
