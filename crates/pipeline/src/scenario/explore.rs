@@ -287,3 +287,65 @@ pub fn world_of(loaded: &LoadedScenario) -> Result<sim::explore::ExploreWorld, s
     })
     .map_err(|e| sim::WorldError::Road(format!("explore world: {e}")))
 }
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    const MAZE: &str = r#"Scenario(
+    name: "maze-test",
+    stop: Stop(max_duration_s: 60.0),
+    explore: Some(ExploreSpec(
+        map: Maze(MazeLayout(cells_x: 3, cells_y: 3, corridor_m: 11.0, wall_m: 0.5, cell_size_m: 0.25)),
+        scanner: ScannerSpec(),
+    )),
+)"#;
+
+    fn errors(text: &str) -> Vec<String> {
+        match crate::scenario::parse(text, "m.ron", Path::new(".")) {
+            Ok(_) => Vec::new(),
+            Err(errors) => errors.iter().map(ToString::to_string).collect(),
+        }
+    }
+
+    #[test]
+    fn a_valid_explore_section_parses_with_defaults_and_builds_its_world() {
+        let loaded = crate::scenario::parse(MAZE, "m.ron", Path::new(".")).expect("valid");
+        let spec = loaded.scenario.explore.as_ref().expect("an explore section");
+        assert_eq!(spec.unknown, super::UnknownSpec::Optimistic { cost_factor: 1.5 });
+        let world = super::world_of(&loaded).expect("a world");
+        assert!(world.prior.is_none(), "a maze is unknown at the start");
+        assert!(world.truth().is_occupied(0, 0));
+    }
+
+    #[test]
+    fn bad_explore_sections_are_located_errors() {
+        let cases = [
+            (MAZE.replace("cells_x: 3", "cells_x: 1"), "the map cannot be built: cells_x must be 2 to 40", 5),
+            (MAZE.replace("corridor_m: 11.0", "corridor_m: 1.5"), "the car does not fit at the map's start", 5),
+            (MAZE.replace("ScannerSpec()", "ScannerSpec(rate_hz: 5.0)"), "rate_hz must be the localization rate", 6),
+            (MAZE.replace("ScannerSpec()", "ScannerSpec(beams: 0)"), "scanner:", 6),
+            (
+                MAZE.replace(
+                    "scanner: ScannerSpec(),",
+                    "scanner: ScannerSpec(),\n        unknown: Optimistic(cost_factor: 0.5),",
+                ),
+                "cost_factor must be at least 1",
+                7,
+            ),
+        ];
+        for (text, expected, line) in cases {
+            let found = errors(&text);
+            assert!(
+                found.iter().any(|e| e.contains(expected) && e.contains(&format!("m.ron:{line}:"))),
+                "{expected} at line {line}: {found:?}"
+            );
+        }
+        let with_wheelbase = MAZE.replace(
+            "stop: Stop(max_duration_s: 60.0),",
+            "stop: Stop(max_duration_s: 60.0),\n    ego: EgoSpec(motion: Bicycle(wheelbase_m: 2.5)),",
+        );
+        let found = errors(&with_wheelbase);
+        assert!(found.iter().any(|e| e.contains("set by explore.wheelbase_m")), "{found:?}");
+    }
+}
