@@ -537,7 +537,9 @@ mod tests {
         let found = errors(&highway_without_road);
         assert_eq!(
             found,
-            ["p.ron:1:1: missing field `road` (only parking, intersection and CommonRoad scenarios may leave it out)"]
+            [
+                "p.ron:1:1: missing field `road` (only parking, explore, intersection and CommonRoad scenarios may leave it out)"
+            ]
         );
     }
 
