@@ -75,8 +75,15 @@ fn retimed_paths_start_and_end_at_rest_and_respect_the_profile() {
         current: Some(Arc::clone(&plan)),
     });
     assert!(Arc::ptr_eq(&plan, &again));
-    // Off the plan it replans from where the ego is.
-    let moved = Pose2::new(world.pose.x_m + 1.0, world.pose.y_m, 0.0);
+    // Behind the plan's clock but on its path (a bicycle waiting for its wheels) it keeps it too.
+    let behind = planner.step(ParkingPlanInput {
+        stamp: Stamp::from_secs_f64(3.0),
+        ego: world.pose,
+        current: Some(Arc::clone(&plan)),
+    });
+    assert!(Arc::ptr_eq(&plan, &behind));
+    // Off the path it replans from where the ego is.
+    let moved = Pose2::new(world.pose.x_m, world.pose.y_m + 1.0, 0.0);
     let replanned = planner.step(ParkingPlanInput { stamp: Stamp::ZERO, ego: moved, current: Some(plan) });
     assert_eq!(replanned.id, 2);
     assert!(replanned.trajectory.points[0].pose().position().distance(moved.position()) < 1e-9);
