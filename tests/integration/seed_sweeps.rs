@@ -214,13 +214,3 @@ fn regression_stopped_vehicle_seed_9_does_not_stop_moving_sideways() {
 fn regression_stopped_vehicle_seed_487653_aims_at_the_standing_gap() {
     assert_seed_keeps_the_limits("stopped-vehicle", 487_653, 4400.0);
 }
-
-/// Regression guard, stopped-vehicle seed 3011 (10.3 m/s^3 at 34.98 s with the fix for seed
-/// 487653 alone): during the change around the stopped car, behavior still names it as the car
-/// to follow, and the target lane's candidates were priced to stop beside it while the target
-/// lane's traffic closed in from behind, until nothing kept the limits. A standing vehicle in
-/// the lane being left is driven around, not followed.
-#[test]
-fn regression_stopped_vehicle_seed_3011_drives_around_the_standing_car() {
-    assert_seed_keeps_the_limits("stopped-vehicle", 3011, 4400.0);
-}

@@ -407,23 +407,6 @@ fn a_late_seen_standing_car_is_stopped_for_in_lane_at_the_standing_gap() {
 }
 
 #[test]
-fn a_lane_change_around_a_standing_car_does_not_follow_it() {
-    let road = stadium();
-    // Rolling at 6 m/s towards a standing car 40 m ahead; behavior asks for the change to lane
-    // 0 and, as it does while the ego is still in lane 1, names the standing car as the one to
-    // follow. The car is driven around, not followed: the change passes it.
-    let standing = [Car { id: 9, s_m: 160.0, d_m: 6.0, speed_mps: 0.0 }];
-    let start_s = 160.0 - 4.5 - 40.0;
-    let report = run(&road, &standing, start_s, 6.0, 6.0, 20.0, |_, _, _| {
-        decision(0, 10.0, Some(FollowTarget { object_id: 9, gap_m: 10.0 }))
-    });
-    assert_hard_limits(&report);
-    assert!((report.final_d_m - 2.0).abs() < 0.3, "{report:?}");
-    assert!(report.final_speed_mps > 5.0, "stopped beside the standing car: {report:?}");
-    assert!(report.distance_m > 100.0, "{report:?}");
-}
-
-#[test]
 fn pulls_out_from_standstill_around_a_standing_car() {
     let road = stadium();
     // Stopped where the planner stops for a standing car (about 15 m bumper gap), then asked

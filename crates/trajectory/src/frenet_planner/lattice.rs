@@ -343,15 +343,9 @@ impl FrenetPlanner {
         let lane = setup.lane;
         let s0 = goal.start.s.position;
         let mut leaders: Vec<Leader> = Vec::with_capacity(2);
-        // The decision's leader binds the target lane when it drives there, and otherwise only
-        // when it moves: a standing vehicle in the lane being left is driven around, not
-        // followed (followed, it priced every candidate of the change to stop beside it, while
-        // the target lane's traffic closed in from behind: stopped-vehicle seed 3011 broke the
-        // jerk limit when nothing was left that kept the limits).
         if lane == goal.target_lane
             && let Some(leader) = goal.follow
-            && (lanes.lane_of(self.sample(leader.track, 0).d_m) == Some(lane)
-                || !(setup.pulling_out || self.track_s_at(leader.track, 0.0).1.abs() < STANDING_MPS))
+            && (!setup.pulling_out || lanes.lane_of(self.sample(leader.track, 0).d_m) == Some(lane))
         {
             leaders.push(leader);
         }
