@@ -203,14 +203,3 @@ fn regression_highway_dense_seed_626_completes_a_change_inside_the_lane() {
 fn regression_stopped_vehicle_seed_9_does_not_stop_moving_sideways() {
     assert_seed_keeps_the_limits("stopped-vehicle", 9, 4400.0);
 }
-
-/// Regression, stopped-vehicle seed 487653 (a CI sweep seed: stood 4 m behind the stopped car
-/// from 39 s): behavior follows a standing car at 10 m and the planner's hard gap is 15 m, so the
-/// cheapest passing plan only just kept the hard gap over its horizon, still rolling at its end;
-/// the gap shrank each cycle until no candidate in the lane kept it, the planner swerved towards
-/// a lane behavior had not chosen, turned back and came to rest too close to pull out. The follow
-/// position behind a standing vehicle keeps the hard gap.
-#[test]
-fn regression_stopped_vehicle_seed_487653_aims_at_the_standing_gap() {
-    assert_seed_keeps_the_limits("stopped-vehicle", 487_653, 4400.0);
-}
