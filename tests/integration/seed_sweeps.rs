@@ -203,3 +203,20 @@ fn regression_highway_dense_seed_626_completes_a_change_inside_the_lane() {
 fn regression_stopped_vehicle_seed_9_does_not_stop_moving_sideways() {
     assert_seed_keeps_the_limits("stopped-vehicle", 9, 4400.0);
 }
+
+/// Regression, highway-dense seed 35 (a collision at 236 s): a car two lanes away merged into
+/// the lane the ego was entering, beside it; the traffic saw the ego only in the lane of its
+/// centre. It now sees it in every lane its body overlaps and in the lane it moves into.
+#[test]
+fn regression_highway_dense_seed_35_traffic_yields_to_a_changing_ego() {
+    assert_seed_keeps_the_limits("highway-dense", 35, 4400.0);
+}
+
+/// Regression, cut-in seed 104 (18.7 m/s^3 at 40.3 s): the cut-in fired during the ego's own
+/// change and put the cutter 16 m ahead inside the lane the ego was entering; it now waits until
+/// the ego keeps one lane. Seed 72 (11.1 m/s^3) was the same kind of case.
+#[test]
+fn regression_cut_in_seeds_72_and_104_cut_in_waits_for_the_ego_to_keep_a_lane() {
+    assert_seed_keeps_the_limits("cut-in", 104, 4400.0);
+    assert_seed_keeps_the_limits("cut-in", 72, 4400.0);
+}

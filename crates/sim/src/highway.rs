@@ -9,7 +9,7 @@
 use crate::bicycle::BicycleDriver;
 use crate::sensors::{LocalizationInput, simulate_localization_input};
 use crate::spec::{EgoDriver, EgoSpec, Event, SensorSpec, TrafficSpec};
-use crate::traffic::{Traffic, Vehicle};
+use crate::traffic::{RoadUser, Traffic, Vehicle};
 use crate::{TICK_S, WorldError};
 use common::frenet::{FrenetRoad, Lanes};
 use common::geometry::{OrientedBox, Pose2, Vec2};
@@ -201,13 +201,7 @@ impl World {
     pub fn step(&mut self, plan: Option<&Trajectory>) {
         let next = self.now + common::Duration::from_secs_f64(TICK_S);
         self.fire_events();
-        let ego_key = (
-            self.ego.s_m,
-            self.ego.speed_mps,
-            self.ego.length_m,
-            self.road.lanes().lane_of(self.ego.d_m).unwrap_or(usize::MAX),
-        );
-        self.traffic.step(&self.road, TICK_S, ego_key);
+        self.traffic.step(&self.road, TICK_S, self.ego_on_lanes());
         let previous = self.ego;
         if let EgoDriver::LaneFollow { speed_mps } = self.driver {
             self.follow_lane(speed_mps.get());
@@ -278,11 +272,36 @@ impl World {
         self.ego.speed_mps = speed_mps;
     }
 
-    /// Fires the timed events whose time has come.
+    /// Whether the ego's body is inside one lane and it is not moving into another
+    /// ([`RoadUser::on_lanes`]).
+    fn ego_keeps_one_lane(&self) -> bool {
+        let lanes = self.ego_on_lanes().lanes;
+        lanes.0 == lanes.1
+    }
+
+    /// The ego as the traffic sees it: in every lane it occupies.
+    fn ego_on_lanes(&self) -> RoadUser {
+        let d_dot_mps = self.frenet_ego_state(self.ego.pose, self.ego.s_m, self.ego.d_m).d_dot_mps;
+        RoadUser::on_lanes(
+            self.road.lanes(),
+            (self.ego.s_m, self.ego.d_m),
+            (self.ego.length_m, self.ego.width_m),
+            self.ego.speed_mps,
+            d_dot_mps,
+        )
+    }
+
+    /// Fires the timed events whose time has come; a cut-in waits until the ego keeps one lane
+    /// (and the events after it wait for it).
     fn fire_events(&mut self) {
         let now_s = self.now.as_secs_f64();
         while let Some(event) = self.pending_events.first().copied() {
             if event.at_s().is_none_or(|at_s| at_s > now_s) {
+                break;
+            }
+            if matches!(event, Event::CutIn { .. }) && !self.ego_keeps_one_lane() {
+                // A car from the next lane cuts in front of an ego that keeps its lane; during
+                // the ego's own change it would appear inside the path the ego is taking.
                 break;
             }
             self.pending_events.remove(0);

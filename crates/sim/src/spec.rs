@@ -159,7 +159,9 @@ impl Default for MobilSpec {
 /// A scripted traffic event.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Event {
-    /// A vehicle cuts in front of the ego from an adjacent lane at `at_s`.
+    /// A vehicle cuts in front of the ego from an adjacent lane at `at_s`, or as soon after it as
+    /// the ego keeps one lane (a car cutting in during the ego's own change would appear inside
+    /// the path the ego is taking).
     CutIn {
         /// When, seconds.
         at_s: NonNegative,

@@ -71,6 +71,56 @@ pub struct Neighbour {
     pub speed_mps: f64,
 }
 
+/// A road user that is not part of the traffic (the ego): traffic follows it and yields to it
+/// in every lane it occupies, not only in the lane of its centre.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoadUser {
+    /// Arc length of its centre, metres.
+    pub s_m: f64,
+    /// Speed, m/s.
+    pub speed_mps: f64,
+    /// Length, metres.
+    pub length_m: f64,
+    /// The lanes it occupies, `first..=last` (none when `first > last`).
+    pub lanes: (usize, usize),
+}
+
+impl RoadUser {
+    /// Lateral speed above which a road user is seen to move into the next lane (what a turn
+    /// signal and a drift towards the line tell the drivers around it), m/s.
+    pub const SIGNAL_MPS: f64 = 0.3;
+
+    /// A road user far from every lane (for worlds without an ego).
+    pub const AWAY: Self = Self { s_m: 0.0, speed_mps: 0.0, length_m: 0.0, lanes: (1, 0) };
+
+    /// The ego with its centre at (`s_m`, `d_m`), `width_m` wide, moving sideways at `d_dot_mps`
+    /// (positive to higher `d`): it occupies every lane its body overlaps, and the lane it moves
+    /// into once its lateral speed exceeds [`Self::SIGNAL_MPS`].
+    #[must_use]
+    pub fn on_lanes(
+        lanes: common::frenet::Lanes,
+        (s_m, d_m): (f64, f64),
+        (length_m, width_m): (f64, f64),
+        speed_mps: f64,
+        d_dot_mps: f64,
+    ) -> Self {
+        let signal_m = if d_dot_mps.abs() > Self::SIGNAL_MPS { 0.5 * lanes.width_m * d_dot_mps.signum() } else { 0.0 };
+        let candidates = [d_m - 0.5 * width_m, d_m + 0.5 * width_m, d_m + signal_m];
+        let occupied: Vec<usize> = candidates.iter().filter_map(|d| lanes.lane_of(*d)).collect();
+        let lanes = match (occupied.iter().min(), occupied.iter().max()) {
+            (Some(first), Some(last)) => (*first, *last),
+            _ => Self::AWAY.lanes,
+        };
+        Self { s_m, speed_mps, length_m, lanes }
+    }
+
+    /// Whether it occupies `lane`.
+    #[must_use]
+    pub fn occupies(&self, lane: usize) -> bool {
+        (self.lanes.0..=self.lanes.1).contains(&lane)
+    }
+}
+
 /// IDM acceleration ([`common::idm::Idm`]) for a vehicle at `speed` wanting `desired`, behind
 /// `leader` (if any), within [-9, a_max] m/s^2.
 #[must_use]
@@ -118,7 +168,8 @@ impl Traffic {
     }
 
     /// The nearest vehicle ahead of `s` in `lane` (other than `exclude`), with the gap to it,
-    /// and the nearest behind. `extra` is another road user (the ego) to consider.
+    /// and the nearest behind. `extra` is another road user (the ego) to consider in the lanes
+    /// it occupies.
     fn neighbours(
         &self,
         road: &FrenetRoad,
@@ -126,7 +177,7 @@ impl Traffic {
         s_m: f64,
         length_m: f64,
         exclude: Option<usize>,
-        extra: Option<(f64, f64, f64, usize)>,
+        extra: Option<RoadUser>,
     ) -> (Option<Neighbour>, Option<Neighbour>) {
         let mut ahead: Option<Neighbour> = None;
         let mut behind: Option<Neighbour> = None;
@@ -156,10 +207,10 @@ impl Traffic {
                 consider(v.s_m, v.speed_mps, v.length_m);
             }
         }
-        if let Some((other_s, other_speed, other_length, other_lane)) = extra
-            && other_lane == lane
+        if let Some(user) = extra
+            && user.occupies(lane)
         {
-            consider(other_s, other_speed, other_length);
+            consider(user.s_m, user.speed_mps, user.length_m);
         }
         (ahead, behind)
     }
@@ -180,8 +231,9 @@ impl Traffic {
         self.rebuild_order();
     }
 
-    /// Advances every vehicle by `dt_s`. `ego` is (s, speed, length, lane) so traffic reacts to it.
-    pub fn step(&mut self, road: &FrenetRoad, dt_s: f64, ego: (f64, f64, f64, usize)) {
+    /// Advances every vehicle by `dt_s`; traffic follows and yields to `ego` in every lane it
+    /// occupies.
+    pub fn step(&mut self, road: &FrenetRoad, dt_s: f64, ego: RoadUser) {
         let count = self.vehicles.len();
         let mut accels = vec![0.0; count];
         let mut changes: Vec<Option<usize>> = vec![None; count];
@@ -282,7 +334,7 @@ mod tests {
             (0..30).map(|i| vehicle(i, 60.0 * f64::from(i), (i % 3) as usize, 20.0)).collect();
         vehicles[3].desired_speed_mps = 8.0;
         let mut traffic = Traffic::new(vehicles, IdmSpec::default(), MobilSpec::default(), 3, 4.0);
-        let far_ego = (road.length_m() * 0.99, 0.0, 4.5, 99);
+        let far_ego = RoadUser::AWAY;
         let mut changes = 0;
         for _ in 0..(120.0 / 0.02) as usize {
             let lanes_before: Vec<usize> = traffic.vehicles.iter().map(|v| v.lane).collect();
@@ -305,12 +357,47 @@ mod tests {
     }
 
     #[test]
+    fn the_ego_occupies_the_lanes_its_body_overlaps_and_the_one_it_moves_into() {
+        let lanes = Lanes { count: 3, width_m: 4.0 };
+        let at = |d_m: f64, d_dot_mps: f64| RoadUser::on_lanes(lanes, (0.0, d_m), (4.5, 2.0), 10.0, d_dot_mps).lanes;
+        assert_eq!(at(2.0, 0.0), (0, 0), "centred in lane 0");
+        assert_eq!(at(3.5, 0.0), (0, 1), "its side is over the line");
+        assert_eq!(at(2.5, 0.5), (0, 1), "moving towards lane 1");
+        assert_eq!(at(2.5, -0.5), (0, 0), "moving towards the edge: no lane there");
+        assert_eq!(at(6.0, 0.2), (1, 1), "drift below the signal speed");
+        assert_eq!(at(-9.0, 0.0), RoadUser::AWAY.lanes, "off the road");
+        assert!(!RoadUser::AWAY.occupies(0));
+    }
+
+    /// Highway-dense seed 35: a car two lanes away merged into the lane the ego was entering,
+    /// beside it, because traffic saw the ego only in the lane of its centre.
+    #[test]
+    fn traffic_does_not_merge_into_a_lane_the_ego_is_entering() {
+        let road = RoadGeometry::stadium(1000.0, 200.0).build(Lanes::default()).unwrap();
+        let lanes = Lanes { count: 3, width_m: 4.0 };
+        // A fast car in lane 2 behind a slow one: MOBIL wants lane 1.
+        let vehicles = vec![vehicle(1, 100.0, 2, 20.0), vehicle(2, 115.0, 2, 8.0)];
+        let mobil_wants = |ego: RoadUser| {
+            let mut traffic = Traffic::new(vehicles.clone(), IdmSpec::default(), MobilSpec::default(), 3, 4.0);
+            traffic.vehicles[1].desired_speed_mps = 8.0;
+            traffic.step(&road, 0.02, ego);
+            traffic.vehicles[0].lane
+        };
+        assert_eq!(mobil_wants(RoadUser::AWAY), 1, "the change is worth it with no ego");
+        // The ego beside it (2 m behind), still centred in lane 0 but moving into lane 1.
+        let entering = RoadUser::on_lanes(lanes, (98.0, 3.0), (4.5, 2.0), 11.0, 1.0);
+        assert_eq!(mobil_wants(entering), 2, "it waits while the ego enters lane 1");
+        let keeping = RoadUser::on_lanes(lanes, (98.0, 2.0), (4.5, 2.0), 11.0, 0.0);
+        assert_eq!(mobil_wants(keeping), 1, "an ego keeping lane 0 does not hold it back");
+    }
+
+    #[test]
     fn a_lane_change_follows_the_minimum_jerk_profile() {
         let road = RoadGeometry::stadium(1000.0, 200.0).build(Lanes::default()).unwrap();
         let mut traffic =
             Traffic::new(vec![vehicle(1, 100.0, 0, 15.0)], IdmSpec::default(), MobilSpec::default(), 3, 4.0);
         traffic.force_lane_change(0, 1, 1.5);
-        let far_ego = (road.length_m() * 0.99, 0.0, 4.5, 99);
+        let far_ego = RoadUser::AWAY;
         let mut d = vec![traffic.vehicles[0].d_m];
         let mut d_dot = vec![traffic.vehicles[0].d_dot_mps];
         for _ in 0..100 {

@@ -13,11 +13,11 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use sim::sensors::simulate_localization_input;
 use sim::spec::{IdmSpec, MobilSpec, SensorSpec};
-use sim::traffic::{Neighbour, Traffic, Vehicle, idm_accel};
+use sim::traffic::{Neighbour, RoadUser, Traffic, Vehicle, idm_accel};
 
 const DT_S: f64 = 0.02;
 /// The ego in a lane no vehicle uses, so it never takes part.
-const EGO_AWAY: (f64, f64, f64, usize) = (0.0, 0.0, 4.5, 99);
+const EGO_AWAY: RoadUser = RoadUser::AWAY;
 
 fn straight_road(length_m: f64, lanes: usize) -> FrenetRoad {
     let geometry = RoadGeometry {

@@ -1,0 +1,96 @@
+//! The highway world's scripted events against the ego's own motion: a cut-in waits while the
+//! ego changes lanes, and traffic sees an ego that straddles a line in both lanes.
+
+use common::checked::{Finite, NonNegative, Positive};
+use common::frenet::{FrenetRoad, Lanes};
+use common::geometry::Pose2;
+use common::maps::LandmarkMap;
+use common::road_geometry::{RoadGeometry, Segment};
+use sim::highway::{HighwaySetup, Landmarks, World};
+use sim::spec::{EgoSpec, Event, SensorSpec, TrafficSpec};
+
+fn straight_road() -> FrenetRoad {
+    let geometry = RoadGeometry {
+        start: Pose2::new(0.0, 0.0, 0.0),
+        segments: vec![Segment::Straight { length_m: 2000.0 }],
+        closed: false,
+    };
+    geometry.build(Lanes { count: 3, width_m: 4.0 }).expect("a straight road builds")
+}
+
+fn world(traffic: &TrafficSpec) -> World {
+    World::new(HighwaySetup {
+        seed: 1,
+        road: straight_road(),
+        speed_limit_mps: 25.0,
+        landmarks: Landmarks::Given(LandmarkMap::new(Vec::new())),
+        ego: EgoSpec {
+            start_s_m: NonNegative::new(100.0).expect("non-negative"),
+            start_lane: 1,
+            start_speed_mps: NonNegative::new(20.0).expect("non-negative"),
+            ..EgoSpec::default()
+        },
+        traffic,
+        sensors: SensorSpec::default(),
+    })
+    .expect("the world builds")
+}
+
+/// Puts the ego at lateral offset `d_m` (heading along the road) and lets it coast `ticks`.
+fn coast_at(world: &mut World, d_m: f64, ticks: usize) {
+    let position = world.road.to_cartesian(world.ego.s_m, d_m);
+    world.ego.pose = Pose2::new(position.x, position.y, world.road.heading_at(world.ego.s_m));
+    world.ego.d_m = d_m;
+    for _ in 0..ticks {
+        world.step(None);
+    }
+}
+
+fn cutters(world: &World) -> usize {
+    world.traffic.vehicles.iter().filter(|v| v.id >= 2000).count()
+}
+
+#[test]
+fn a_cut_in_waits_until_the_ego_keeps_one_lane() {
+    let traffic = TrafficSpec {
+        vehicles: 0,
+        events: vec![Event::CutIn {
+            at_s: NonNegative::new(0.5).expect("non-negative"),
+            gap_m: Positive::new(12.0).expect("positive"),
+            speed_mps: NonNegative::new(15.0).expect("non-negative"),
+        }],
+        ..TrafficSpec::default()
+    };
+    let mut world = world(&traffic);
+    // Straddling the line between lanes 1 and 2 (d = 8) past the event's time: no cutter yet.
+    coast_at(&mut world, 7.5, 50);
+    assert_eq!(cutters(&world), 0, "a cut-in during the ego's change would appear in its path");
+    // Centred in lane 1: the cut-in comes, into lane 1.
+    coast_at(&mut world, 6.0, 2);
+    assert_eq!(cutters(&world), 1);
+    let cutter = world.traffic.vehicles.iter().find(|v| v.id >= 2000).expect("the cutter");
+    assert_eq!(cutter.lane, 1, "it cuts into the ego's lane");
+}
+
+#[test]
+fn traffic_follows_an_ego_that_straddles_into_its_lane() {
+    // One car 40 m behind the ego in lane 2, faster than it.
+    let traffic = TrafficSpec {
+        vehicles: 0,
+        events: vec![Event::SlowTruck {
+            s_m: Finite::new(60.0).expect("finite"),
+            lane: 2,
+            speed_mps: NonNegative::new(24.0).expect("non-negative"),
+        }],
+        ..TrafficSpec::default()
+    };
+    let speed_after = |ego_d_m: f64| {
+        let mut world = world(&traffic);
+        coast_at(&mut world, ego_d_m, 50);
+        world.traffic.vehicles[0].speed_mps
+    };
+    let free = speed_after(6.0);
+    let straddling = speed_after(7.8);
+    assert!(free > 23.9, "an ego in lane 1 does not slow lane 2: {free}");
+    assert!(straddling < free - 0.5, "an ego over the line is followed in lane 2: {straddling} vs {free}");
+}
