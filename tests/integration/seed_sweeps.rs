@@ -220,3 +220,22 @@ fn regression_cut_in_seeds_72_and_104_cut_in_waits_for_the_ego_to_keep_a_lane() 
     assert_seed_keeps_the_limits("cut-in", 104, 4400.0);
     assert_seed_keeps_the_limits("cut-in", 72, 4400.0);
 }
+
+/// Regression, stopped-vehicle seed 961 (stood 6 m behind the stopped car from 38 s to the end):
+/// the shortest pull-out clears the stopped car's box with the margins, but its headway (2 m
+/// plus the time gap while the ego still overlapped it sideways) refused every pull-out. A
+/// standing vehicle that a move along the distance leaves has no headway, only its box.
+#[test]
+fn regression_stopped_vehicle_seed_961_pulls_out_from_six_metres() {
+    assert_seed_keeps_the_limits("stopped-vehicle", 961, 4400.0);
+}
+
+/// Regression, stopped-vehicle seed 484 (12.4 m/s^3 at 35.5 s): a swerve into the lane behavior
+/// had not asked for slowed below the low speed, where only the start and target lanes were
+/// planned, and every candidate turned back at walking speed beyond the curvature limit. A move
+/// under way into another lane now carries on. Seed 22 (10.8 m/s^3) was the same.
+#[test]
+fn regression_stopped_vehicle_seeds_22_and_484_a_low_speed_swerve_carries_on() {
+    assert_seed_keeps_the_limits("stopped-vehicle", 484, 4400.0);
+    assert_seed_keeps_the_limits("stopped-vehicle", 22, 4400.0);
+}

@@ -197,7 +197,8 @@ impl FrenetPlanner {
         let planned_lane = self.lateral[pair.lateral as usize].lane;
         let end_lane =
             self.frenet.get(self.steps + 1).map_or(planned_lane, |&(_, d_m)| context.road.lanes().nearest_lane(d_m));
-        match self.collision(context, end_lane) {
+        let along_distance = matches!(d, LateralPath::Distance(_));
+        match self.collision(context, end_lane, along_distance) {
             Some(Failure::Headway { step, object_id, deficit_m_s, closest_m, .. }) => {
                 Some(Failure::Headway { step, object_id, deficit_m_s, closest_m, excess })
             }
@@ -210,7 +211,7 @@ impl FrenetPlanner {
     /// The first collision (box overlap) or else the headway violation of the sampled candidate.
     /// After a headway violation the scan goes on, so that failures can be ranked (the first
     /// overlap, the integrated headway shortfall).
-    fn collision(&self, context: &Context<'_>, candidate_lane: usize) -> Option<Failure> {
+    fn collision(&self, context: &Context<'_>, candidate_lane: usize, along_distance: bool) -> Option<Failure> {
         if self.tracks.is_empty() {
             return None;
         }
@@ -219,7 +220,7 @@ impl FrenetPlanner {
         // The ego's heading, kept from the last step that could compute it.
         let mut heading = 0.0;
         for k in 0..=self.steps {
-            let ego = self.ego_step(context, candidate_lane, k);
+            let ego = self.ego_step(context, candidate_lane, along_distance, k);
             if let Some(failure) = self.collision_at(context, &ego, &footprint, &mut headway, &mut heading) {
                 return Some(failure);
             }
@@ -234,7 +235,7 @@ impl FrenetPlanner {
     }
 
     /// The sampled ego at step `k` (scratch index k + 1 is time k * dt).
-    fn ego_step(&self, context: &Context<'_>, candidate_lane: usize, k: usize) -> EgoStep {
+    fn ego_step(&self, context: &Context<'_>, candidate_lane: usize, along_distance: bool, k: usize) -> EgoStep {
         let (s_m, d_m) = self.frenet[k + 1];
         EgoStep {
             k,
@@ -244,6 +245,7 @@ impl FrenetPlanner {
             speed_mps: (self.frenet[k + 2].0 - self.frenet[k].0) / (2.0 * self.config.dt_s),
             in_start_lane: context.road.lanes().lane_of(d_m) == Some(context.start_lane),
             candidate_lane,
+            along_distance,
         }
     }
 
@@ -304,8 +306,8 @@ impl FrenetPlanner {
 
     /// How far short of the headway gap the ego is to one track at one step, and the bumper gap
     /// (0 and infinity when there is no headway to keep). Ahead, the ego's speed sets the gap
-    /// (and a standing vehicle in the candidate's lane `min_stationary_gap_m`: a candidate that
-    /// pulls out passes it); behind, once the ego has left its start lane, the other vehicle's
+    /// (and a standing vehicle in the candidate's lane `min_stationary_gap_m`; one outside it
+    /// that a low-speed move along the distance leaves, only its box); behind, once the ego has left its start lane, the other vehicle's
     /// speed sets it (no cutting in).
     fn headway_shortfall(
         &self,
@@ -328,8 +330,16 @@ impl FrenetPlanner {
             let gap_m = ahead - half_lengths;
             let later = self.sample(index, (k + 1).min(self.steps));
             let stationary = k < self.steps && (later.s_m - sample.s_m).abs() < 0.5 * config.dt_s;
+            let in_candidate_lane = lanes.lane_of(sample.d_m) == Some(ego.candidate_lane);
+            if stationary && !in_candidate_lane && ego.along_distance {
+                // A headway is room to react to a leader's braking; a standing vehicle that a
+                // low-speed move leaves (a pull-out around it) cannot brake, and its box with the
+                // margins is what must be kept. Demanding 2 m while steering round it kept a car
+                // that stood 6 m behind a stopped one from any pull-out (stopped-vehicle seed 961).
+                return (0.0, f64::INFINITY);
+            }
             let mut wanted_m = config.min_gap_m + config.min_time_gap_s * ego.speed_mps.max(0.0);
-            if stationary && lanes.lane_of(sample.d_m) == Some(ego.candidate_lane) {
+            if stationary && in_candidate_lane {
                 wanted_m = wanted_m.max(config.min_stationary_gap_m.min(self.room_to_stop_m(index, half_lengths)));
             }
             (wanted_m - gap_m, gap_m)
@@ -413,6 +423,8 @@ struct EgoStep {
     in_start_lane: bool,
     /// The lane the candidate ends in.
     candidate_lane: usize,
+    /// The candidate moves sideways along the distance (a low-speed move such as a pull-out).
+    along_distance: bool,
 }
 
 /// The headway shortfalls of one candidate so far.

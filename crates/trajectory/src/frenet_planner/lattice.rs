@@ -135,8 +135,8 @@ struct LaneSetup {
     lane_gap: f64,
     /// Below the low speed, into the lane change that was asked for, from rest sideways.
     pull_out: bool,
-    /// Below the low speed, into the lane change that was asked for: a pull-out, or one under
-    /// way (it rolls at most at the pull-out speed while it moves sideways).
+    /// Below the low speed, into the lane change that was asked for: a pull-out, or a move into
+    /// this lane under way (it rolls at most at the pull-out speed while it moves sideways).
     pulling_out: bool,
     /// Below the low speed: lateral moves along the distance travelled.
     low_speed: bool,
@@ -200,8 +200,8 @@ impl FrenetPlanner {
 
     /// The lane's lateral ends, or `None` when the lane is not planned at all.
     ///
-    /// Below the low speed only the start lane is planned, except a lane change that was
-    /// asked for: it may pull out (a lateral move along the distance, priced against rolling
+    /// Below the low speed only the start lane is planned, except a move into another lane
+    /// that is under way, and a lane change that was asked for: it may pull out (a lateral move along the distance, priced against rolling
     /// to the pull-out speed, not following the vehicle it leaves behind).
     /// Without it a car that stopped behind a stopped vehicle, boxed in, could never
     /// leave: lateral moves need speed, and the stopped vehicle allows none in lane.
@@ -216,8 +216,16 @@ impl FrenetPlanner {
         let at_rest_sideways =
             start.d.velocity.abs() <= PULL_OUT_REST_MPS && start.d.acceleration.abs() <= PULL_OUT_REST_MPS2;
         let pull_out = low_speed && into_target && at_rest_sideways;
-        let moving_into_target = low_speed && into_target && !at_rest_sideways;
-        if low_speed && lane != goal.start_lane && !pull_out && !moving_into_target {
+        // The previous manoeuvre to this lane: its remaining time is one more horizon, and
+        // ending later than it costs.
+        let committed_left_s = self.lateral_commitment.filter(|(_, end_lane)| *end_lane == lane).map(|(left, _)| left);
+        // A move into another lane under way carries on below the low speed, whether into the
+        // target lane or (evading) elsewhere: dropping the lane it moves into left only turns
+        // back at walking speed, beyond the curvature limit (stopped-vehicle seed 484: 12.4 m/s^3
+        // as it slowed through 3 m/s while swerving).
+        let moving_sideways = low_speed && lane != goal.start_lane && !at_rest_sideways;
+        let moving_on = moving_sideways && (into_target || committed_left_s.is_some());
+        if low_speed && lane != goal.start_lane && !pull_out && !moving_on {
             return None;
         }
         let centre = lanes.center_d(lane);
@@ -237,16 +245,13 @@ impl FrenetPlanner {
         if low_speed && lane == goal.start_lane {
             ends.push(start.d.position);
         }
-        // The previous manoeuvre to this lane: its remaining time is one more horizon, and
-        // ending later than it costs.
-        let committed_left_s = self.lateral_commitment.filter(|(_, end_lane)| *end_lane == lane).map(|(left, _)| left);
         let lane_gap = lane.abs_diff(goal.target_lane) as f64;
         // The previous plan's move along the distance carries on as it was (without it every
         // cycle restarted the move from the state it had reached).
         let continuation = self
             .distance_continuation
             .filter(|path| lanes.nearest_lane(LateralPath::Distance(*path).end_position()) == lane);
-        let pulling_out = pull_out || moving_into_target;
+        let pulling_out = pull_out || moving_on;
         Some(LaneSetup {
             lane,
             centre,

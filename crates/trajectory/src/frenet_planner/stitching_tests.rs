@@ -174,13 +174,30 @@ fn a_pull_out_from_eleven_metres_behind_a_stopped_vehicle_leaves() {
     }
 }
 
+/// Regression (stopped-vehicle seed 961): standing 6.9 m (bumper to bumper) behind a stopped
+/// vehicle, the shortest pull-out clears its box with the margins, but the headway to it (2 m
+/// plus the time gap, while the car still overlapped it sideways) refused every one, and the car
+/// stood for the rest of the run. A standing vehicle that a move along the distance leaves has no
+/// headway, only its box.
+#[test]
+fn a_pull_out_from_seven_metres_behind_a_stopped_vehicle_leaves() {
+    for (state, lane) in [(BehaviorState::LaneChangeRight, 2), (BehaviorState::LaneChangeLeft, 0)] {
+        let drive = drive((50.0, 6.0, 0.0), 14.0, |_| (decision(state, lane, 14.0), vec![(7, 61.65, 1)]));
+        let name = format!("{state:?}");
+        assert_within_limits(&name, &drive);
+        let lane_d_m = 4.0 * lane as f64 + 2.0;
+        assert!((drive.final_d_m - lane_d_m).abs() < 0.3, "{name}: in lane {lane}: d = {}", drive.final_d_m);
+        assert!(drive.final_s_m > 75.0, "{name}: past the stopped vehicle: s = {}", drive.final_s_m);
+    }
+}
+
 /// A car cannot move sideways at a standstill: no plan from rest moves the car sideways before it
 /// rolls (the Cartesian curvature is not measured below 0.5 m/s, and a sideways move is
 /// straight).
 #[test]
 fn no_plan_moves_sideways_at_a_standstill() {
-    // 7 m behind the stopped vehicle no pull-out fits: the car waits where it is.
+    // 3 m behind the stopped vehicle no pull-out fits: the car waits where it is.
     let drive =
-        drive((50.0, 6.0, 0.0), 6.0, |_| (decision(BehaviorState::LaneChangeRight, 2, 14.0), vec![(7, 61.65, 1)]));
+        drive((50.0, 6.0, 0.0), 6.0, |_| (decision(BehaviorState::LaneChangeRight, 2, 14.0), vec![(7, 57.8, 1)]));
     assert!((drive.final_d_m - 6.0).abs() < 1e-6, "d = {}", drive.final_d_m);
 }
