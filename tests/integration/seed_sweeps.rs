@@ -239,3 +239,33 @@ fn regression_stopped_vehicle_seeds_22_and_484_a_low_speed_swerve_carries_on() {
     assert_seed_keeps_the_limits("stopped-vehicle", 484, 4400.0);
     assert_seed_keeps_the_limits("stopped-vehicle", 22, 4400.0);
 }
+
+/// Regression, stopped-vehicle seed 487653 (a CI sweep seed: stood 4 m behind the stopped car
+/// from 39 s): behavior follows a standing car at 10 m and the planner's hard gap is 15 m, so the
+/// cheapest passing plan only just kept the hard gap over its horizon, still rolling at its end;
+/// the gap shrank each cycle until no candidate in the lane kept it, the planner swerved towards
+/// a lane behavior had not chosen, turned back and came to rest too close to pull out. The follow
+/// position behind a standing vehicle keeps the hard gap.
+#[test]
+fn regression_stopped_vehicle_seed_487653_aims_at_the_standing_gap() {
+    assert_seed_keeps_the_limits("stopped-vehicle", 487_653, 4400.0);
+}
+
+/// Regression, stopped-vehicle seed 3011 (10.3 m/s^3 at 34.98 s once the follow position kept the
+/// standing gap): during the change around the stopped car, behavior still names it as the car
+/// to follow, and the target lane's candidates were priced to stop beside it while the target
+/// lane's traffic closed in from behind, until nothing kept the limits. A standing vehicle in
+/// the lane being left is driven around, not followed.
+#[test]
+fn regression_stopped_vehicle_seed_3011_drives_around_the_standing_car() {
+    assert_seed_keeps_the_limits("stopped-vehicle", 3011, 4400.0);
+}
+
+/// Regression, stopped-vehicle seed 5082 (stood 2 m behind the stopped car from 39 s): behavior
+/// held a change around the stopped car to that car's time gap for the whole move, so the change
+/// slowed down beside it until the target lane's traffic closed in from behind, and turned back.
+/// A change aims at the speed from which braking still stops short of the standing car.
+#[test]
+fn regression_stopped_vehicle_seed_5082_is_not_held_to_the_standing_cars_time_gap() {
+    assert_seed_keeps_the_limits("stopped-vehicle", 5082, 4400.0);
+}

@@ -101,6 +101,7 @@ struct Report {
     final_speed_mps: f64,
     final_d_m: f64,
     min_d_m: f64,
+    max_d_m: f64,
     distance_m: f64,
     min_gap_m: f64,
 }
@@ -147,6 +148,7 @@ fn run_with_stale_predictions(
     let mut min_gap_m = f64::INFINITY;
     let mut last_s = start_s;
     let mut min_d_m = start_d;
+    let mut max_d_m = start_d;
     let cycles = (duration_s / 0.1).round() as usize;
     let mut final_speed = start_speed;
     for cycle in 0..cycles {
@@ -185,6 +187,7 @@ fn run_with_stale_predictions(
         }
         last_s = frenet.s_m;
         min_d_m = min_d_m.min(frenet.d_m);
+        max_d_m = max_d_m.max(frenet.d_m);
         final_speed = next.speed_mps;
         ego = EgoState {
             stamp: next.stamp,
@@ -206,6 +209,7 @@ fn run_with_stale_predictions(
         final_speed_mps: final_speed,
         final_d_m: ego.d_m,
         min_d_m,
+        max_d_m,
         distance_m,
         min_gap_m,
     }
@@ -379,6 +383,44 @@ fn starts_from_standstill_and_stops_for_a_standing_car() {
     // standing car: room to pull out around it later, but not much more.
     let stationary_gap_m = FrenetPlannerConfig::default().min_stationary_gap_m;
     assert!(report.min_gap_m > stationary_gap_m - 1.5 && report.min_gap_m < stationary_gap_m + 3.0, "{report:?}");
+}
+
+#[test]
+fn a_late_seen_standing_car_is_stopped_for_in_lane_at_the_standing_gap() {
+    let road = stadium();
+    // At 21 m/s, 90 m behind a standing car; behavior keeps the lane and, as it does, follows
+    // the standing car at 10 m, closer than the planner's hard gap for standing vehicles. The
+    // follow position must be the hard gap: aiming at 10 m, each plan only just kept 15 m over
+    // its horizon and was still rolling at its end, the gap shrank cycle by cycle, and the
+    // planner swerved into the next lane (stopped-vehicle seed 487653).
+    let standing = [Car { id: 9, s_m: 160.0, d_m: 6.0, speed_mps: 0.0 }];
+    let start_s = 160.0 - 4.5 - 90.0;
+    let report = run(&road, &standing, start_s, 6.0, 21.0, 30.0, |_, _, _| {
+        decision(1, 21.0, Some(FollowTarget { object_id: 9, gap_m: 10.0 }))
+    });
+    assert_hard_limits(&report);
+    assert_eq!(report.degraded, 0, "{report:?}");
+    assert!(report.final_speed_mps < 0.1, "{report:?}");
+    assert!(report.min_d_m > 5.5 && report.max_d_m < 6.5, "left the lane: {report:?}");
+    let stationary_gap_m = FrenetPlannerConfig::default().min_stationary_gap_m;
+    assert!(report.min_gap_m > stationary_gap_m - 1.5 && report.min_gap_m < stationary_gap_m + 3.0, "{report:?}");
+}
+
+#[test]
+fn a_lane_change_around_a_standing_car_does_not_follow_it() {
+    let road = stadium();
+    // Rolling at 6 m/s towards a standing car 40 m ahead; behavior asks for the change to lane
+    // 0 and, as it does while the ego is still in lane 1, names the standing car as the one to
+    // follow. The car is driven around, not followed: the change passes it.
+    let standing = [Car { id: 9, s_m: 160.0, d_m: 6.0, speed_mps: 0.0 }];
+    let start_s = 160.0 - 4.5 - 40.0;
+    let report = run(&road, &standing, start_s, 6.0, 6.0, 20.0, |_, _, _| {
+        decision(0, 10.0, Some(FollowTarget { object_id: 9, gap_m: 10.0 }))
+    });
+    assert_hard_limits(&report);
+    assert!((report.final_d_m - 2.0).abs() < 0.3, "{report:?}");
+    assert!(report.final_speed_mps > 5.0, "stopped beside the standing car: {report:?}");
+    assert!(report.distance_m > 100.0, "{report:?}");
 }
 
 #[test]

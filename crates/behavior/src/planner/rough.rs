@@ -51,6 +51,9 @@ pub(super) struct Maneuver {
     pub(super) move_s: f64,
 }
 
+/// A leader slower than this stands, m/s.
+const STANDING_MPS: f64 = 0.5;
+
 impl Maneuver {
     pub(super) fn new(frame: &Frame<'_>, state: BehaviorState, target_lane: usize) -> Self {
         let config = frame.config;
@@ -110,9 +113,10 @@ pub(super) fn build_rough(
         let target = step_target(frame, scene, maneuver, gap_plan, (step, k0, t0), s_m, speed);
         let accel = step_accel(frame, rough, &target, speed);
         if step == 0 {
-            rough.first_target_mps = target.target_mps;
+            let aim = if maneuver.is_change { change_aim(frame, scene, maneuver, k0, s_m, target) } else { target };
+            rough.first_target_mps = aim.target_mps;
             let end_speed = speed + accel * config.step_s;
-            rough.follow = target.binding.map(|(_, id)| FollowTarget {
+            rough.follow = aim.binding.map(|(_, id)| FollowTarget {
                 object_id: id,
                 gap_m: frame.standstill_gap_m + config.time_headway_s * end_speed,
             });
@@ -160,6 +164,46 @@ fn step_target(
     }
     let target = follower_rule(frame, scene, mask, k0, s_m, speed, target);
     StepTarget { target_mps: target, leader_target_mps: leader_target, binding }
+}
+
+/// What a change's decision hands the planner when its first step's leader stands in the lane
+/// it leaves: not that car's time gap for the whole move (which slowed the change down beside
+/// it until the target lane's traffic closed in from behind: stopped-vehicle seeds 5082, 9 and
+/// 36), only the speed from which braking at `max_decel_mps2` still stops the standstill gap
+/// short of it (a change given up comes back to a lane it can stop in); the drive lane's
+/// leader binds as usual. The rough trajectory, which prices the change, is not changed.
+fn change_aim(
+    frame: &Frame<'_>,
+    scene: &Scene,
+    maneuver: &Maneuver,
+    k0: usize,
+    s_m: f64,
+    target: StepTarget,
+) -> StepTarget {
+    let leaving_mask = maneuver.start_mask & !maneuver.drive_mask;
+    let Some((gap, leader_speed, id)) =
+        (leaving_mask != 0).then(|| leader(frame, scene, leaving_mask, k0, s_m)).flatten()
+    else {
+        return target;
+    };
+    if leader_speed >= STANDING_MPS || target.binding.is_none_or(|(_, binding)| binding != id) {
+        return target;
+    }
+    let mut aim = frame.reference_speed_mps;
+    let mut binding = None;
+    if let Some((drive_gap, drive_speed, drive_id)) = leader(frame, scene, maneuver.drive_mask, k0, s_m) {
+        let allowed = allowed_speed(frame, drive_gap, drive_speed, frame.ego.speed_mps);
+        if allowed < aim {
+            aim = allowed;
+            binding = Some((drive_gap, drive_id));
+        }
+    }
+    let stoppable_mps = (2.0 * frame.config.max_decel_mps2 * (gap - frame.standstill_gap_m).max(0.0)).sqrt();
+    if stoppable_mps < aim {
+        aim = stoppable_mps;
+        binding = Some((gap, id));
+    }
+    StepTarget { target_mps: aim.max(target.target_mps), leader_target_mps: target.leader_target_mps, binding }
 }
 
 /// Do not brake into a closing follower harder than the leader makes necessary: the least speed

@@ -266,11 +266,13 @@ impl FrenetPlanner {
             let sample = self.sample(index, k);
             let ahead = sample.s_m - ego.s_m;
             let half_lengths = 0.5 * (track.length_m + config.ego_length_m);
-            let reach = half_lengths
-                + config.collision_margin_long_m
+            // Far enough for the headway at the limit and for a standing vehicle's gap (with a
+            // low speed limit the headway's reach fell short of `min_stationary_gap_m`, and a
+            // standing vehicle 12-15 m ahead was never checked against it).
+            let headway_reach_m = config.collision_margin_long_m
                 + config.min_gap_m
-                + config.min_time_gap_s * ego.speed_mps.abs().max(config.speed_limit_mps)
-                + 1.0;
+                + config.min_time_gap_s * ego.speed_mps.abs().max(config.speed_limit_mps);
+            let reach = half_lengths + headway_reach_m.max(config.min_stationary_gap_m) + 1.0;
             if ahead.abs() > reach + 0.5 * (track.width_m + footprint.width_m) {
                 continue;
             }

@@ -40,6 +40,8 @@ const DISTANCE_FROM_MOTION_MPS: f64 = 0.3;
 pub(super) const PULL_OUT_REST_MPS: f64 = 1e-3;
 /// ... and the lateral acceleration at most this, m/s^2 (a step of `da` is `da / 0.02` m/s^3).
 pub(super) const PULL_OUT_REST_MPS2: f64 = 1e-2;
+/// A leader slower than this stands (the checks' standing-vehicle threshold), m/s.
+const STANDING_MPS: f64 = 0.5;
 /// Fractions of the checked limits the emergency braking profiles use.
 const EMERGENCY_STRENGTHS: [f64; 2] = [0.95, 0.75];
 
@@ -346,9 +348,15 @@ impl FrenetPlanner {
         let lane = setup.lane;
         let s0 = goal.start.s.position;
         let mut leaders: Vec<Leader> = Vec::with_capacity(2);
+        // The decision's leader binds the target lane when it drives there, and otherwise only
+        // when it moves: a standing vehicle in the lane being left is driven around, not
+        // followed (followed, it priced every candidate of the change to stop beside it, while
+        // the target lane's traffic closed in from behind: stopped-vehicle seed 3011 broke the
+        // jerk limit when nothing was left that kept the limits).
         if lane == goal.target_lane
             && let Some(leader) = goal.follow
-            && (!setup.pulling_out || lanes.lane_of(self.sample(leader.track, 0).d_m) == Some(lane))
+            && (lanes.lane_of(self.sample(leader.track, 0).d_m) == Some(lane)
+                || !(setup.pulling_out || self.track_s_at(leader.track, 0.0).1.abs() < STANDING_MPS))
         {
             leaders.push(leader);
         }
@@ -397,8 +405,16 @@ impl FrenetPlanner {
             .iter()
             .map(|&duration| {
                 constraining.map(|leader| {
-                    let (s_leader, _) = self.track_s_at(leader.track, duration);
-                    s_leader - leader.gap_m - 0.5 * (self.tracks[leader.track].length_m + config.ego_length_m)
+                    let (s_leader, rate) = self.track_s_at(leader.track, duration);
+                    // Behind a standing vehicle the follow position keeps the gap the checks
+                    // demand. Aiming closer (behavior asks for 10 m) made the cheapest passing
+                    // plan the one that only just kept the hard gap over its horizon, still
+                    // rolling at its end; the gap was lost a little each cycle until the planner
+                    // swerved into a lane behavior had not chosen (stopped-vehicle seed 487653
+                    // came to rest 4 m behind the stopped car, too close to pull out, for good).
+                    let standing = rate.abs() < STANDING_MPS;
+                    let gap_m = if standing { leader.gap_m.max(config.min_stationary_gap_m) } else { leader.gap_m };
+                    s_leader - gap_m - 0.5 * (self.tracks[leader.track].length_m + config.ego_length_m)
                 })
             })
             .collect()
