@@ -107,10 +107,6 @@ pub struct World {
     pub starved_ticks: u64,
     /// Timed events not yet fired, in time order.
     pending_events: Vec<Event>,
-    /// How long the timed events have waited for deferred ones, seconds.
-    events_delay_s: f64,
-    /// Since when the first pending event has been deferred, seconds.
-    deferred_since_s: Option<f64>,
     /// Who drives the ego.
     driver: EgoDriver,
     /// When the ego was kidnapped, seconds.
@@ -161,8 +157,6 @@ impl World {
             distance_m: 0.0,
             starved_ticks: 0,
             pending_events: timed_events(&setup.traffic.events),
-            events_delay_s: 0.0,
-            deferred_since_s: None,
             driver: ego_spec.driver,
             kidnap_times_s: Vec::new(),
             bicycle,
@@ -278,13 +272,6 @@ impl World {
         self.ego.speed_mps = speed_mps;
     }
 
-    /// Whether the ego's body is inside one lane and it is not moving into another
-    /// ([`RoadUser::on_lanes`]).
-    fn ego_keeps_one_lane(&self) -> bool {
-        let lanes = self.ego_on_lanes().lanes;
-        lanes.0 == lanes.1
-    }
-
     /// The ego as the traffic sees it: in every lane it occupies.
     fn ego_on_lanes(&self) -> RoadUser {
         let d_dot_mps = self.frenet_ego_state(self.ego.pose, self.ego.s_m, self.ego.d_m).d_dot_mps;
@@ -297,24 +284,12 @@ impl World {
         )
     }
 
-    /// Fires the timed events whose time has come; a cut-in waits until the ego keeps one lane,
-    /// and the events after it are delayed as long.
+    /// Fires the timed events whose time has come.
     fn fire_events(&mut self) {
         let now_s = self.now.as_secs_f64();
         while let Some(event) = self.pending_events.first().copied() {
-            if event.at_s().is_none_or(|at_s| at_s + self.events_delay_s > now_s) {
+            if event.at_s().is_none_or(|at_s| at_s > now_s) {
                 break;
-            }
-            if matches!(event, Event::CutIn { .. }) && !self.ego_keeps_one_lane() {
-                // A car from the next lane cuts in front of an ego that keeps its lane; during
-                // the ego's own change it would appear inside the path the ego is taking.
-                self.deferred_since_s.get_or_insert(now_s);
-                break;
-            }
-            // The events after a deferred one keep their time after it (a hard brake 5 s after
-            // a cut-in stays 5 s after it).
-            if let Some(since_s) = self.deferred_since_s.take() {
-                self.events_delay_s += now_s - since_s;
             }
             self.pending_events.remove(0);
             let lanes = self.road.lanes();

@@ -159,9 +159,7 @@ impl Default for MobilSpec {
 /// A scripted traffic event.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Event {
-    /// A vehicle cuts in front of the ego from an adjacent lane at `at_s`, or as soon after it as
-    /// the ego keeps one lane (a car cutting in during the ego's own change would appear inside
-    /// the path the ego is taking).
+    /// A vehicle cuts in front of the ego from an adjacent lane at `at_s`.
     CutIn {
         /// When, seconds.
         at_s: NonNegative,

@@ -1,7 +1,7 @@
-//! The highway world's scripted events against the ego's own motion: a cut-in waits while the
-//! ego changes lanes, and traffic sees an ego that straddles a line in both lanes.
+//! The highway world's traffic against the ego's own motion: traffic sees an ego that straddles a
+//! line in both lanes.
 
-use common::checked::{Finite, NonNegative, Positive};
+use common::checked::{Finite, NonNegative};
 use common::frenet::{FrenetRoad, Lanes};
 use common::geometry::Pose2;
 use common::maps::LandmarkMap;
@@ -44,44 +44,6 @@ fn coast_at(world: &mut World, d_m: f64, ticks: usize) {
     for _ in 0..ticks {
         world.step(None);
     }
-}
-
-fn cutters(world: &World) -> usize {
-    world.traffic.vehicles.iter().filter(|v| v.id >= 2000).count()
-}
-
-#[test]
-fn a_cut_in_waits_until_the_ego_keeps_one_lane() {
-    let traffic = TrafficSpec {
-        vehicles: 0,
-        events: vec![
-            Event::CutIn {
-                at_s: NonNegative::new(0.5).expect("non-negative"),
-                gap_m: Positive::new(12.0).expect("positive"),
-                speed_mps: NonNegative::new(15.0).expect("non-negative"),
-            },
-            Event::HardBrake {
-                at_s: NonNegative::new(1.5).expect("non-negative"),
-                decel_mps2: Positive::new(5.0).expect("positive"),
-                to_speed_mps: NonNegative::new(5.0).expect("non-negative"),
-            },
-        ],
-        ..TrafficSpec::default()
-    };
-    let mut world = world(&traffic);
-    // Straddling the line between lanes 1 and 2 (d = 8) past both events' times: no cutter yet.
-    coast_at(&mut world, 7.5, 100);
-    assert_eq!(cutters(&world), 0, "a cut-in during the ego's change would appear in its path");
-    // Centred in lane 1: the cut-in comes, into lane 1.
-    coast_at(&mut world, 6.0, 2);
-    assert_eq!(cutters(&world), 1);
-    let cutter = |world: &World| *world.traffic.vehicles.iter().find(|v| v.id >= 2000).expect("the cutter");
-    assert_eq!(cutter(&world).lane, 1, "it cuts into the ego's lane");
-    // The hard brake keeps its 1 s after the cut-in (it does not follow at once).
-    coast_at(&mut world, 6.0, 45);
-    assert_eq!(cutter(&world).speed_cap_mps, None, "the hard brake came early");
-    coast_at(&mut world, 6.0, 10);
-    assert_eq!(cutter(&world).speed_cap_mps, Some(5.0), "the hard brake 1 s after the cut-in");
 }
 
 #[test]
