@@ -105,13 +105,13 @@ impl RoadUser {
         d_dot_mps: f64,
     ) -> Self {
         let signal_m = if d_dot_mps.abs() > Self::SIGNAL_MPS { 0.5 * lanes.width_m * d_dot_mps.signum() } else { 0.0 };
-        let candidates = [d_m - 0.5 * width_m, d_m + 0.5 * width_m, d_m + signal_m];
-        let occupied: Vec<usize> = candidates.iter().filter_map(|d| lanes.lane_of(*d)).collect();
-        let lanes = match (occupied.iter().min(), occupied.iter().max()) {
-            (Some(first), Some(last)) => (*first, *last),
-            _ => Self::AWAY.lanes,
-        };
-        Self { s_m, speed_mps, length_m, lanes }
+        let occupied = [d_m - 0.5 * width_m, d_m + 0.5 * width_m, d_m + signal_m]
+            .into_iter()
+            .filter_map(|d| lanes.lane_of(d))
+            .fold(None, |span: Option<(usize, usize)>, lane| {
+                Some(span.map_or((lane, lane), |(first, last)| (first.min(lane), last.max(lane))))
+            });
+        Self { s_m, speed_mps, length_m, lanes: occupied.unwrap_or(Self::AWAY.lanes) }
     }
 
     /// Whether it occupies `lane`.

@@ -309,8 +309,8 @@ impl FrenetPlanner {
     /// How far short of the headway gap the ego is to one track at one step, and the bumper gap
     /// (0 and infinity when there is no headway to keep). Ahead, the ego's speed sets the gap
     /// (and a standing vehicle in the candidate's lane `min_stationary_gap_m`; one outside it
-    /// that a low-speed move along the distance leaves, only its box); behind, once the ego has left its start lane, the other vehicle's
-    /// speed sets it (no cutting in).
+    /// that a low-speed move along the distance leaves, only its box); behind, once the ego has
+    /// left its start lane, the other vehicle's speed sets it (no cutting in).
     fn headway_shortfall(
         &self,
         road: &FrenetRoad,

@@ -203,8 +203,9 @@ impl FrenetPlanner {
     /// The lane's lateral ends, or `None` when the lane is not planned at all.
     ///
     /// Below the low speed only the start lane is planned, except a move into another lane
-    /// that is under way, and a lane change that was asked for: it may pull out (a lateral move along the distance, priced against rolling
-    /// to the pull-out speed, not following the vehicle it leaves behind).
+    /// that is under way, and a lane change that was asked for: it may pull out (a lateral move
+    /// along the distance, priced against rolling to the pull-out speed, not following the
+    /// vehicle it leaves behind).
     /// Without it a car that stopped behind a stopped vehicle, boxed in, could never
     /// leave: lateral moves need speed, and the stopped vehicle allows none in lane.
     fn lane_setup(&self, lanes: Lanes, goal: &LatticeGoal, lane: usize) -> Option<LaneSetup> {
