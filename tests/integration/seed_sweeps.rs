@@ -267,3 +267,42 @@ fn regression_stopped_vehicle_seed_3011_drives_around_the_standing_car() {
 fn regression_stopped_vehicle_seed_5082_is_not_held_to_the_standing_cars_time_gap() {
     assert_seed_keeps_the_limits("stopped-vehicle", 5082, 4400.0);
 }
+
+/// Regression, highway-dense seeds 603 (28.4 m/s^3 at 224.08 s) and 527 (11.9 m/s^3), and cut-in
+/// seed 211 (a 3.04 s lane change): the constant-velocity and constant-acceleration hypotheses
+/// carried a lane changer's lateral speed on across the next lane line, into the ego's lane, so
+/// every plan in it collided and the least bad was a stop far beyond the limits. A drift along
+/// the lanes now ends at the centre of the lane it enters.
+#[test]
+fn regression_highway_dense_seeds_603_and_527_a_lane_changer_stops_at_its_lane() {
+    assert_seed_keeps_the_limits("highway-dense", 603, 4400.0);
+    assert_seed_keeps_the_limits("highway-dense", 527, 4400.0);
+    assert_seed_keeps_the_limits("cut-in", 211, 4400.0);
+}
+
+/// Regression, highway-bicycle seed 524 (0.2 mm/s above the speed limit for 0.08 s at the top of
+/// a lane change): plans could touch the limit and the bicycle's controller overshoots a little.
+/// Plans keep `speed_tracking_margin_mps` below it.
+#[test]
+fn regression_highway_bicycle_seed_524_keeps_a_tracking_margin_below_the_limit() {
+    assert_seed_keeps_the_limits("highway-bicycle", 524, 4400.0);
+}
+
+/// Regression, cut-in seed 104 (18.7 m/s^3 at 40.28 s): the cutter appeared 12 m ahead inside the
+/// lane the ego was moving into (the world picked the lanes from the ego's centre). It now
+/// appears beside the lane the ego drives in or enters, in a lane the ego does not occupy; seed
+/// 90 is the case with no such lane (a change into an outer lane: it comes from the lane left).
+#[test]
+fn regression_cut_in_seeds_104_and_90_the_cutter_appears_outside_the_egos_path() {
+    assert_seed_keeps_the_limits("cut-in", 104, 4400.0);
+    assert_seed_keeps_the_limits("cut-in", 90, 4400.0);
+}
+
+/// Regression, stopped-vehicle seed 750 (11.2 m/s^3 at 35.58 s) and cut-in seed 22 with the
+/// cutter from the lane being left (12.8 m/s^3: two lanes across and back when the cutter braked):
+/// any passing plan in a lane nobody asked for beat braking in the lane, which only failed the
+/// headway. Braking in the start lane is now checked first and kept when it keeps the distance.
+#[test]
+fn regression_stopped_vehicle_seed_750_brakes_rather_than_swerves() {
+    assert_seed_keeps_the_limits("stopped-vehicle", 750, 4400.0);
+}

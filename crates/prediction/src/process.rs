@@ -104,17 +104,17 @@ impl ProcessModel {
             omega_radps: parameters.lane_keep_omega_radps,
         };
         let longitudinal_cv = Longitudinal::new(start.s_m, start.s_dot_mps, 0.0);
+        let drift = Lateral::Constant {
+            d_m: start.d_m,
+            velocity_mps: start.d_dot_mps,
+            end_d_m: drift_end_d_m(start, lane.map(|_| lanes), parameters),
+        };
         let (longitudinal, lateral) = match self {
-            ProcessModel::ConstantVelocity => {
-                (longitudinal_cv, Lateral::Constant { d_m: start.d_m, velocity_mps: start.d_dot_mps })
-            }
+            ProcessModel::ConstantVelocity => (longitudinal_cv, drift),
             ProcessModel::ConstantAcceleration => {
                 let limit = parameters.max_acceleration_mps2;
                 let acceleration = start.s_ddot_mps2.clamp(-limit, limit);
-                (
-                    Longitudinal::new(start.s_m, start.s_dot_mps, acceleration),
-                    Lateral::Constant { d_m: start.d_m, velocity_mps: start.d_dot_mps },
-                )
+                (Longitudinal::new(start.s_m, start.s_dot_mps, acceleration), drift)
             }
             ProcessModel::LaneKeeping => (longitudinal_cv, keep_lateral(lanes.center_d(lane?))),
             ProcessModel::LaneChangeLeft | ProcessModel::LaneChangeRight => {
@@ -167,6 +167,26 @@ impl ProcessModel {
         };
         Some(Plan { longitudinal, lateral })
     }
+}
+
+/// Where the kinematic models' constant lateral drift ends, metres: the centre of the next lane
+/// in the direction of the drift, for an object on the carriageway that moves along the lanes
+/// (its heading relative to them within [`ModelParameters::along_lane_max_heading_rad`]); `None`
+/// (no end) for one that crosses them, drives off the outermost lane or is off the carriageway
+/// (`lanes` is `None`). A car drifting sideways along a highway is changing lanes: at a constant
+/// lateral speed it would cross the next lane line too, into a lane it has no reason to take,
+/// and every plan through that lane would collide with a motion no driver makes.
+fn drift_end_d_m(start: &FrenetState, lanes: Option<Lanes>, parameters: &ModelParameters) -> Option<f64> {
+    let lanes = lanes?;
+    let along = start.d_dot_mps.abs() <= start.s_dot_mps * parameters.along_lane_max_heading_rad.tan();
+    if !along || start.d_dot_mps == 0.0 || !(lanes.width_m > 0.0) {
+        return None;
+    }
+    // Lane centres are at (k + 1/2) * width; the next one strictly beyond d in the drift's sign.
+    let position = start.d_m / lanes.width_m - 0.5;
+    let next = if start.d_dot_mps > 0.0 { position.floor() + 1.0 } else { position.ceil() - 1.0 };
+    let last = lanes.count.saturating_sub(1) as f64;
+    (0.0..=last).contains(&next).then_some(lanes.width_m * (next + 0.5))
 }
 
 /// The lane an object at `d_m` belongs to, accepting up to half a lane beyond either edge of the
@@ -270,6 +290,11 @@ pub struct ModelParameters {
     /// Below this speed along the lane the lane-change models do not apply (a standing car
     /// cannot move sideways on a timed template), m/s.
     pub min_lane_change_speed_mps: f64,
+    /// An object whose heading relative to the lanes is within this moves along them, radians
+    /// (default 0.5, about 29 degrees: a lane change at walking speed is within it, a car
+    /// crossing the road is not); the constant-velocity and constant-acceleration models end
+    /// its lateral drift at the centre of the next lane.
+    pub along_lane_max_heading_rad: f64,
 }
 
 impl Default for ModelParameters {
@@ -282,6 +307,7 @@ impl Default for ModelParameters {
             stop_decel_mps2: 2.5,
             max_acceleration_mps2: 4.0,
             min_lane_change_speed_mps: 2.0,
+            along_lane_max_heading_rad: 0.5,
         }
     }
 }
@@ -353,15 +379,34 @@ impl Longitudinal {
 /// Lateral motion of a plan.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Lateral {
-    Constant { d_m: f64, velocity_mps: f64 },
-    Damped { center_d_m: f64, offset_m: f64, velocity_mps: f64, omega_radps: f64 },
-    Quintic { polynomial: Polynomial, end_d_m: f64 },
+    /// Constant lateral velocity, held at `end_d_m` once there (when given).
+    Constant {
+        d_m: f64,
+        velocity_mps: f64,
+        end_d_m: Option<f64>,
+    },
+    Damped {
+        center_d_m: f64,
+        offset_m: f64,
+        velocity_mps: f64,
+        omega_radps: f64,
+    },
+    Quintic {
+        polynomial: Polynomial,
+        end_d_m: f64,
+    },
 }
 
 impl Lateral {
     fn at(&self, t_s: f64) -> (f64, f64) {
         match *self {
-            Lateral::Constant { d_m, velocity_mps } => (d_m + velocity_mps * t_s, velocity_mps),
+            Lateral::Constant { d_m, velocity_mps, end_d_m } => {
+                let d = d_m + velocity_mps * t_s;
+                match end_d_m {
+                    Some(end) if (d - end) * velocity_mps >= 0.0 => (end, 0.0),
+                    _ => (d, velocity_mps),
+                }
+            }
             Lateral::Damped { center_d_m, offset_m, velocity_mps, omega_radps } => {
                 // x(t) = (x0 + (v0 + w x0) t) e^{-w t}; x'(t) = (v0 - w (v0 + w x0) t) e^{-w t}.
                 let b = velocity_mps + omega_radps * offset_m;
@@ -442,6 +487,25 @@ mod tests {
         assert!(plan(ProcessModel::LaneChangeRight, &state(11.0, 20.0, 0.0)).is_none(), "no lane right of lane 2");
         assert!(plan(ProcessModel::LaneKeeping, &state(-9.0, 20.0, 0.0)).is_none(), "off the carriageway");
         assert!(plan(ProcessModel::ConstantVelocity, &state(-9.0, 20.0, 0.0)).is_some());
+    }
+
+    #[test]
+    fn a_sideways_drift_along_the_lanes_ends_at_the_next_lane_centre() {
+        // Half way from lane 0 (d = 2) to lane 1 (d = 6) at 2 m/s sideways, 15 m/s along.
+        for model in [ProcessModel::ConstantVelocity, ProcessModel::ConstantAcceleration] {
+            let p = plan(model, &state(4.5, 15.0, 2.0)).unwrap();
+            assert!((p.at(0.5).d_m - 5.5).abs() < 1e-9 && p.at(0.5).d_dot_mps == 2.0);
+            assert!(p.at(0.75).d_m == 6.0 && p.at(5.0).d_m == 6.0 && p.at(5.0).d_dot_mps == 0.0, "{model:?}");
+            let left = plan(model, &state(6.0, 15.0, -1.0)).unwrap();
+            assert!(left.at(4.5).d_m == 2.0, "from a centre, the next one");
+        }
+        // Beyond the outermost lane centre, crossing the road, off the carriageway or oncoming:
+        // no end.
+        let cv = |d_m, s_dot_mps, d_dot_mps| plan(ProcessModel::ConstantVelocity, &state(d_m, s_dot_mps, d_dot_mps));
+        assert!((cv(10.5, 15.0, 1.0).unwrap().at(2.0).d_m - 12.5).abs() < 1e-9);
+        assert!((cv(4.5, 1.0, 3.0).unwrap().at(4.0).d_m - 16.5).abs() < 1e-9, "crossing");
+        assert!((cv(-9.0, 15.0, 2.0).unwrap().at(4.0).d_m + 1.0).abs() < 1e-9, "off the carriageway");
+        assert!((cv(4.5, -15.0, 2.0).unwrap().at(4.0).d_m - 12.5).abs() < 1e-9, "oncoming");
     }
 
     #[test]

@@ -292,52 +292,79 @@ impl World {
                 break;
             }
             self.pending_events.remove(0);
-            let lanes = self.road.lanes();
-            let ego_lane = lanes.lane_of(self.ego.d_m).unwrap_or(0);
-            match event {
-                Event::CutIn { gap_m, speed_mps, .. } => {
-                    let Some(from_lane) = lanes.left_of(ego_lane).or_else(|| lanes.right_of(ego_lane)) else {
-                        tracing::warn!("cut-in skipped: the road has one lane");
-                        continue;
-                    };
-                    let s = self.road.wrap_s(self.ego.s_m + 0.5 * self.ego.length_m + gap_m.get() + 2.25);
-                    let id = 2000 + self.traffic.vehicles.len() as u32;
-                    let mut cutter = vehicle(id, s, from_lane, lanes, speed_mps.get());
-                    cutter.desired_speed_mps = speed_mps.get();
-                    self.traffic.add(cutter);
-                    let index = self.traffic.vehicles.len() - 1;
-                    self.traffic.force_lane_change(index, ego_lane, 1.5);
-                }
-                Event::HardBrake { decel_mps2, to_speed_mps, .. } => {
-                    let leader = self
-                        .traffic
-                        .vehicles
-                        .iter_mut()
-                        .filter(|v| v.lane == ego_lane)
-                        .map(|v| (self.road.s_delta(self.ego.s_m, v.s_m), v))
-                        .filter(|(ahead, _)| *ahead > 0.0)
-                        .min_by(|a, b| a.0.total_cmp(&b.0));
-                    if let Some((_, leader)) = leader {
-                        leader.speed_cap_mps = Some(to_speed_mps.get());
-                        leader.forced_decel_mps2 = Some(decel_mps2.get());
-                    } else {
-                        tracing::warn!("hard brake skipped: no vehicle ahead of the ego");
-                    }
-                }
-                Event::Kidnap { jump_m, .. } => {
-                    let s_m = self.road.wrap_s(self.ego.s_m + jump_m.get());
-                    let position = self.road.to_cartesian(s_m, self.ego.d_m);
-                    self.ego.pose = Pose2::new(position.x, position.y, self.road.heading_at(s_m));
-                    self.ego.s_m = s_m;
-                    // The odometry does not see the jump: its next reading starts from here.
-                    if let Some((_, pose)) = self.last_localization.as_mut() {
-                        *pose = self.ego.pose;
-                    }
-                    self.kidnap_times_s.push(now_s);
-                }
-                Event::StoppedVehicle { .. } | Event::SlowTruck { .. } => {}
-            }
+            self.fire(event, now_s);
         }
+    }
+
+    /// Fires one event.
+    fn fire(&mut self, event: Event, now_s: f64) {
+        let lanes = self.road.lanes();
+        let ego_lane = lanes.lane_of(self.ego.d_m).unwrap_or(0);
+        match event {
+            Event::CutIn { gap_m, speed_mps, .. } => self.cut_in(gap_m.get(), speed_mps.get()),
+            Event::HardBrake { decel_mps2, to_speed_mps, .. } => {
+                let leader = self
+                    .traffic
+                    .vehicles
+                    .iter_mut()
+                    .filter(|v| v.lane == ego_lane)
+                    .map(|v| (self.road.s_delta(self.ego.s_m, v.s_m), v))
+                    .filter(|(ahead, _)| *ahead > 0.0)
+                    .min_by(|a, b| a.0.total_cmp(&b.0));
+                if let Some((_, leader)) = leader {
+                    leader.speed_cap_mps = Some(to_speed_mps.get());
+                    leader.forced_decel_mps2 = Some(decel_mps2.get());
+                } else {
+                    tracing::warn!("hard brake skipped: no vehicle ahead of the ego");
+                }
+            }
+            Event::Kidnap { jump_m, .. } => {
+                let s_m = self.road.wrap_s(self.ego.s_m + jump_m.get());
+                let position = self.road.to_cartesian(s_m, self.ego.d_m);
+                self.ego.pose = Pose2::new(position.x, position.y, self.road.heading_at(s_m));
+                self.ego.s_m = s_m;
+                // The odometry does not see the jump: its next reading starts from here.
+                if let Some((_, pose)) = self.last_localization.as_mut() {
+                    *pose = self.ego.pose;
+                }
+                self.kidnap_times_s.push(now_s);
+            }
+            Event::StoppedVehicle { .. } | Event::SlowTruck { .. } => {}
+        }
+    }
+
+    /// A vehicle appears `gap_m` ahead of the ego's front bumper, at `speed_mps`, in a lane next
+    /// to the lane the ego drives in (or moves into, once it moves sideways faster than
+    /// [`RoadUser::SIGNAL_MPS`]), and changes into that lane in 1.5 s. It appears in a lane the
+    /// ego does not occupy where there is one (a car appearing out of nowhere in the lane the ego
+    /// is entering is no cut-in: a real one was there to be seen); while the ego moves into an
+    /// outer lane, whose only neighbour it is leaving, the cutter comes from the lane it leaves,
+    /// ahead of it. Skipped on a one-lane road.
+    fn cut_in(&mut self, gap_m: f64, speed_mps: f64) {
+        let lanes = self.road.lanes();
+        let ego = self.ego_on_lanes();
+        let d_dot_mps = self.frenet_ego_state(self.ego.pose, self.ego.s_m, self.ego.d_m).d_dot_mps;
+        let centre_lane = lanes.lane_of(self.ego.d_m).unwrap_or(0);
+        let into_lane = if d_dot_mps > RoadUser::SIGNAL_MPS {
+            ego.lanes.1.max(centre_lane)
+        } else if d_dot_mps < -RoadUser::SIGNAL_MPS {
+            ego.lanes.0.min(centre_lane)
+        } else {
+            centre_lane
+        };
+        let mut neighbours = [lanes.left_of(into_lane), lanes.right_of(into_lane)].into_iter().flatten();
+        let Some(first) = neighbours.next() else {
+            tracing::warn!("cut-in skipped: the road has one lane");
+            return;
+        };
+        let from_lane = std::iter::once(first).chain(neighbours).find(|&lane| !ego.occupies(lane)).unwrap_or(first);
+        let s = self.road.wrap_s(self.ego.s_m + 0.5 * self.ego.length_m + gap_m + 2.25);
+        let id = 2000 + self.traffic.vehicles.len() as u32;
+        let mut cutter = vehicle(id, s, from_lane, lanes, speed_mps);
+        cutter.desired_speed_mps = speed_mps;
+        self.traffic.add(cutter);
+        let index = self.traffic.vehicles.len() - 1;
+        self.traffic.force_lane_change(index, into_lane, 1.5);
     }
 
     /// The speed traffic allows the ego right now, m/s: over the ego's lane and its neighbours,

@@ -66,6 +66,10 @@ pub struct FrenetPlannerConfig {
     /// The planner aims at this fraction of the limit at most (the map's `s` is not exact arc
     /// length and lanes off the reference line are faster on the outside of curves).
     pub speed_aim_fraction: f64,
+    /// Candidates keep this far below the speed limit, m/s (or at most their start speed where
+    /// that is closer to the limit): a tracking controller overshoots a plan that touches the
+    /// limit by a little (the bicycle's by 0.2 mm/s at the top of a lane change).
+    pub speed_tracking_margin_mps: f64,
     /// Hard limit on the total (vector) acceleration, m/s^2.
     pub max_accel_mps2: f64,
     /// Hard limit on the jerk (vector), m/s^3.
@@ -134,6 +138,7 @@ impl Default for FrenetPlannerConfig {
         Self {
             speed_limit_mps: common::units::mph_to_mps(50.0),
             speed_aim_fraction: 0.97,
+            speed_tracking_margin_mps: 0.05,
             max_accel_mps2: 10.0,
             max_jerk_mps3: 10.0,
             limit_safety_factor: 0.9,
@@ -189,6 +194,16 @@ impl FrenetPlannerConfig {
     fn validate_limits(&self) -> Result<(), ConfigError> {
         positive("speed_limit_mps", self.speed_limit_mps)?;
         positive("speed_aim_fraction", self.speed_aim_fraction)?;
+        non_negative("speed_tracking_margin_mps", self.speed_tracking_margin_mps)?;
+        if !(self.speed_tracking_margin_mps < self.speed_limit_mps) {
+            return Err(ConfigError {
+                field: "speed_tracking_margin_mps",
+                problem: format!(
+                    "must be below speed_limit_mps ({} m/s), got {}",
+                    self.speed_limit_mps, self.speed_tracking_margin_mps
+                ),
+            });
+        }
         positive("max_accel_mps2", self.max_accel_mps2)?;
         positive("max_jerk_mps3", self.max_jerk_mps3)?;
         positive("limit_safety_factor", self.limit_safety_factor)?;

@@ -159,15 +159,19 @@ impl FrenetPlanner {
         if !failure.keeps_distance_within_limits(self.config.min_gap_m) {
             return;
         }
-        let emergency_cost = self.config.weights.longitudinal * EMERGENCY_COST;
-        let base_cost = |index: usize| {
-            let pair = self.pairs[index];
-            pair.cost - if self.longitudinal[pair.longitudinal as usize].emergency { emergency_cost } else { 0.0 }
-        };
-        let cheapest =
-            log.keeping_distance.iter().min_by(|a, b| base_cost(a.0).total_cmp(&base_cost(b.0)).then(a.0.cmp(&b.0)));
+        let cheapest = log
+            .keeping_distance
+            .iter()
+            .min_by(|a, b| self.base_cost(a.0).total_cmp(&self.base_cost(b.0)).then(a.0.cmp(&b.0)));
         if let Some(&(index, failure)) = cheapest {
             log.least_bad = Some((badness, index, failure));
         }
+    }
+
+    /// A pair's cost without the emergency profiles' surcharge (which only orders the checks).
+    pub(super) fn base_cost(&self, index: usize) -> f64 {
+        let pair = self.pairs[index];
+        let emergency = self.longitudinal[pair.longitudinal as usize].emergency;
+        pair.cost - if emergency { self.config.weights.longitudinal * EMERGENCY_COST } else { 0.0 }
     }
 }

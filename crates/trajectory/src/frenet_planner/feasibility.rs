@@ -97,6 +97,8 @@ fn nan_to_inf(value: f64) -> f64 {
 pub(super) struct Context<'a> {
     pub(super) road: &'a FrenetRoad,
     pub(super) start_lane: usize,
+    /// The decision's lane.
+    pub(super) target_lane: usize,
 }
 
 /// The Frenet-domain pre-check: a polynomial whose own acceleration or jerk (sampled every
@@ -183,8 +185,15 @@ impl FrenetPlanner {
             }
         }
         let measured = MeasuredLimits::measure(&self.positions, dt);
+        // The samples start at -dt: the speed at the start is the central difference around 0.
+        let start_speed_mps = match self.positions.as_slice() {
+            [before, _, after, ..] => (*after - *before).length() / (2.0 * dt),
+            _ => 0.0,
+        };
+        let speed_ceiling_mps = (config.speed_limit_mps - config.speed_tracking_margin_mps)
+            .max(start_speed_mps.min(config.speed_limit_mps));
         let ratios = [
-            measured.max_speed_mps / config.speed_limit_mps,
+            measured.max_speed_mps / speed_ceiling_mps,
             measured.max_accel_mps2 / (config.limit_safety_factor * config.max_accel_mps2),
             measured.max_jerk_mps3 / (config.limit_safety_factor * config.max_jerk_mps3),
             measured.max_curvature_1pm / config.max_curvature_1pm,

@@ -92,7 +92,7 @@ impl FrenetPlanner {
         self.stats.sorted = self.pairs.len();
 
         // 5. Lazy checks in cost order, then the braking fallback.
-        let (chosen, least_bad) = self.search(&Context { road, start_lane });
+        let (chosen, least_bad) = self.search(&Context { road, start_lane, target_lane });
         self.finish(input, start, chosen, least_bad, reasons)
     }
 

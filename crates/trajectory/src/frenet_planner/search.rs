@@ -47,17 +47,83 @@ impl FrenetPlanner {
         let mut log = FailureLog::new(std::mem::take(&mut self.keeping_distance), self.config.min_gap_m);
         self.reset_failure_counts();
         let mut deferred: Vec<Ranked> = Vec::new();
-        let mut chosen = self.check_cheapest_first(context, &mut order, &mut deferred, &mut log);
-        if chosen.is_none() {
-            chosen = self.check_braking(context, &mut order, deferred, &mut log);
-        }
+        let chosen = match self.check_cheapest_first(context, &mut order, &mut deferred, &mut log) {
+            None => {
+                let braking = self.check_braking(context, &mut order, deferred, &mut log);
+                if braking.is_none() {
+                    self.prefer_cheapest_keeping_distance(&mut log);
+                }
+                braking
+            }
+            Some(index) if self.is_unasked(context, index) => {
+                self.brake_rather_than_swerve(context, index, &mut order, deferred, &mut log)
+            }
+            Some(index) => Some(index),
+        };
         self.order = order.into_vec();
-        if chosen.is_none() {
-            self.prefer_cheapest_keeping_distance(&mut log);
-        }
         let least_bad = log.least_bad;
         self.keeping_distance = log.keeping_distance;
         (chosen, least_bad)
+    }
+
+    /// Whether a pair ends in a lane nobody asked for: neither the decision's nor the start lane
+    /// nor the lane a change under way is committed to (an evasive move of the planner's own).
+    fn is_unasked(&self, context: &Context<'_>, index: usize) -> bool {
+        let lane = self.lateral[self.pairs[index].lateral as usize].lane;
+        lane != context.target_lane
+            && lane != context.start_lane
+            && self.lateral_commitment.is_none_or(|(_, committed)| committed != lane)
+    }
+
+    /// A pair in an unasked lane (`swerve`) passed: braking in the start lane is checked first,
+    /// and taken when it passes or keeps `min_gap_m` within the limits (`None` then, with that
+    /// braking as the least bad in `log`). An evasive lane change the decision did not ask for
+    /// is the last resort, not the first answer to a short headway: taken at once, it swerved
+    /// across lanes (two lanes on a three-lane road when the next one failed too) whenever the
+    /// leader braked, and back when braking passed again, and into lanes behavior had not vetted
+    /// for their traffic (the other side from the change it was preparing). Of the brakes that
+    /// keep the distance, behind a moving vehicle the cheapest is taken (its time gap recovers
+    /// as it drives on), behind a standing one the one that stops farthest back: the room to a
+    /// standing car is what the pull-out round it needs (taking the cheapest, which rolls on
+    /// closest, the car came to rest 3.5 m behind it, stopped-vehicle seed 99, and stood there).
+    fn brake_rather_than_swerve(
+        &mut self,
+        context: &Context<'_>,
+        swerve: usize,
+        order: &mut BinaryHeap<Ranked>,
+        deferred: Vec<Ranked>,
+        log: &mut FailureLog,
+    ) -> Option<usize> {
+        let mut braking_log = FailureLog::new(Vec::new(), self.config.min_gap_m);
+        if let Some(braking) = self.check_braking(context, order, deferred, &mut braking_log) {
+            return Some(braking);
+        }
+        let keeping = &braking_log.keeping_distance;
+        let behind_standing = keeping.iter().any(|&(_, failure)| match failure {
+            Failure::Headway { step, object_id, .. } => self.is_standing(object_id, step),
+            _ => false,
+        });
+        let closest = |failure: &Failure| match *failure {
+            Failure::Headway { closest_m, .. } => closest_m,
+            _ => 0.0,
+        };
+        let best = if behind_standing {
+            keeping.iter().max_by(|a, b| closest(&a.1).total_cmp(&closest(&b.1)).then(b.0.cmp(&a.0)))
+        } else {
+            keeping.iter().min_by(|a, b| self.base_cost(a.0).total_cmp(&self.base_cost(b.0)).then(a.0.cmp(&b.0)))
+        };
+        let Some(&(index, failure)) = best else { return Some(swerve) };
+        log.least_bad = Some((failure.badness(self.steps, self.config.min_gap_m), index, failure));
+        None
+    }
+
+    /// Whether object `object_id`'s most probable hypothesis stands at `step` (moves less than
+    /// 0.5 m/s to the next step).
+    fn is_standing(&self, object_id: u32, step: usize) -> bool {
+        self.tracks.iter().position(|track| track.primary && track.object_id == object_id).is_some_and(|track| {
+            let (here, next) = (self.sample(track, step), self.sample(track, step + 1));
+            (next.s_m - here.s_m).abs() < 0.5 * self.config.dt_s
+        })
     }
 
     fn reset_failure_counts(&mut self) {

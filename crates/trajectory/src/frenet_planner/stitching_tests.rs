@@ -201,3 +201,15 @@ fn no_plan_moves_sideways_at_a_standstill() {
         drive((50.0, 6.0, 0.0), 6.0, |_| (decision(BehaviorState::LaneChangeRight, 2, 14.0), vec![(7, 57.8, 1)]));
     assert!((drive.final_d_m - 6.0).abs() < 1e-6, "d = {}", drive.final_d_m);
 }
+
+/// Regression (stopped-vehicle seed 750, cut-in seed 22): behavior keeps the lane towards a
+/// standing vehicle that braking can still stop behind within the limits; lanes 0 and 2 are
+/// free. The in-lane plans short of the headway used up their lateral candidates' tries, a plan
+/// into a lane nobody asked for passed first, and the car swerved. It brakes in its lane.
+#[test]
+fn braking_in_the_lane_beats_a_swerve_nobody_asked_for() {
+    let drive = drive((50.0, 6.0, 20.0), 10.0, |_| (decision(BehaviorState::KeepLane, 1, 20.0), vec![(7, 120.0, 1)]));
+    assert_within_limits("braking", &drive);
+    assert!((drive.final_d_m - 6.0).abs() < 0.3, "in lane 1: d = {}", drive.final_d_m);
+    assert!(drive.final_s_m < 120.0 - 4.5, "behind the standing vehicle: s = {}", drive.final_s_m);
+}

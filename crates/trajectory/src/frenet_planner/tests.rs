@@ -75,6 +75,29 @@ fn free_road_plan_is_nominal_and_within_limits() {
     assert!((trajectory.points[0].x_m - ego.pose.x_m).abs() < 1e-6);
 }
 
+/// Regression (highway-bicycle seed 524): a lane change at the top speed touched the speed limit,
+/// which a tracking controller then overshoots. Plans keep the tracking margin below it, or at
+/// most the speed they start from when that is closer to the limit.
+#[test]
+fn plans_keep_the_tracking_margin_below_the_speed_limit() {
+    let road = road();
+    let config = FrenetPlannerConfig::default();
+    let ceiling_mps = config.speed_limit_mps - config.speed_tracking_margin_mps;
+    for (start_mps, lane) in [(22.2, 0), (22.2, 1), (22.33, 2)] {
+        let mut planner = FrenetPlanner::new(config.clone()).unwrap();
+        let ego = ego_at(&road, 50.0, 6.0, start_mps);
+        let predictions = Predictions::default();
+        let decision = decision(lane, 22.35);
+        let input =
+            PlannerInput { now: Stamp::ZERO, ego: &ego, decision: &decision, predictions: &predictions, road: &road };
+        let trajectory = planner.plan(&input);
+        let measured = MeasuredLimits::of_trajectory(&trajectory);
+        let allowed_mps = ceiling_mps.max(start_mps) + 1e-6;
+        assert!(trajectory.health.is_nominal(), "{start_mps} m/s to lane {lane}: {:?}", trajectory.health);
+        assert!(measured.max_speed_mps <= allowed_mps, "{start_mps} m/s to lane {lane}: {measured:?}");
+    }
+}
+
 #[test]
 fn lane_table_matches_the_smoothed_mapping() {
     let road = road();
@@ -140,11 +163,15 @@ fn unusable_predictions_fall_back_or_degrade() {
     let trajectory = planner.plan(&input);
     let Health::Degraded { reason } = &trajectory.health else { panic!("NaN predictions must be reported") };
     assert!(reason.contains("not finite"), "{reason}");
-    assert!(planner.last_stats().feasible, "{:?}", planner.last_stats());
-    // The standing car 40 m ahead is respected: the plan stops short of it or leaves the lane.
+    // The standing car 40 m ahead is respected: the plan brakes in the lane (behavior asked to
+    // keep it, and braking keeps the distance within the limits; only its time gap is short) and
+    // stops short of it.
+    assert!(reason.contains("least bad") && reason.contains("headway to object 3"), "{reason}");
+    let measured = MeasuredLimits::of_trajectory(&trajectory);
+    assert!(measured.max_accel_mps2 <= 10.0 && measured.max_jerk_mps3 <= 10.0, "{measured:?}");
     for point in &trajectory.points {
         let frenet = road.to_frenet(Vec2::new(point.x_m, point.y_m), Some(60.0)).unwrap();
-        assert!(frenet.s_m < 90.0 - 4.8 || (frenet.d_m - 6.0).abs() > 2.0, "{frenet:?}");
+        assert!(frenet.s_m < 90.0 - 4.8 && (frenet.d_m - 6.0).abs() < 0.5, "{frenet:?}");
     }
 }
 
@@ -180,6 +207,10 @@ fn bad_inputs_degrade_without_nan() {
     assert_eq!(partial.weights.lane, 50.0);
     assert_eq!(partial.weights.jerk, CostWeights::default().jerk);
     assert!(FrenetPlanner::new(partial).is_ok());
+    for margin in [f64::NAN, -0.1, 22.352] {
+        let bad = FrenetPlannerConfig { speed_tracking_margin_mps: margin, ..FrenetPlannerConfig::default() };
+        assert_eq!(FrenetPlanner::new(bad).unwrap_err().field, "speed_tracking_margin_mps", "{margin}");
+    }
     let empty_lattice = FrenetPlannerConfig { lateral_horizons_s: vec![], ..FrenetPlannerConfig::default() };
     assert_eq!(
         FrenetPlanner::new(empty_lattice).unwrap_err().to_string(),
