@@ -306,3 +306,16 @@ fn regression_cut_in_seeds_104_and_90_the_cutter_appears_outside_the_egos_path()
 fn regression_stopped_vehicle_seed_750_brakes_rather_than_swerves() {
     assert_seed_keeps_the_limits("stopped-vehicle", 750, 4400.0);
 }
+
+/// Known failure, stopped-vehicle seed 132 (stands about 4 m behind the stopped car from 50 s): a
+/// change given up at walking speed leaves the car 0.9 m off its lane centre, still moving
+/// sideways at 0.3 m/s while it brakes at 2.9 m/s; every stopping candidate then fails the
+/// limits (the lattice's lateral moves at that speed take 2.8 s or more, or follow the distance,
+/// and the heading turns faster than the curvature limit as the car stops), so the least bad
+/// plan, the cheapest that keeps 2 m, rolls on towards the stopped car cycle by cycle. Run with
+/// `cargo test -- --ignored` once the lattice has a lateral move that settles before such a stop.
+#[test]
+#[ignore = "issue 18: the low-speed stop while moving sideways (see the doc comment)"]
+fn known_failure_stopped_vehicle_seed_132_stops_while_moving_sideways() {
+    assert_seed_keeps_the_limits("stopped-vehicle", 132, 4400.0);
+}
