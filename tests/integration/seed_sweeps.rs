@@ -319,3 +319,14 @@ fn regression_stopped_vehicle_seed_750_brakes_rather_than_swerves() {
 fn known_failure_stopped_vehicle_seed_132_stops_while_moving_sideways() {
     assert_seed_keeps_the_limits("stopped-vehicle", 132, 4400.0);
 }
+
+/// Known failures, highway-dense seed 787 (3.00 s across a line at 157.6 s: 150 ticks, which the
+/// summed float reads as 3.000000000000002 s) and stale-prediction seed 83 (3.78 s at 170.4 s):
+/// behavior gave up a change with the body already over the line (a car 29 m behind in the
+/// target lane on seed 83) and took it up again a second later, so the car hovered on the line.
+#[test]
+#[ignore = "issue 18: a change given up past the point of no return and taken up again"]
+fn known_failure_a_change_given_up_past_the_line_and_taken_up_again() {
+    assert_seed_keeps_the_limits("highway-dense", 787, 4400.0);
+    assert_seed_keeps_the_limits("stale-prediction", 83, 4400.0);
+}
