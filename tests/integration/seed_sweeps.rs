@@ -308,8 +308,8 @@ fn regression_stopped_vehicle_seed_750_brakes_rather_than_swerves() {
 }
 
 /// Known failure, stopped-vehicle seed 132 (stands about 4 m behind the stopped car from 50 s): a
-/// change given up at walking speed leaves the car 0.9 m off its lane centre, still moving
-/// sideways at 0.3 m/s while it brakes at 2.9 m/s; every stopping candidate then fails the
+/// change given up at 6.4 m/s leaves the car 0.9 m off its lane centre, still moving sideways at
+/// 0.3 m/s as it brakes through 2.9 m/s; every stopping candidate then fails the
 /// limits (the lattice's lateral moves at that speed take 2.8 s or more, or follow the distance,
 /// and the heading turns faster than the curvature limit as the car stops), so the least bad
 /// plan, the cheapest that keeps 2 m, rolls on towards the stopped car cycle by cycle. Run with
