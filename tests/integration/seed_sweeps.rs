@@ -307,26 +307,30 @@ fn regression_stopped_vehicle_seed_750_brakes_rather_than_swerves() {
     assert_seed_keeps_the_limits("stopped-vehicle", 750, 4400.0);
 }
 
-/// Known failure, stopped-vehicle seed 132 (stands about 4 m behind the stopped car from 50 s): a
-/// change given up at 6.4 m/s leaves the car 0.9 m off its lane centre, still moving sideways at
-/// 0.3 m/s as it brakes through 2.9 m/s; every stopping candidate then fails the
-/// limits (the lattice's lateral moves at that speed take 2.8 s or more, or follow the distance,
-/// and the heading turns faster than the curvature limit as the car stops), so the least bad
-/// plan, the cheapest that keeps 2 m, rolls on towards the stopped car cycle by cycle. Run with
-/// `cargo test -- --ignored` once the lattice has a lateral move that settles before such a stop.
+/// Known failure, stopped-vehicle seed 132 (stands 3.9 m behind the stopped car from 50 s): it
+/// comes to rest 7.3 m behind it at 41.8 s, and each pull-out it starts from there rolls on at
+/// 0.4-1.5 m/s without moving sideways: the start of a move along the distance leaves with zero
+/// slope and bend, so it still counts as at rest sideways, and a fresh pull-out from where the car
+/// stands replaced it at each cycle; every few cycles all of them failed (the jerk check, 1.2-1.7
+/// times the limit with the partners that roll fastest, after which the lateral is not tried
+/// again; then the fresh ones reach the stopped car), and a stop in the lane was taken. Carrying
+/// the pull-out on instead of restarting it was tried: it then fails the same jerk check every
+/// other cycle, and the car still rolls to 3.9 m, where no pull-out fits. Run with
+/// `cargo test -- --ignored` once a pull-out under way keeps a partner within the limits.
 #[test]
-#[ignore = "issue 18: the low-speed stop while moving sideways (see the doc comment)"]
-fn known_failure_stopped_vehicle_seed_132_stops_while_moving_sideways() {
+#[ignore = "issue 18: pull-outs that roll on without moving sideways (see the doc comment)"]
+fn known_failure_stopped_vehicle_seed_132_pull_outs_roll_on_without_moving_sideways() {
     assert_seed_keeps_the_limits("stopped-vehicle", 132, 4400.0);
 }
 
-/// Known failures, highway-dense seed 787 (3.00 s across a line at 157.6 s: 150 ticks, which the
+/// Regression, highway-dense seed 787 (3.00 s across a line at 157.6 s: 150 ticks, which the
 /// summed float reads as 3.000000000000002 s) and stale-prediction seed 83 (3.78 s at 170.4 s):
-/// behavior gave up a change with the body already over the line (a car 29 m behind in the
-/// target lane on seed 83) and took it up again a second later, so the car hovered on the line.
+/// a change given up near the line (seed 787: for a buffer cost of 0.0025, at 0.8 m/s towards
+/// it) overshot over the line while turning back and was prepared and taken up again from
+/// there, so the car hovered on the line. A prepared change now starts only with the body back
+/// inside its lane (at speed).
 #[test]
-#[ignore = "issue 18: a change given up past the point of no return and taken up again"]
-fn known_failure_a_change_given_up_past_the_line_and_taken_up_again() {
+fn regression_a_change_given_up_near_the_line_is_not_taken_up_while_straddling_it() {
     assert_seed_keeps_the_limits("highway-dense", 787, 4400.0);
     assert_seed_keeps_the_limits("stale-prediction", 83, 4400.0);
 }

@@ -227,6 +227,7 @@ impl BehaviorPlanner {
             self.refused = side_of(previous).map(|side| (side, stamp));
         }
         states::rest_refused_side(&mut successors, self.refused, stamp);
+        states::hold_change_while_straddling(&mut successors, config, &checked, previous);
         let forced_abort = refused.or_else(|| states::forced_abort(config, &checked, previous, self.prepare_since));
         if forced_abort.is_some() {
             successors.retain(|state| *state == BehaviorState::KeepLane);

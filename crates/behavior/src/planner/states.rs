@@ -223,6 +223,30 @@ pub(super) fn refused_change(checked: &CheckedInput, standing_since: Option<Stam
         .then(|| format!("lane change refused: standing in lane {} for {standing_s:.1} s", checked.ego_lane))
 }
 
+/// Above this speed a prepared lane change does not start while the body still straddles a line
+/// (see [`hold_change_while_straddling`]), m/s. Below it a sideways move back into the lane is
+/// slow (the car must roll forward to move sideways, and may stand behind an obstacle), and
+/// starting the change is the quicker way off the line.
+pub(super) const STRADDLE_HOLD_MIN_SPEED_MPS: f64 = 5.0;
+
+/// Drops a prepare state's lane change while the body is not inside its lane ([`settled`]) at
+/// speed ([`STRADDLE_HOLD_MIN_SPEED_MPS`]): after a change given up near the line, the turn back
+/// overshoots over it, and taking the change up again from there added a second move to the
+/// first, straddling the line for 3.0 s (highway-dense seed 787: given up at 2.5 m from the lane
+/// centre and 0.8 m/s sideways, the body crossed the line while turning back, and the change was
+/// prepared and taken up 1 s later) and 3.8 s (stale-prediction seed 83). The car comes back
+/// into its lane first, then changes as a new move.
+pub(super) fn hold_change_while_straddling(
+    successors: &mut Vec<BehaviorState>,
+    config: &PlannerConfig,
+    checked: &CheckedInput,
+    previous: BehaviorState,
+) {
+    if is_prepare(previous) && checked.ego.speed_mps >= STRADDLE_HOLD_MIN_SPEED_MPS && !settled(config, checked) {
+        successors.retain(|state| !is_change(*state));
+    }
+}
+
 /// Drops the prepare state of a side refused less than [`REFUSED_SIDE_REST_S`] ago.
 pub(super) fn rest_refused_side(successors: &mut Vec<BehaviorState>, refused: Option<(Side, Stamp)>, stamp: Stamp) {
     if let Some((side, at)) = refused

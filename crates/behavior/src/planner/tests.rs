@@ -104,3 +104,41 @@ fn past_the_point_of_no_return_only_a_clearly_safer_turn_back_stops_a_lane_chang
     assert!(!carries_on(&with(0.3174, 0.0787), false, Some(&keep)));
     assert!(carries_on(&CostTerms::splat(0.0), false, Some(&keep)));
 }
+
+/// Highway-dense seed 787: a change given up 1.5 m from the line while moving towards it at
+/// 0.8 m/s overshot over the line while turning back, and was prepared and taken up again from
+/// there, straddling the line for 3.0 s. A prepared change does not start while the body straddles
+/// a line at speed; in the lane, or at walking speed, it does.
+#[test]
+fn a_prepared_change_waits_until_the_body_is_back_inside_its_lane() {
+    use super::frame::CheckedInput;
+    use super::states::{STRADDLE_HOLD_MIN_SPEED_MPS, hold_change_while_straddling};
+    use crate::config::PlannerConfig;
+    use common::messages::EgoState;
+    use common::time::Stamp;
+    let config = PlannerConfig::default();
+    let lanes = Lanes { count: 3, width_m: 4.0 };
+    let at = |speed_mps: f64, d_m: f64| CheckedInput {
+        stamp: Stamp::from_secs_f64(10.0),
+        lanes,
+        loop_length_m: None,
+        ego: EgoState { speed_mps, d_m, ..EgoState::default() },
+        ego_lane: 0,
+        speed_limit_mps: 22.35,
+        goal: None,
+        prediction_age_s: 0.0,
+        stale: false,
+    };
+    let held = |previous, speed_mps: f64, d_m: f64| {
+        let mut successors = successor_states(previous, 0, lanes, false);
+        hold_change_while_straddling(&mut successors, &config, &at(speed_mps, d_m), previous);
+        successors
+    };
+    // Lane 0's centre is at 2 m and its line at 4 m: a 2 m wide car straddles it beyond 3 m.
+    assert_eq!(held(PrepareLaneChangeRight, 13.0, 3.5), vec![KeepLane, PrepareLaneChangeRight]);
+    assert_eq!(held(PrepareLaneChangeRight, 13.0, 2.9), vec![KeepLane, PrepareLaneChangeRight, LaneChangeRight]);
+    let slow_mps = 0.5 * STRADDLE_HOLD_MIN_SPEED_MPS;
+    assert_eq!(held(PrepareLaneChangeRight, slow_mps, 3.5), vec![KeepLane, PrepareLaneChangeRight, LaneChangeRight]);
+    // A lane change under way is not held back (carrying it on is `carries_on`'s business).
+    assert_eq!(held(LaneChangeRight, 13.0, 3.5), vec![KeepLane, LaneChangeRight]);
+}
