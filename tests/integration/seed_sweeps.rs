@@ -307,19 +307,15 @@ fn regression_stopped_vehicle_seed_750_brakes_rather_than_swerves() {
     assert_seed_keeps_the_limits("stopped-vehicle", 750, 4400.0);
 }
 
-/// Known failure, stopped-vehicle seed 132 (stands 3.9 m behind the stopped car from 50 s): it
-/// comes to rest 7.3 m behind it at 41.8 s, and each pull-out it starts from there rolls on at
-/// 0.4-1.5 m/s without moving sideways: the start of a move along the distance leaves with zero
-/// slope and bend, so it still counts as at rest sideways, and a fresh pull-out from where the car
-/// stands replaced it at each cycle; every few cycles all of them failed (the jerk check, 1.2-1.7
-/// times the limit with the partners that roll fastest, after which the lateral is not tried
-/// again; then the fresh ones reach the stopped car), and a stop in the lane was taken. Carrying
-/// the pull-out on instead of restarting it was tried: it then fails the same jerk check every
-/// other cycle, and the car still rolls to 3.9 m, where no pull-out fits. Run with
-/// `cargo test -- --ignored` once a pull-out under way keeps a partner within the limits.
+/// Regression, stopped-vehicle seed 132 (stood 3.9 m behind the stopped car from 50 s): it came
+/// to rest 7.3 m behind it, and each pull-out it started rolled on without moving sideways. The
+/// partners that rolled fastest failed the jerk check where the move along the distance ends
+/// (`d'''(s) v^3`: 15 m/s^3 at 4.9 m/s), the pull-out was dropped after three of them, and a stop
+/// in the lane was taken; a fresh pull-out from where the car stood also replaced the one under
+/// way at each cycle (its start moves sideways too slowly to count as moving). A pull-out now rolls
+/// no faster than its move keeps the jerk limit at, and one under way carries on.
 #[test]
-#[ignore = "issue 18: pull-outs that roll on without moving sideways (see the doc comment)"]
-fn known_failure_stopped_vehicle_seed_132_pull_outs_roll_on_without_moving_sideways() {
+fn regression_stopped_vehicle_seed_132_pull_outs_keep_the_jerk_limit_and_carry_on() {
     assert_seed_keeps_the_limits("stopped-vehicle", 132, 4400.0);
 }
 

@@ -159,13 +159,14 @@ impl FrenetPlanner {
         if !failure.keeps_distance_within_limits(self.config.min_gap_m) {
             return;
         }
-        let cheapest = log
-            .keeping_distance
-            .iter()
-            .min_by(|a, b| self.base_cost(a.0).total_cmp(&self.base_cost(b.0)).then(a.0.cmp(&b.0)));
-        if let Some(&(index, failure)) = cheapest {
+        if let Some(&(index, failure)) = self.cheapest(&log.keeping_distance) {
             log.least_bad = Some((badness, index, failure));
         }
+    }
+
+    /// The cheapest of `failures` by [`Self::base_cost`], ties to the lower index.
+    pub(super) fn cheapest<'a>(&self, failures: &'a [(usize, Failure)]) -> Option<&'a (usize, Failure)> {
+        failures.iter().min_by(|a, b| self.base_cost(a.0).total_cmp(&self.base_cost(b.0)).then(a.0.cmp(&b.0)))
     }
 
     /// A pair's cost without the emergency profiles' surcharge (which only orders the checks).

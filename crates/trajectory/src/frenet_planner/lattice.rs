@@ -22,6 +22,9 @@ use common::frenet::{FrenetRoad, Lanes};
 const PULL_OUT_EXTRA_MPS: f64 = 2.0;
 /// ... or to these fractions of it (close behind a standing vehicle it must creep).
 const PULL_OUT_SPEED_FRACTIONS: [f64; 3] = [0.4, 0.7, 1.0];
+/// The share of the jerk limit a move along the distance may take at its pull-out's speed (the
+/// rest is the longitudinal jerk's and the road's).
+const DISTANCE_JERK_FRACTION: f64 = 0.8;
 /// The lengths of the lateral moves along the distance, as multiples of the shortest one whose
 /// quintic keeps [`DISTANCE_CURVATURE_FRACTION`] of the curvature limit.
 const DISTANCE_LENGTH_FACTORS: [f64; 3] = [1.0, 1.5, 2.25];
@@ -183,10 +186,12 @@ impl FrenetPlanner {
             self.push_laterals(lanes, goal, &setup);
             let speeds = speed_factors(road, &self.config, goal.start, &setup);
             let leaders = self.lane_leaders(lanes, goal, &setup);
-            let reference = self.reference_speed(goal, &setup, &leaders, speeds.factor);
+            let pull_out_mps = self.pull_out_mps(first_lateral);
+            let reference = self.reference_speed(goal, &setup, &leaders, speeds.factor, pull_out_mps);
             let follow_s_by_horizon = self.follow_positions(reference.constraining);
             let first_longitudinal = self.longitudinal.len();
-            self.push_speed_keeping(goal, &setup, &speeds, reference.speed_mps, &follow_s_by_horizon);
+            let reference_mps = reference.speed_mps;
+            self.push_speed_keeping(goal, &setup, &speeds, (reference_mps, pull_out_mps), &follow_s_by_horizon);
             self.push_following(goal, &speeds, &leaders, reference.speed_mps);
             // Braking is always offered in the start lane, and in the lane a lane change under
             // way is committed to: a car cut in on half-way through its change brakes while it
@@ -300,7 +305,12 @@ impl FrenetPlanner {
     /// Below the low speed, lateral moves along the distance travelled: the previous plan's
     /// (carried on), and quintics from the start state (converted to the distance: from rest
     /// sideways, or rolling at [`DISTANCE_FROM_MOTION_MPS`] or more) to each end over
-    /// [`DISTANCE_LENGTH_FACTORS`] of the shortest length the curvature limit allows.
+    /// [`DISTANCE_LENGTH_FACTORS`] of the shortest length the curvature limit allows. A pull-out
+    /// under way only carries on: its start moves sideways so slowly (a quintic along the
+    /// distance leaves with zero slope and bend) that it still counts as at rest sideways, and a
+    /// fresh pull-out from there, cheaper for its gentler start, replaced it at every cycle; the
+    /// car rolled on without moving sideways until no pull-out cleared the stopped vehicle
+    /// (stopped-vehicle seed 132 rolled from 7.3 m to 3.8 m behind it and stood there).
     fn push_distance_laterals(&mut self, start: FrenetState, setup: &LaneSetup) {
         let config = &self.config;
         let weights = &config.weights;
@@ -308,7 +318,10 @@ impl FrenetPlanner {
         let mut paths: Vec<DistancePath> = setup.continuation.into_iter().collect();
         let at_rest_sideways =
             start.d.velocity.abs() <= PULL_OUT_REST_MPS && start.d.acceleration.abs() <= PULL_OUT_REST_MPS2;
-        let from = if at_rest_sideways {
+        let carrying_on = setup.pulling_out && setup.continuation.is_some();
+        let from = if carrying_on {
+            None
+        } else if at_rest_sideways {
             Some(AxisState::new(start.d.position, 0.0, 0.0))
         } else if start.s.velocity >= DISTANCE_FROM_MOTION_MPS {
             let slope = start.d.velocity / start.s.velocity;
@@ -377,14 +390,47 @@ impl FrenetPlanner {
         leaders
     }
 
+    /// The speed a pull-out rolls at most at: the low speed plus [`PULL_OUT_EXTRA_MPS`], and no
+    /// faster than the lane's moves along the distance (from `first_lateral` on) keep
+    /// [`DISTANCE_JERK_FRACTION`] of the jerk limit at. Along the distance the lateral jerk is
+    /// `d'''(s) v^3`, largest where the move ends, when the car is fastest: a 4 m move over its
+    /// shortest 12 m ending at 4.9 m/s reached 15 m/s^3, every partner that rolled that fast
+    /// failed, the pull-out was dropped after three of them, and the car stopped in its lane
+    /// again, cycle after cycle, rolling on towards the stopped vehicle until no pull-out cleared
+    /// it (stopped-vehicle seed 132 stood 3.9 m behind it for the rest of the run).
+    fn pull_out_mps(&self, first_lateral: usize) -> f64 {
+        let config = &self.config;
+        let peak_third_derivative = self.lateral[first_lateral..]
+            .iter()
+            .filter_map(|candidate| match candidate.path {
+                LateralPath::Distance(path) => Some(path.polynomial),
+                LateralPath::Time(_) => None,
+            })
+            .map(|polynomial| {
+                let length_m = polynomial.duration_s;
+                [0.0, 0.5 * length_m, length_m].into_iter().map(|s_m| polynomial.jerk(s_m).abs()).fold(0.0, f64::max)
+            })
+            .fold(0.0, f64::max);
+        let jerk_mps3 = DISTANCE_JERK_FRACTION * config.limit_safety_factor * config.max_jerk_mps3;
+        let jerk_bound_mps = (jerk_mps3 / peak_third_derivative).cbrt();
+        let pull_out_mps = config.low_speed_mps + PULL_OUT_EXTRA_MPS;
+        if jerk_bound_mps.is_finite() { pull_out_mps.min(jerk_bound_mps) } else { pull_out_mps }
+    }
+
     /// The reference speed: the desired one, or a close leader's if slower; that leader's
     /// follow position then also prices the speed-keeping candidates' end positions.
-    fn reference_speed(&self, goal: &LatticeGoal, setup: &LaneSetup, leaders: &[Leader], factor: f64) -> Reference {
+    fn reference_speed(
+        &self,
+        goal: &LatticeGoal,
+        setup: &LaneSetup,
+        leaders: &[Leader],
+        factor: f64,
+        pull_out_mps: f64,
+    ) -> Reference {
         let config = &self.config;
         let desired_mps = goal.desired_mps;
         let s0 = goal.start.s.position;
-        let mut reference_mps =
-            if setup.pulling_out { desired_mps.max(config.low_speed_mps + PULL_OUT_EXTRA_MPS) } else { desired_mps };
+        let mut reference_mps = if setup.pulling_out { desired_mps.max(pull_out_mps) } else { desired_mps };
         let mut constraining: Option<Leader> = None;
         for leader in leaders {
             let (s_now, rate) = self.track_s_at(leader.track, 0.0);
@@ -431,7 +477,7 @@ impl FrenetPlanner {
         goal: &LatticeGoal,
         setup: &LaneSetup,
         speeds: &SpeedFactors,
-        reference_mps: f64,
+        (reference_mps, pull_out_mps): (f64, f64),
         follow_s_by_horizon: &[Option<f64>],
     ) {
         let config = &self.config;
@@ -444,7 +490,6 @@ impl FrenetPlanner {
         // reach it before the body is clear of it, and after three such failures the search
         // skipped the pull-out itself, so a car 11-16 m behind a stopped vehicle never left
         // (stopped-vehicle seeds 176, 183, 411).
-        let pull_out_mps = config.low_speed_mps + PULL_OUT_EXTRA_MPS;
         let end_speeds = config
             .speed_offsets_mps
             .iter()

@@ -110,7 +110,7 @@ impl FrenetPlanner {
         let best = if behind_standing {
             keeping.iter().max_by(|a, b| closest(&a.1).total_cmp(&closest(&b.1)).then(b.0.cmp(&a.0)))
         } else {
-            keeping.iter().min_by(|a, b| self.base_cost(a.0).total_cmp(&self.base_cost(b.0)).then(a.0.cmp(&b.0)))
+            self.cheapest(keeping)
         };
         let Some(&(index, failure)) = best else { return Some(swerve) };
         log.least_bad = Some((failure.badness(self.steps, self.config.min_gap_m), index, failure));

@@ -191,6 +191,25 @@ fn a_pull_out_from_seven_metres_behind_a_stopped_vehicle_leaves() {
     }
 }
 
+/// Regression (stopped-vehicle seed 132): standing 7.3 m behind a stopped vehicle with behavior
+/// asking for 4.7 m/s, the pull-out's partners rolled up to 5 m/s, and the lateral jerk where the
+/// shortest move along the distance ends (`d'''(s) v^3`) failed them all; the car stopped in its
+/// lane again cycle after cycle, crept on to 3.9 m and stood there. The pull-out rolls no faster
+/// than its move keeps the jerk limit at, and leaves.
+#[test]
+fn a_pull_out_rolls_no_faster_than_its_sideways_move_keeps_the_jerk_limit() {
+    for (state, lane) in [(BehaviorState::LaneChangeRight, 2), (BehaviorState::LaneChangeLeft, 0)] {
+        for speed_mps in [2.0, 4.7] {
+            let drive = drive((50.0, 6.0, 0.0), 14.0, |_| (decision(state, lane, speed_mps), vec![(7, 61.8, 1)]));
+            let name = format!("{state:?} at {speed_mps} m/s");
+            assert_within_limits(&name, &drive);
+            let lane_d_m = 4.0 * lane as f64 + 2.0;
+            assert!((drive.final_d_m - lane_d_m).abs() < 0.3, "{name}: in lane {lane}: d = {}", drive.final_d_m);
+            assert!(drive.final_s_m > 65.0, "{name}: past the stopped vehicle: s = {}", drive.final_s_m);
+        }
+    }
+}
+
 /// A car cannot move sideways at a standstill: no plan from rest moves the car sideways before it
 /// rolls (the Cartesian curvature is not measured below 0.5 m/s, and a sideways move is
 /// straight).
