@@ -148,10 +148,12 @@ fn regression_stopped_vehicle_seed_36_pull_out_keeps_the_lateral_motion() {
 }
 
 /// Regression, stopped-vehicle seed 99 (stood 2.4 m behind the stopped car for 550 s): every
-/// candidate failed the stationary gap it had already lost, and the least bad crept on.
+/// candidate failed the stationary gap it had already lost, and the least bad crept on. Seed 58
+/// (36 m/s^3, then the same creep) too.
 #[test]
-fn regression_stopped_vehicle_seed_99_does_not_creep_into_a_deadlock() {
+fn regression_stopped_vehicle_seeds_99_and_58_do_not_creep_into_a_deadlock() {
     assert_seed_keeps_the_limits("stopped-vehicle", 99, 4400.0);
+    assert_seed_keeps_the_limits("stopped-vehicle", 58, 4400.0);
 }
 
 /// Regression, cut-in seed 30 (339 m/s^3 at 49.66 s): a pull-out after the emergency stop at
@@ -176,8 +178,9 @@ fn regression_stopped_vehicle_seed_176_pulls_out_from_eleven_metres() {
 /// candidates turn back across the line. Braking is offered in the lane the change is committed
 /// to as well.
 #[test]
-fn regression_cut_in_seed_22_brakes_in_the_committed_lane() {
+fn regression_cut_in_seeds_22_and_23_brake_in_the_committed_lane() {
     assert_seed_keeps_the_limits("cut-in", 22, 4400.0);
+    assert_seed_keeps_the_limits("cut-in", 23, 4400.0);
 }
 
 /// Regression, cut-in seed 653 (4.1 s across the line): the estimate's noise flipped the ego's
@@ -187,6 +190,14 @@ fn regression_cut_in_seed_22_brakes_in_the_committed_lane() {
 #[test]
 fn regression_cut_in_seed_653_does_not_straddle_the_line() {
     assert_seed_keeps_the_limits("cut-in", 653, 4400.0);
+}
+
+/// Regression, highway-dense seed 106 (3.58 s across the line): past the point of no return a
+/// close leader that keep lane followed too turned the change back, and the next decision took it
+/// up again. Past that point only a risk that turning back clearly avoids stops a change.
+#[test]
+fn regression_highway_dense_seed_106_carries_a_change_on_past_the_point_of_no_return() {
+    assert_seed_keeps_the_limits("highway-dense", 106, 4400.0);
 }
 
 /// Regression, highway-dense seed 626 (3.8 s across the line): the change completed when the
