@@ -2,7 +2,9 @@
 //! longitudinal terms and the steering smoother) plus one bicycle integration, on seeded
 //! vehicle states around a circular plan; and the same on a rear-axle plan in reverse (a retimed
 //! forward-reverse-forward manoeuvre with two cusps: the direction-segment search, rear-wheel
-//! feedback and the signed bicycle), on seeded states along its reverse segment.
+//! feedback and the signed bicycle), on seeded states along its reverse segment (a fresh state:
+//! the segment found by a walk), and stepping along it in time order with the state carried (the
+//! previous step's segment as the hint, as in a run).
 
 use common::geometry::Pose2;
 use common::messages::{Trajectory, TrajectoryPoint};
@@ -112,5 +114,33 @@ fn bench_reverse_tracking(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_tracking, bench_reverse_tracking);
+/// Steps along the manoeuvre in time order, carrying the state (and with it the previous
+/// step's direction segment) as a run does.
+fn bench_tracking_along(c: &mut Criterion) {
+    let plan = manoeuvre();
+    let params = BicycleParams::default();
+    let reverse = ReverseParams::default();
+    let tracker =
+        PathTracker::for_rear_axle_plans(StanleyConfig::default(), RearWheelConfig::default(), params, reverse)
+            .expect("the defaults are valid");
+    let vehicles: Vec<(Stamp, BicycleState)> = plan
+        .points
+        .iter()
+        .map(|p| (p.stamp, BicycleState { rear_axle: p.pose(), speed_mps: p.speed_mps, steer_rad: 0.0 }))
+        .collect();
+    let mut i = 0;
+    let mut state = TrackingState::for_vehicle(&vehicles[0].1);
+    c.bench_function(&format!("trajectory/tracking/step_rear_axle_along/{}", plan.points.len()), |b| {
+        b.iter(|| {
+            i = (i + 1) % vehicles.len();
+            let (now, vehicle) = vehicles[i];
+            let input = TrackingInput { now, dt_s: 0.02, plan: black_box(&plan), vehicle: black_box(vehicle) };
+            let (output, next) = tracker.step(state, &input);
+            state = next;
+            black_box(output)
+        });
+    });
+}
+
+criterion_group!(benches, bench_tracking, bench_reverse_tracking, bench_tracking_along);
 criterion_main!(benches);

@@ -88,6 +88,28 @@ pub struct TrackingState {
     /// stamp). Unused on centre plans.
     #[serde(default)]
     pub reference_delay_s: f64,
+    /// Rear-axle plans: the direction segment of the previous step and the plan it was found on,
+    /// so that the next step on the same plan need not walk the segment again. Unused on centre
+    /// plans.
+    #[serde(default)]
+    pub segment_hint: Option<SegmentHint>,
+}
+
+/// A direction segment of a rear-axle plan: chords `first..end` (chord `i` runs from point `i` to
+/// `i + 1`) driven in `direction` (+1 forward, -1 reverse), on the plan stamped `plan_stamp` with
+/// `points` points.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SegmentHint {
+    /// The stamp of the plan the segment was found on.
+    pub plan_stamp: Stamp,
+    /// Its number of points.
+    pub points: usize,
+    /// The segment's first chord.
+    pub first: usize,
+    /// One past its last chord.
+    pub end: usize,
+    /// +1 forward, -1 in reverse.
+    pub direction: f64,
 }
 
 impl TrackingState {

@@ -68,7 +68,7 @@ mod segments;
 mod tests;
 
 pub use bicycle::{BicycleCommand, BicycleParams, BicycleState, ReverseParams, step_bicycle, step_bicycle_signed};
-pub use controller::{PathTracker, StanleyConfig, TrackingInput, TrackingOutput, TrackingState};
+pub use controller::{PathTracker, SegmentHint, StanleyConfig, TrackingInput, TrackingOutput, TrackingState};
 pub use path::{PathError, path_error};
 pub use rear_axle::{PlanFrame, RearWheelConfig};
 

@@ -35,7 +35,7 @@
 //!
 //! Read next: `segments.rs`.
 
-use super::controller::Longitudinal;
+use super::controller::{Longitudinal, SegmentHint};
 use super::segments::{Segment, preview_curvature_1pm, segment_at, segment_error};
 use super::{
     BicycleCommand, PathTracker, TrackingConfigError, TrackingInput, TrackingOutput, TrackingState, non_negative,
@@ -159,7 +159,12 @@ impl PathTracker {
         // before the plan's stamp (so a new plan, stamped now, starts without delay).
         let delay_s = delay_s.min(input.now.since(input.plan.stamp).as_secs_f64().max(0.0));
         let input = &TrackingInput { now: input.now + Duration::from_secs_f64(-delay_s), ..*input };
-        let segment = segment_at(&input.plan.points, input.now);
+        let plan = input.plan;
+        let hint = state
+            .segment_hint
+            .filter(|hint| hint.plan_stamp == plan.stamp && hint.points == plan.points.len())
+            .map(|hint| Segment { first: hint.first, end: hint.end, direction: hint.direction });
+        let segment = segment_at(&plan.points, input.now, hint);
         let (lateral, steer_target_rad) = match segment {
             Some(segment) => self.rear_wheel_steer(input, segment),
             None => (None, vehicle.steer_rad),
@@ -211,6 +216,13 @@ impl PathTracker {
             steer_command_rad: command.steer_rad,
             segment_direction: direction,
             reference_delay_s: if longitudinal.on_plan { delay_s + (1.0 - clock_rate) * dt_s } else { delay_s },
+            segment_hint: segment.map(|segment| SegmentHint {
+                plan_stamp: plan.stamp,
+                points: plan.points.len(),
+                first: segment.first,
+                end: segment.end,
+                direction: segment.direction,
+            }),
         };
         (output, next)
     }

@@ -45,7 +45,11 @@ pub(super) fn chord_direction(a: &TrajectoryPoint, b: &TrajectoryPoint) -> f64 {
 /// before the plan, the last after it). On a standstill (the pause at a cusp) it is the next
 /// segment, so the wheels turn towards it while the vehicle waits; at the plan's final
 /// standstill it is the last. `None` when the plan has fewer than two points or never moves.
-pub(super) fn segment_at(points: &[TrajectoryPoint], now: Stamp) -> Option<Segment> {
+///
+/// `hint`, a segment of the same plan found before (the previous step's), is returned when the
+/// moving chord lies on it, so that a step costs no walk over the whole segment: two sine-cosine
+/// pairs per chord of a plan of thousands of points made this walk half of a maze run's time.
+pub(super) fn segment_at(points: &[TrajectoryPoint], now: Stamp, hint: Option<Segment>) -> Option<Segment> {
     let chords = points.len().checked_sub(1).filter(|&n| n > 0)?;
     let direction_of = |chord: usize| chord_direction(&points[chord], &points[chord + 1]);
     let reference = points.partition_point(|p| p.stamp < now).saturating_sub(1).min(chords - 1);
@@ -53,6 +57,15 @@ pub(super) fn segment_at(points: &[TrajectoryPoint], now: Stamp) -> Option<Segme
         .find(|&chord| direction_of(chord) != 0.0)
         .or_else(|| (0..reference).rev().find(|&chord| direction_of(chord) != 0.0))?;
     let direction = direction_of(moving);
+    if let Some(hint) = hint
+        && hint.direction == direction
+        && (hint.first..hint.end).contains(&moving)
+        && hint.end <= chords
+        && (hint.first == 0 || direction_of(hint.first - 1) == -direction)
+        && (hint.end == chords || direction_of(hint.end) == -direction)
+    {
+        return Some(hint);
+    }
     let mut first = moving;
     while first > 0 && direction_of(first - 1) != -direction {
         first -= 1;

@@ -143,3 +143,43 @@ fn outside_the_plan_the_command_brakes() {
         PathTracker::new(StanleyConfig::default(), BicycleParams { max_steer_rad: 1.6, ..Default::default() }).is_err()
     );
 }
+
+/// The previous step's segment as a hint never changes which segment a step finds: on a plan
+/// with two cusps (forward, a pause, reverse, a pause, forward), for every reference time and
+/// every hint found at any other time (and a hint whose ends are not cusps), the hinted search
+/// equals the full walk.
+#[test]
+fn a_segment_hint_never_changes_the_segment_found() {
+    use super::segments::{Segment, segment_at};
+    let start = Stamp::from_secs_f64(1.0);
+    let mut points = Vec::new();
+    let mut x_m = 0.0;
+    // (chords, metres per chord): 40 forward, 10 standing, 30 reverse, 10 standing, 40 forward.
+    for (chords, step_m) in [(40, 0.05), (10, 0.0), (30, -0.05), (10, 0.0), (40, 0.05)] {
+        for _ in 0..chords {
+            points.push(TrajectoryPoint {
+                stamp: start + Duration::from_secs_f64(DT_S * points.len() as f64),
+                x_m,
+                y_m: 0.0,
+                heading_rad: 0.0,
+                speed_mps: step_m / DT_S,
+                accel_mps2: 0.0,
+                curvature_1pm: 0.0,
+            });
+            x_m += step_m;
+        }
+    }
+    let last = *points.last().unwrap();
+    points.push(TrajectoryPoint { stamp: last.stamp + Duration::from_secs_f64(DT_S), x_m, ..last });
+    let at = |k: usize| start + Duration::from_secs_f64(DT_S * k as f64 + 0.001);
+    let hints: Vec<Segment> = (0..points.len())
+        .filter_map(|k| segment_at(&points, at(k), None))
+        .chain([Segment { first: 5, end: 20, direction: 1.0 }, Segment { first: 45, end: 60, direction: -1.0 }])
+        .collect();
+    for k in 0..points.len() + 5 {
+        let walked = segment_at(&points, at(k), None);
+        for hint in &hints {
+            assert_eq!(segment_at(&points, at(k), Some(*hint)), walked, "reference {k}, hint {hint:?}");
+        }
+    }
+}
