@@ -149,7 +149,7 @@ fn regression_stopped_vehicle_seed_36_pull_out_keeps_the_lateral_motion() {
 
 /// Regression, stopped-vehicle seed 99 (stood 2.4 m behind the stopped car for 550 s): every
 /// candidate failed the stationary gap it had already lost, and the least bad crept on. Seed 58
-/// (36 m/s^3, then the same creep) too.
+/// (36 m/s^3 in the list) later stood behind it after the same creep.
 #[test]
 fn regression_stopped_vehicle_seeds_99_and_58_do_not_creep_into_a_deadlock() {
     assert_seed_keeps_the_limits("stopped-vehicle", 99, 4400.0);
