@@ -75,4 +75,13 @@ mod tests {
         }
         assert_eq!(jammed.deadlock(), None);
     }
+
+    #[test]
+    fn a_deadlock_fails_the_run_and_says_when() {
+        let mut report = crate::report::Report::new("stopped-vehicle", 132);
+        assert_eq!(report.task_failure(), None);
+        report.deadlock = Some(DeadlockReport { from_s: 103.5, standing_s: 211.5 });
+        let failure = report.task_failure().expect("a deadlock is a task failure");
+        assert!(failure.contains("deadlock") && failure.contains("211.5 s from 103.5 s"), "{failure}");
+    }
 }
