@@ -80,13 +80,16 @@ fn manoeuvre() -> Trajectory {
     retime(&HybridPath { poses, length_m: 18.0, cost: 18.0 }, Stamp::ZERO, profile, 0.02)
 }
 
+/// The rear-axle tracker with the default configurations.
+fn rear_axle_tracker() -> PathTracker {
+    let (params, reverse) = (BicycleParams::default(), ReverseParams::default());
+    PathTracker::for_rear_axle_plans(StanleyConfig::default(), RearWheelConfig::default(), params, reverse)
+        .expect("the defaults are valid")
+}
+
 fn bench_reverse_tracking(c: &mut Criterion) {
     let plan = manoeuvre();
-    let params = BicycleParams::default();
-    let reverse = ReverseParams::default();
-    let tracker =
-        PathTracker::for_rear_axle_plans(StanleyConfig::default(), RearWheelConfig::default(), params, reverse)
-            .expect("the defaults are valid");
+    let tracker = rear_axle_tracker();
     // The reference points of the reverse segment, perturbed.
     let reversing: Vec<_> = plan.points.iter().filter(|p| p.speed_mps < -0.1).collect();
     let mut rng = ChaCha8Rng::seed_from_u64(6);
@@ -118,11 +121,7 @@ fn bench_reverse_tracking(c: &mut Criterion) {
 /// step's direction segment) as a run does.
 fn bench_tracking_along(c: &mut Criterion) {
     let plan = manoeuvre();
-    let params = BicycleParams::default();
-    let reverse = ReverseParams::default();
-    let tracker =
-        PathTracker::for_rear_axle_plans(StanleyConfig::default(), RearWheelConfig::default(), params, reverse)
-            .expect("the defaults are valid");
+    let tracker = rear_axle_tracker();
     let vehicles: Vec<(Stamp, BicycleState)> = plan
         .points
         .iter()
