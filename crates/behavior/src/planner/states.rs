@@ -232,7 +232,7 @@ pub(super) const STRADDLE_HOLD_MIN_SPEED_MPS: f64 = 5.0;
 /// Drops a prepare state's lane change while the body is not inside its lane ([`settled`]) at
 /// speed ([`STRADDLE_HOLD_MIN_SPEED_MPS`]): after a change given up near the line, the turn back
 /// overshoots over it, and taking the change up again from there added a second move to the
-/// first, straddling the line for 3.0 s (highway-dense seed 787: given up at 2.5 m from the lane
+/// first, straddling the line for 3.0 s (highway-dense seed 787: given up 1.5 m from the line
 /// centre and 0.8 m/s sideways, the body crossed the line while turning back, and the change was
 /// prepared and taken up 1 s later) and 3.8 s (stale-prediction seed 83). The car comes back
 /// into its lane first, then changes as a new move.

@@ -310,7 +310,7 @@ impl FrenetPlanner {
     /// distance leaves with zero slope and bend) that it still counts as at rest sideways, and a
     /// fresh pull-out from there, cheaper for its gentler start, replaced it at every cycle; the
     /// car rolled on without moving sideways until no pull-out cleared the stopped vehicle
-    /// (stopped-vehicle seed 132 rolled from 7.3 m to 3.8 m behind it and stood there).
+    /// (stopped-vehicle seed 132 rolled from 7.3 m to 3.9 m behind it and stood there).
     fn push_distance_laterals(&mut self, start: FrenetState, setup: &LaneSetup) {
         let config = &self.config;
         let weights = &config.weights;
