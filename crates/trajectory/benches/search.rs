@@ -82,6 +82,7 @@ fn hybrid_astar(c: &mut Criterion) {
     hybrid(c, "parking", &scenarios::parking_lot());
     hybrid(c, "parallel_parking", &scenarios::parallel_parking());
     hybrid(c, "maze", &scenarios::example_maze());
+    hybrid(c, "blocked_street", &scenarios::blocked_street());
 }
 
 criterion_group!(benches, grid_search, hybrid_astar);

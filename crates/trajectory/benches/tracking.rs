@@ -77,7 +77,7 @@ fn manoeuvre() -> Trajectory {
         }
     }
     let profile = SpeedProfile { speed_mps: 1.5, accel_mps2: 0.5, switch_pause_s: 0.5 };
-    retime(&HybridPath { poses, length_m: 18.0, cost: 18.0 }, Stamp::ZERO, profile, 0.02)
+    retime(&HybridPath { poses, length_m: 18.0, cost: 18.0, escape_poses: 0 }, Stamp::ZERO, profile, 0.02)
 }
 
 /// The rear-axle tracker with the default configurations.

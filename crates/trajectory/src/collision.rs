@@ -166,6 +166,8 @@ pub struct CollisionChecker {
     disk_offsets_m: Vec<f64>,
     /// Radius of each covering disk, metres.
     disk_radius_m: f64,
+    /// The footprint's circumradius, metres (kept: it is asked for on every check).
+    circumradius_m: f64,
     /// Cap on the stored clearances once [`CollisionChecker::update_cells`] has run (infinite
     /// before): above the largest radius the fast tests compare with, so answers do not change,
     /// and it bounds how far a changed cell reaches.
@@ -204,6 +206,7 @@ impl CollisionChecker {
             clearance_m,
             disk_offsets_m,
             disk_radius_m,
+            circumradius_m: footprint.circumradius_m(),
             clearance_cap_m: f32::INFINITY,
         }
     }
@@ -296,21 +299,25 @@ impl CollisionChecker {
         if !pose.is_finite() {
             return false;
         }
-        let footprint = self.footprint.at(pose);
-        let radius = self.footprint.circumradius_m();
-        let center = (footprint.center - self.origin) / self.cell_size_m;
+        // One sine and cosine for the whole check: the footprint's centre and corners are those
+        // of `self.footprint.at(pose)`, computed the same way.
+        let (sin, cos) = pose.heading_rad.sin_cos();
+        let direction = Vec2::new(cos, sin);
+        let position = pose.position();
+        let footprint = self.footprint;
+        let center_m = position + direction * (0.5 * (footprint.front_m - footprint.rear_m));
+        let radius = self.circumradius_m;
+        let center = (center_m - self.origin) / self.cell_size_m;
         let radius_cells = radius / self.cell_size_m;
         let inside = center.x - radius_cells > 0.0
             && center.y - radius_cells > 0.0
             && center.x + radius_cells < self.columns as f64
             && center.y + radius_cells < self.rows as f64;
         if inside {
-            if self.clearance_m(footprint.center) > radius {
+            if self.clearance_m(center_m) > radius {
                 return true;
             }
             // The covering disks lie inside the circumscribed circle, hence inside the grid.
-            let direction = pose.direction();
-            let position = pose.position();
             if self
                 .disk_offsets_m
                 .iter()
@@ -319,12 +326,22 @@ impl CollisionChecker {
                 return true;
             }
         }
-        self.is_free_exact(&footprint)
+        let along = direction * (0.5 * (footprint.front_m + footprint.rear_m));
+        let across = Vec2::new(-sin, cos) * (0.5 * footprint.width_m);
+        self.is_free_exact([
+            center_m + along + across,
+            center_m - along + across,
+            center_m - along - across,
+            center_m + along - across,
+        ])
     }
 
-    /// The exact scan-conversion test for one rectangle.
-    fn is_free_exact(&self, footprint: &OrientedBox) -> bool {
-        let corners = footprint.corners().map(|c| (c - self.origin) / self.cell_size_m);
+    /// The exact scan-conversion test for one rectangle: per row of cells the rectangle's
+    /// x-extent over the row's band (its edges at the band's two levels and its corners inside
+    /// the band), then one prefix-sum lookup for the cells in that extent. Each level between two
+    /// rows is intersected once and shared by both bands.
+    fn is_free_exact(&self, corners_m: [Vec2; 4]) -> bool {
+        let corners = corners_m.map(|c| (c - self.origin) / self.cell_size_m);
         let (mut min, mut max) = (corners[0], corners[0]);
         for c in &corners[1..] {
             min = min.min(*c);
@@ -333,29 +350,45 @@ impl CollisionChecker {
         if !(min.x >= 0.0 && min.y >= 0.0 && max.x < self.columns as f64 && max.y < self.rows as f64) {
             return false;
         }
+        // The non-horizontal edges: start, run and rise, and the rise's span.
+        let mut edges = [(Vec2::ZERO, 0.0, 0.0, 0.0, 0.0); 4];
+        let mut edge_count = 0;
+        for (i, a) in corners.iter().enumerate() {
+            let b = corners[(i + 1) % 4];
+            let (lo, hi) = if a.y < b.y { (a.y, b.y) } else { (b.y, a.y) };
+            if hi > lo {
+                edges[edge_count] = (*a, b.x - a.x, b.y - a.y, lo, hi);
+                edge_count += 1;
+            }
+        }
+        let edges = &edges[..edge_count];
+        // The x-extent of the rectangle's boundary on the line y = level.
+        let extent_at = |level: f64| {
+            let (mut x_low, mut x_high) = (f64::INFINITY, f64::NEG_INFINITY);
+            for &(a, run, rise, lo, hi) in edges {
+                if level >= lo && level <= hi {
+                    let x = a.x + (level - a.y) * run / rise;
+                    x_low = x_low.min(x);
+                    x_high = x_high.max(x);
+                }
+            }
+            (x_low, x_high)
+        };
         let first_row = min.y as usize;
         let last_row = max.y as usize;
+        let mut below = extent_at(min.y);
         for row in first_row..=last_row {
             let band_low = (row as f64).max(min.y);
             let band_high = ((row + 1) as f64).min(max.y);
-            let (mut x_low, mut x_high) = (f64::INFINITY, f64::NEG_INFINITY);
-            for (i, a) in corners.iter().enumerate() {
-                if a.y >= band_low && a.y <= band_high {
-                    x_low = x_low.min(a.x);
-                    x_high = x_high.max(a.x);
-                }
-                let b = corners[(i + 1) % 4];
-                let (lo, hi) = if a.y < b.y { (a.y, b.y) } else { (b.y, a.y) };
-                if hi > lo {
-                    for level in [band_low, band_high] {
-                        if level >= lo && level <= hi {
-                            let x = a.x + (level - a.y) * (b.x - a.x) / (b.y - a.y);
-                            x_low = x_low.min(x);
-                            x_high = x_high.max(x);
-                        }
-                    }
+            let above = extent_at(band_high);
+            let (mut x_low, mut x_high) = (below.0.min(above.0), below.1.max(above.1));
+            for c in &corners {
+                if c.y >= band_low && c.y <= band_high {
+                    x_low = x_low.min(c.x);
+                    x_high = x_high.max(c.x);
                 }
             }
+            below = above;
             if x_low > x_high {
                 continue;
             }

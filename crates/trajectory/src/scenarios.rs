@@ -21,5 +21,6 @@ mod fixtures;
 pub use discovery::{DiscoveryScenario, Scanner, discovery_boxes, discovery_maze};
 #[cfg(feature = "fixtures")]
 pub use fixtures::{
-    Scenario, example_maze, maze, parallel_parking, parking_lot, reference_demo, tiny_vehicle, tiny_vehicle_config,
+    Scenario, blocked_street, example_maze, maze, parallel_parking, parking_lot, reference_demo, tiny_vehicle,
+    tiny_vehicle_config,
 };

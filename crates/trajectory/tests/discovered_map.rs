@@ -275,7 +275,9 @@ fn newly_seen_obstacles_block_the_path_and_costs_compare_with_the_heuristic() {
     let wall: Vec<_> = (0..30).map(|row| (30, row, CellState::Occupied)).collect();
     let update = planner.update_cells(&wall).unwrap();
     assert_eq!((update.changed_cells, update.occupancy_changed_cells), (30, 30));
-    assert_eq!(update.heuristic_changed_cells, 30);
+    // The heuristic also blocks the cells within the footprint's 1 m rear-axle clearance of the
+    // wall (two cells either side), where no collision-free pose has its rear axle: 5 x 30.
+    assert_eq!(update.heuristic_changed_cells, 150);
     assert!(!planner.is_path_free(&path));
     assert_eq!(planner.path_cost(&path, 0), None);
     assert_eq!(planner.heuristic_m(&start), Some(f64::INFINITY));
@@ -360,4 +362,33 @@ proptest! {
             prop_assert_eq!(planner.plan(&start, &goal).unwrap(), fresh.plan(&start, &goal).unwrap());
         }
     }
+}
+
+#[test]
+fn a_start_inside_the_slack_is_led_out_and_one_beyond_it_is_refused() {
+    // A wall along the bottom (y in [1.0, 1.25)); the car's right side reaches 1.15 m, 0.1 m into it.
+    let mut grid = OccupancyGrid::new_free(80, 40, 0.25, Vec2::ZERO).unwrap();
+    for column in 0..80 {
+        grid.set_occupied(column, 4, true);
+    }
+    let start = Pose2::new(4.0, 2.15, 0.0);
+    let goal = Goal::pose(Pose2::new(15.0, 5.0, 0.0));
+    let strict = HybridAStarConfig { step_m: 1.0, sample_step_m: 0.25, ..HybridAStarConfig::default() };
+    let mut refusing = HybridAStar::new(strict, grid.clone()).unwrap();
+    assert_eq!(refusing.plan(&start, &goal), Err(HybridAStarError::StartInCollision(4.0, 2.15)));
+    let mut planner = HybridAStar::new(HybridAStarConfig { start_slack_m: 0.25, ..strict }, grid).unwrap();
+    let path = planner.plan(&start, &goal).unwrap().path.expect("led out of the wall");
+    assert!(path.escape_poses >= 1, "the start itself overlaps");
+    assert!(path.escape_poses < path.poses.len());
+    assert!(!planner.checker().is_free(&path.poses[0].pose));
+    assert!(path.poses[path.escape_poses..].iter().all(|p| planner.checker().is_free(&p.pose)));
+    assert!(planner.is_path_free(&path), "the escape is held to the shrunk footprint");
+    assert!(planner.path_cost(&path, 0).is_some());
+    assert!(path.poses.last().unwrap().pose.position().distance(goal.position) < 1e-6);
+    // 0.4 m into the wall is beyond the 0.25 m slack.
+    let deeper = Pose2::new(4.0, 1.85, 0.0);
+    assert_eq!(planner.plan(&deeper, &goal), Err(HybridAStarError::StartInCollision(4.0, 1.85)));
+    // A slack that leaves no footprint is a configuration error.
+    let bad = HybridAStarConfig { start_slack_m: 1.0, ..strict };
+    assert!(matches!(bad.validate(), Err(HybridAStarError::InvalidConfig(_))));
 }

@@ -90,6 +90,15 @@ fn parallel_parking_is_solved_with_reverse() {
 }
 
 #[test]
+fn a_blocked_street_is_left_by_turning_round_in_it() {
+    let scenario = scenarios::blocked_street();
+    let path = solve(&scenario);
+    assert!(path.direction_switches() >= 1, "the street is too narrow to turn in one go");
+    // Round the building: far longer than the 24 m straight through the block.
+    assert!(path.length_m > 90.0, "{} m", path.length_m);
+}
+
+#[test]
 fn example_maze_is_solved_by_the_tiny_vehicle() {
     solve(&scenarios::example_maze());
 }

@@ -75,7 +75,7 @@ fn arc_path(start: Pose2, arcs: &[(bool, f64, f64)], step_m: f64) -> HybridPath 
         }
     }
     let length_m = arcs.iter().map(|a| a.2).sum();
-    HybridPath { poses, length_m, cost: length_m }
+    HybridPath { poses, length_m, cost: length_m, escape_poses: 0 }
 }
 
 fn arcs() -> impl Strategy<Value = Vec<(bool, f64, f64)>> {

@@ -46,7 +46,7 @@ fn arc_plan(start: Pose2, arcs: &[(bool, f64, f64)]) -> Trajectory {
         }
     }
     let length_m = arcs.iter().map(|a| a.2).sum();
-    retime(&HybridPath { poses, length_m, cost: length_m }, Stamp::ZERO, PROFILE, DT_S)
+    retime(&HybridPath { poses, length_m, cost: length_m, escape_poses: 0 }, Stamp::ZERO, PROFILE, DT_S)
 }
 
 /// Drives `plan` for its duration plus `extra_s` from `vehicle`, calling `each` on every step's

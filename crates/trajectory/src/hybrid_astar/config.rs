@@ -107,7 +107,7 @@ pub struct HybridAStarConfig {
     /// Weight on the heuristic (1 keeps it admissible for the distance part; larger is greedier
     /// and faster).
     pub heuristic_weight: f64,
-    /// Analytic expansion is tried on every popped node whose holonomic distance to the goal is
+    /// Analytic expansion is tried on every popped node whose holonomic heuristic to the goal is
     /// below this, and on every `ceil(distance / analytic_range_m)`-th popped node beyond, metres.
     pub analytic_range_m: f64,
     /// How many of the cheapest analytic candidates are collision-checked per attempt.
@@ -124,6 +124,15 @@ pub struct HybridAStarConfig {
     /// every pose, while collisions are still checked on the fine grid.
     #[serde(default)]
     pub state_cell_m: Option<f64>,
+    /// A start pose whose footprint overlaps an obstacle, but is free once shrunk by this much on
+    /// every side, metres, is planned from rather than refused: the moves out of it are checked
+    /// with the shrunk footprint until a pose is free with the whole one (within about a car
+    /// length), and the path says how many of its poses that took
+    /// ([`HybridPath::escape_poses`](super::HybridPath::escape_poses)). 0 (the default) refuses
+    /// every overlapping start. Meant for a footprint planned with a safety margin, with the
+    /// margin as the slack: a car that drifted into its margin can still be led out of it.
+    #[serde(default)]
+    pub start_slack_m: f64,
 }
 
 impl Default for HybridAStarConfig {
@@ -146,6 +155,7 @@ impl Default for HybridAStarConfig {
             max_expansions: 200_000,
             unknown_cells: UnknownCells::Blocked,
             state_cell_m: None,
+            start_slack_m: 0.0,
         }
     }
 }
@@ -194,6 +204,9 @@ impl HybridAStarConfig {
         }
         if !positive(self.analytic_range_m) || self.analytic_candidates == 0 {
             return bad("analytic_range_m must be positive and analytic_candidates at least 1");
+        }
+        if !(non_negative(self.start_slack_m) && 2.0 * self.start_slack_m < v.width_m.min(v.length_m)) {
+            return bad("start_slack_m must be finite, >= 0 and less than half the width and the length");
         }
         if self.state_cell_m.is_some_and(|cell_m| !positive(cell_m)) {
             return bad("state_cell_m must be positive and finite");

@@ -42,7 +42,8 @@ pub struct GridUpdate {
     pub changed_cells: usize,
     /// Cells whose collision occupancy flipped (the collision tables were updated around them).
     pub occupancy_changed_cells: usize,
-    /// Cells whose holonomic cost factor changed (their repair is queued for the next plan;
+    /// Cells whose holonomic cost factor changed, the cells near a flipped one whose blocking
+    /// for the heuristic changed with it included (see `heuristic.rs`; their repair is queued for the next plan;
     /// [`HybridAStar::last_heuristic_repairs`] then says how many cells it expanded).
     pub heuristic_changed_cells: usize,
 }
@@ -99,7 +100,7 @@ impl HybridAStar {
         let unknown = self.config.unknown_cells;
         let mut update = GridUpdate::default();
         let mut flipped = Vec::new();
-        let mut cost_changes = Vec::new();
+        let mut touched = Vec::new();
         for &(column, row, state) in changes {
             let index = self.grid.index(column, row);
             let old = self.states[index];
@@ -113,10 +114,14 @@ impl HybridAStar {
             let blocked = blocks(state, unknown);
             if blocked != self.grid.is_occupied(column, row) {
                 self.grid.set_occupied(column, row, blocked);
+                self.inflation.set(column, row, blocked, |i| touched.push(i));
                 flipped.push((column, row));
             }
-            cost_changes.push(((column, row), self.cost_factor(index)));
+            touched.push(index);
         }
+        let columns = self.grid.columns();
+        let cost_changes: Vec<_> =
+            touched.iter().map(|&i| ((i % columns, i / columns), self.heuristic_factor(i))).collect();
         flipped.sort_unstable();
         flipped.dedup();
         update.occupancy_changed_cells = flipped.len();
@@ -153,7 +158,13 @@ impl HybridAStar {
     /// unknown cells blocked or not as configured): false once newly seen cells block it.
     #[must_use]
     pub fn is_path_free(&self, path: &HybridPath) -> bool {
-        path.poses.iter().all(|p| self.checker.is_free(&p.pose))
+        path.poses.iter().enumerate().all(|(index, p)| self.is_free_on(path, index, &p.pose))
+    }
+
+    /// The check a path's pose `index` is held to: within the start slack for its escape poses,
+    /// the whole footprint for the rest.
+    fn is_free_on(&self, path: &HybridPath, index: usize, pose: &Pose2) -> bool {
+        self.checker.is_free(pose) || (index < path.escape_poses && self.is_free_within_slack(pose))
     }
 
     /// The cost on the current map of driving `path` from pose `from_index` on, in the search's
@@ -172,7 +183,7 @@ impl HybridAStar {
             return None;
         }
         let poses = &path.poses[from_index..];
-        if !poses.iter().all(|p| self.checker.is_free(&p.pose)) {
+        if !poses.iter().enumerate().all(|(i, p)| self.is_free_on(path, from_index + i, &p.pose)) {
             return None;
         }
         let c = &self.config;

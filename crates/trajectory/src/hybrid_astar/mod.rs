@@ -8,8 +8,11 @@
 //!   analytic expansion ([`crate::collision`]).
 //! - Heuristic: the maximum of the obstacle-free Reeds-Shepp (or Dubins, without reverse) length
 //!   and the holonomic-with-obstacles distance from an 8-connected Dijkstra from the goal cell
-//!   ([`crate::grid_search::IncrementalField`], equal to `distance_field` on a known grid),
-//!   which is cached per goal cell, reused across plans and repaired when cells change. The non-holonomic part is evaluated
+//!   ([`crate::grid_search::IncrementalField`]), which is cached per goal cell, reused across
+//!   plans and repaired when cells change. The holonomic field blocks the cells within the
+//!   footprint's rear-axle clearance of an obstacle (no collision-free pose has its rear axle
+//!   there, so this removes no path) and adds the least cost of turning the heading onto the
+//!   field's descent (`heuristic.rs`). The non-holonomic part is evaluated
 //!   lazily: nodes are queued with the cheap holonomic value and re-queued once when popped if
 //!   the full value is larger.
 //! - Analytic expansion: a collision-free Reeds-Shepp (or Dubins) connection to the goal is tried
@@ -30,12 +33,14 @@
 //! Files: `config.rs` ([`VehicleConfig`], [`HybridAStarConfig`] and their validation, and
 //! [`HybridAStarError`]); `path.rs` (the request and result types: [`Goal`], [`HybridPath`],
 //! [`HybridPlan`], and [`is_single_primitive`]); `planner.rs` ([`HybridAStar`]: the heuristics,
-//! the analytic expansion and the search); `discovered.rs` (the tri-state map, cell updates,
+//! the analytic expansion and the search); `heuristic.rs` (the holonomic heuristic's blocked
+//! cells and turning cost); `discovered.rs` (the tri-state map, cell updates,
 //! [`HybridAStar::is_path_free`] and [`HybridAStar::path_cost`] for replanning); `retime.rs` ([`retime()`], [`SpeedProfile`]: the
 //! parking retiming the pipeline drives with).
 
 mod config;
 mod discovered;
+mod heuristic;
 mod path;
 mod planner;
 mod retime;

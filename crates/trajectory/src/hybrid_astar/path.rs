@@ -78,6 +78,11 @@ pub struct HybridPath {
     pub length_m: f64,
     /// Search cost of the path (distance plus penalties).
     pub cost: f64,
+    /// How many leading poses were planned with the footprint shrunk by
+    /// [`HybridAStarConfig::start_slack_m`](super::HybridAStarConfig::start_slack_m): the way out
+    /// of a start that overlapped an obstacle by less than the slack (0 for a free start).
+    #[serde(default)]
+    pub escape_poses: usize,
 }
 
 impl HybridPath {

@@ -3,8 +3,9 @@
 //!
 //! Read next: [`crate::collision`] and [`crate::reeds_shepp`].
 
+use super::heuristic::{Inflation, turn_extra_m};
 use super::{Direction, Goal, HybridAStarConfig, HybridAStarError, HybridPath, HybridPlan, PathPose};
-use crate::collision::CollisionChecker;
+use crate::collision::{CollisionChecker, Footprint, footprint_collides};
 use crate::grid_search::{Cell, IncrementalField};
 use crate::reeds_shepp::CurvePath;
 use crate::{dubins, reeds_shepp};
@@ -50,6 +51,9 @@ struct Node {
     steer_rad: f64,
     direction: Option<Direction>,
     key: u64,
+    /// True while the pose overlaps an obstacle within the start slack (the way out of a start
+    /// that did, see [`HybridAStarConfig::start_slack_m`]).
+    escaping: bool,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -87,7 +91,14 @@ struct OpenSet {
 }
 
 impl OpenSet {
-    fn new(start: Pose2, start_h: f64, start_key: u64, weight: f64, direction: Option<Direction>) -> Self {
+    fn new(
+        start: Pose2,
+        start_h: f64,
+        start_key: u64,
+        weight: f64,
+        direction: Option<Direction>,
+        escaping: bool,
+    ) -> Self {
         let nodes = vec![Node {
             pose: start,
             g: 0.0,
@@ -97,6 +108,7 @@ impl OpenSet {
             steer_rad: 0.0,
             direction,
             key: start_key,
+            escaping,
         }];
         let mut slots: HashMap<u64, Slot, BuildHasherDefault<KeyHasher>> = HashMap::default();
         slots.insert(start_key, Slot { g: 0.0, node: 0, closed: false });
@@ -155,6 +167,9 @@ pub struct HybridAStar {
     pub(super) unknown_count: usize,
     /// Cells the holonomic field's deferred repair expanded during the last plan.
     pub(super) last_heuristic_repairs: usize,
+    /// The cells no collision-free pose has its rear axle in (within the footprint's rear-axle
+    /// clearance of an occupied cell), blocked for the heuristic (see `heuristic.rs`).
+    pub(super) inflation: Inflation,
 }
 
 impl HybridAStar {
@@ -174,6 +189,7 @@ impl HybridAStar {
         let max = config.vehicle.max_steer_rad;
         let steer_angles_rad = (0..n).map(|i| -max + 2.0 * max * i as f64 / (n - 1) as f64).collect();
         let states = grid.cells().iter().map(|&o| if o { CellState::Occupied } else { CellState::Free }).collect();
+        let inflation = Inflation::new(&grid, config.vehicle.footprint().reference_clearance_m());
         Ok(Self {
             config,
             grid,
@@ -183,6 +199,7 @@ impl HybridAStar {
             states,
             unknown_count: 0,
             last_heuristic_repairs: 0,
+            inflation,
         })
     }
 
@@ -220,11 +237,11 @@ impl HybridAStar {
             let center = self.grid.cell_center(goal_cell.0, goal_cell.1);
             HybridAStarError::GoalInCollision(center.x, center.y)
         };
-        if self.cost_factor(goal_cell.1 * self.grid.columns() + goal_cell.0).is_infinite() {
+        if self.heuristic_factor(goal_cell.1 * self.grid.columns() + goal_cell.0).is_infinite() {
             return Err(blocked());
         }
         if self.holonomic.as_ref().is_none_or(|field| field.goal() != goal_cell) {
-            let costs: Vec<f64> = (0..self.states.len()).map(|index| self.cost_factor(index)).collect();
+            let costs: Vec<f64> = (0..self.states.len()).map(|index| self.heuristic_factor(index)).collect();
             let (columns, rows) = (self.grid.columns(), self.grid.rows());
             let field = IncrementalField::new(columns, rows, &costs, goal_cell, self.grid.cell_size_m())
                 .map_err(|_| blocked())?;
@@ -241,6 +258,12 @@ impl HybridAStar {
             CellState::Occupied => f64::INFINITY,
             CellState::Unknown => self.config.unknown_cells.cost_factor(),
         }
+    }
+
+    /// The holonomic heuristic's cost factor of a cell: [`Self::cost_factor`], or infinity where
+    /// no collision-free pose has its rear axle (see `heuristic.rs`).
+    pub(super) fn heuristic_factor(&self, index: usize) -> f64 {
+        if self.inflation.is_inflated(index) { f64::INFINITY } else { self.cost_factor(index) }
     }
 
     /// The extra cost per metre (before the reverse penalty) of driving over an unknown cell,
@@ -385,7 +408,7 @@ impl HybridAStar {
         let Some(goal_cell) = self.grid.cell_of(goal.position) else {
             return Err(HybridAStarError::GoalOutside(goal.position.x, goal.position.y));
         };
-        if !self.checker.is_free(start) {
+        if !self.checker.is_free(start) && !self.is_free_within_slack(start) {
             return Err(HybridAStarError::StartInCollision(start.x_m, start.y_m));
         }
         let goal_free = match goal.heading_rad {
@@ -449,25 +472,40 @@ impl HybridAStar {
         holonomic: &mut IncrementalField,
     ) -> HybridPlan {
         let (start, goal) = (*start, *goal);
-        let mut holonomic_at = |pose: &Pose2| {
-            self.grid.cell_of(pose.position()).map_or(f64::INFINITY, |cell| holonomic.distance_repaired(cell))
+        let radius_m = self.config.vehicle.min_turning_radius_m();
+        let reverse_penalty = self.config.reverse_penalty;
+        let slack_cells = (self.config.start_slack_m / self.grid.cell_size_m()).ceil() as usize;
+        let mut holonomic_at = |pose: &Pose2, escaping: bool| {
+            let Some(mut cell) = self.grid.cell_of(pose.position()) else { return f64::INFINITY };
+            let mut distance_m = holonomic.distance_repaired(cell);
+            if escaping && !distance_m.is_finite() {
+                // A pose inside the slack may have its rear axle in a cell the heuristic blocks
+                // (that reasoning holds for collision-free poses only): use the nearest cell
+                // within the slack that it does not.
+                (cell, distance_m) = nearest_open_cell(holonomic, cell, slack_cells + 1);
+            }
+            if !distance_m.is_finite() {
+                return distance_m;
+            }
+            distance_m + turn_extra_m(holonomic, cell, distance_m, pose.heading_rad, radius_m, reverse_penalty)
         };
         let weight = self.config.heuristic_weight;
-        let start_h = holonomic_at(&start);
+        let escaping = !self.checker.is_free(&start);
+        let start_h = holonomic_at(&start, escaping);
         if start_h.is_infinite() {
             return HybridPlan { path: None, expansions: 0 };
         }
         let start_key = self.key_of(&start).expect("the start is inside the grid");
-        let mut open = OpenSet::new(start, start_h, start_key, weight, direction);
+        let mut open = OpenSet::new(start, start_h, start_key, weight, direction, escaping);
         let mut expansions = 0;
         let mut since_attempt = usize::MAX / 2;
         while let Some(Queued { node: index, .. }) = open.heap.pop() {
             let Some(node) = open.settle(index, weight, |pose| self.non_holonomic_m(pose, &goal)) else { continue };
             expansions += 1;
             since_attempt += 1;
-            let holonomic_here = holonomic_at(&node.pose);
+            let holonomic_here = holonomic_at(&node.pose, node.escaping);
             let interval = (holonomic_here / self.config.analytic_range_m).ceil().max(1.0) as usize;
-            if since_attempt >= interval {
+            if since_attempt >= interval && !node.escaping {
                 since_attempt = 0;
                 if let Some((curve, curve_cost)) = self.analytic_expansion(&node, &goal) {
                     let path = self.reconstruct(&open.nodes, index, &curve, node.g + curve_cost);
@@ -484,7 +522,7 @@ impl HybridAStar {
 
     /// Queues the successors of `node` (one primitive per direction and steering angle) that are
     /// collision-free, reach a cell that is not closed, improve on its cost and can reach the goal.
-    fn expand(&self, open: &mut OpenSet, node: &Node, index: u32, holonomic_at: &mut impl FnMut(&Pose2) -> f64) {
+    fn expand(&self, open: &mut OpenSet, node: &Node, index: u32, holonomic_at: &mut impl FnMut(&Pose2, bool) -> f64) {
         let directions: &[Direction] =
             if self.config.allow_reverse { &[Direction::Forward, Direction::Reverse] } else { &[Direction::Forward] };
         let extra_per_m = self.unknown_extra_per_m();
@@ -492,12 +530,14 @@ impl HybridAStar {
             for &steer_rad in &self.steer_angles_rad {
                 let mut end = node.pose;
                 let mut unknown_samples = 0usize;
+                let mut end_free = true;
                 let free = self.drive(&node.pose, steer_rad, direction, |pose| {
                     end = *pose;
                     if extra_per_m > 0.0 {
                         unknown_samples += usize::from(self.over_unknown(pose));
                     }
-                    self.checker.is_free(pose)
+                    end_free = self.checker.is_free(pose);
+                    end_free || (node.escaping && self.is_free_within_slack(pose))
                 });
                 if !free {
                     continue;
@@ -511,15 +551,27 @@ impl HybridAStar {
                 if unknown_samples > 0 {
                     g += self.unknown_step_cost(direction, unknown_samples);
                 }
+                if !end_free && g > self.escape_cost_limit() {
+                    continue;
+                }
                 if existing.is_some_and(|s| s.g <= g) {
                     continue;
                 }
-                let h = holonomic_at(&end);
+                let h = holonomic_at(&end, !end_free);
                 if h.is_infinite() {
                     continue;
                 }
-                let child =
-                    Node { pose: end, g, h, exact: false, parent: index, steer_rad, direction: Some(direction), key };
+                let child = Node {
+                    pose: end,
+                    g,
+                    h,
+                    exact: false,
+                    parent: index,
+                    steer_rad,
+                    direction: Some(direction),
+                    key,
+                    escaping: !end_free,
+                };
                 open.push(child, self.config.heuristic_weight);
             }
         }
@@ -562,9 +614,14 @@ impl HybridAStar {
         let start = nodes[chain[0] as usize].pose;
         let mut poses = vec![PathPose { pose: start, direction: Direction::Forward, curvature_1pm: 0.0 }];
         let mut length_m = 0.0;
+        // The poses driven from escaping nodes, of which the last that overlaps ends the escape.
+        let mut escape_candidates = usize::from(nodes[chain[0] as usize].escaping);
         for pair in chain.windows(2) {
             let parent = &nodes[pair[0] as usize];
             let child = &nodes[pair[1] as usize];
+            if parent.escaping {
+                escape_candidates = poses.len() + (self.config.step_m / self.sample_step_m()).ceil().max(1.0) as usize;
+            }
             let direction = child.direction.expect("every node but the start has a direction");
             let curvature_1pm = child.steer_rad.tan() / self.config.vehicle.wheelbase_m;
             self.drive(&parent.pose, child.steer_rad, direction, |pose| {
@@ -583,6 +640,57 @@ impl HybridAStar {
             poses[0].direction = first_move.direction;
             poses[0].curvature_1pm = first_move.curvature_1pm;
         }
-        HybridPath { poses, length_m, cost }
+        let escape_poses = poses[..escape_candidates.min(poses.len())]
+            .iter()
+            .rposition(|p| !self.checker.is_free(&p.pose))
+            .map_or(0, |last| last + 1);
+        HybridPath { poses, length_m, cost, escape_poses }
     }
+
+    /// True when the footprint shrunk by [`HybridAStarConfig::start_slack_m`] on every side is
+    /// free at `pose` (false without a slack: the whole footprint is then the only test).
+    pub(super) fn is_free_within_slack(&self, pose: &Pose2) -> bool {
+        let slack_m = self.config.start_slack_m;
+        if slack_m <= 0.0 {
+            return false;
+        }
+        let whole = self.config.vehicle.footprint();
+        let shrunk = Footprint {
+            front_m: whole.front_m - slack_m,
+            rear_m: whole.rear_m - slack_m,
+            width_m: whole.width_m - 2.0 * slack_m,
+        };
+        pose.is_finite() && !footprint_collides(&self.grid, &shrunk.at(pose))
+    }
+
+    /// The most a path may cost while it is still escaping a start within the slack: about a car
+    /// length in reverse and one change of direction.
+    fn escape_cost_limit(&self) -> f64 {
+        self.config.vehicle.length_m * self.config.reverse_penalty + self.config.switch_penalty_m
+    }
+}
+
+/// The cell within `reach` cells (a square ring search, nearest ring first) of `cell` with the
+/// smallest finite distance, and that distance; `cell` and infinity when there is none.
+fn nearest_open_cell(field: &mut IncrementalField, cell: Cell, reach: usize) -> (Cell, f64) {
+    let mut best = (cell, f64::INFINITY);
+    for ring in 1..=reach {
+        for dr in -(ring as isize)..=ring as isize {
+            for dc in -(ring as isize)..=ring as isize {
+                if dc.unsigned_abs().max(dr.unsigned_abs()) != ring {
+                    continue;
+                }
+                if let (Some(c), Some(r)) = (cell.0.checked_add_signed(dc), cell.1.checked_add_signed(dr)) {
+                    let distance_m = field.distance_repaired((c, r));
+                    if distance_m < best.1 {
+                        best = ((c, r), distance_m);
+                    }
+                }
+            }
+        }
+        if best.1.is_finite() {
+            break;
+        }
+    }
+    best
 }

@@ -346,7 +346,7 @@ mod tests {
             }
         }
         let length_m = arcs.iter().map(|a| a.2).sum();
-        HybridPath { poses, length_m, cost: length_m }
+        HybridPath { poses, length_m, cost: length_m, escape_poses: 0 }
     }
 
     #[test]
@@ -429,14 +429,14 @@ mod tests {
 
     #[test]
     fn degenerate_inputs_are_reported() {
-        let empty = HybridPath { poses: Vec::new(), length_m: 0.0, cost: 0.0 };
+        let empty = HybridPath { poses: Vec::new(), length_m: 0.0, cost: 0.0, escape_poses: 0 };
         let trajectory = retime(&empty, Stamp::ZERO, PROFILE, TICK_S);
         assert!(trajectory.points.is_empty() && !trajectory.health.is_nominal());
         let path = path_of(&[(Direction::Forward, 0.0, 1.0)], 0.25);
         for tick_s in [0.0, -0.02, f64::NAN, f64::INFINITY] {
             assert!(!retime(&path, Stamp::ZERO, PROFILE, tick_s).health.is_nominal());
         }
-        let one = HybridPath { poses: path.poses[..1].to_vec(), length_m: 0.0, cost: 0.0 };
+        let one = HybridPath { poses: path.poses[..1].to_vec(), length_m: 0.0, cost: 0.0, escape_poses: 0 };
         let trajectory = retime(&one, Stamp::ZERO, PROFILE, TICK_S);
         assert_eq!(trajectory.points.len(), 1);
         assert_eq!(trajectory.points[0].speed_mps, 0.0);

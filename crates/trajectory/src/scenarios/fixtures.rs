@@ -1,7 +1,7 @@
 //! The fixtures behind the `fixtures` feature, re-exported by [`crate::scenarios`]: reference
 //! planning problems shared by the tests, the benches and the `hybrid_astar` example's data
-//! files: the well-known Python Hybrid A* demo, a parking lot, parallel parking and seeded mazes
-//! for a tiny vehicle.
+//! files: the well-known Python Hybrid A* demo, a parking lot, parallel parking, a blocked street
+//! and seeded mazes for a tiny vehicle.
 //!
 //! Each [`Scenario`] bundles the grid, the start, the goal and the planner configuration; the
 //! files in `examples/data/` are these grids written by [`crate::grid_csv::grid_to_csv`] (checked
@@ -113,6 +113,41 @@ pub fn parallel_parking() -> Scenario {
         grid,
         start: Pose2::new(4.0, 5.5, 0.0),
         goal: Goal::pose(Pose2::new(9.6, 1.75, 0.0)),
+        config,
+    }
+}
+
+/// A blocked street, the U-turn of the discovery runs with the map already known: a 60 m x 30 m
+/// block of streets 7 m wide at 0.25 m cells (a 40 m x 10 m building in the middle, walls round
+/// the outside), a road block across the southern street at x = 38..40 m, and the demo car grown
+/// by a 0.25 m margin (4.8 m x 2.5 m, as the discovery runs plan it) heading east at (22, 6.5),
+/// 16 m short of the block. The goal (46, 6.5) lies just beyond it: the car must turn round in
+/// a street too narrow to do it in one go and drive round the building. The discovery runs'
+/// search settings (36 headings, 1 m primitives, 0.5 m state cells).
+#[must_use]
+pub fn blocked_street() -> Scenario {
+    let mut grid = OccupancyGrid::new_free(240, 120, 0.25, Vec2::ZERO).expect("a valid grid size");
+    fill(&mut grid, (0.0, 0.0), (60.0, 3.0));
+    fill(&mut grid, (0.0, 27.0), (60.0, 30.0));
+    fill(&mut grid, (0.0, 0.0), (3.0, 30.0));
+    fill(&mut grid, (57.0, 0.0), (60.0, 30.0));
+    fill(&mut grid, (10.0, 10.0), (50.0, 20.0));
+    fill(&mut grid, (38.0, 3.0), (40.0, 10.0));
+    let vehicle = VehicleConfig { length_m: 4.8, rear_overhang_m: 1.25, width_m: 2.5, ..VehicleConfig::default() };
+    let config = HybridAStarConfig {
+        vehicle,
+        heading_bins: 36,
+        step_m: 1.0,
+        sample_step_m: 0.25,
+        steer_samples: 5,
+        state_cell_m: Some(0.5),
+        ..HybridAStarConfig::default()
+    };
+    Scenario {
+        name: "blocked_street",
+        grid,
+        start: Pose2::new(22.0, 6.5, 0.0),
+        goal: Goal::position(46.0, 6.5),
         config,
     }
 }

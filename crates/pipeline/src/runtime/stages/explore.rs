@@ -321,6 +321,8 @@ pub fn build_explore_stack(
         max_expansions: spec.max_expansions,
         unknown_cells,
         state_cell_m: Some(STATE_CELL_M),
+        // A car whose estimate drifted into its margin is led out of it rather than refused.
+        start_slack_m: PLAN_MARGIN_M,
         ..HybridAStarConfig::default()
     };
     // The yardstick: the whole map known from the start.
