@@ -192,7 +192,7 @@ impl CollisionChecker {
         let clearance_m = distance_transform(grid).iter().map(|&d| clearance_bound_m(d, cell_size_m)).collect();
         // Disks along the length, each covering a near-square slice of the rectangle.
         let length_m = footprint.front_m + footprint.rear_m;
-        let disks = (length_m / footprint.width_m.max(1e-9)).ceil().clamp(1.0, 16.0);
+        let disks = (3.0 * length_m / footprint.width_m.max(1e-9)).ceil().clamp(1.0, 16.0);
         let slice_m = length_m / disks;
         let disk_offsets_m = (0..disks as usize).map(|i| -footprint.rear_m + (i as f64 + 0.5) * slice_m).collect();
         let disk_radius_m = (0.5 * slice_m).hypot(0.5 * footprint.width_m);

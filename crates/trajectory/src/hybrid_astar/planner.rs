@@ -355,8 +355,10 @@ impl HybridAStar {
     }
 
     /// Tries a collision-free analytic connection from `node` to the goal; its cost includes the
-    /// extra for the distance driven over unknown cells.
-    fn analytic_expansion(&self, node: &Node, goal: &Goal) -> Option<(CurvePath, f64)> {
+    /// extra for the distance driven over unknown cells. `distance_m`, the holonomic field's
+    /// distance at the node, rules out unchecked the candidates too short to be free (see
+    /// [`shortest_free_length_m`]).
+    fn analytic_expansion(&self, node: &Node, goal: &Goal, distance_m: f64) -> Option<(CurvePath, f64)> {
         let radius_m = self.config.vehicle.min_turning_radius_m();
         let mut options: Vec<(f64, CurvePath)> = Vec::new();
         for target in self.analytic_targets(&node.pose, goal) {
@@ -371,7 +373,11 @@ impl HybridAStar {
         let step = self.sample_step_m();
         let extra_per_m = self.unknown_extra_per_m();
         let reverse_penalty = self.config.reverse_penalty;
+        let shortest_free_m = self.shortest_free_length_m(distance_m);
         options.into_iter().take(self.config.analytic_candidates).find_map(|(cost, path)| {
+            if path.length_m() < shortest_free_m {
+                return None;
+            }
             let mut extra = 0.0;
             let free = path.sample(&node.pose, step, |pose, piece_m, _| {
                 if extra_per_m > 0.0 && self.over_unknown(pose) {
@@ -382,6 +388,30 @@ impl HybridAStar {
             });
             free.then_some((path, if extra_per_m > 0.0 { cost + extra } else { cost }))
         })
+    }
+
+    /// A length no collision-free path from a pose whose holonomic distance is `distance_m` can
+    /// be shorter than, metres. The rear axle of a free pose is never in a cell the field blocks,
+    /// so a free path runs through cells the field counts; the field's 8-connected distance
+    /// between cell centres exceeds the Euclidean length of such a path by at most the factor
+    /// `1 / cos(22.5 deg)` plus a cell diagonal at each end, and over unknown cells it charges up
+    /// to their cost factor per metre. Dividing all that out (with a cell of slack either
+    /// side) leaves a bound that rules out only candidates that would have collided, except in a
+    /// contrived case (a free path slipping diagonally between two blocked cells, a corner the
+    /// field does not cut), where it only delays the analytic shortcut: a skipped candidate is
+    /// never admitted unchecked. 0 when nothing can be said.
+    fn shortest_free_length_m(&self, distance_m: f64) -> f64 {
+        if !distance_m.is_finite() {
+            return 0.0;
+        }
+        let factor = match self.config.unknown_cells {
+            super::UnknownCells::Traversable { cost_factor } if self.unknown_count > 0 => cost_factor,
+            _ => 1.0,
+        };
+        let octile_stretch = 1.0 / (std::f64::consts::PI / 8.0).cos();
+        let ends_m = 2.0 * std::f64::consts::SQRT_2 * self.grid.cell_size_m();
+        // A further cell of slack on each side for the rounding of the field's sums.
+        ((distance_m / factor - ends_m) / octile_stretch - 2.0 * self.grid.cell_size_m()).max(0.0)
     }
 
     fn non_holonomic_m(&self, pose: &Pose2, goal: &Goal) -> f64 {
@@ -476,7 +506,7 @@ impl HybridAStar {
         let reverse_penalty = self.config.reverse_penalty;
         let slack_cells = (self.config.start_slack_m / self.grid.cell_size_m()).ceil() as usize;
         let mut holonomic_at = |pose: &Pose2, escaping: bool| {
-            let Some(mut cell) = self.grid.cell_of(pose.position()) else { return f64::INFINITY };
+            let Some(mut cell) = self.grid.cell_of(pose.position()) else { return (f64::INFINITY, f64::INFINITY) };
             let mut distance_m = holonomic.distance_repaired(cell);
             if escaping && !distance_m.is_finite() {
                 // A pose inside the slack may have its rear axle in a cell the heuristic blocks
@@ -485,13 +515,14 @@ impl HybridAStar {
                 (cell, distance_m) = nearest_open_cell(holonomic, cell, slack_cells + 1);
             }
             if !distance_m.is_finite() {
-                return distance_m;
+                return (distance_m, distance_m);
             }
-            distance_m + turn_extra_m(holonomic, cell, distance_m, pose.heading_rad, radius_m, reverse_penalty)
+            let turn_m = turn_extra_m(holonomic, cell, distance_m, pose.heading_rad, radius_m, reverse_penalty);
+            (distance_m, distance_m + turn_m)
         };
         let weight = self.config.heuristic_weight;
         let escaping = !self.checker.is_free(&start);
-        let start_h = holonomic_at(&start, escaping);
+        let (_, start_h) = holonomic_at(&start, escaping);
         if start_h.is_infinite() {
             return HybridPlan { path: None, expansions: 0 };
         }
@@ -503,11 +534,11 @@ impl HybridAStar {
             let Some(node) = open.settle(index, weight, |pose| self.non_holonomic_m(pose, &goal)) else { continue };
             expansions += 1;
             since_attempt += 1;
-            let holonomic_here = holonomic_at(&node.pose, node.escaping);
+            let (distance_here, holonomic_here) = holonomic_at(&node.pose, node.escaping);
             let interval = (holonomic_here / self.config.analytic_range_m).ceil().max(1.0) as usize;
             if since_attempt >= interval && !node.escaping {
                 since_attempt = 0;
-                if let Some((curve, curve_cost)) = self.analytic_expansion(&node, &goal) {
+                if let Some((curve, curve_cost)) = self.analytic_expansion(&node, &goal, distance_here) {
                     let path = self.reconstruct(&open.nodes, index, &curve, node.g + curve_cost);
                     return HybridPlan { path: Some(path), expansions };
                 }
@@ -522,7 +553,13 @@ impl HybridAStar {
 
     /// Queues the successors of `node` (one primitive per direction and steering angle) that are
     /// collision-free, reach a cell that is not closed, improve on its cost and can reach the goal.
-    fn expand(&self, open: &mut OpenSet, node: &Node, index: u32, holonomic_at: &mut impl FnMut(&Pose2, bool) -> f64) {
+    fn expand(
+        &self,
+        open: &mut OpenSet,
+        node: &Node,
+        index: u32,
+        holonomic_at: &mut impl FnMut(&Pose2, bool) -> (f64, f64),
+    ) {
         let directions: &[Direction] =
             if self.config.allow_reverse { &[Direction::Forward, Direction::Reverse] } else { &[Direction::Forward] };
         let extra_per_m = self.unknown_extra_per_m();
@@ -557,7 +594,7 @@ impl HybridAStar {
                 if existing.is_some_and(|s| s.g <= g) {
                     continue;
                 }
-                let h = holonomic_at(&end, !end_free);
+                let (_, h) = holonomic_at(&end, !end_free);
                 if h.is_infinite() {
                     continue;
                 }
