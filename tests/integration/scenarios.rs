@@ -334,8 +334,12 @@ fn strip_wall_clock(report: &pipeline::output::report::Report) -> String {
     if let Some(explore) = object.get_mut("explore").and_then(|e| e.as_object_mut()) {
         explore.remove("planning_ms_p50");
         explore.remove("planning_ms_max");
+        explore.remove("search_ms_p50");
+        explore.remove("search_ms_max");
         for replan in explore.get_mut("replans").and_then(|r| r.as_array_mut()).into_iter().flatten() {
-            replan.as_object_mut().expect("a replan").remove("planning_ms");
+            let replan = replan.as_object_mut().expect("a replan");
+            replan.remove("planning_ms");
+            replan.remove("search_ms");
         }
     }
     value.to_string()

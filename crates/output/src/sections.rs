@@ -56,8 +56,16 @@ pub struct ReplanEvent {
     pub found: bool,
     /// Length of the new path, metres (0 when none was found).
     pub length_m: f64,
-    /// Wall time of the plan, map update included, milliseconds (not deterministic).
+    /// Wall time of the trajectory stage's step that made the plan, map update included,
+    /// milliseconds (not deterministic).
     pub planning_ms: f64,
+    /// Wall time of the Hybrid A* search alone, with the heuristic repair it asked for,
+    /// milliseconds (not deterministic; 0 in reports that did not keep it).
+    #[serde(default)]
+    pub search_ms: f64,
+    /// Cells the holonomic heuristic's deferred repair expanded during the search.
+    #[serde(default)]
+    pub heuristic_repairs: u64,
 }
 
 /// The discovery part of the report.
@@ -86,6 +94,12 @@ pub struct ExploreReport {
     pub planning_ms_p50: f64,
     /// See `planning_ms_p50`.
     pub planning_ms_max: f64,
+    /// Median and largest wall time of a search alone (`ReplanEvent::search_ms`), milliseconds.
+    #[serde(default)]
+    pub search_ms_p50: f64,
+    /// See `search_ms_p50`.
+    #[serde(default)]
+    pub search_ms_max: f64,
     /// Cells the map knows (free or occupied) at the end, and the grid's cells.
     pub known_cells: (u64, u64),
     /// Cells the map got wrong at the end: known free but occupied, and known occupied but free.

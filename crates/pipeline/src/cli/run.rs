@@ -214,11 +214,13 @@ fn print_explore_summary(explore: &output::sections::ExploreReport) {
     let replans = explore.replans.len();
     match explore.time_to_goal_s {
         Some(time_s) if explore.reached => crate::outln!(
-            "  GOAL in {time_s:.1} s: drove {:.0} m, {} the known-map path ({}), {} direction switches, {replans} plan(s), planning p50 {:.1} ms, max {:.1} ms",
+            "  GOAL in {time_s:.1} s: drove {:.0} m, {} the known-map path ({}), {} direction switches, {replans} plan(s), search p50 {:.1} ms, max {:.1} ms (step with the map update: p50 {:.1} ms, max {:.1} ms)",
             explore.driven_m,
             explore.distance_ratio.map_or("-".to_owned(), |r| format!("{r:.2}x")),
             explore.shortest_known_m.map_or("none found".to_owned(), |m| format!("{m:.0} m")),
             explore.direction_switches,
+            explore.search_ms_p50,
+            explore.search_ms_max,
             explore.planning_ms_p50,
             explore.planning_ms_max
         ),

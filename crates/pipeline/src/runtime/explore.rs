@@ -281,6 +281,10 @@ impl Drive for Explore {
         times_ms.sort_by(f64::total_cmp);
         outcome.planning_ms_p50 = times_ms.get(times_ms.len() / 2).copied().unwrap_or(0.0);
         outcome.planning_ms_max = times_ms.last().copied().unwrap_or(0.0);
+        let mut search_ms: Vec<f64> = outcome.replans.iter().map(|r| r.search_ms).collect();
+        search_ms.sort_by(f64::total_cmp);
+        outcome.search_ms_p50 = search_ms.get(search_ms.len() / 2).copied().unwrap_or(0.0);
+        outcome.search_ms_max = search_ms.last().copied().unwrap_or(0.0);
         outcome.known_cells = known_cells;
         outcome.wrong_cells = wrong_cells;
         report.finish_motion(&self.motion, base.distance_m, base.starved_ticks);

@@ -517,7 +517,13 @@ impl HybridAStar {
             if !distance_m.is_finite() {
                 return (distance_m, distance_m);
             }
-            let turn_m = turn_extra_m(holonomic, cell, distance_m, pose.heading_rad, radius_m, reverse_penalty);
+            // A goal heading is the Reeds-Shepp part's to price: near such a goal the way in is
+            // not the way the field descends (a car backs into a slot it faces away from).
+            let turn_m = if goal.heading_rad.is_some() {
+                0.0
+            } else {
+                turn_extra_m(holonomic, cell, distance_m, pose.heading_rad, radius_m, reverse_penalty)
+            };
             (distance_m, distance_m + turn_m)
         };
         let weight = self.config.heuristic_weight;

@@ -165,6 +165,11 @@ impl ExplorePlanner {
             None
         };
         let goal = Goal::position(self.goal.x, self.goal.y);
+        // The search alone (the step's wall time, map update included, is the runtime's).
+        let started = crate::runtime::wall_clock_now();
+        let planned = self.planner.plan_from(&estimate, direction, &goal);
+        let search_ms = started.elapsed().as_secs_f64() * 1e3;
+        let heuristic_repairs = self.planner.last_heuristic_repairs() as u64;
         let event = |found: bool, expansions: usize, length_m: f64| ReplanEvent {
             time_s: input.stamp.as_secs_f64(),
             reason,
@@ -172,6 +177,8 @@ impl ExplorePlanner {
             found,
             length_m,
             planning_ms: 0.0,
+            search_ms,
+            heuristic_repairs,
         };
         let failed = |reason_text: String, event: ReplanEvent, id: u64| {
             let plan = ExplorePlan {
@@ -188,7 +195,7 @@ impl ExplorePlanner {
             };
             (plan, None)
         };
-        match self.planner.plan_from(&estimate, direction, &goal) {
+        match planned {
             Ok(HybridPlan { path: Some(path), expansions }) => {
                 let first = path.poses.get(1).map(|p| p.direction);
                 let rolling_mps = match (direction, first) {
