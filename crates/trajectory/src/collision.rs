@@ -296,12 +296,22 @@ impl CollisionChecker {
     /// True when the footprint at `pose` touches no occupied cell and stays inside the grid.
     #[must_use]
     pub fn is_free(&self, pose: &Pose2) -> bool {
+        let (sin, cos) = pose.heading_rad.sin_cos();
+        self.is_free_with(pose, sin, cos)
+    }
+
+    /// [`Self::is_free`] for a caller that has the sine and cosine of the pose's heading
+    /// (`pose.heading_rad.sin_cos()`, which they must be) at hand.
+    #[must_use]
+    pub fn is_free_with(&self, pose: &Pose2, sin: f64, cos: f64) -> bool {
         if !pose.is_finite() {
             return false;
         }
+        debug_assert!(
+            sin.to_bits() == pose.heading_rad.sin().to_bits() && cos.to_bits() == pose.heading_rad.cos().to_bits()
+        );
         // One sine and cosine for the whole check: the footprint's centre and corners are those
         // of `self.footprint.at(pose)`, computed the same way.
-        let (sin, cos) = pose.heading_rad.sin_cos();
         let direction = Vec2::new(cos, sin);
         let position = pose.position();
         let footprint = self.footprint;

@@ -12,7 +12,6 @@ use crate::{dubins, reeds_shepp};
 use common::geometry::Pose2;
 use common::maps::OccupancyGrid;
 use common::messages::{Health, Trajectory};
-use common::motion::arc;
 use common::scan::CellState;
 use common::time::Stamp;
 use common::units::wrap_angle;
@@ -304,14 +303,22 @@ impl HybridAStar {
     }
 
     /// Drives one primitive from `pose`, calling `visit` at every sample; false if `visit` is.
-    fn drive(&self, pose: &Pose2, steer_rad: f64, direction: Direction, mut visit: impl FnMut(&Pose2) -> bool) -> bool {
+    /// `visit` gets each sample with the sine and cosine of its heading.
+    fn drive(
+        &self,
+        pose: &Pose2,
+        steer_rad: f64,
+        direction: Direction,
+        mut visit: impl FnMut(&Pose2, f64, f64) -> bool,
+    ) -> bool {
         let pieces = (self.config.step_m / self.sample_step_m()).ceil().max(1.0);
         let piece_m = direction.sign() * self.config.step_m / pieces;
         let curvature = steer_rad.tan() / self.config.vehicle.wheelbase_m;
         let mut current = *pose;
+        let (mut sin, mut cos) = pose.heading_rad.sin_cos();
         for _ in 0..pieces as usize {
-            current = arc(&current, piece_m, curvature);
-            if !visit(&current) {
+            (current, sin, cos) = arc_sin_cos(&current, sin, cos, piece_m, curvature);
+            if !visit(&current, sin, cos) {
                 return false;
             }
         }
@@ -574,12 +581,12 @@ impl HybridAStar {
                 let mut end = node.pose;
                 let mut unknown_samples = 0usize;
                 let mut end_free = true;
-                let free = self.drive(&node.pose, steer_rad, direction, |pose| {
+                let free = self.drive(&node.pose, steer_rad, direction, |pose, sin, cos| {
                     end = *pose;
                     if extra_per_m > 0.0 {
                         unknown_samples += usize::from(self.over_unknown(pose));
                     }
-                    end_free = self.checker.is_free(pose);
+                    end_free = self.checker.is_free_with(pose, sin, cos);
                     end_free || (node.escaping && self.is_free_within_slack(pose))
                 });
                 if !free {
@@ -667,7 +674,7 @@ impl HybridAStar {
             }
             let direction = child.direction.expect("every node but the start has a direction");
             let curvature_1pm = child.steer_rad.tan() / self.config.vehicle.wheelbase_m;
-            self.drive(&parent.pose, child.steer_rad, direction, |pose| {
+            self.drive(&parent.pose, child.steer_rad, direction, |pose, _, _| {
                 poses.push(PathPose { pose: *pose, direction, curvature_1pm });
                 true
             });
@@ -711,6 +718,28 @@ impl HybridAStar {
     fn escape_cost_limit(&self) -> f64 {
         self.config.vehicle.length_m * self.config.reverse_penalty + self.config.switch_penalty_m
     }
+}
+
+/// [`common::motion::arc`] from a pose whose heading's sine and cosine are known, with the
+/// sine and cosine of the new heading: the same arithmetic, so the same bits, with one
+/// sine-cosine per piece instead of the three an arc and a collision check take apart.
+fn arc_sin_cos(pose: &Pose2, sin: f64, cos: f64, distance_m: f64, curvature_1pm: f64) -> (Pose2, f64, f64) {
+    let dtheta = distance_m * curvature_1pm;
+    let turned = pose.heading_rad + dtheta;
+    let heading_rad = wrap_angle(turned);
+    let (x_m, y_m, turned_sin, turned_cos) = if dtheta.abs() < 1e-9 {
+        (pose.x_m + distance_m * cos, pose.y_m + distance_m * sin, None, None)
+    } else {
+        let radius = 1.0 / curvature_1pm;
+        let (s1, c1) = turned.sin_cos();
+        (pose.x_m + radius * (s1 - sin), pose.y_m + radius * (cos - c1), Some(s1), Some(c1))
+    };
+    let (new_sin, new_cos) = match (turned_sin, turned_cos) {
+        (Some(s1), Some(c1)) if heading_rad.to_bits() == turned.to_bits() => (s1, c1),
+        _ if heading_rad.to_bits() == pose.heading_rad.to_bits() => (sin, cos),
+        _ => heading_rad.sin_cos(),
+    };
+    (Pose2 { x_m, y_m, heading_rad }, new_sin, new_cos)
 }
 
 /// The cell within `reach` cells (a square ring search, nearest ring first) of `cell` with the
