@@ -364,7 +364,7 @@ impl HybridAStar {
     /// Tries a collision-free analytic connection from `node` to the goal; its cost includes the
     /// extra for the distance driven over unknown cells. `distance_m`, the holonomic field's
     /// distance at the node, rules out unchecked the candidates too short to be free (see
-    /// [`shortest_free_length_m`]).
+    /// [`Self::shortest_free_length_m`]).
     fn analytic_expansion(&self, node: &Node, goal: &Goal, distance_m: f64) -> Option<(CurvePath, f64)> {
         let radius_m = self.config.vehicle.min_turning_radius_m();
         let mut options: Vec<(f64, CurvePath)> = Vec::new();
