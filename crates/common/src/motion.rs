@@ -53,19 +53,48 @@ pub fn bicycle_rear_axle(pose: &Pose2, distance_m: f64, steer_rad: f64, wheelbas
 /// Drives `distance_m` along a circular arc of signed `curvature_1pm` (positive turns left).
 #[must_use]
 pub fn arc(pose: &Pose2, distance_m: f64, curvature_1pm: f64) -> Pose2 {
+    let (sin, cos) = pose.heading_rad.sin_cos();
+    arc_parts(pose, sin, cos, distance_m, curvature_1pm).0
+}
+
+/// [`arc`] for a caller that has the sine and cosine of `pose`'s heading, returning also those
+/// of the new heading: one sine-cosine per piece along a sampled primitive instead of the three
+/// an arc and a footprint check take apart. The same arithmetic as [`arc`], so the same bits.
+#[must_use]
+pub fn arc_sin_cos(pose: &Pose2, sin: f64, cos: f64, distance_m: f64, curvature_1pm: f64) -> (Pose2, f64, f64) {
+    let (moved, turned) = arc_parts(pose, sin, cos, distance_m, curvature_1pm);
+    let (new_sin, new_cos) = match turned {
+        // `turned` is the sine-cosine of the unwrapped heading: the new one's unless wrapped.
+        Some((s1, c1)) if moved.heading_rad.to_bits() == (pose.heading_rad + distance_m * curvature_1pm).to_bits() => {
+            (s1, c1)
+        }
+        _ if moved.heading_rad.to_bits() == pose.heading_rad.to_bits() => (sin, cos),
+        _ => moved.heading_rad.sin_cos(),
+    };
+    (moved, new_sin, new_cos)
+}
+
+/// The arc from `pose` (whose heading has sine `sin` and cosine `cos`), with the sine-cosine of
+/// the unwrapped new heading when the turn needed it.
+fn arc_parts(pose: &Pose2, sin: f64, cos: f64, distance_m: f64, curvature_1pm: f64) -> (Pose2, Option<(f64, f64)>) {
     let dtheta = distance_m * curvature_1pm;
+    let turned = pose.heading_rad + dtheta;
     if dtheta.abs() < 1e-9 {
-        let mut moved = constant_velocity(pose, distance_m, 1.0);
-        moved.heading_rad = wrap_angle(pose.heading_rad + dtheta);
-        return moved;
+        let moved = Pose2 {
+            x_m: pose.x_m + distance_m * cos,
+            y_m: pose.y_m + distance_m * sin,
+            heading_rad: wrap_angle(turned),
+        };
+        return (moved, None);
     }
-    let theta = pose.heading_rad;
     let radius = 1.0 / curvature_1pm;
-    Pose2 {
-        x_m: pose.x_m + radius * ((theta + dtheta).sin() - theta.sin()),
-        y_m: pose.y_m + radius * (theta.cos() - (theta + dtheta).cos()),
-        heading_rad: wrap_angle(theta + dtheta),
-    }
+    let (s1, c1) = turned.sin_cos();
+    let moved = Pose2 {
+        x_m: pose.x_m + radius * (s1 - sin),
+        y_m: pose.y_m + radius * (cos - c1),
+        heading_rad: wrap_angle(turned),
+    };
+    (moved, Some((s1, c1)))
 }
 
 /// The odometry motion model: a rotation, a translation, and a second rotation, all in the body
@@ -138,6 +167,25 @@ mod tests {
     }
 
     proptest! {
+        /// A primitive sampled with carried sines and cosines lands where repeated `arc` calls
+        /// do, bit for bit, and carries the new heading's own sine and cosine (wraps included).
+        #[test]
+        fn arc_sin_cos_is_arc_with_the_new_headings_sine_and_cosine(
+            h in -3.2f64..3.2, d in -2.0f64..2.0, k in prop_oneof![Just(0.0), Just(1e-12), -0.5f64..0.5], pieces in 1usize..40,
+        ) {
+            let (mut carried, mut by_arc) = (Pose2::new(3.0, -1.0, h), Pose2::new(3.0, -1.0, h));
+            let (mut sin, mut cos) = carried.heading_rad.sin_cos();
+            for _ in 0..pieces {
+                (carried, sin, cos) = arc_sin_cos(&carried, sin, cos, d, k);
+                by_arc = arc(&by_arc, d, k);
+                prop_assert_eq!(carried.x_m.to_bits(), by_arc.x_m.to_bits());
+                prop_assert_eq!(carried.y_m.to_bits(), by_arc.y_m.to_bits());
+                prop_assert_eq!(carried.heading_rad.to_bits(), by_arc.heading_rad.to_bits());
+                let (s, c) = carried.heading_rad.sin_cos();
+                prop_assert_eq!((sin.to_bits(), cos.to_bits()), (s.to_bits(), c.to_bits()));
+            }
+        }
+
         #[test]
         fn ctrv_is_continuous_at_zero_yaw_rate(v in -30.0f64..30.0, h in -3.0f64..3.0, dt in 0.0f64..1.0) {
             let start = Pose2::new(1.0, 2.0, h);

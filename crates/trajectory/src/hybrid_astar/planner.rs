@@ -12,6 +12,7 @@ use crate::{dubins, reeds_shepp};
 use common::geometry::Pose2;
 use common::maps::OccupancyGrid;
 use common::messages::{Health, Trajectory};
+use common::motion::arc_sin_cos;
 use common::scan::CellState;
 use common::time::Stamp;
 use common::units::wrap_angle;
@@ -302,6 +303,11 @@ impl HybridAStar {
         self.config.sample_step_m.min(self.grid.cell_size_m())
     }
 
+    /// The collision samples along one primitive (each a piece of `step_m / pieces`).
+    fn pieces_per_step(&self) -> f64 {
+        (self.config.step_m / self.sample_step_m()).ceil().max(1.0)
+    }
+
     /// Drives one primitive from `pose`, calling `visit` at every sample; false if `visit` is.
     /// `visit` gets each sample with the sine and cosine of its heading.
     fn drive(
@@ -311,7 +317,7 @@ impl HybridAStar {
         direction: Direction,
         mut visit: impl FnMut(&Pose2, f64, f64) -> bool,
     ) -> bool {
-        let pieces = (self.config.step_m / self.sample_step_m()).ceil().max(1.0);
+        let pieces = self.pieces_per_step();
         let piece_m = direction.sign() * self.config.step_m / pieces;
         let curvature = steer_rad.tan() / self.config.vehicle.wheelbase_m;
         let mut current = *pose;
@@ -411,10 +417,7 @@ impl HybridAStar {
         if !distance_m.is_finite() {
             return 0.0;
         }
-        let factor = match self.config.unknown_cells {
-            super::UnknownCells::Traversable { cost_factor } if self.unknown_count > 0 => cost_factor,
-            _ => 1.0,
-        };
+        let factor = 1.0 + self.unknown_extra_per_m();
         let octile_stretch = 1.0 / (std::f64::consts::PI / 8.0).cos();
         let ends_m = 2.0 * std::f64::consts::SQRT_2 * self.grid.cell_size_m();
         // A further cell of slack on each side for the rounding of the field's sums.
@@ -647,7 +650,7 @@ impl HybridAStar {
     /// (each sample stands for one piece of the primitive).
     fn unknown_step_cost(&self, direction: Direction, samples: usize) -> f64 {
         let c = &self.config;
-        let pieces = (c.step_m / self.sample_step_m()).ceil().max(1.0);
+        let pieces = self.pieces_per_step();
         let penalty = if direction == Direction::Reverse { c.reverse_penalty } else { 1.0 };
         self.unknown_extra_per_m() * penalty * c.step_m / pieces * samples as f64
     }
@@ -670,7 +673,7 @@ impl HybridAStar {
             let parent = &nodes[pair[0] as usize];
             let child = &nodes[pair[1] as usize];
             if parent.escaping {
-                escape_candidates = poses.len() + (self.config.step_m / self.sample_step_m()).ceil().max(1.0) as usize;
+                escape_candidates = poses.len() + self.pieces_per_step() as usize;
             }
             let direction = child.direction.expect("every node but the start has a direction");
             let curvature_1pm = child.steer_rad.tan() / self.config.vehicle.wheelbase_m;
@@ -718,28 +721,6 @@ impl HybridAStar {
     fn escape_cost_limit(&self) -> f64 {
         self.config.vehicle.length_m * self.config.reverse_penalty + self.config.switch_penalty_m
     }
-}
-
-/// [`common::motion::arc`] from a pose whose heading's sine and cosine are known, with the
-/// sine and cosine of the new heading: the same arithmetic, so the same bits, with one
-/// sine-cosine per piece instead of the three an arc and a collision check take apart.
-fn arc_sin_cos(pose: &Pose2, sin: f64, cos: f64, distance_m: f64, curvature_1pm: f64) -> (Pose2, f64, f64) {
-    let dtheta = distance_m * curvature_1pm;
-    let turned = pose.heading_rad + dtheta;
-    let heading_rad = wrap_angle(turned);
-    let (x_m, y_m, turned_sin, turned_cos) = if dtheta.abs() < 1e-9 {
-        (pose.x_m + distance_m * cos, pose.y_m + distance_m * sin, None, None)
-    } else {
-        let radius = 1.0 / curvature_1pm;
-        let (s1, c1) = turned.sin_cos();
-        (pose.x_m + radius * (s1 - sin), pose.y_m + radius * (cos - c1), Some(s1), Some(c1))
-    };
-    let (new_sin, new_cos) = match (turned_sin, turned_cos) {
-        (Some(s1), Some(c1)) if heading_rad.to_bits() == turned.to_bits() => (s1, c1),
-        _ if heading_rad.to_bits() == pose.heading_rad.to_bits() => (sin, cos),
-        _ => heading_rad.sin_cos(),
-    };
-    (Pose2 { x_m, y_m, heading_rad }, new_sin, new_cos)
 }
 
 /// The cell within `reach` cells (a square ring search, nearest ring first) of `cell` with the
