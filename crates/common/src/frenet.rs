@@ -136,6 +136,21 @@ pub enum RoadError {
         /// 0-based waypoint.
         index: usize,
     },
+    /// `s` advances by less than the straight distance between two waypoints, or by more than
+    /// twice it: `s` is not the distance along the road (a wrong column, a unit mix-up, or a
+    /// typo such as `1e26`).
+    #[error(
+        "waypoint {index}: s advances {step_m} m over a straight distance of {chord_m} m; s must be the \
+         distance along the road (1 to 2 times the straight distance)"
+    )]
+    NotArcLength {
+        /// 0-based waypoint (the end of the step; the waypoint count for a loop's closing step).
+        index: usize,
+        /// The step in `s`.
+        step_m: f64,
+        /// The straight distance.
+        chord_m: f64,
+    },
     /// The loop length is not beyond the last waypoint's `s`.
     #[error("loop length {length_m} m must exceed the last waypoint's s = {last_s_m} m")]
     BadLoopLength {
@@ -225,6 +240,23 @@ impl std::fmt::Debug for FrenetRoad {
 
 /// Spacing of the samples used to seed the global projection, metres.
 const SAMPLE_SPACING_M: f64 = 1.0;
+/// Most samples of the projection table (100 MB with its tree).
+const MAX_SAMPLES: f64 = 4_194_304.0;
+/// `s` may run ahead of the straight distance by this factor at most (a semicircle between two
+/// waypoints is pi / 2).
+const MAX_ARC_TO_CHORD: f64 = 2.0;
+
+/// Checks that a step of `s` between two waypoints a straight distance `chord_m` apart is an arc
+/// length: at least the chord (less a rounding of 0.1 % and 1 mm) and at most
+/// [`MAX_ARC_TO_CHORD`] times it plus 1 m.
+fn check_arc_length(index: usize, step_m: f64, chord_m: f64) -> Result<(), RoadError> {
+    let short = step_m < chord_m * (1.0 - 1e-3) - 1e-3;
+    let long = step_m > chord_m * MAX_ARC_TO_CHORD + 1.0;
+    if short || long || !chord_m.is_finite() {
+        return Err(RoadError::NotArcLength { index, step_m, chord_m });
+    }
+    Ok(())
+}
 /// Newton iterations stop when the step falls below this, metres of s. Convergence is quadratic,
 /// so the remaining error after such a step is far below a micrometre.
 const NEWTON_TOLERANCE_M: f64 = 1e-6;
@@ -255,6 +287,8 @@ impl FrenetRoad {
                 if w.x_m == previous.x_m && w.y_m == previous.y_m {
                     return Err(RoadError::DuplicatePoint { index });
                 }
+                let chord_m = (w.x_m - previous.x_m).hypot(w.y_m - previous.y_m);
+                check_arc_length(index, w.s_m - previous.s_m, chord_m)?;
             }
         }
         // Shift so s starts at zero on open roads; loops keep the file's s (it is the map's s).
@@ -279,6 +313,7 @@ impl FrenetRoad {
                 if !(length_m.is_finite() && length_m > last.s_m) || closing_gap == 0.0 {
                     return Err(RoadError::BadLoopLength { length_m, last_s_m: last.s_m });
                 }
+                check_arc_length(waypoints.len(), first.s_m + length_m - last.s_m, closing_gap)?;
                 // The closing knot repeats the first point at s = first.s + length.
                 knots_s.push(first.s_m + length_m);
                 xs.push(first.x_m);
@@ -331,7 +366,8 @@ impl FrenetRoad {
             let line = match &error {
                 RoadError::NotFinite { index }
                 | RoadError::NonIncreasingS { index, .. }
-                | RoadError::DuplicatePoint { index } => rows.get(*index).map(|(line, _)| *line),
+                | RoadError::DuplicatePoint { index }
+                | RoadError::NotArcLength { index, .. } => rows.get(*index).map(|(line, _)| *line),
                 _ => None,
             };
             DataError { file: file.to_owned(), line, kind: DataErrorKind::Invalid(error.to_string()) }
@@ -341,7 +377,8 @@ impl FrenetRoad {
     fn build_samples(&mut self) {
         let start = self.knots_s[0];
         let end = self.end_s();
-        let count = ((end - start) / SAMPLE_SPACING_M).ceil().max(1.0) as usize;
+        // One sample per metre up to MAX_SAMPLES (a 4000 km road), sparser beyond.
+        let count = ((end - start) / SAMPLE_SPACING_M).ceil().clamp(1.0, MAX_SAMPLES) as usize;
         let mut points = Vec::with_capacity(count + 1);
         let mut sample_s = Vec::with_capacity(count + 1);
         for i in 0..=count {

@@ -161,8 +161,8 @@ pub fn write_solution(solution: &Solution) -> Result<String> {
             solution.vehicle_model.as_str()
         ));
     }
-    if solution.scenario_id.is_empty() || solution.scenario_id.contains([':', '[', ']', ',', ' ']) {
-        return fail(format!("scenario id {:?} cannot be part of a benchmark id", solution.scenario_id));
+    if let Some(problem) = scenario_id_problem(&solution.scenario_id) {
+        return fail(format!("scenario id {:?} cannot be part of a benchmark id: it {problem}", solution.scenario_id));
     }
     if solution.states.is_empty() {
         return fail("a trajectory needs at least one state".to_owned());
@@ -192,6 +192,21 @@ pub fn write_solution(solution: &Solution) -> Result<String> {
     }
     text.push_str("  </ksTrajectory>\n</CommonRoadSolution>\n");
     Ok(text)
+}
+
+/// Why `id` cannot be the scenario part of a benchmark id, if it cannot: it is empty, or holds a
+/// separator of the id's grammar (`:`, and the `[`, `]`, `,` of collaborative ids), whitespace
+/// (which XML attribute normalisation would turn into spaces) or a control character.
+fn scenario_id_problem(id: &str) -> Option<&'static str> {
+    if id.is_empty() {
+        Some("is empty")
+    } else if id.contains([':', '[', ']', ',']) {
+        Some("holds one of : [ ] ,")
+    } else if id.chars().any(|c| c.is_whitespace() || c.is_control()) {
+        Some("holds whitespace or a control character")
+    } else {
+        None
+    }
 }
 
 fn escape(text: &str) -> String {
@@ -232,6 +247,9 @@ pub fn parse_solution(text: &str, file: &str) -> Result<Solution> {
         return Err(doc.unsupported(root, "collaborative solutions (several vehicles)"));
     }
     let bad = |what: &str| doc.invalid(root, format!("benchmark_id {benchmark_id:?}: {what}"));
+    if let Some(problem) = scenario_id_problem(scenario_id) {
+        return Err(bad(&format!("the scenario id {problem}")));
+    }
     let split = vehicle.len().checked_sub(1).filter(|at| vehicle.is_char_boundary(*at));
     let (model_text, type_text) = split.map_or(("", ""), |at| vehicle.split_at(at));
     let vehicle_model = VehicleModel::from_name(model_text).ok_or_else(|| bad("unknown vehicle model"))?;

@@ -248,3 +248,20 @@ fn bad_solutions() {
         parse_solution(&solution("KS2:SM1:A:2020a", &state.replace("<time>0</time>", "")), FILE).expect_err("no time");
     assert_eq!((error.line(), error.element()), (Some(3), Some("ksState")), "{error}");
 }
+
+/// Found by the `commonroad_solution` fuzz target: the reader took a scenario id with a space,
+/// which the writer (rightly) refuses, so an accepted solution could not be written back. Ids
+/// with whitespace, control characters or the id grammar's separators are now rejected on read.
+#[test]
+fn a_solution_whose_scenario_id_the_writer_refuses_is_rejected() {
+    let state = "<ksState><x>0</x><y>0</y><steeringAngle>0</steeringAngle><velocity>1</velocity>\
+                 <orientation>0</orientation><time>0</time></ksState>";
+    for id in ["ZAM_Te t-2_1_T-1", "ZAM&#9;Tab", "A,B", "A]"] {
+        let text = format!(
+            "<CommonRoadSolution benchmark_id=\"KS2:SM1:{id}:2020a\">\n<ksTrajectory planningProblem=\"1\">\n{state}\n</ksTrajectory>\n</CommonRoadSolution>"
+        );
+        let error = parse_solution(&text, FILE).expect_err(id);
+        assert_eq!((error.file(), error.line(), error.element()), (Some(FILE), Some(1), Some("CommonRoadSolution")));
+        assert!(error.to_string().contains("the scenario id holds"), "{error}");
+    }
+}

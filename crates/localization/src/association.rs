@@ -139,7 +139,9 @@ fn nearest_of(positions: &[Vec2], candidates: impl IntoIterator<Item = u32>, poi
     let mut best = (NO_LANDMARK, f64::INFINITY);
     for index in candidates {
         let distance_squared = positions[index as usize].distance_squared(point);
-        if distance_squared < best.1 {
+        // The first candidate is taken even when its squared distance overflows (coordinates
+        // beyond about 1e154 m), so a non-empty candidate list always names a landmark.
+        if best.0 == NO_LANDMARK || distance_squared < best.1 {
             best = (index, distance_squared);
         }
     }

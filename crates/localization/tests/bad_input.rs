@@ -85,3 +85,19 @@ fn nan_observations_and_controls_degrade_health_without_nan() {
     let estimate = filter.step(&StepInput { gps: Some(nan_fix), ..StepInput::default() });
     assert!(estimate.pose.is_finite());
 }
+
+/// Found by the `kidnapped_vehicle_log` fuzz target: a map with one landmark at x = 2.2e221 m
+/// made the nearest-landmark lookup's cells so large that every squared distance overflowed to
+/// infinity, no candidate was "nearer" than infinity, and the build indexed the landmark list with
+/// the no-landmark marker. The first candidate is now taken, and each landmark is its own nearest.
+#[test]
+fn a_map_with_a_landmark_beyond_1e154_m_builds_its_lookup() {
+    use localization::association::{DEFAULT_CELL_M, NearestLandmarkLookup};
+    let text = "1.5\t-0.25\t1\n20\t4\t2\n-7.16 .05\t1\n22E220\t4\t2\n20\t4\t2\n";
+    let map = LandmarkMap::parse_udacity(text, "map_data.txt").expect("finite coordinates parse");
+    let lookup = NearestLandmarkLookup::new(map.clone(), DEFAULT_CELL_M, 1.2);
+    for landmark in map.landmarks() {
+        let (_, distance_squared) = lookup.nearest(landmark.position()).expect("a landmark");
+        assert_eq!(distance_squared, 0.0, "{landmark:?}");
+    }
+}
