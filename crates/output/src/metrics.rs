@@ -19,7 +19,17 @@ pub struct StageStats {
     pub skipped_ticks: u64,
     /// Times the stage stalled past the timeout.
     pub stalls: u64,
+    /// Step times of the current hour of run time (see [`record_step`](Self::record_step)).
+    hour_step_us: LogHistogram,
+    /// The hour of run time `hour_step_us` is of.
+    hour: u64,
+    /// 99th-percentile step time of each hour of run time before the current one, microseconds
+    /// (0 for an hour without steps).
+    step_p99_by_hour_us: Vec<f64>,
 }
+
+/// One hour of run time, seconds: the window of [`StageReport::step_p99_by_hour_us`].
+pub const HOUR_S: f64 = 3600.0;
 
 /// The per-stage part of the report.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -40,6 +50,10 @@ pub struct StageReport {
     pub skipped_ticks: u64,
     /// Stalls past the timeout.
     pub stalls: u64,
+    /// 99th-percentile step time of each hour of run time, the last one partial, microseconds
+    /// (0 for an hour without steps): flat step times over a long drive show as a flat list.
+    #[serde(default)]
+    pub step_p99_by_hour_us: Vec<f64>,
 }
 
 impl StageStats {
@@ -47,6 +61,19 @@ impl StageStats {
     #[must_use]
     pub fn new(rate_hz: f64) -> Self {
         Self { rate_hz, ..Self::default() }
+    }
+
+    /// Records a step that took `step_us` and finished at `run_time_s`, in the whole run's
+    /// histogram and in its hour's. Memory stays constant: a finished hour keeps only its p99.
+    pub fn record_step(&mut self, run_time_s: f64, step_us: f64) {
+        self.step_us.record(step_us);
+        let hour = if run_time_s.is_finite() && run_time_s > 0.0 { (run_time_s / HOUR_S) as u64 } else { 0 };
+        while self.hour < hour {
+            let finished = std::mem::take(&mut self.hour_step_us);
+            self.step_p99_by_hour_us.push(if finished.count() > 0 { finished.quantile(0.99) } else { 0.0 });
+            self.hour += 1;
+        }
+        self.hour_step_us.record(step_us);
     }
 
     /// The report form.
@@ -61,6 +88,12 @@ impl StageStats {
             input_age_max_ms: self.input_age_ms.max(),
             skipped_ticks: self.skipped_ticks,
             stalls: self.stalls,
+            step_p99_by_hour_us: self
+                .step_p99_by_hour_us
+                .iter()
+                .copied()
+                .chain((self.hour_step_us.count() > 0).then(|| self.hour_step_us.quantile(0.99)))
+                .collect(),
         }
     }
 }
@@ -171,6 +204,27 @@ impl MotionMetrics {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn step_times_are_kept_per_hour_of_run_time() {
+        let mut stats = StageStats::new(10.0);
+        // Hour 0: 100 us steps; hour 1: none; hour 2 (partial): 300 us steps.
+        for k in 0..100 {
+            stats.record_step(f64::from(k) * 10.0, 100.0);
+        }
+        for k in 0..50 {
+            stats.record_step(2.0 * HOUR_S + f64::from(k), 300.0);
+        }
+        let report = stats.report();
+        assert_eq!(report.steps, 150);
+        assert_eq!(report.step_p99_by_hour_us.len(), 3, "{:?}", report.step_p99_by_hour_us);
+        let [first, empty, last] = report.step_p99_by_hour_us[..] else { unreachable!() };
+        assert!((first - 100.0).abs() <= 1.0 && empty == 0.0 && (last - 300.0).abs() <= 3.0, "{first} {empty} {last}");
+        // A run shorter than an hour has one entry, its whole p99.
+        let mut short = StageStats::new(10.0);
+        short.record_step(1.0, 42.0);
+        assert_eq!(short.report().step_p99_by_hour_us, vec![short.report().step_p99_us]);
+    }
 
     #[test]
     fn histogram_quantiles_are_within_a_percent() {

@@ -111,6 +111,33 @@ pub fn run_with_outputs(loaded: &LoadedScenario, outputs: Outputs<'_>) -> ExitCo
     }
 }
 
+/// The summary line naming every stage that missed its rate (ticks skipped while its previous
+/// step was still running) or stalled past the timeout, with the oldest input it ran on; `None`
+/// when every stage kept its rate. A stage that falls behind degrades as ARCHITECTURE.md says
+/// (the others go on with its last output), and this line is where a run says so.
+fn missed_deadlines_line(report: &Report) -> Option<String> {
+    let stages = &report.stages;
+    let named = [
+        ("localization", &stages.localization),
+        ("prediction", &stages.prediction),
+        ("behavior", &stages.behavior),
+        ("trajectory", &stages.trajectory),
+    ];
+    let missed: Vec<String> = named
+        .iter()
+        .filter_map(|(name, stage)| stage.as_ref().map(|s| (name, s)))
+        .filter(|(_, s)| s.skipped_ticks > 0 || s.stalls > 0)
+        .map(|(name, s)| {
+            let stalls = if s.stalls > 0 { format!(", stalled {} time(s)", s.stalls) } else { String::new() };
+            format!(
+                "{name} skipped {} of its {:.0} Hz ticks{stalls} (oldest input {:.0} ms)",
+                s.skipped_ticks, s.rate_hz, s.input_age_max_ms
+            )
+        })
+        .collect();
+    (!missed.is_empty()).then(|| format!("  missed deadlines: {}", missed.join("; ")))
+}
+
 fn print_summary(report: &Report) {
     crate::outln!("scenario {} (seed {})", report.scenario, report.seed);
     crate::outln!(
@@ -140,6 +167,9 @@ fn print_summary(report: &Report) {
         report.localization_max_error_m,
         report.localization_max_after_10s_m
     );
+    if let Some(line) = missed_deadlines_line(report) {
+        crate::outln!("{line}");
+    }
     if !report.kidnaps.is_empty() {
         let recoveries: Vec<String> = report
             .kidnaps
@@ -258,4 +288,29 @@ fn print_intersection_summary(section: &output::sections::IntersectionReport) {
         section.ade_3s_m,
         section.fde_3s_m
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use output::metrics::StageStats;
+
+    #[test]
+    fn a_stage_that_skipped_ticks_or_stalled_is_named_in_the_summary() {
+        let mut report = Report::new("test", 1);
+        let mut kept = StageStats::new(10.0);
+        kept.record_step(0.1, 100.0);
+        report.stages.localization = Some(kept.report());
+        assert_eq!(missed_deadlines_line(&report), None, "every stage kept its rate");
+        let mut late = StageStats::new(10.0);
+        late.record_step(0.1, 150_000.0);
+        late.input_age_ms.record(250.0);
+        late.skipped_ticks = 3;
+        late.stalls = 1;
+        report.stages.trajectory = Some(late.report());
+        let line = missed_deadlines_line(&report).expect("a line");
+        assert!(line.contains("trajectory skipped 3 of its 10 Hz ticks, stalled 1 time(s)"), "{line}");
+        assert!(line.contains("oldest input 25"), "{line}");
+        assert!(!line.contains("localization"), "{line}");
+    }
 }

@@ -175,7 +175,7 @@ pub fn run<D: Drive>(
                 match collector.due(&mut $thread, &mut stats[$index], now) {
                     Ok(outputs) => {
                         for collected in outputs.into_iter().flatten() {
-                            stats[$index].step_us.record(collected.step_us);
+                            stats[$index].record_step(now.as_secs_f64(), collected.step_us);
                             let timing = StepTiming { step_us: collected.step_us, input_age_ms: input_ages_ms[$index] };
                             log.stage_step($index, timing);
                             let mut sinks = Sinks { report: &mut report, log: &mut log };
