@@ -153,6 +153,7 @@ fn a_run_is_reproducible_apart_from_wall_clock_fields() {
             let stage = stage.as_object_mut().expect("a stage");
             stage.remove("step_p50_us");
             stage.remove("step_p99_us");
+            stage.remove("step_p99_by_hour_us");
         }
         value.to_string()
     };
@@ -240,6 +241,7 @@ fn a_parking_run_is_reproducible_apart_from_wall_clock_fields() {
             if let Some(stage) = stage.as_object_mut() {
                 stage.remove("step_p50_us");
                 stage.remove("step_p99_us");
+                stage.remove("step_p99_by_hour_us");
             }
         }
         object["parking"].as_object_mut().expect("a parking section").remove("planning_ms");
@@ -303,6 +305,7 @@ fn an_intersection_run_is_reproducible_apart_from_wall_clock_fields() {
             if let Some(stage) = stage.as_object_mut() {
                 stage.remove("step_p50_us");
                 stage.remove("step_p99_us");
+                stage.remove("step_p99_by_hour_us");
             }
         }
         object["intersection"].as_object_mut().expect("an intersection section").remove("training_wall_s");
@@ -323,6 +326,7 @@ fn strip_wall_clock(report: &pipeline::output::report::Report) -> String {
         if let Some(stage) = stage.as_object_mut() {
             stage.remove("step_p50_us");
             stage.remove("step_p99_us");
+            stage.remove("step_p99_by_hour_us");
         }
     }
     if let Some(parking) = object.get_mut("parking").and_then(|p| p.as_object_mut()) {

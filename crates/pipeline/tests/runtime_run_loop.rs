@@ -147,6 +147,7 @@ fn deterministic_json(report: &Report) -> String {
         let stage = object["stages"][stage].as_object_mut().expect("valid test input");
         stage.remove("step_p50_us");
         stage.remove("step_p99_us");
+        stage.remove("step_p99_by_hour_us");
     }
     value.to_string()
 }
