@@ -79,6 +79,11 @@ fn the_valid_scenario_loads() {
     assert_eq!(scenario.lanelet(1).and_then(|l| l.speed_limit_mps), Some(13.9));
     assert_eq!(scenario.dynamic_obstacles[0].state_at(1).map(|s| s.position_m), Some([1.5, 0.0]));
     assert_eq!(scenario.source_file, FILE);
+    assert_eq!(scenario.country_code(), "ZAM");
+    assert_eq!(scenario.traffic_sign(10).map(|s| s.id), Some(10));
+    assert!(scenario.traffic_sign(11).is_none());
+    assert_eq!(scenario.dynamic_obstacle(21).map(|o| o.id), Some(21));
+    assert!(scenario.dynamic_obstacle(20).is_none(), "20 is the static obstacle");
 }
 
 #[test]
