@@ -143,21 +143,7 @@ fn a_kidnapped_car_is_found_again_without_gps() {
 
 #[test]
 fn a_run_is_reproducible_apart_from_wall_clock_fields() {
-    let strip = |report: &pipeline::output::report::Report| {
-        let mut value = serde_json::to_value(report).expect("reports serialise");
-        let object = value.as_object_mut().expect("an object");
-        object.remove("wall_time_s");
-        object.remove("peak_rss_mb");
-        object.remove("realtime_factor");
-        for stage in object["stages"].as_object_mut().expect("stages").values_mut() {
-            let stage = stage.as_object_mut().expect("a stage");
-            stage.remove("step_p50_us");
-            stage.remove("step_p99_us");
-            stage.remove("step_p99_by_hour_us");
-        }
-        value.to_string()
-    };
-    assert_eq!(strip(&run("highway")), strip(&run("highway")));
+    assert_eq!(strip_wall_clock(&run("highway")), strip_wall_clock(&run("highway")));
 }
 
 #[test]
@@ -231,23 +217,7 @@ fn a_discovery_run_is_reproducible_apart_from_wall_clock_fields() {
 
 #[test]
 fn a_parking_run_is_reproducible_apart_from_wall_clock_fields() {
-    let strip = |report: &pipeline::output::report::Report| {
-        let mut value = serde_json::to_value(report).expect("reports serialise");
-        let object = value.as_object_mut().expect("an object");
-        object.remove("wall_time_s");
-        object.remove("peak_rss_mb");
-        object.remove("realtime_factor");
-        for stage in object["stages"].as_object_mut().expect("stages").values_mut() {
-            if let Some(stage) = stage.as_object_mut() {
-                stage.remove("step_p50_us");
-                stage.remove("step_p99_us");
-                stage.remove("step_p99_by_hour_us");
-            }
-        }
-        object["parking"].as_object_mut().expect("a parking section").remove("planning_ms");
-        value.to_string()
-    };
-    assert_eq!(strip(&run("parking")), strip(&run("parking")));
+    assert_eq!(strip_wall_clock(&run("parking")), strip_wall_clock(&run("parking")));
 }
 
 fn run_seed(name: &str, seed: u64) -> pipeline::output::report::Report {
@@ -295,58 +265,16 @@ fn the_ego_crosses_the_junction_among_turning_traffic() {
 
 #[test]
 fn an_intersection_run_is_reproducible_apart_from_wall_clock_fields() {
-    let strip = |report: &pipeline::output::report::Report| {
-        let mut value = serde_json::to_value(report).expect("reports serialise");
-        let object = value.as_object_mut().expect("an object");
-        for field in ["wall_time_s", "peak_rss_mb", "realtime_factor"] {
-            object.remove(field);
-        }
-        for stage in object["stages"].as_object_mut().expect("stages").values_mut() {
-            if let Some(stage) = stage.as_object_mut() {
-                stage.remove("step_p50_us");
-                stage.remove("step_p99_us");
-                stage.remove("step_p99_by_hour_us");
-            }
-        }
-        object["intersection"].as_object_mut().expect("an intersection section").remove("training_wall_s");
-        value.to_string()
-    };
-    assert_eq!(strip(&run_seed("intersection", 2)), strip(&run_seed("intersection", 2)));
+    assert_eq!(strip_wall_clock(&run_seed("intersection", 2)), strip_wall_clock(&run_seed("intersection", 2)));
 }
 
-/// The report fields that depend on the wall clock (and, with `recorded_messages`, on whether
-/// the run was recorded), removed for comparing runs.
+/// The report without its wall-clock fields (`Report::without_wall_clock`) and without
+/// `recorded_messages` (which depends on whether the run was recorded), as JSON, for comparing
+/// runs.
 fn strip_wall_clock(report: &pipeline::output::report::Report) -> String {
-    let mut value = serde_json::to_value(report).expect("reports serialise");
-    let object = value.as_object_mut().expect("an object");
-    for field in ["wall_time_s", "peak_rss_mb", "realtime_factor", "recorded_messages"] {
-        object.remove(field);
-    }
-    for stage in object["stages"].as_object_mut().expect("stages").values_mut() {
-        if let Some(stage) = stage.as_object_mut() {
-            stage.remove("step_p50_us");
-            stage.remove("step_p99_us");
-            stage.remove("step_p99_by_hour_us");
-        }
-    }
-    if let Some(parking) = object.get_mut("parking").and_then(|p| p.as_object_mut()) {
-        parking.remove("planning_ms");
-    }
-    if let Some(intersection) = object.get_mut("intersection").and_then(|i| i.as_object_mut()) {
-        intersection.remove("training_wall_s");
-    }
-    if let Some(explore) = object.get_mut("explore").and_then(|e| e.as_object_mut()) {
-        explore.remove("planning_ms_p50");
-        explore.remove("planning_ms_max");
-        explore.remove("search_ms_p50");
-        explore.remove("search_ms_max");
-        for replan in explore.get_mut("replans").and_then(|r| r.as_array_mut()).into_iter().flatten() {
-            let replan = replan.as_object_mut().expect("a replan");
-            replan.remove("planning_ms");
-            replan.remove("search_ms");
-        }
-    }
-    value.to_string()
+    let mut report = report.without_wall_clock();
+    report.recorded_messages = 0;
+    serde_json::to_string(&report).expect("reports serialise")
 }
 
 /// Runs a shipped scenario with `--record` and `--report` into a fresh folder under the test
@@ -368,6 +296,7 @@ fn recorded_run(name: &str) -> (pipeline::output::report::Report, std::path::Pat
     assert!(html_written, "{name}: the run streamed its replay, so report.html is written");
 
     let report = outcome.report;
+    assert!(report.startup_s > 0.0, "{name}: the start-up is measured: {}", report.startup_s);
     assert!(report.recorded_messages > 0, "{name}: {} messages recorded", report.recorded_messages);
     let bytes = std::fs::read(&record).expect("the recording exists");
     assert!(bytes.len() > 1000, "{name}: the recording has {} bytes", bytes.len());

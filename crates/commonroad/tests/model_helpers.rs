@@ -80,3 +80,54 @@ fn a_location_reads_file_line_column() {
     let location = Location { file: "a.xml".into(), line: 12, column: 5 };
     assert_eq!(location.to_string(), "a.xml:12:5");
 }
+
+fn lanelet(left_bound: Vec<[f64; 2]>, right_bound: Vec<[f64; 2]>) -> commonroad::Lanelet {
+    commonroad::Lanelet {
+        id: 1,
+        left_bound,
+        right_bound,
+        left_line_marking: None,
+        right_line_marking: None,
+        predecessors: Vec::new(),
+        successors: Vec::new(),
+        adjacent_left: None,
+        adjacent_right: None,
+        stop_line: None,
+        speed_limit_mps: None,
+        lanelet_types: Vec::new(),
+        traffic_sign_refs: Vec::new(),
+        traffic_light_refs: Vec::new(),
+        source_line: 0,
+    }
+}
+
+#[test]
+fn a_centre_line_is_the_mean_of_the_paired_bound_points() {
+    let skewed = lanelet(vec![[1.0, 4.0], [5.0, 6.0]], vec![[3.0, 1.0], [7.0, -2.0]]);
+    assert_eq!(skewed.centre_line(), vec![[2.0, 2.5], [6.0, 2.0]]);
+    assert_eq!(lanelet(Vec::new(), Vec::new()).centre_line(), Vec::<[f64; 2]>::new());
+}
+
+#[test]
+fn an_obstacle_without_a_trajectory_exists_at_its_initial_step_only() {
+    let initial_state = commonroad::State {
+        time_step: 5,
+        position_m: [1.0, 2.0],
+        orientation_rad: 0.0,
+        velocity_mps: Some(0.0),
+        acceleration_mps2: None,
+        yaw_rate_radps: None,
+        slip_angle_rad: None,
+    };
+    let obstacle = commonroad::DynamicObstacle {
+        id: 3,
+        obstacle_type: commonroad::ObstacleType::Pedestrian,
+        shape: Shape::Circle { radius_m: 0.4, center_m: [0.0, 0.0] },
+        initial_state,
+        trajectory: Vec::new(),
+        source_line: 0,
+    };
+    assert_eq!(obstacle.final_time_step(), 5);
+    assert_eq!(obstacle.state_at(5), Some(initial_state));
+    assert_eq!((obstacle.state_at(4), obstacle.state_at(6)), (None, None));
+}

@@ -56,6 +56,14 @@ pub struct StageReport {
     pub step_p99_by_hour_us: Vec<f64>,
 }
 
+impl StageReport {
+    /// A copy with the step times (wall clock) set to 0; see `Report::without_wall_clock`.
+    #[must_use]
+    pub fn without_wall_clock(&self) -> Self {
+        Self { step_p50_us: 0.0, step_p99_us: 0.0, step_p99_by_hour_us: Vec::new(), ..self.clone() }
+    }
+}
+
 impl StageStats {
     /// Statistics for a stage running at `rate_hz`.
     #[must_use]

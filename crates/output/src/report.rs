@@ -29,8 +29,13 @@ pub struct Report {
     pub seed: u64,
     /// Simulated time, seconds.
     pub sim_time_s: f64,
-    /// Wall time, seconds (not deterministic).
+    /// Wall time of the loop, first tick to last, seconds (not deterministic).
     pub wall_time_s: f64,
+    /// Wall time from the start of building the run (world, maps, stages and their lookups,
+    /// threads, output files) to its first tick, seconds (not deterministic; 0 when the caller
+    /// did not say when the build began).
+    #[serde(default)]
+    pub startup_s: f64,
     /// Simulated seconds per wall second (not deterministic).
     pub realtime_factor: f64,
     /// Peak resident memory of the process so far, MB (`VmHWM`; `None` off Linux; not
@@ -173,6 +178,38 @@ impl Report {
         }))
     }
 
+    /// A copy with every wall-clock measurement set to 0 (`None` for the peak memory): the
+    /// loop's and the start-up's wall time, the realtime factor, each stage's step times and the
+    /// sections' planning and training times. Two runs of one scenario and seed give equal
+    /// copies, bit for bit; this is the one list of what differs between them.
+    #[must_use]
+    pub fn without_wall_clock(&self) -> Self {
+        let stage = |stage: &Option<StageReport>| stage.as_ref().map(StageReport::without_wall_clock);
+        let StagesReport { localization, prediction, behavior, trajectory } = &self.stages;
+        Self {
+            wall_time_s: 0.0,
+            startup_s: 0.0,
+            realtime_factor: 0.0,
+            peak_rss_mb: None,
+            stages: StagesReport {
+                localization: stage(localization),
+                prediction: stage(prediction),
+                behavior: stage(behavior),
+                trajectory: stage(trajectory),
+            },
+            parking: self
+                .parking
+                .as_ref()
+                .map(|parking| crate::sections::ParkingReport { planning_ms: 0.0, ..parking.clone() }),
+            explore: self.explore.as_ref().map(crate::sections::ExploreReport::without_wall_clock),
+            intersection: self
+                .intersection
+                .as_ref()
+                .map(|section| crate::sections::IntersectionReport { training_wall_s: 0.0, ..section.clone() }),
+            ..self.clone()
+        }
+    }
+
     /// An empty report for the run of scenario `name` with `seed`.
     #[must_use]
     pub fn new(name: &str, seed: u64) -> Self {
@@ -181,6 +218,7 @@ impl Report {
             seed,
             sim_time_s: 0.0,
             wall_time_s: 0.0,
+            startup_s: 0.0,
             realtime_factor: 0.0,
             peak_rss_mb: None,
             distance_m: 0.0,

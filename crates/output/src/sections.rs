@@ -106,6 +106,26 @@ pub struct ExploreReport {
     pub wrong_cells: (u64, u64),
 }
 
+impl ExploreReport {
+    /// A copy with the planning and search times (wall clock) set to 0, in the totals and in
+    /// every replan; see `Report::without_wall_clock`.
+    #[must_use]
+    pub fn without_wall_clock(&self) -> Self {
+        Self {
+            replans: self
+                .replans
+                .iter()
+                .map(|replan| ReplanEvent { planning_ms: 0.0, search_ms: 0.0, ..replan.clone() })
+                .collect(),
+            planning_ms_p50: 0.0,
+            planning_ms_max: 0.0,
+            search_ms_p50: 0.0,
+            search_ms_max: 0.0,
+            ..self.clone()
+        }
+    }
+}
+
 /// The intersection part of the report.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct IntersectionReport {

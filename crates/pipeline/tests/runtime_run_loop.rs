@@ -136,20 +136,9 @@ fn run(
 }
 
 fn deterministic_json(report: &Report) -> String {
-    let mut value = serde_json::to_value(report).expect("valid test input");
-    let object = value.as_object_mut().expect("valid test input");
-    object.remove("wall_time_s");
-    object.remove("peak_rss_mb");
-    object.remove("realtime_factor");
-    // Peak memory is the whole test process's, which parallel tests raise (not deterministic).
-    object.remove("peak_rss_mb");
-    for stage in ["localization", "prediction", "behavior", "trajectory"] {
-        let stage = object["stages"][stage].as_object_mut().expect("valid test input");
-        stage.remove("step_p50_us");
-        stage.remove("step_p99_us");
-        stage.remove("step_p99_by_hour_us");
-    }
-    value.to_string()
+    // Peak memory is the whole test process's, which parallel tests raise: one of the fields
+    // `without_wall_clock` clears.
+    serde_json::to_string(&report.without_wall_clock()).expect("valid test input")
 }
 
 #[test]

@@ -141,11 +141,12 @@ fn missed_deadlines_line(report: &Report) -> Option<String> {
 fn print_summary(report: &Report) {
     crate::outln!("scenario {} (seed {})", report.scenario, report.seed);
     crate::outln!(
-        "  drove {:.0} m in {:.1} s simulated ({:.2} s wall, {:.0}x real time), mean speed {:.1} m/s (traffic allowed {:.1})",
+        "  drove {:.0} m in {:.1} s simulated ({:.2} s wall, {:.0}x real time, start-up {:.3} s), mean speed {:.1} m/s (traffic allowed {:.1})",
         report.distance_m,
         report.sim_time_s,
         report.wall_time_s,
         report.realtime_factor,
+        report.startup_s,
         report.mean_speed_mps,
         report.traffic_allowed_speed_mps
     );

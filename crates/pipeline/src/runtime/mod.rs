@@ -51,6 +51,9 @@ pub struct RunOptions {
     pub record: Option<std::path::PathBuf>,
     /// Stream the report's replay and time series into this folder (see `replay.rs`).
     pub report_dir: Option<std::path::PathBuf>,
+    /// When building the run began, for the report's `startup_s` (`stages::run_with_stack`
+    /// sets it; `None`: the start-up is not measured and reported as 0).
+    pub build_started: Option<std::time::Instant>,
 }
 
 impl Default for RunOptions {
@@ -60,6 +63,7 @@ impl Default for RunOptions {
             stop: Arc::new(AtomicBool::new(false)),
             record: None,
             report_dir: None,
+            build_started: None,
         }
     }
 }
@@ -159,6 +163,7 @@ pub fn run<D: Drive>(
         start_run_log(options, &header, map, landmarks)?
     };
     let wall_start = wall_clock();
+    report.startup_s = options.build_started.map_or(0.0, |started| wall_start.duration_since(started).as_secs_f64());
     let wall_clock_mode = scenario.clock == crate::scenario::ClockMode::Wall;
     let collector = Collector { wall_clock_mode, stall_timeout: options.stall_timeout };
     let mut ending = Ending::Completed;

@@ -215,6 +215,7 @@ pub fn build_stack(
 
 /// Runs a scenario with the real stack.
 pub fn run_with_stack(loaded: &LoadedScenario, options: &RunOptions) -> Result<RunOutcome, StackError> {
+    let options = &RunOptions { build_started: Some(super::wall_clock_now()), ..options.clone() };
     if loaded.scenario.parking.is_some() {
         return super::parking::run_parking_with_stack(loaded, options);
     }
