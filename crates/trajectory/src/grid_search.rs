@@ -13,6 +13,7 @@
 //! with factors 1 and infinity it equals [`distance_field`] bit for bit.
 
 pub mod incremental;
+mod indexed_heap;
 
 pub use incremental::{FieldError, IncrementalField, RepairStats, WeightedField, weighted_distance_field};
 

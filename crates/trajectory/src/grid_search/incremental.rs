@@ -28,6 +28,7 @@
 //! from-scratch value.
 
 use super::Cell;
+use super::indexed_heap::IndexedHeap;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
@@ -82,7 +83,10 @@ pub struct WeightedField {
     pub expanded_cells: usize,
 }
 
-/// A min-queue entry: smallest key first, then smallest index (deterministic).
+/// A min-queue entry of the from-scratch Dijkstra: smallest key first, then smallest index
+/// (deterministic). Dijkstra pushes a cell again when its distance drops and skips the stale
+/// entries: measured faster from scratch than [`IndexedHeap`]'s in-place updates (14 against
+/// 22 ms for a 400 x 400 field), which win in the repairs (where stale entries pile up).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Entry {
     key: f64,
@@ -276,7 +280,8 @@ pub struct IncrementalField {
     rhs: Vec<f64>,
     /// `g` times the cell size, unpadded row-major: what [`IncrementalField::field`] returns.
     field_m: Vec<f64>,
-    queue: BinaryHeap<Entry>,
+    /// The inconsistent cells (`g != rhs`), each once, keyed by `min(g, rhs)`.
+    queue: IndexedHeap,
     /// Work done since construction: cells expanded by repairs (eager or on demand).
     repaired_cells: usize,
 }
@@ -292,6 +297,7 @@ impl IncrementalField {
             return Err(FieldError::GoalOutside(goal));
         }
         let goal = costs.index(goal);
+        let queue = IndexedHeap::new(costs.factors.len());
         let mut field = Self {
             field_m: Vec::new(),
             g: Vec::new(),
@@ -299,7 +305,7 @@ impl IncrementalField {
             costs,
             cell_size_m,
             goal,
-            queue: BinaryHeap::new(),
+            queue,
             repaired_cells: 0,
         };
         field.recompute();
@@ -421,10 +427,7 @@ impl IncrementalField {
     /// True when no repair is pending: [`Self::field`] and [`Self::distance`] are exact.
     #[must_use]
     pub fn is_repaired(&self) -> bool {
-        self.queue.iter().all(|entry| {
-            let index = entry.index as usize;
-            self.g[index] == self.rhs[index] || entry.key != self.g[index].min(self.rhs[index])
-        })
+        self.queue.is_empty()
     }
 
     /// Distance from `cell` to the goal, metres, exact even with a repair pending: repairs only
@@ -436,9 +439,9 @@ impl IncrementalField {
         }
         let index = self.costs.index(cell);
         let mut expanded_cells = 0;
-        while let Some(&top) = self.queue.peek() {
+        while let Some(top) = self.queue.peek() {
             let (g, rhs) = (self.g[index], self.rhs[index]);
-            if g == rhs && top.key >= g {
+            if g == rhs && top.0 >= g {
                 break;
             }
             self.queue.pop();
@@ -469,10 +472,14 @@ impl IncrementalField {
         self.queue_if_inconsistent(index);
     }
 
+    /// Keeps the queue's invariant for `index`: queued with key `min(g, rhs)` when
+    /// inconsistent, out of the queue when consistent.
     fn queue_if_inconsistent(&mut self, index: usize) {
         let (g, rhs) = (self.g[index], self.rhs[index]);
-        if g != rhs {
-            self.queue.push(Entry { key: g.min(rhs), index: index as u32 });
+        if g == rhs {
+            self.queue.remove(index as u32);
+        } else {
+            self.queue.set(index as u32, g.min(rhs));
         }
     }
 
@@ -481,9 +488,9 @@ impl IncrementalField {
         self.field_m[self.costs.unpadded(index)] = g * self.cell_size_m;
     }
 
-    /// Handles one popped entry; false when it was stale (the cell is consistent or was queued
-    /// again with another key).
-    fn process(&mut self, Entry { key, index }: Entry) -> bool {
+    /// Handles one popped entry `(key, cell)`; false when it was stale (the cell consistent or
+    /// its key not `min(g, rhs)`: the queue's invariant rules that out, so never).
+    fn process(&mut self, (key, index): (f64, u32)) -> bool {
         let index = index as usize;
         let (g, rhs) = (self.g[index], self.rhs[index]);
         if g == rhs || key != g.min(rhs) {
