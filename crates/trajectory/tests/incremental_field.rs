@@ -96,6 +96,37 @@ proptest! {
         prop_assert_eq!(field.field(), &reference.distances_m[..]);
     }
 
+    /// With the repair focused (D* Lite order) on a cell that moves between batches and between
+    /// questions: every answer is still Dijkstra's, bit for bit.
+    #[test]
+    fn focused_deferred_repairs_answer_exactly_where_asked(
+        (columns, rows, mut costs) in grid_costs(any_cost), goal in (0usize..40, 0usize..40),
+        batches in batches(any_cost),
+        asked in proptest::collection::vec(((0usize..40, 0usize..40), (0usize..40, 0usize..40)), 1..8),
+    ) {
+        let goal = wrap(columns, rows, goal);
+        let mut field = IncrementalField::new(columns, rows, &costs, goal, 1.0).unwrap();
+        for batch in batches {
+            let batch: Vec<_> = batch.into_iter().map(|(cell, cost)| (wrap(columns, rows, cell), cost)).collect();
+            for &((column, row), cost) in &batch {
+                costs[row * columns + column] = cost;
+            }
+            field.update_deferred(&batch).unwrap();
+            let reference = weighted_distance_field(columns, rows, &costs, goal, 1.0).unwrap();
+            for &(focus, cell) in &asked {
+                field.set_focus(wrap(columns, rows, focus));
+                let (column, row) = wrap(columns, rows, cell);
+                let found = field.distance_repaired((column, row));
+                let expected = reference.distances_m[row * columns + column];
+                prop_assert!(found == expected, "cell {:?}: focused {found}, Dijkstra {expected}", (column, row));
+            }
+        }
+        field.repair_all();
+        prop_assert!(field.is_repaired());
+        let reference = weighted_distance_field(columns, rows, &costs, goal, 1.0).unwrap();
+        prop_assert_eq!(field.field(), &reference.distances_m[..]);
+    }
+
     /// Any input, NaN, negative and out-of-range ones included: a typed error or a field, never
     /// a panic, and a rejected batch changes nothing.
     #[test]
@@ -144,4 +175,62 @@ proptest! {
             prop_assert_eq!(field.field(), &distance_field(&grid, goal, Connectivity::Eight).unwrap()[..]);
         }
     }
+}
+
+/// A wall closing near the goal of an open 400 x 400 grid changes the distances of most cells
+/// (the way round it is longer for everything behind it). Asked about a cell beside the wall,
+/// the focused repair (focus on that cell) expands under a third of the cells that plain LPA*
+/// order, which repairs every cell nearer the goal first, expands (3.7x fewer when written);
+/// both answer Dijkstra's distance.
+#[test]
+fn a_focused_repair_expands_fewer_cells_for_the_same_answer() {
+    let side = 400;
+    let goal = (200, 10);
+    let wall: Vec<(Cell, f64)> = (160..240).map(|column| ((column, 20), f64::INFINITY)).collect();
+    let asked = (200, 60);
+    let mut costs = vec![1.0; side * side];
+    let repairs = |focus: Option<Cell>| {
+        let mut field = IncrementalField::new(side, side, &costs, goal, 0.25).unwrap();
+        field.update_deferred(&wall).unwrap();
+        if let Some(focus) = focus {
+            field.set_focus(focus);
+        }
+        let before = field.repaired_cells();
+        (field.distance_repaired(asked), field.repaired_cells() - before)
+    };
+    let (plain_m, plain_cells) = repairs(None);
+    let (focused_m, focused_cells) = repairs(Some(asked));
+    for ((column, row), cost) in &wall {
+        costs[row * side + column] = *cost;
+    }
+    let reference = weighted_distance_field(side, side, &costs, goal, 0.25).unwrap();
+    assert_eq!(plain_m, reference.distances_m[asked.1 * side + asked.0]);
+    assert_eq!(focused_m, plain_m);
+    assert!(focused_cells * 3 < plain_cells, "focused {focused_cells} cells, plain {plain_cells}");
+}
+
+/// A repair that would change most of the field (a wall cutting a 100 x 100 grid in two, with
+/// the gap far from the goal) stops after a quarter of the cells and computes the field from
+/// scratch: the answers are Dijkstra's, nothing is left pending, and the work is at most that
+/// quarter plus one from-scratch field.
+#[test]
+fn a_repair_that_outgrows_a_quarter_of_the_grid_is_finished_from_scratch() {
+    let side = 100;
+    let goal = (50, 5);
+    let mut costs = vec![1.0; side * side];
+    let wall: Vec<(Cell, f64)> = (0..side - 2).map(|column| ((column, 10), f64::INFINITY)).collect();
+    let mut field = IncrementalField::new(side, side, &costs, goal, 0.5).unwrap();
+    field.update_deferred(&wall).unwrap();
+    let before = field.repaired_cells();
+    let found = field.distance_repaired((50, 90));
+    let work = field.repaired_cells() - before;
+    for ((column, row), cost) in &wall {
+        costs[row * side + column] = *cost;
+    }
+    let reference = weighted_distance_field(side, side, &costs, goal, 0.5).unwrap();
+    assert_eq!(found, reference.distances_m[90 * side + 50]);
+    assert!(field.is_repaired(), "the from-scratch field leaves nothing pending");
+    assert_eq!(field.field(), &reference.distances_m[..]);
+    let cells = side * side;
+    assert!(work > cells / 4 && work <= cells / 4 + cells, "{work} cells expanded");
 }

@@ -26,9 +26,19 @@
 //! and the cell is consistent), so a search that asks near the goal never pays for the cells far
 //! behind the car whose distances the new cells changed. Either way an answer equals the
 //! from-scratch value.
+//!
+//! Two refinements bound the work of the on-demand repair. [`IncrementalField::set_focus`]
+//! orders it as D* Lite does (Koenig and Likhachev, "D* Lite", AAAI 2002): by distance to the
+//! goal plus a lower bound of the distance on to the focus cell (the search's start), so the
+//! cells between the goal and the car come before those beyond (3.7x fewer expansions in the
+//! open-grid test; 7% fewer over the maze scenario's seeds, whose detours are long). And a
+//! repair that grows past a quarter of the grid is finished from scratch
+//! (`IncrementalField::fallback_cells`): a repaired cell costs about three Dijkstra cells, so
+//! a repair never costs much more than a new field (the maze's worst heuristic-bound replans
+//! fell from about 70 ms to about 25 ms).
 
 use super::Cell;
-use super::indexed_heap::IndexedHeap;
+use super::indexed_heap::{IndexedHeap, Key, key_below};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
@@ -208,6 +218,19 @@ impl PaddedCosts {
     }
 }
 
+/// Scale of [`focus_distance`]: a margin that keeps the focus order's lower bound strict
+/// through rounding (every move costs at least its octile length, so a scaled octile distance
+/// falls short of any path's cost by at least 1e-6 cells per cell of length).
+const FOCUS_SCALE: f64 = 1.0 - 1e-6;
+
+/// The octile distance across `dx` columns and `dy` rows, in cells, scaled by [`FOCUS_SCALE`]:
+/// a lower bound of every path's cost between two cells (moves cost their step length times
+/// factors of at least 1), and consistent (it is a metric, and no move costs less than it).
+fn focus_distance(dx: usize, dy: usize) -> f64 {
+    let (long, short) = (dx.max(dy) as f64, dx.min(dy) as f64);
+    (long + (std::f64::consts::SQRT_2 - 1.0) * short) * FOCUS_SCALE
+}
+
 fn check_cost(cell: Cell, cost: f64) -> Result<(), FieldError> {
     if cost >= 1.0 { Ok(()) } else { Err(FieldError::BadCost(cell, cost)) }
 }
@@ -280,8 +303,16 @@ pub struct IncrementalField {
     rhs: Vec<f64>,
     /// `g` times the cell size, unpadded row-major: what [`IncrementalField::field`] returns.
     field_m: Vec<f64>,
-    /// The inconsistent cells (`g != rhs`), each once, keyed by `min(g, rhs)`.
+    /// The inconsistent cells (`g != rhs`), each once, at [`Self::key`] (or below it, when
+    /// queued before the focus last moved).
     queue: IndexedHeap,
+    /// The padded (column, row) the on-demand repair is focused on (see [`Self::set_focus`]).
+    focus: Option<(usize, usize)>,
+    /// What the focus moves since the queue was last empty add to every key (D* Lite's `k_m`),
+    /// in cells.
+    focus_moved: f64,
+    /// Cells expanded since the queue was last empty (see [`Self::repair_while`]).
+    pending_work: usize,
     /// Work done since construction: cells expanded by repairs (eager or on demand).
     repaired_cells: usize,
 }
@@ -306,6 +337,9 @@ impl IncrementalField {
             cell_size_m,
             goal,
             queue,
+            focus: None,
+            focus_moved: 0.0,
+            pending_work: 0,
             repaired_cells: 0,
         };
         field.recompute();
@@ -318,6 +352,8 @@ impl IncrementalField {
         self.rhs.clone_from(&g);
         self.g = g;
         self.queue.clear();
+        self.focus_moved = 0.0;
+        self.pending_work = 0;
         let (columns, rows) = (self.costs.columns, self.costs.rows);
         self.field_m = Vec::with_capacity(columns * rows);
         for row in 0..rows {
@@ -416,12 +452,44 @@ impl IncrementalField {
 
     /// Finishes any pending repair; returns the cells it expanded.
     pub fn repair_all(&mut self) -> usize {
+        self.repair_while(|_, _| true)
+    }
+
+    /// Pops and repairs while `more(self, smallest queued key)` and the queue is not empty;
+    /// returns the cells expanded. Once the pending repair (the work since the queue was last
+    /// empty) reaches [`Self::fallback_cells`], the field is computed from scratch instead,
+    /// which leaves nothing pending; its Dijkstra's expansions count as repair work.
+    fn repair_while(&mut self, mut more: impl FnMut(&Self, Key) -> bool) -> usize {
         let mut expanded_cells = 0;
-        while let Some(entry) = self.queue.pop() {
-            expanded_cells += usize::from(self.process(entry));
+        while let Some(top) = self.queue.peek() {
+            if !more(self, top.0) {
+                break;
+            }
+            self.queue.pop();
+            if self.process(top) {
+                expanded_cells += 1;
+                self.pending_work += 1;
+                if self.pending_work >= self.fallback_cells() {
+                    expanded_cells += self.recompute();
+                    break;
+                }
+            }
+        }
+        if self.queue.is_empty() {
+            self.pending_work = 0;
         }
         self.repaired_cells += expanded_cells;
         expanded_cells
+    }
+
+    /// The pending repair after which the rest is computed from scratch: a quarter of the
+    /// cells. A repair expands a cell in about three times Dijkstra's time per cell (measured on
+    /// the maze scenario: 0.3 against 0.1 us), so a repair that has done this much work may
+    /// well need more than a from-scratch field would; switching then bounds a repair at about
+    /// twice the cost of computing the field anew, while the small repairs (the common case)
+    /// never reach it.
+    fn fallback_cells(&self) -> usize {
+        (self.costs.columns * self.costs.rows / 4).max(1)
     }
 
     /// True when no repair is pending: [`Self::field`] and [`Self::distance`] are exact.
@@ -438,21 +506,14 @@ impl IncrementalField {
             return f64::INFINITY;
         }
         let index = self.costs.index(cell);
-        let mut expanded_cells = 0;
-        while let Some(top) = self.queue.peek() {
-            let (g, rhs) = (self.g[index], self.rhs[index]);
-            if g == rhs && top.0 >= g {
-                break;
-            }
-            self.queue.pop();
-            expanded_cells += usize::from(self.process(top));
-        }
-        self.repaired_cells += expanded_cells;
+        // LPA*'s stop rule: the cell is consistent and no queued key is below its key.
+        self.repair_while(|field, top| field.g[index] != field.rhs[index] || key_below(top, field.key(index)));
         self.field_m[cell.1 * self.costs.columns + cell.0]
     }
 
     /// Cells expanded by repairs since construction (by [`Self::update`], [`Self::repair_all`]
-    /// and [`Self::distance_repaired`]; not the from-scratch computations).
+    /// and [`Self::distance_repaired`], their from-scratch fallbacks included; not
+    /// [`Self::new`]'s or [`Self::set_goal`]'s computations).
     #[must_use]
     pub fn repaired_cells(&self) -> usize {
         self.repaired_cells
@@ -472,15 +533,48 @@ impl IncrementalField {
         self.queue_if_inconsistent(index);
     }
 
-    /// Keeps the queue's invariant for `index`: queued with key `min(g, rhs)` when
-    /// inconsistent, out of the queue when consistent.
+    /// Keeps the queue's invariant for `index`: queued at its key when inconsistent, out of the
+    /// queue when consistent.
     fn queue_if_inconsistent(&mut self, index: usize) {
         let (g, rhs) = (self.g[index], self.rhs[index]);
         if g == rhs {
             self.queue.remove(index as u32);
         } else {
-            self.queue.set(index as u32, g.min(rhs));
+            self.queue.set(index as u32, self.key(index));
         }
+    }
+
+    /// The repair order of a padded cell: `(m + h + k_m, m)` with `m = min(g, rhs)`, `h` the
+    /// focus distance ([`focus_distance`]; 0 without a focus) and `k_m` [`Self::focus_moved`].
+    /// Without a focus this is `(m, m)`: plain LPA* order.
+    fn key(&self, index: usize) -> Key {
+        let m = self.g[index].min(self.rhs[index]);
+        let h = self.focus.map_or(0.0, |(column, row)| {
+            let stride = self.costs.stride;
+            focus_distance(column.abs_diff(index % stride), row.abs_diff(index / stride))
+        });
+        (m + h + self.focus_moved, m)
+    }
+
+    /// Focuses the on-demand repair ([`Self::distance_repaired`]) on `cell`, the place the next
+    /// questions are about (the car's cell, for a search from there): the repair then orders the
+    /// cells by distance to the goal plus a lower bound of the distance on to `cell` (D* Lite,
+    /// Koenig and Likhachev 2002, with the focus as its start), so it repairs the cells between
+    /// the goal and `cell` before those beyond either, instead of every cell nearer the goal than
+    /// `cell`. Answers stay exact for every cell; only the work they take changes. A cell outside
+    /// the grid is ignored.
+    pub fn set_focus(&mut self, cell: Cell) {
+        if !self.costs.contains(cell) {
+            return;
+        }
+        let focus = (cell.0 + 1, cell.1 + 1);
+        if self.queue.is_empty() {
+            self.focus_moved = 0.0;
+        } else if let Some((column, row)) = self.focus {
+            // The queued keys stay lower bounds of their keys under the new focus.
+            self.focus_moved += focus_distance(column.abs_diff(focus.0), row.abs_diff(focus.1));
+        }
+        self.focus = Some(focus);
     }
 
     fn set_g(&mut self, index: usize, g: f64) {
@@ -488,12 +582,18 @@ impl IncrementalField {
         self.field_m[self.costs.unpadded(index)] = g * self.cell_size_m;
     }
 
-    /// Handles one popped entry `(key, cell)`; false when it was stale (the cell consistent or
-    /// its key not `min(g, rhs)`: the queue's invariant rules that out, so never).
-    fn process(&mut self, (key, index): (f64, u32)) -> bool {
+    /// Handles one popped entry `(key, cell)`; false when it did no repair: the cell was
+    /// consistent (the queue's invariant rules that out) or queued before the focus moved, with
+    /// a key below its key now (it is queued again at that key).
+    fn process(&mut self, (key, index): (Key, u32)) -> bool {
         let index = index as usize;
         let (g, rhs) = (self.g[index], self.rhs[index]);
-        if g == rhs || key != g.min(rhs) {
+        if g == rhs {
+            return false;
+        }
+        let current = self.key(index);
+        if key_below(key, current) {
+            self.queue.set(index as u32, current);
             return false;
         }
         let mut neighbours = [(0usize, 0.0f64); 8];

@@ -1,8 +1,8 @@
-//! A 4-ary min-heap of grid cells keyed by distance, with at most one entry per cell and its
-//! key changed in place (an indexed priority queue): the queue of the distance fields' Dijkstra
-//! and LPA* repair. Order: smallest key first (`f64::total_cmp`), then smallest cell index, so
-//! the pop sequence is deterministic and the same as a binary heap of `(key, index)` pairs with
-//! stale duplicates skipped. A lazy heap holds every key a cell was ever queued with; measured
+//! A 4-ary min-heap of grid cells keyed by a pair of distances, with at most one entry per cell
+//! and its key changed in place (an indexed priority queue): the queue of the LPA* repair.
+//! Order: smallest key first (lexicographic, each part by `f64::total_cmp`), then smallest cell
+//! index, so the pop sequence is deterministic and the same as a binary heap of
+//! `(key, index)` entries with stale duplicates skipped. A lazy heap holds every key a cell was ever queued with; measured
 //! on the maze scenario's repairs, its pops (each sifting a stale entry down a deep heap) were
 //! 55% of the repair time. Four children per node halve the depth, and the children of a node
 //! share a cache line. Measured (`cargo bench -p drive-stack-trajectory --bench incremental`):
@@ -16,23 +16,28 @@ const ABSENT: u32 = u32::MAX;
 /// Children per node.
 const ARITY: usize = 4;
 
+/// A key: compared by its first part, then its second.
+pub(super) type Key = (f64, f64);
+
 /// The queue (see the module docs) over cells `0..capacity`.
 #[derive(Debug, Clone, Default)]
 pub(super) struct IndexedHeap {
     /// `(key, cell)`, heap-ordered.
-    entries: Vec<(f64, u32)>,
+    entries: Vec<(Key, u32)>,
     /// Position of each cell in `entries`, [`ABSENT`] when not queued.
     position: Vec<u32>,
 }
 
-/// Whether `a` comes before `b`.
+/// Whether key `a` is below key `b`.
 #[inline(always)]
-fn before(a: (f64, u32), b: (f64, u32)) -> bool {
-    match a.0.total_cmp(&b.0) {
-        std::cmp::Ordering::Less => true,
-        std::cmp::Ordering::Greater => false,
-        std::cmp::Ordering::Equal => a.1 < b.1,
-    }
+pub(super) fn key_below(a: Key, b: Key) -> bool {
+    a.0.total_cmp(&b.0).then_with(|| a.1.total_cmp(&b.1)).is_lt()
+}
+
+/// Whether entry `a` comes before entry `b`.
+#[inline(always)]
+fn before(a: (Key, u32), b: (Key, u32)) -> bool {
+    a.0.0.total_cmp(&b.0.0).then_with(|| a.0.1.total_cmp(&b.0.1)).then(a.1.cmp(&b.1)).is_lt()
 }
 
 impl IndexedHeap {
@@ -56,12 +61,12 @@ impl IndexedHeap {
     }
 
     /// The first entry, `(key, cell)`.
-    pub(super) fn peek(&self) -> Option<(f64, u32)> {
+    pub(super) fn peek(&self) -> Option<(Key, u32)> {
         self.entries.first().copied()
     }
 
     /// Queues `cell` with `key`, or moves it to `key` when it is queued.
-    pub(super) fn set(&mut self, cell: u32, key: f64) {
+    pub(super) fn set(&mut self, cell: u32, key: Key) {
         let at = self.position[cell as usize];
         if at == ABSENT {
             let at = self.entries.len();
@@ -100,7 +105,7 @@ impl IndexedHeap {
     }
 
     /// Takes the first entry, `(key, cell)`.
-    pub(super) fn pop(&mut self) -> Option<(f64, u32)> {
+    pub(super) fn pop(&mut self) -> Option<(Key, u32)> {
         let first = *self.entries.first()?;
         self.position[first.1 as usize] = ABSENT;
         let last = self.entries.pop().expect("not empty");
@@ -164,15 +169,19 @@ mod tests {
 
     #[derive(Debug, Clone)]
     enum Op {
-        Set(u32, f64),
+        Set(u32, Key),
         Remove(u32),
         Pop,
     }
 
+    /// Distances with ties (small whole numbers) and infinity.
+    fn distance() -> impl Strategy<Value = f64> {
+        prop_oneof![0.0..50.0f64, Just(f64::INFINITY), (0u32..5).prop_map(f64::from)]
+    }
+
     fn op() -> impl Strategy<Value = Op> {
         prop_oneof![
-            (0u32..40, prop_oneof![0.0..50.0f64, Just(f64::INFINITY), (0u32..5).prop_map(f64::from)])
-                .prop_map(|(cell, key)| Op::Set(cell, key)),
+            (0u32..40, distance(), distance()).prop_map(|(cell, first, second)| Op::Set(cell, (first, second))),
             (0u32..40).prop_map(Op::Remove),
             Just(Op::Pop),
         ]
@@ -183,7 +192,7 @@ mod tests {
         #[test]
         fn pops_the_smallest_current_key_then_the_smallest_cell(ops in proptest::collection::vec(op(), 0..300)) {
             let mut heap = IndexedHeap::new(40);
-            let mut model: Vec<Option<f64>> = vec![None; 40];
+            let mut model: Vec<Option<Key>> = vec![None; 40];
             for op in ops {
                 match op {
                     Op::Set(cell, key) => {
@@ -211,8 +220,10 @@ mod tests {
             }
             heap.clear();
             prop_assert!(heap.is_empty() && heap.pop().is_none());
-            heap.set(3, 1.0);
-            prop_assert_eq!(heap.pop(), Some((1.0, 3)));
+            heap.set(3, (1.0, 2.0));
+            prop_assert_eq!(heap.pop(), Some(((1.0, 2.0), 3)));
+            prop_assert!(key_below((1.0, 2.0), (1.0, 3.0)) && key_below((1.0, 9.0), (2.0, 0.0)));
+            prop_assert!(!key_below((1.0, 2.0), (1.0, 2.0)));
         }
     }
 }

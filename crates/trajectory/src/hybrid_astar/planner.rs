@@ -481,6 +481,10 @@ impl HybridAStar {
         let goal = Goal { position: goal.position, heading_rad: goal.heading_rad.map(wrap_angle) };
         self.holonomic_for(goal_cell)?;
         let mut holonomic = self.holonomic.take().expect("computed just above");
+        if let Some(start_cell) = self.grid.cell_of(start.position()) {
+            // The search asks about the cells around the start first: repair those first.
+            holonomic.set_focus(start_cell);
+        }
         let repaired_before = holonomic.repaired_cells();
         let plan = self.search(&start, start_direction, &goal, &mut holonomic);
         self.last_heuristic_repairs = holonomic.repaired_cells() - repaired_before;
