@@ -32,15 +32,17 @@
 //! goal plus a lower bound of the distance on to the focus cell (the search's start), so the
 //! cells between the goal and the car come before those beyond (3.7x fewer expansions in the
 //! open-grid test; 7% fewer over the maze scenario's seeds, whose detours are long). And a
-//! repair that grows past a quarter of the grid is finished from scratch
-//! (`IncrementalField::fallback_cells`): a repaired cell costs about three Dijkstra cells, so
-//! a repair never costs much more than a new field (the maze's worst heuristic-bound replans
-//! fell from about 70 ms to about 25 ms).
+//! repair on demand that grows past a quarter of the grid is finished from scratch
+//! (`IncrementalField::fallback_cells`): a repaired cell costs 2 to 6 cells of the
+//! from-scratch Dijkstra (`dijkstra.rs`, a bucket queue), so a question never costs much more
+//! than a new field. [`IncrementalField::update`] and [`IncrementalField::repair_all`] always
+//! repair incrementally.
 
 use super::Cell;
 use super::indexed_heap::{IndexedHeap, Key, key_below};
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
+use dijkstra::dijkstra_padded;
+
+mod dijkstra;
 
 /// Why an [`IncrementalField`] could not be built or updated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -91,30 +93,6 @@ pub struct WeightedField {
     pub distances_m: Vec<f64>,
     /// Cells settled (each reachable cell once).
     pub expanded_cells: usize,
-}
-
-/// A min-queue entry of the from-scratch Dijkstra: smallest key first, then smallest index
-/// (deterministic). Dijkstra pushes a cell again when its distance drops and skips the stale
-/// entries: measured faster from scratch than [`IndexedHeap`]'s in-place updates (14 against
-/// 22 ms for a 400 x 400 field), which win in the repairs (where stale entries pile up).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Entry {
-    key: f64,
-    index: u32,
-}
-
-impl Eq for Entry {}
-
-impl Ord for Entry {
-    fn cmp(&self, other: &Self) -> Ordering {
-        other.key.total_cmp(&self.key).then_with(|| other.index.cmp(&self.index))
-    }
-}
-
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
 }
 
 /// Cost factors with a one-cell blocked border: padded index `(row + 1) * stride + column + 1`.
@@ -235,33 +213,6 @@ fn check_cost(cell: Cell, cost: f64) -> Result<(), FieldError> {
     if cost >= 1.0 { Ok(()) } else { Err(FieldError::BadCost(cell, cost)) }
 }
 
-/// Dijkstra from `goal` over padded costs; returns the padded distances (cells) and expansions.
-fn dijkstra_padded(costs: &PaddedCosts, goal: usize) -> (Vec<f64>, usize) {
-    let mut g = vec![f64::INFINITY; costs.factors.len()];
-    let mut expanded_cells = 0;
-    if costs.factors[goal].is_infinite() {
-        return (g, expanded_cells);
-    }
-    let mut heap = BinaryHeap::new();
-    g[goal] = 0.0;
-    heap.push(Entry { key: 0.0, index: goal as u32 });
-    while let Some(Entry { key, index }) = heap.pop() {
-        let index = index as usize;
-        if key > g[index] {
-            continue;
-        }
-        expanded_cells += 1;
-        costs.for_each_move(index, |next, step| {
-            let candidate = key + step;
-            if candidate < g[next] {
-                g[next] = candidate;
-                heap.push(Entry { key: candidate, index: next as u32 });
-            }
-        });
-    }
-    (g, expanded_cells)
-}
-
 fn check_cell_size(cell_size_m: f64) -> Result<(), FieldError> {
     if cell_size_m.is_finite() && cell_size_m > 0.0 { Ok(()) } else { Err(FieldError::CellSize(cell_size_m)) }
 }
@@ -311,7 +262,8 @@ pub struct IncrementalField {
     /// What the focus moves since the queue was last empty add to every key (D* Lite's `k_m`),
     /// in cells.
     focus_moved: f64,
-    /// Cells expanded since the queue was last empty (see [`Self::repair_while`]).
+    /// Cells expanded since the last batch of changes or since the queue was last empty (see
+    /// [`Self::repair_while`]).
     pending_work: usize,
     /// Work done since construction: cells expanded by repairs (eager or on demand).
     repaired_cells: usize,
@@ -433,6 +385,9 @@ impl IncrementalField {
             check_cost(cell, cost)?;
         }
         let mut stats = RepairStats::default();
+        // The fallback weighs the repair that these changes start, not the small ones before
+        // (a deferred queue may never empty, and their work is not wasted).
+        self.pending_work = 0;
         let mut touched = Vec::new();
         for &(cell, cost) in changes {
             let index = self.costs.index(cell);
@@ -450,16 +405,17 @@ impl IncrementalField {
         Ok(stats)
     }
 
-    /// Finishes any pending repair; returns the cells it expanded.
+    /// Finishes any pending repair, incrementally (never from scratch: the caller asked for
+    /// the repair); returns the cells it expanded.
     pub fn repair_all(&mut self) -> usize {
-        self.repair_while(|_, _| true)
+        self.repair_while(|_, _| true, false)
     }
 
     /// Pops and repairs while `more(self, smallest queued key)` and the queue is not empty;
-    /// returns the cells expanded. Once the pending repair (the work since the queue was last
-    /// empty) reaches [`Self::fallback_cells`], the field is computed from scratch instead,
+    /// returns the cells expanded. With `fallback`, once the repair since the last batch of
+    /// changes reaches [`Self::fallback_cells`], the field is computed from scratch instead,
     /// which leaves nothing pending; its Dijkstra's expansions count as repair work.
-    fn repair_while(&mut self, mut more: impl FnMut(&Self, Key) -> bool) -> usize {
+    fn repair_while(&mut self, mut more: impl FnMut(&Self, Key) -> bool, fallback: bool) -> usize {
         let mut expanded_cells = 0;
         while let Some(top) = self.queue.peek() {
             if !more(self, top.0) {
@@ -469,7 +425,7 @@ impl IncrementalField {
             if self.process(top) {
                 expanded_cells += 1;
                 self.pending_work += 1;
-                if self.pending_work >= self.fallback_cells() {
+                if fallback && self.pending_work >= self.fallback_cells() {
                     expanded_cells += self.recompute();
                     break;
                 }
@@ -483,11 +439,12 @@ impl IncrementalField {
     }
 
     /// The pending repair after which the rest is computed from scratch: a quarter of the
-    /// cells. A repair expands a cell in about three times Dijkstra's time per cell (measured on
-    /// the maze scenario: 0.3 against 0.1 us), so a repair that has done this much work may
-    /// well need more than a from-scratch field would; switching then bounds a repair at about
-    /// twice the cost of computing the field anew, while the small repairs (the common case)
-    /// never reach it.
+    /// cells. A repaired cell costs 2 to 6 times a cell of the from-scratch Dijkstra (measured,
+    /// release: 73 against 36 ns over the incremental bench's 200 x 200 drive, 960 against
+    /// 170 ns when a wall cuts a 400 x 400 grid in two and every cell is raised, then lowered),
+    /// so a repair that has done this much work may well need more than a new field; switching
+    /// then (the ski-rental rule) bounds a repair at about 1.5 to 2.5 times a new field, while
+    /// the small repairs (the common case) never reach it.
     fn fallback_cells(&self) -> usize {
         (self.costs.columns * self.costs.rows / 4).max(1)
     }
@@ -499,15 +456,16 @@ impl IncrementalField {
     }
 
     /// Distance from `cell` to the goal, metres, exact even with a repair pending: repairs only
-    /// as far as this cell needs. Infinity when unreachable, blocked or outside (an unreachable
-    /// cell finishes the pending repair).
+    /// as far as this cell needs, or computes the field from scratch once the repair since the
+    /// last changes has grown past [`Self::fallback_cells`]. Infinity when unreachable, blocked
+    /// or outside (an unreachable cell finishes the pending repair).
     pub fn distance_repaired(&mut self, cell: Cell) -> f64 {
         if !self.costs.contains(cell) {
             return f64::INFINITY;
         }
         let index = self.costs.index(cell);
         // LPA*'s stop rule: the cell is consistent and no queued key is below its key.
-        self.repair_while(|field, top| field.g[index] != field.rhs[index] || key_below(top, field.key(index)));
+        self.repair_while(|field, top| field.g[index] != field.rhs[index] || key_below(top, field.key(index)), true);
         self.field_m[cell.1 * self.costs.columns + cell.0]
     }
 
