@@ -583,25 +583,33 @@ impl HybridAStar {
         let directions: &[Direction] =
             if self.config.allow_reverse { &[Direction::Forward, Direction::Reverse] } else { &[Direction::Forward] };
         let extra_per_m = self.unknown_extra_per_m();
+        let mut samples: Vec<(Pose2, f64, f64)> = Vec::with_capacity(self.pieces_per_step() as usize);
         for &direction in directions {
             for &steer_rad in &self.steer_angles_rad {
-                let mut end = node.pose;
-                let mut unknown_samples = 0usize;
-                let mut end_free = true;
-                let free = self.drive(&node.pose, steer_rad, direction, |pose, sin, cos| {
-                    end = *pose;
-                    if extra_per_m > 0.0 {
-                        unknown_samples += usize::from(self.over_unknown(pose));
-                    }
-                    end_free = self.checker.is_free_with(pose, sin, cos);
-                    end_free || (node.escaping && self.is_free_within_slack(pose))
+                // The poses first: a primitive that ends in a closed state (or off the grid) is
+                // dropped before its collision checks, the bulk of an expansion's work. The
+                // checks that follow are the same, in the same order, so the search is too.
+                samples.clear();
+                self.drive(&node.pose, steer_rad, direction, |pose, sin, cos| {
+                    samples.push((*pose, sin, cos));
+                    true
                 });
-                if !free {
-                    continue;
-                }
+                let Some(&(end, _, _)) = samples.last() else { continue };
                 let Some(key) = self.key_of(&end) else { continue };
                 let existing = open.slots.get(&key).copied();
                 if existing.is_some_and(|s| s.closed) {
+                    continue;
+                }
+                let mut unknown_samples = 0usize;
+                let mut end_free = true;
+                let free = samples.iter().all(|(pose, sin, cos)| {
+                    if extra_per_m > 0.0 {
+                        unknown_samples += usize::from(self.over_unknown(pose));
+                    }
+                    end_free = self.checker.is_free_with(pose, *sin, *cos);
+                    end_free || (node.escaping && self.is_free_within_slack(pose))
+                });
+                if !free {
                     continue;
                 }
                 let mut g = node.g + self.step_cost(node, steer_rad, direction);
