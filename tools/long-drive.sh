@@ -15,16 +15,13 @@ hours="${2:-24}"
 mkdir -p "$dir"
 cargo build --release -q -p pipeline
 
-long="$dir/highway-dense-${hours}h.ron"
-short="$dir/highway-dense-10min.ron"
-seconds=$(python3 -c "print(float($hours) * 3600.0)")
-sed "s|max_duration_s: 86400.0|max_duration_s: $seconds|" scenarios/highway-dense-24h.ron >"$long"
-sed "s|max_duration_s: 86400.0|max_duration_s: 600.0|" scenarios/highway-dense-24h.ron >"$short"
+long=$(python3 -c "print(float($hours) * 3600.0)")
+short=600
 
 for run in short long; do
-  file="${!run}"
+  seconds="${!run}"
   start=$(date +%s.%N)
-  target/release/pipeline "$file" --report "$dir/$run" >"$dir/$run.log"
+  target/release/pipeline scenarios/highway-dense-24h.ron --duration-s "$seconds" --report "$dir/$run" >"$dir/$run.log"
   end=$(date +%s.%N)
   python3 - "$dir/$run/report.json" "$run" "$start" "$end" <<'PY'
 import json, sys

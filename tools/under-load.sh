@@ -48,18 +48,13 @@ PY
 
 for scenario in "${scenarios[@]}"; do
   name=$(basename "$scenario" .ron)
-  wall="$out/$name-wall.ron"
-  sed -e 's|clock: Sim|clock: Wall|' \
-    -e "s|stop: Stop(laps: [^,]*, max_duration_s: [0-9.]*)|stop: Stop(laps: None, max_duration_s: $seconds.0)|" \
-    "$scenario" >"$wall"
-  # Relative paths in the scenario (waypoint or landmark files) resolve from its own folder.
-  sed -i "s|file: \"\\.\\./|file: \"$(pwd)/|" "$wall"
+  run=(target/release/pipeline "$scenario" --clock wall --duration-s "$seconds")
   echo "$name (clock: Wall, $seconds s)"
-  target/release/pipeline "$wall" --report "$out/$name-quiet" >"$out/$name-quiet.log"
+  "${run[@]}" --report "$out/$name-quiet" >"$out/$name-quiet.log"
   summarise "$out/$name-quiet/report.json" quiet
   grep "missed deadlines" "$out/$name-quiet.log" | sed 's/^ */    /' || true
   start_hog
-  target/release/pipeline "$wall" --report "$out/$name-loaded" >"$out/$name-loaded.log" || true
+  "${run[@]}" --report "$out/$name-loaded" >"$out/$name-loaded.log" || true
   kill "$hog" 2>/dev/null || true
   wait "$hog" 2>/dev/null || true
   summarise "$out/$name-loaded/report.json" loaded

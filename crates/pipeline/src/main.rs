@@ -46,6 +46,23 @@ struct RunArgs {
     /// Print the report as one JSON line at the end.
     #[arg(long)]
     json: bool,
+    /// Override the scenario's clock: `sim` (as fast as the machine allows, deterministic) or
+    /// `wall` (real time).
+    #[arg(long, value_enum)]
+    clock: Option<ClockArg>,
+    /// Run for exactly this long, seconds of simulated time: replaces the scenario's stop (its
+    /// `laps` and `max_duration_s`).
+    #[arg(long)]
+    duration_s: Option<f64>,
+}
+
+/// The scenario clocks, as `--clock` names them.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum ClockArg {
+    /// Virtual time.
+    Sim,
+    /// Real time.
+    Wall,
 }
 
 #[derive(Subcommand)]
@@ -212,6 +229,24 @@ fn main() -> ExitCode {
             };
             if let Some(seed) = cli.run.seed {
                 loaded.scenario.seed = seed;
+            }
+            if let Some(clock) = cli.run.clock {
+                loaded.scenario.clock = match clock {
+                    ClockArg::Sim => scenario::ClockMode::Sim,
+                    ClockArg::Wall => scenario::ClockMode::Wall,
+                };
+            }
+            if let Some(seconds) = cli.run.duration_s {
+                match common::checked::Positive::new(seconds) {
+                    Some(seconds) => {
+                        loaded.scenario.stop.laps = None;
+                        loaded.scenario.stop.max_duration_s = seconds;
+                    }
+                    None => {
+                        eprintln!("error: --duration-s {seconds}: expected a positive, finite number of seconds");
+                        return ExitCode::from(2);
+                    }
+                }
             }
             pipeline::cli::run_once(&loaded, cli.run.report.as_deref(), cli.run.record.as_deref(), cli.run.json)
         }
