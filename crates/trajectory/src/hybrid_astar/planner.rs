@@ -587,39 +587,45 @@ impl HybridAStar {
         for &direction in directions {
             for &steer_rad in &self.steer_angles_rad {
                 // The poses first: a primitive that ends in a closed state (or off the grid) is
-                // dropped before its collision checks, the bulk of an expansion's work. The
-                // checks that follow are the same, in the same order, so the search is too.
+                // dropped before its collision checks, the bulk of an expansion's work. Every
+                // test below only drops a primitive, and each is a pure function of the
+                // primitive, so their order does not change the search.
                 samples.clear();
                 self.drive(&node.pose, steer_rad, direction, |pose, sin, cos| {
                     samples.push((*pose, sin, cos));
                     true
                 });
-                let Some(&(end, _, _)) = samples.last() else { continue };
+                let Some(&(end, end_sin, end_cos)) = samples.last() else { continue };
                 let Some(key) = self.key_of(&end) else { continue };
                 let existing = open.slots.get(&key).copied();
                 if existing.is_some_and(|s| s.closed) {
                     continue;
                 }
-                let mut unknown_samples = 0usize;
-                let mut end_free = true;
-                let free = samples.iter().all(|(pose, sin, cos)| {
-                    if extra_per_m > 0.0 {
-                        unknown_samples += usize::from(self.over_unknown(pose));
-                    }
-                    end_free = self.checker.is_free_with(pose, *sin, *cos);
-                    end_free || (node.escaping && self.is_free_within_slack(pose))
-                });
-                if !free {
-                    continue;
-                }
+                // The cost next (grid lookups only: a dropped primitive's count is never used),
+                // so a primitive that improves on nothing skips its collision checks too.
+                let unknown_samples = if extra_per_m > 0.0 {
+                    samples.iter().filter(|(pose, _, _)| self.over_unknown(pose)).count()
+                } else {
+                    0
+                };
                 let mut g = node.g + self.step_cost(node, steer_rad, direction);
                 if unknown_samples > 0 {
                     g += self.unknown_step_cost(direction, unknown_samples);
                 }
-                if !end_free && g > self.escape_cost_limit() {
+                if existing.is_some_and(|s| s.g <= g) {
                     continue;
                 }
-                if existing.is_some_and(|s| s.g <= g) {
+                // Most primitives that collide do so at their end (they start from a free pose):
+                // that one check first, outside an escape (where a colliding end may still do).
+                if !node.escaping && !self.checker.is_free_with(&end, end_sin, end_cos) {
+                    continue;
+                }
+                let mut end_free = true;
+                let free = samples.iter().all(|(pose, sin, cos)| {
+                    end_free = self.checker.is_free_with(pose, *sin, *cos);
+                    end_free || (node.escaping && self.is_free_within_slack(pose))
+                });
+                if !free || (!end_free && g > self.escape_cost_limit()) {
                     continue;
                 }
                 let (_, h) = holonomic_at(&end, !end_free);
