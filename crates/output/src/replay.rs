@@ -43,6 +43,22 @@ pub const BEHAVIOR_STATES: [BehaviorState; 5] = [
 pub const SERIES_EVERY_TICKS: u64 = 5;
 /// World ticks per replay frame: 5 Hz.
 pub const REPLAY_EVERY_TICKS: u64 = 10;
+/// Simulated time a report keeps at the full rates above. A longer planned run thins both
+/// streams evenly, by the whole factor that keeps them about as long as this much driving
+/// would: a 24-hour drive writes a series line every 1.2 s and a frame every 2.4 s, not 2 GB of
+/// report (measured at the full rates: 957 MB each for `replay.jsonl` and `report.html`).
+pub const FULL_RATE_S: f64 = 7200.0;
+
+/// The series' and the replay's strides in world ticks, [`SERIES_EVERY_TICKS`] and
+/// [`REPLAY_EVERY_TICKS`] times the thinning factor of a run planned to last `duration_s` (see
+/// [`FULL_RATE_S`]; 1 for a run that short or shorter, or for a duration that is not finite).
+#[must_use]
+pub fn strides(duration_s: f64) -> (u64, u64) {
+    let factor =
+        if duration_s.is_finite() && duration_s > FULL_RATE_S { (duration_s / FULL_RATE_S).ceil() as u64 } else { 1 };
+    (SERIES_EVERY_TICKS * factor, REPLAY_EVERY_TICKS * factor)
+}
+
 /// Lane lines are sampled every this many metres.
 const LANE_SAMPLE_M: f64 = 4.0;
 /// At most this many points per predicted trajectory in the replay.
@@ -66,6 +82,9 @@ pub struct ReplayHeader<'a> {
     /// Whether the run has a behavior stage (without one the header lists no states, so the
     /// page names none).
     pub behavior: bool,
+    /// How long the run may last (the scenario's `max_duration_s`), seconds: a run planned
+    /// longer than [`FULL_RATE_S`] is written thinned (see [`strides`]).
+    pub planned_duration_s: f64,
 }
 
 /// Index of a behavior state in [`BEHAVIOR_STATES`].
@@ -116,6 +135,8 @@ pub struct ReplayWriter {
     window_input_age_ms: [Option<f64>; 4],
     dir: PathBuf,
     trail: crate::known_map::Trail,
+    /// World ticks per series line and per frame ([`strides`]).
+    strides: (u64, u64),
 }
 
 fn push_xy(out: &mut String, x: f64, y: f64) {
@@ -151,6 +172,7 @@ impl ReplayWriter {
             window_input_age_ms: [None; 4],
             dir: dir.to_path_buf(),
             trail: crate::known_map::Trail::default(),
+            strides: strides(header.planned_duration_s),
         };
         let out = &mut writer.line;
         out.push_str(r#"{"scenario":"#);
@@ -235,12 +257,20 @@ impl ReplayWriter {
         &self.dir
     }
 
+    /// World ticks per replay frame: [`REPLAY_EVERY_TICKS`], or more for a long run
+    /// ([`strides`]); [`Self::frame`] is called on the multiples.
+    #[must_use]
+    pub fn replay_every_ticks(&self) -> u64 {
+        self.strides.1
+    }
+
     /// Records the ego's position after a world tick of `dt_s`; every [`SERIES_EVERY_TICKS`]
-    /// ticks writes a series line stamped `now`.
+    /// ticks (or more for a long run, see [`strides`]) writes a series line stamped `now`,
+    /// whose maxima cover the ticks since the last one.
     pub fn tick(&mut self, tick: u64, now: Stamp, position: Vec2, dt_s: f64) -> std::io::Result<()> {
         self.motion.record(position, dt_s);
         self.trail.position(position);
-        if !tick.is_multiple_of(SERIES_EVERY_TICKS) {
+        if !tick.is_multiple_of(self.strides.0) {
             return Ok(());
         }
         let out = &mut self.line;

@@ -11,7 +11,7 @@
 //! ends a run.
 
 use crate::recording::{Frame, Recorder, StaticMap, StepTiming};
-use crate::replay::{REPLAY_EVERY_TICKS, ReplayHeader, ReplayWriter};
+use crate::replay::{ReplayHeader, ReplayWriter};
 use behavior::planner::Explanation;
 use common::geometry::{OrientedBox, Pose2, Vec2};
 use common::maps::LandmarkMap;
@@ -96,14 +96,15 @@ pub struct RunLog {
     sender: Option<Sender<Batch>>,
     batch: Vec<Event>,
     recording: bool,
-    reporting: bool,
+    /// World ticks per replay frame, when the report streams are written.
+    reporting: Option<u64>,
 }
 
 impl RunLog {
     /// A log that writes nothing.
     #[must_use]
     pub fn disabled() -> Self {
-        Self { sender: None, batch: Vec::new(), recording: false, reporting: false }
+        Self { sender: None, batch: Vec::new(), recording: false, reporting: None }
     }
 
     /// A log feeding `sink`'s thread through `sender`.
@@ -113,7 +114,7 @@ impl RunLog {
             sender: Some(sender),
             batch: Vec::with_capacity(64),
             recording: sink.recorder.is_some(),
-            reporting: sink.replay.is_some(),
+            reporting: sink.replay.as_ref().map(ReplayWriter::replay_every_ticks),
         }
     }
 
@@ -123,11 +124,12 @@ impl RunLog {
         self.sender.is_some()
     }
 
-    /// Whether the tick's frame is wanted (recording at 10 Hz, replay at 5 Hz).
+    /// Whether the tick's frame is wanted (recording at 10 Hz, replay at 5 Hz or thinned for a
+    /// long run).
     #[must_use]
     pub fn wants_frame(&self, tick: u64) -> bool {
         (self.recording && tick.is_multiple_of(RECORD_EVERY_TICKS))
-            || (self.reporting && tick.is_multiple_of(REPLAY_EVERY_TICKS))
+            || self.reporting.is_some_and(|every| tick.is_multiple_of(every))
     }
 
     fn push(&mut self, event: Event) {
@@ -319,7 +321,7 @@ impl RunLogSink {
                     if tick.is_multiple_of(RECORD_EVERY_TICKS) {
                         self.record(|recorder| recorder.record_frame(&frame));
                     }
-                    if tick.is_multiple_of(REPLAY_EVERY_TICKS) {
+                    if self.replay.as_ref().is_some_and(|replay| tick.is_multiple_of(replay.replay_every_ticks())) {
                         self.stream(|replay| replay.frame(&frame));
                     }
                 }

@@ -157,6 +157,7 @@ pub fn run<D: Drive>(
         max_accel_mps2: scenario.planner.max_accel_mps2,
         max_jerk_mps3: scenario.planner.max_jerk_mps3,
         behavior: has_behavior,
+        planned_duration_s: scenario.stop.max_duration_s.get(),
     };
     let (mut log, log_thread) = {
         let (map, landmarks) = drive.static_map();
