@@ -149,6 +149,29 @@ pub struct Lanelet {
 }
 
 impl Lanelet {
+    /// A lanelet of only its id and bounds: no neighbours, markings, stop line, signs or
+    /// speed limit, source line 0. The start of a network built by hand (tests, examples).
+    #[must_use]
+    pub fn with_bounds(id: u64, left_bound: Vec<[f64; 2]>, right_bound: Vec<[f64; 2]>) -> Self {
+        Self {
+            id,
+            left_bound,
+            right_bound,
+            left_line_marking: None,
+            right_line_marking: None,
+            predecessors: Vec::new(),
+            successors: Vec::new(),
+            adjacent_left: None,
+            adjacent_right: None,
+            stop_line: None,
+            speed_limit_mps: None,
+            lanelet_types: Vec::new(),
+            traffic_sign_refs: Vec::new(),
+            traffic_light_refs: Vec::new(),
+            source_line: 0,
+        }
+    }
+
     /// The centre line: the mean of the paired bound points.
     #[must_use]
     pub fn centre_line(&self) -> Vec<[f64; 2]> {

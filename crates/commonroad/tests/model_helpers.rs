@@ -1,6 +1,7 @@
 //! The model's small helpers, checked in this crate (a first cargo-mutants sample found them
-//! covered only by `sim` and `pipeline` tests): shape outlines, intervals, the max-speed sign ids
-//! and error locations. The lookups by id are checked in `bad_input.rs` on its valid scenario.
+//! covered only by `sim` and `pipeline` tests): shape outlines, intervals, the max-speed sign ids,
+//! error locations, centre lines and an obstacle's time span. The lookups by id are checked in
+//! `bad_input.rs` on its valid scenario.
 
 use commonroad::{Interval, Location, Shape, max_speed_sign_id};
 
@@ -82,23 +83,7 @@ fn a_location_reads_file_line_column() {
 }
 
 fn lanelet(left_bound: Vec<[f64; 2]>, right_bound: Vec<[f64; 2]>) -> commonroad::Lanelet {
-    commonroad::Lanelet {
-        id: 1,
-        left_bound,
-        right_bound,
-        left_line_marking: None,
-        right_line_marking: None,
-        predecessors: Vec::new(),
-        successors: Vec::new(),
-        adjacent_left: None,
-        adjacent_right: None,
-        stop_line: None,
-        speed_limit_mps: None,
-        lanelet_types: Vec::new(),
-        traffic_sign_refs: Vec::new(),
-        traffic_light_refs: Vec::new(),
-        source_line: 0,
-    }
+    commonroad::Lanelet::with_bounds(1, left_bound, right_bound)
 }
 
 #[test]

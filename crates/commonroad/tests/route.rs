@@ -57,23 +57,11 @@ fn straight(id: u64, x0: f64, x1: f64, y_right: f64, y_left: f64, points: usize)
 fn widening(id: u64, x_m: [f64; 2], y_right_m: [f64; 2], y_left_m: [f64; 2], points: usize) -> Lanelet {
     let fractions: Vec<f64> = (0..points).map(|i| i as f64 / (points - 1) as f64).collect();
     let along = |f: f64, y: [f64; 2]| [x_m[0] + (x_m[1] - x_m[0]) * f, y[0] + (y[1] - y[0]) * f];
-    Lanelet {
+    Lanelet::with_bounds(
         id,
-        left_bound: fractions.iter().map(|f| along(*f, y_left_m)).collect(),
-        right_bound: fractions.iter().map(|f| along(*f, y_right_m)).collect(),
-        left_line_marking: None,
-        right_line_marking: None,
-        predecessors: Vec::new(),
-        successors: Vec::new(),
-        adjacent_left: None,
-        adjacent_right: None,
-        stop_line: None,
-        speed_limit_mps: None,
-        lanelet_types: Vec::new(),
-        traffic_sign_refs: Vec::new(),
-        traffic_light_refs: Vec::new(),
-        source_line: 0,
-    }
+        fractions.iter().map(|f| along(*f, y_left_m)).collect(),
+        fractions.iter().map(|f| along(*f, y_right_m)).collect(),
+    )
 }
 
 fn problem(position_m: [f64; 2], goal: Vec<u64>) -> PlanningProblem {

@@ -89,7 +89,10 @@ fn the_writer_refuses_what_it_cannot_write() {
         let message = refusal(&Solution { vehicle_model: model, ..solution() });
         assert_eq!(
             message,
-            format!("cannot write: vehicle model {}: the states are KS states, which only a KS solution holds", model.as_str())
+            format!(
+                "cannot write: vehicle model {}: the states are KS states, which only a KS solution holds",
+                model.as_str()
+            )
         );
     }
     let message = refusal(&Solution { states: Vec::new(), ..solution() });
@@ -136,7 +139,8 @@ fn the_reader_locates_what_is_wrong() {
     assert!(matches!(error, Error::Invalid { .. }), "{error}");
     located(&document("KS2:SM1:A:2020a", ""), 1, "CommonRoadSolution", "missing element <ksTrajectory>");
     let pm = "<pmTrajectory planningProblem=\"3\"/>";
-    let error = located(&document("PM2:SM1:A:2020a", pm), 2, "pmTrajectory", "trajectory kinds other than <ksTrajectory>");
+    let error =
+        located(&document("PM2:SM1:A:2020a", pm), 2, "pmTrajectory", "trajectory kinds other than <ksTrajectory>");
     assert!(matches!(error, Error::Unsupported { .. }), "{error}");
     let two = format!("{}\n{}", trajectory(STATE), trajectory(STATE));
     let error = located(&document("KS2:SM1:A:2020a", &two), 5, "ksTrajectory", "more than one trajectory");
@@ -197,7 +201,10 @@ fn benchmark_id_names_round_trip() {
         assert_eq!(VehicleType::from_id(vehicle.id()), Some(vehicle));
     }
     assert_eq!((VehicleType::from_id(0), VehicleType::from_id(4)), (None, None));
-    assert_eq!((FormatVersion::from_name("2018b"), FormatVersion::from_name("2020a")), (Some(FormatVersion::V2018b), Some(FormatVersion::V2020a)));
+    assert_eq!(
+        (FormatVersion::from_name("2018b"), FormatVersion::from_name("2020a")),
+        (Some(FormatVersion::V2018b), Some(FormatVersion::V2020a))
+    );
     assert_eq!((FormatVersion::V2018b.as_str(), FormatVersion::V2020a.as_str()), ("2018b", "2020a"));
     assert_eq!(FormatVersion::from_name("2023a"), None);
 }
