@@ -4,10 +4,12 @@
 
 use commonroad::route::{Entry, RouteError, goal_lanelets, lanelet_contains, lanelet_distance_m, route_between};
 use commonroad::{
-    Adjacent, GoalPosition, GoalState, InitialState, Interval, Lanelet, PlanningProblem, Scenario, load_scenario,
-    plan_route,
+    GoalPosition, GoalState, InitialState, Interval, Lanelet, PlanningProblem, Scenario, load_scenario, plan_route,
 };
 use proptest::prelude::*;
+mod support;
+
+use support::{link, side_by_side, wire_on_ramp};
 
 fn load(name: &str) -> Option<Scenario> {
     let path = common::testdata::data_path(&format!("commonroad/{name}"))?;
@@ -86,18 +88,6 @@ fn problem(position_m: [f64; 2], goal: Vec<u64>) -> PlanningProblem {
     }
 }
 
-fn link(lanelets: &mut [Lanelet], from: u64, to: u64) {
-    lanelets.iter_mut().find(|l| l.id == from).expect("from").successors.push(to);
-    lanelets.iter_mut().find(|l| l.id == to).expect("to").predecessors.push(from);
-}
-
-fn side_by_side(lanelets: &mut [Lanelet], left: u64, right: u64) {
-    lanelets.iter_mut().find(|l| l.id == right).expect("right").adjacent_left =
-        Some(Adjacent { id: left, same_direction: true });
-    lanelets.iter_mut().find(|l| l.id == left).expect("left").adjacent_right =
-        Some(Adjacent { id: right, same_direction: true });
-}
-
 /// An on-ramp: the ramp (3) runs beside the main lane (1) and ends; its lanelet 4 beside main 2
 /// has no successor, so the route from the ramp must change onto the main lane before it ends.
 fn on_ramp() -> Vec<Lanelet> {
@@ -108,11 +98,7 @@ fn on_ramp() -> Vec<Lanelet> {
         straight(4, 100.0, 150.0, -3.5, 0.0, 3),
         straight(5, 200.0, 300.0, 0.0, 3.5, 5),
     ];
-    link(&mut lanelets, 1, 2);
-    link(&mut lanelets, 2, 5);
-    link(&mut lanelets, 3, 4);
-    side_by_side(&mut lanelets, 1, 3);
-    side_by_side(&mut lanelets, 2, 4);
+    wire_on_ramp(&mut lanelets);
     lanelets
 }
 

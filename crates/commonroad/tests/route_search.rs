@@ -6,25 +6,14 @@
 use commonroad::route::{Entry, LANE_CHANGE_COST_M, ReferencePoint, Route, RouteError, RouteStep, route_between};
 use commonroad::{Adjacent, Lanelet};
 use proptest::prelude::*;
+mod support;
+
+use support::{get, link, side_by_side, wire_on_ramp};
 
 /// A straight lanelet along +x from x0 to x1 between y_right and y_left, `points` per bound.
 fn straight(id: u64, [x0, x1]: [f64; 2], [y_right, y_left]: [f64; 2], points: u32) -> Lanelet {
     let xs: Vec<f64> = (0..points).map(|i| x0 + (x1 - x0) * f64::from(i) / f64::from(points - 1)).collect();
     Lanelet::with_bounds(id, xs.iter().map(|x| [*x, y_left]).collect(), xs.iter().map(|x| [*x, y_right]).collect())
-}
-
-fn get(lanelets: &mut [Lanelet], id: u64) -> &mut Lanelet {
-    lanelets.iter_mut().find(|l| l.id == id).expect("a lanelet of the network")
-}
-
-fn link(lanelets: &mut [Lanelet], from: u64, to: u64) {
-    get(lanelets, from).successors.push(to);
-    get(lanelets, to).predecessors.push(from);
-}
-
-fn side_by_side(lanelets: &mut [Lanelet], left: u64, right: u64) {
-    get(lanelets, right).adjacent_left = Some(Adjacent { id: left, same_direction: true });
-    get(lanelets, left).adjacent_right = Some(Adjacent { id: right, same_direction: true });
 }
 
 /// The on-ramp of `tests/route.rs`: main lane 1 -> 2 -> 5 (100 m each), the ramp 3 (100 m)
@@ -37,11 +26,7 @@ fn on_ramp() -> Vec<Lanelet> {
         straight(4, [100.0, 150.0], [-3.5, 0.0], 3),
         straight(5, [200.0, 300.0], [0.0, 3.5], 5),
     ];
-    link(&mut lanelets, 1, 2);
-    link(&mut lanelets, 2, 5);
-    link(&mut lanelets, 3, 4);
-    side_by_side(&mut lanelets, 1, 3);
-    side_by_side(&mut lanelets, 2, 4);
+    wire_on_ramp(&mut lanelets);
     lanelets
 }
 
