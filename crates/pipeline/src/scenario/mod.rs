@@ -371,6 +371,24 @@ fn check(loaded: &LoadedScenario, text: &str, file: &str) -> Vec<ScenarioError> 
             format!("start_lane {} does not exist: the road has {lanes} lanes", scenario.ego.start_lane),
         );
     }
+    if let Reference::Segments(geometry) = &scenario.road.reference {
+        use common::road_geometry::Segment;
+        if !geometry.start.is_finite() {
+            error_at("start", "the road's start pose must be finite (x_m, y_m, heading_rad)".into());
+        }
+        for (index, segment) in geometry.segments.iter().enumerate() {
+            let finite = match *segment {
+                Segment::Straight { length_m } => length_m.is_finite(),
+                Segment::Arc { radius_m, turn_deg } => radius_m.is_finite() && turn_deg.is_finite(),
+                Segment::Clothoid { length_m, start_curvature_1pm, end_curvature_1pm } => {
+                    length_m.is_finite() && start_curvature_1pm.is_finite() && end_curvature_1pm.is_finite()
+                }
+            };
+            if !finite {
+                error_at("segments", format!("road segment {index} has a value that is not finite"));
+            }
+        }
+    }
     if scenario.traffic.speed_min_mps > scenario.traffic.speed_max_mps {
         error_at("speed_min_mps", "traffic speed_min_mps exceeds speed_max_mps".into());
     }
